@@ -1,0 +1,1 @@
+"""Subcommands of the sheetlab command line (one module each)."""

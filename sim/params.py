@@ -1,0 +1,130 @@
+"""Validated, frozen parameter sets for the simulator.
+
+Everything inside :mod:`sim` is nondimensional: lengths in disk radii *a*,
+time in ``1/gamma_dot``, viscosity ``eta = 1``, forces in ``eta gamma_dot a**2``.
+A sheet is then set by two numbers:
+
+- ``ca = eta gamma_dot a / G``   (capillary number, in-plane stretching),
+- ``ev = eta gamma_dot a**3 / K_B`` (elasto-viscous number, bending).
+
+In these units the neo-Hookean energy carries the factor ``1/ca`` and the
+dihedral bending energy the factor ``kb_ratio / ev`` (``k_b = 1.09 K_B``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS"]
+
+PERTURBATIONS = ("flat", "random", "c-shape")
+
+
+def _finite_positive(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if v <= 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class SheetParams:
+    """Material of the sheet, in dimensionless form.
+
+    Parameters
+    ----------
+    ev : float
+        Elasto-viscous number ``eta gamma_dot a^3 / K_B`` (> 0).
+    ca : float
+        Capillary number ``eta gamma_dot a / G`` (> 0).
+    kb_ratio : float
+        Dihedral constant over bending stiffness, ``k_b / K_B`` (the paper's 1.09).
+    """
+
+    ev: float
+    ca: float
+    kb_ratio: float = 1.09
+
+    def __post_init__(self):
+        for f in fields(self):
+            object.__setattr__(self, f.name, _finite_positive(f.name, getattr(self, f.name)))
+
+    @property
+    def stretch_coeff(self) -> float:
+        """Prefactor of the neo-Hookean energy, ``1/ca``."""
+        return 1.0 / self.ca
+
+    @property
+    def bend_coeff(self) -> float:
+        """Dihedral constant in simulation units, ``kb_ratio/ev``."""
+        return self.kb_ratio / self.ev
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """One simulation run: mesh, regularization, integrator, initial shape, output.
+
+    Parameters
+    ----------
+    n_rings : int
+        Disk mesh rings (>= 2); 12 is the paper's mesh.
+    t_end : float
+        Final time in strain units (> 0).
+    dt : float
+        Time step (> 0); for adaptive integrators the first step.
+    integrator : str
+        Name of a registered integrator (see :data:`sim.integrators.INTEGRATORS`).
+    perturbation : str
+        ``"flat"``, ``"random"`` (random out-of-plane node displacements of size
+        ``amplitude``) or ``"c-shape"`` (``z = amplitude * y**2``).
+    amplitude : float
+        Size of the perturbation in units of *a* (>= 0).
+    seed : int
+        Seed for the random perturbation (recorded in outputs).
+    save_every : float
+        Strain units between saved frames (> 0).
+    epsilon : float or None
+        Stokeslet regularization; ``None`` means :func:`sim.default_epsilon`.
+    tol : float or None
+        Error tolerance for adaptive integrators; ``None`` for fixed steps.
+    """
+
+    n_rings: int = 12
+    t_end: float = 50.0
+    dt: float = 6e-5
+    integrator: str = "euler"
+    perturbation: str = "c-shape"
+    amplitude: float = 1e-4
+    seed: int = 0
+    save_every: float = 0.5
+    epsilon: float | None = None
+    tol: float | None = None
+
+    def __post_init__(self):
+        if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
+            raise ValueError(f"n_rings must be an integer >= 2, got {self.n_rings!r}")
+        object.__setattr__(self, "n_rings", int(self.n_rings))
+        for name in ("t_end", "dt", "save_every"):
+            object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
+        for name in ("epsilon", "tol"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
+        amp = float(self.amplitude)
+        if not math.isfinite(amp) or amp < 0:
+            raise ValueError(f"amplitude must be finite and >= 0, got {self.amplitude!r}")
+        object.__setattr__(self, "amplitude", amp)
+        if self.perturbation not in PERTURBATIONS:
+            raise ValueError(f"perturbation must be one of {', '.join(PERTURBATIONS)}, "
+                             f"got {self.perturbation!r}")
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        object.__setattr__(self, "seed", int(self.seed))
+
+    def as_dict(self) -> dict:
+        return asdict(self)
