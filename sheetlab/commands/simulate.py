@@ -1,0 +1,115 @@
+"""``sheetlab simulate``: run the sheet simulator and write an HDF5 trajectory."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from sim.integrators import INTEGRATORS
+from sim.mesh import disk_mesh
+from sim.params import PERTURBATIONS, SheetParams, SimConfig
+from sim.run import SimulationBlowup, run_simulation
+
+from .. import __version__
+from ..config import load_run_config
+from ..errors import UsageError
+from ..trajectory_file import TrajectoryWriter, check_writable
+
+HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("simulate", help=HELP, description=HELP)
+    p.add_argument("--config", metavar="TOML", help="TOML file with [sheet] and [run] tables; "
+                   "command-line options override it")
+    p.add_argument("--ev", type=float, help="elasto-viscous number eta*gamma_dot*a^3/K_B")
+    p.add_argument("--ca", type=float, help="capillary number eta*gamma_dot*a/G (default 0.01)")
+    p.add_argument("--n-rings", type=int, help="disk mesh rings (12 = paper: 625 nodes)")
+    p.add_argument("--t-end", type=float, help="final time, strain units (default 50)")
+    p.add_argument("--dt", type=float, help="time step, strain units (default 6e-5)")
+    p.add_argument("--integrator", choices=sorted(INTEGRATORS), help="time integrator")
+    p.add_argument("--tol", type=float, help="error tolerance for adaptive integrators")
+    p.add_argument("--perturbation", choices=PERTURBATIONS, help="initial shape")
+    p.add_argument("--amplitude", type=float, help="perturbation size in units of a")
+    p.add_argument("--seed", type=int, help="seed of the random perturbation")
+    p.add_argument("--save-every", type=float, help="strain units between saved frames")
+    p.add_argument("--epsilon", type=float, help="Stokeslet regularization (default: "
+                   "sim.default_epsilon of the mesh)")
+    p.add_argument("--out", required=True, help="output HDF5 file")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+_SHEET = ("ev", "ca")
+_RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
+        "save_every", "epsilon")
+
+
+def _resolve(args) -> tuple[SheetParams, SimConfig]:
+    sheet, run = ({}, {}) if args.config is None else load_run_config(args.config)
+    for k in _SHEET:
+        if getattr(args, k) is not None:
+            sheet[k] = getattr(args, k)
+    for k in _RUN:
+        if getattr(args, k) is not None:
+            run[k] = getattr(args, k)
+    if "ev" not in sheet:
+        raise UsageError("--ev is required (or [sheet] ev in --config)")
+    sheet.setdefault("ca", 0.01)
+    return SheetParams(**sheet), SimConfig(**run)
+
+
+def run(args) -> int:
+    params, config = _resolve(args)
+    if config.integrator in ("euler", "heun") and config.tol is not None:
+        raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
+    check_writable(args.out, overwrite=args.overwrite)
+    mesh = disk_mesh(config.n_rings)
+    from sim.hydro import default_epsilon
+
+    eps = config.epsilon if config.epsilon is not None else default_epsilon(mesh)
+    attrs = {**config.as_dict(), "ev": params.ev, "ca": params.ca, "kb_ratio": params.kb_ratio,
+             "epsilon": eps, "n_nodes": mesh.n_nodes, "n_triangles": mesh.n_triangles,
+             "package_version": __version__}
+    writer = TrajectoryWriter(args.out, mesh, attrs, overwrite=args.overwrite)
+
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.t_end, unit="strain", desc="simulate", file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} strain [{elapsed}<{remaining}]")
+    try:
+        result = run_simulation(params, config, writer=writer, mesh=mesh,
+                                progress=bar.update if bar else None)
+    except SimulationBlowup as exc:
+        if bar:
+            bar.close()
+        writer.close("blew-up", str(exc), {"blowup_t": exc.t, "blowup_cause": exc.cause,
+                                           "safe_dt": exc.safe_dt or 0.0})
+        print(f"sheetlab simulate: {exc} (frames up to the last save are in {args.out})",
+              file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        if bar:
+            bar.close()
+        writer.close("interrupted", "stopped by the user")
+        raise
+    except BaseException:
+        if bar:
+            bar.close()
+        writer.close("failed", "the run stopped on an internal error")
+        raise
+    if bar:
+        bar.close()
+    extra = {f"integrator_{k}": v for k, v in result.integrator.items() if k != "integrator"}
+    extra["wall_s"] = result.wall_s
+    writer.close("complete", "", extra)
+    o = result.final_observables
+    print(f"sheetlab simulate: E_V={params.ev:g} Ca={params.ca:g} n_rings={config.n_rings} "
+          f"({mesh.n_nodes} nodes), {config.integrator}: {result.t_end:g} strain units in "
+          f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations); "
+          f"final delta_z={o['delta_z']:.3g} a, a*kappa_y={o['kappa_y']:.3g}, "
+          f"area change {100 * (o['area_ratio'] - 1):+.3f}%; {result.n_saves} frames -> {args.out}")
+    return 0

@@ -1,0 +1,186 @@
+"""The simulation trajectory file (HDF5), written so that it is valid at every save.
+
+Layout::
+
+    /                     attrs: every parameter (ev, ca, kb_ratio, epsilon, n_rings,
+                          integrator, dt, tol, perturbation, amplitude, seed,
+                          save_every, t_end), sheetlab_version, created_utc,
+                          status ("running" | "complete" | "blew-up" | "interrupted"),
+                          status_message, n_saved, and after the run the
+                          integrator's account (integrator_n_rhs, ...) and wall_s
+    /mesh/points0         (N, 3) float64   reference node positions (units of a)
+    /mesh/triangles       (M, 3) int64
+    /mesh                 attrs: kind, centre, marker, spacing, n_rings
+    /trajectory/t         (T,) float64      strain units (gamma_dot t)
+    /trajectory/points    (T, N, 3) float64 chunked one frame per chunk, gzip
+    /observables/<name>   (T,) float64      see sim.observables.OBSERVABLES
+
+The file is first written under a temporary name holding the header and the
+first frame, then renamed into place; every later save appends and flushes, so
+a killed run leaves a readable file holding every frame up to the last save
+(its ``status`` attribute still says "running").
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from sim.mesh import Mesh
+from sim.observables import OBSERVABLES
+
+from . import __version__
+from .errors import UsageError
+
+__all__ = ["TrajectoryWriter", "read_trajectory", "check_writable"]
+
+
+def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
+    """Validate an output path before any work starts (nothing is created)."""
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"output path {str(p)!r} is a directory")
+    if p.exists() and not overwrite:
+        raise UsageError(f"output file {str(p)!r} exists (pass --overwrite to replace it)")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"output directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"output directory {str(parent)!r} is not writable")
+    return p
+
+
+def _attr(v):
+    if v is None:
+        return "none"
+    if isinstance(v, (bool, np.bool_)):
+        return int(v)
+    return v
+
+
+class TrajectoryWriter:
+    """Writes a run's frames to HDF5, flushing at every save.
+
+    Parameters
+    ----------
+    path : path-like
+        Final file name (validated with :func:`check_writable` first).
+    mesh : Mesh
+        The reference mesh.
+    attrs : dict
+        Parameters recorded as root attributes (``None`` stored as "none").
+    """
+
+    def __init__(self, path, mesh: Mesh, attrs: dict, *, overwrite: bool = False):
+        self.path = check_writable(path, overwrite=overwrite)
+        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.part")
+        self._mesh = mesh
+        self._attrs = dict(attrs)
+        self._f: h5py.File | None = None
+        self._n = 0
+
+    # -- writer protocol ---------------------------------------------------
+    def save(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None:
+        if self._f is None:
+            self._create()
+        f = self._f
+        n = self._n
+        f["trajectory/t"].resize((n + 1,))
+        f["trajectory/t"][n] = t
+        f["trajectory/points"].resize((n + 1,) + points.shape)
+        f["trajectory/points"][n] = points
+        for k in OBSERVABLES:
+            d = f[f"observables/{k}"]
+            d.resize((n + 1,))
+            d[n] = obs[k]
+        self._n = n + 1
+        f.attrs["n_saved"] = self._n
+        f.flush()
+        if n == 0:  # header + first frame on disk: move into place
+            os.replace(self._tmp, self.path)
+
+    def close(self, status: str = "complete", message: str = "", extra: dict | None = None):
+        """Record the final status (and e.g. the integrator's account) and close."""
+        if self._f is None:
+            return
+        f = self._f
+        f.attrs["status"] = status
+        f.attrs["status_message"] = message
+        for k, v in (extra or {}).items():
+            f.attrs[k] = _attr(v)
+        f.close()
+        self._f = None
+
+    def discard(self):
+        """Remove the file (used when a run fails before its first save)."""
+        if self._f is not None:
+            self._f.close()
+            self._f = None
+        for p in (self._tmp,):
+            if p.exists():
+                p.unlink()
+
+    # -- internals ---------------------------------------------------------
+    def _create(self):
+        m = self._mesh
+        f = h5py.File(self._tmp, "w")
+        for k, v in self._attrs.items():
+            f.attrs[k] = _attr(v)
+        f.attrs["sheetlab_version"] = __version__
+        f.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        f.attrs["status"] = "running"
+        f.attrs["status_message"] = ""
+        f.attrs["n_saved"] = 0
+        g = f.create_group("mesh")
+        g["points0"] = m.points
+        g["triangles"] = m.triangles
+        g.attrs["kind"] = m.kind
+        g.attrs["centre"] = m.centre
+        g.attrs["marker"] = m.marker
+        g.attrs["spacing"] = m.spacing
+        for k, v in m.shape.items():
+            g.attrs[k] = v
+        tr = f.create_group("trajectory")
+        tr.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8", chunks=(256,))
+        tr["t"].attrs["units"] = "strain (gamma_dot t)"
+        tr.create_dataset("points", shape=(0, m.n_nodes, 3), maxshape=(None, m.n_nodes, 3),
+                          dtype="f8", chunks=(1, m.n_nodes, 3), compression="gzip",
+                          compression_opts=4, shuffle=True)
+        tr["points"].attrs["units"] = "a (disk radius)"
+        ob = f.create_group("observables")
+        for k in OBSERVABLES:
+            ob.create_dataset(k, shape=(0,), maxshape=(None,), dtype="f8", chunks=(256,))
+        self._f = f
+
+
+def read_trajectory(path) -> dict:
+    """Read a trajectory file into memory.
+
+    Returns
+    -------
+    dict with ``attrs`` (dict), ``t`` (T,), ``points`` (T, N, 3), ``points0`` (N, 3),
+    ``triangles`` (M, 3), ``observables`` (dict of (T,) arrays).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"no such file: {str(p)!r}")
+    try:
+        with h5py.File(p, "r") as f:
+            if "trajectory" not in f or "mesh" not in f:
+                raise UsageError(f"{str(p)!r} is not a sheetlab trajectory file")
+            n = int(f.attrs.get("n_saved", f["trajectory/t"].shape[0]))
+            obs = {k: f[f"observables/{k}"][:n] for k in f.get("observables", {})}
+            return {
+                "attrs": {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()},
+                "t": f["trajectory/t"][:n],
+                "points": f["trajectory/points"][:n],
+                "points0": f["mesh/points0"][:],
+                "triangles": f["mesh/triangles"][:],
+                "observables": obs,
+            }
+    except OSError as exc:
+        raise UsageError(f"cannot read {str(p)!r} as HDF5 ({exc})") from None

@@ -1,0 +1,183 @@
+"""Run a sheet simulation: initial shape -> integrator loop -> saves.
+
+The loop is independent of the file format: it hands every saved frame to a
+*writer* (anything with ``save(t, points, observables)``), so the HDF5 file in
+:mod:`sheetlab.trajectory_file`, an in-memory list, or a sweep's reducer can
+all receive the same stream. Blow-ups are detected at every step and end the
+run with a :class:`SimulationBlowup` that names the cause and a safer step.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .initial import initial_shape
+from .integrators import make_integrator
+from .mesh import Mesh, disk_mesh
+from .model import SheetModel
+from .observables import OBSERVABLES, observables
+from .params import SheetParams, SimConfig
+
+__all__ = ["Writer", "MemoryWriter", "RunResult", "SimulationBlowup", "run_simulation",
+           "MAX_DELTA_Z"]
+
+#: Δz (units of a) beyond which a run is declared blown up (a disk of radius 1
+#: cannot honestly span more than its diameter; 10 leaves a wide margin).
+MAX_DELTA_Z = 10.0
+
+
+class Writer(Protocol):
+    def save(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None: ...
+
+
+@dataclass
+class MemoryWriter:
+    """Keeps every saved frame in memory (tests, small runs, sweeps)."""
+
+    t: list = field(default_factory=list)
+    points: list = field(default_factory=list)
+    obs: dict = field(default_factory=lambda: {k: [] for k in OBSERVABLES})
+
+    def save(self, t, points, obs):
+        self.t.append(float(t))
+        self.points.append(np.array(points, copy=True))
+        for k, v in obs.items():
+            self.obs[k].append(v)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        return (np.asarray(self.t), np.asarray(self.points),
+                {k: np.asarray(v) for k, v in self.obs.items()})
+
+
+class SimulationBlowup(RuntimeError):
+    """The run became unphysical; ``cause``, ``t`` and ``safe_dt`` say why and what to try."""
+
+    def __init__(self, cause: str, t: float, safe_dt: float | None):
+        self.cause, self.t, self.safe_dt = cause, float(t), safe_dt
+        hint = f"; try --dt {safe_dt:.3g} or smaller" if safe_dt else ""
+        super().__init__(f"simulation blew up at strain {t:.6g}: {cause}{hint}")
+
+
+@dataclass
+class RunResult:
+    """What a run did: final state, timing and the integrator's account."""
+
+    t_end: float
+    points: np.ndarray
+    n_saves: int
+    wall_s: float
+    integrator: dict
+    epsilon: float
+    status: str = "complete"
+    final_observables: dict = field(default_factory=dict)
+
+
+def _safe_dt(model: SheetModel, y: np.ndarray, dt: float) -> float:
+    """A step that forward Euler would survive at configuration ``y``.
+
+    Uses the spectral-radius estimate of :mod:`sim.stability` when available
+    (``0.9 * 2 / rho``), else a conservative tenth of the failed step.
+    """
+    try:
+        from .stability import spectral_radius
+    except ImportError:  # stability module not available
+        return dt / 10
+    try:
+        rho = spectral_radius(model.rhs, 0.0, y)
+    except Exception:  # the state may be too broken to linearize around
+        return dt / 10
+    return min(dt / 2, 0.9 * 2.0 / rho) if rho > 0 else dt / 10
+
+
+def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | None = None,
+                   mesh: Mesh | None = None, progress: Callable[[float], None] | None = None,
+                   integrator_options: dict | None = None) -> RunResult:
+    """Integrate the sheet from its initial shape to ``config.t_end``.
+
+    Parameters
+    ----------
+    params : SheetParams
+        Sheet material (``ev``, ``ca``).
+    config : SimConfig
+        Mesh size, step, integrator, initial perturbation, save interval.
+    writer : Writer, optional
+        Receives ``save(t, points, observables)`` at t = 0 and every
+        ``config.save_every`` strain units (and at ``t_end``).
+    mesh : Mesh, optional
+        Overrides ``disk_mesh(config.n_rings)`` (e.g. a rectangle).
+    progress : callable, optional
+        Called with the strain advanced since the previous call.
+    integrator_options : dict, optional
+        Extra keyword options for the integrator (``rtol``... ); ``config.tol``
+        is passed as ``rtol = atol = tol`` to adaptive integrators.
+
+    Raises
+    ------
+    SimulationBlowup
+        Non-finite positions or velocities, ``delta_z > MAX_DELTA_Z``, or an
+        integrator's own instability guard. Frames saved before stay saved.
+    """
+    mesh = disk_mesh(config.n_rings) if mesh is None else mesh
+    model = SheetModel(mesh, params, epsilon=config.epsilon)
+    opts = dict(integrator_options or {})
+    if config.tol is not None:
+        opts.setdefault("rtol", config.tol)
+        opts.setdefault("atol", config.tol)
+    integ = make_integrator(config.integrator, **opts)
+    y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)
+
+    t, dt = 0.0, config.dt
+    n_saves = 0
+    wall0 = time.perf_counter()
+
+    def save(t_, y_):
+        nonlocal n_saves
+        obs = observables(y_, mesh)
+        if writer is not None:
+            writer.save(t_, y_, obs)
+        n_saves += 1
+        return obs
+
+    last_obs = save(t, y)
+    n_save_total = max(1, math.ceil(config.t_end / config.save_every - 1e-9))
+    reported = 0.0
+    for k in range(1, n_save_total + 1):
+        t_save = min(k * config.save_every, config.t_end)
+        while t < t_save - 1e-12 * max(1.0, t_save):
+            dt_try = min(dt, t_save - t)
+            try:
+                y_new, t_new, dt_next = integ.advance(model.rhs, t, y, dt_try)
+            except (FloatingPointError, ZeroDivisionError) as exc:
+                raise SimulationBlowup(f"arithmetic failure ({exc})", t,
+                                       _safe_dt(model, y, dt_try)) from None
+            except RuntimeError as exc:
+                if hasattr(exc, "safe_dt"):  # an integrator's instability guard
+                    raise SimulationBlowup(getattr(exc, "cause", str(exc)), t,
+                                           exc.safe_dt) from None
+                raise
+            if not np.isfinite(y_new).all():
+                raise SimulationBlowup("non-finite node positions (step too large for the "
+                                       "elastic stiffness, or an inverted triangle)", t,
+                                       _safe_dt(model, y, dt_try))
+            dz = np.ptp(y_new[:, 2])
+            if dz > MAX_DELTA_Z:
+                raise SimulationBlowup(f"delta_z = {dz:.3g} a exceeds {MAX_DELTA_Z:g} a", t,
+                                       _safe_dt(model, y, dt_try))
+            # a step cut short to land on a save time must not shrink the next one
+            if dt_try < dt and not integ.adaptive:
+                dt_next = dt
+            y, t, dt = y_new, t_new, dt_next
+            if progress is not None and t - reported >= 0.01 * config.save_every:
+                progress(t - reported)
+                reported = t
+        last_obs = save(t, y)
+    if progress is not None and t > reported:
+        progress(t - reported)
+    return RunResult(t_end=t, points=y, n_saves=n_saves, wall_s=time.perf_counter() - wall0,
+                     integrator=integ.summary(), epsilon=model.epsilon,
+                     final_observables=last_obs)
