@@ -1,0 +1,96 @@
+"""`sheetlab simulate`: bad input, blow-up handling, and the HDF5 file it writes."""
+
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from sheetlab.cli import main
+from sheetlab.trajectory_file import read_trajectory
+from sim.observables import OBSERVABLES
+
+FAST = ["--n-rings", "3", "--t-end", "0.2", "--dt", "2e-3", "--save-every", "0.1", "--quiet"]
+
+
+@pytest.mark.parametrize("bad, word", [
+    (["--ev", "0"], "ev"), (["--ev", "-1"], "ev"), (["--ev", "5", "--ca", "0"], "ca"),
+    (["--ev", "5", "--dt", "-1e-3"], "dt"), (["--ev", "5", "--n-rings", "1"], "n_rings"),
+    (["--ev", "nan"], "ev"), (["--ev", "inf"], "ev"), (["--ev", "5", "--t-end", "nan"], "t_end"),
+    (["--ca", "0.01"], "--ev"),
+])
+def test_bad_numbers_one_line_exit_2_no_file(tmp_path, capsys, bad, word):
+    out = tmp_path / "run.h5"
+    code = main(["simulate", *FAST, *bad, "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and word in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_output_path(tmp_path, capsys):
+    out = tmp_path / "no_such_dir" / "run.h5"
+    assert main(["simulate", "--ev", "5", *FAST, "--out", str(out)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert not out.parent.exists()
+
+
+def test_existing_output_needs_overwrite(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    out.write_text("keep me")
+    assert main(["simulate", "--ev", "5", *FAST, "--out", str(out)]) == 2
+    assert out.read_text() == "keep me"
+
+
+def test_config_unknown_key_is_an_error(tmp_path, capsys):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text("[sheet]\nev = 5\n[run]\nn_rings = 3\ntimestep = 1e-3\n")
+    assert main(["simulate", "--config", str(cfg), "--out", str(tmp_path / "r.h5")]) == 2
+    assert "timestep" in capsys.readouterr().err
+
+
+def test_subprocess_bad_input_has_no_traceback(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "sheetlab", "simulate", "--ev", "-2",
+                        "--out", str(tmp_path / "x.h5")], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_file_layout_and_parameters_recorded(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    cfg = tmp_path / "run.toml"
+    cfg.write_text("[sheet]\nev = 5.0\nca = 0.02\n[run]\nperturbation = 'random'\n"
+                   "amplitude = 1e-3\nseed = 11\n")
+    assert main(["simulate", "--config", str(cfg), *FAST, "--out", str(out)]) == 0
+    assert "frames" in capsys.readouterr().out
+    d = read_trajectory(out)
+    a = d["attrs"]
+    assert a["status"] == "complete" and a["ev"] == 5.0 and a["ca"] == 0.02
+    assert a["seed"] == 11 and a["perturbation"] == "random" and a["n_rings"] == 3
+    assert a["epsilon"] > 0 and a["integrator"] == "euler" and a["integrator_n_rhs"] == 100
+    np.testing.assert_allclose(d["t"], [0, 0.1, 0.2], atol=1e-12)
+    assert d["points"].shape == (3, d["points0"].shape[0], 3)
+    assert set(d["observables"]) == set(OBSERVABLES)
+    # the seed reproduces the random initial shape
+    from sim.initial import initial_shape
+    from sim.mesh import disk_mesh
+    np.testing.assert_array_equal(d["points"][0],
+                                  initial_shape(disk_mesh(3), "random", 1e-3, rng=11))
+
+
+def test_blowup_detected_named_and_file_valid(tmp_path, capsys):
+    """Forward Euler far above its stability limit: stop, name the cause, keep the file."""
+    out = tmp_path / "run.h5"
+    code = main(["simulate", "--ev", "5", "--ca", "0.001", "--n-rings", "4", "--t-end", "5",
+                 "--dt", "0.05", "--save-every", "0.05", "--perturbation", "random",
+                 "--amplitude", "1e-3", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "blew up" in err and "--dt" in err
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "blew-up"
+        n = int(f.attrs["n_saved"])
+        assert f.attrs["safe_dt"] < 0.05
+        pts = f["trajectory/points"][:n]
+        assert np.isfinite(pts).all() and np.ptp(pts[-1][:, 2]) <= 10
