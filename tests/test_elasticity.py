@@ -320,9 +320,11 @@ def test_disk_cylinder_calibration_is_isotropic_and_small_kappa_limit():
 def test_disk_sphere_saddle_cylinder_consistency():
     """Isotropic quadratic energy E = A [c1 (2H)^2 + c2 K_G]:
     E(sphere) + E(saddle) = 4 E(cylinder) for z = kappa (x^2 + y^2)/2,
-    kappa (x^2 - y^2)/2 and kappa y^2/2, up to O(kappa^2) corrections."""
+    kappa (x^2 - y^2)/2 and kappa y^2/2, up to O(kappa^2) corrections (measured
+    -2.6e-5 at kappa = 0.01, -1.0e-4 at 0.02); the two saddle orientations
+    kappa (x^2 - y^2)/2 and kappa x y have equal energies."""
     mesh = disk_mesh(12)
-    kappa = 0.02
+    kappa = 0.01
     x, y = mesh.points[:, 0], mesh.points[:, 1]
 
     def e(z):
@@ -331,7 +333,8 @@ def test_disk_sphere_saddle_cylinder_consistency():
     e_sph = e(kappa * (x ** 2 + y ** 2) / 2)
     e_sad = e(kappa * (x ** 2 - y ** 2) / 2)
     e_cyl = e(kappa * y ** 2 / 2)
-    assert e_sph + e_sad == pytest.approx(4 * e_cyl, rel=1e-3)
+    assert e_sph + e_sad == pytest.approx(4 * e_cyl, rel=1e-4)
+    assert e(kappa * x * y) == pytest.approx(e_sad, rel=1e-8)
 
 
 # --------------------------------------------------------------------------- API
