@@ -143,6 +143,17 @@ def test_reference_shape_is_stress_free(mesh_name):
     assert el.area_ratio(p, mesh) == pytest.approx(1.0, abs=1e-14)
 
 
+def test_in_plane_shapes_get_exactly_in_plane_forces():
+    """A flat sheet (z = 0), however stretched in-plane, gets no z force at all,
+    so a flat disk can stay flat to round-off."""
+    mesh = disk_mesh(6)
+    p = deformed(mesh, np.random.default_rng(4))
+    p[:, 2] = 0.0
+    f = el.elastic_forces(p, mesh, SheetParams(ev=1.0, ca=0.01))
+    assert np.abs(f[:, :2]).max() > 1.0
+    np.testing.assert_array_equal(f[:, 2], 0.0)
+
+
 @pytest.mark.parametrize("mesh_name", sorted(MESHES))
 def test_zero_net_force_and_torque(mesh_name):
     """Translation and rotation invariance imply sum F = 0 and sum X x F = 0."""
