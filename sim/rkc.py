@@ -31,9 +31,9 @@ Spectral radius. Nonlinear power iteration on the right-hand side
 (:func:`sim.stability.estimate_spectral_radius`), warm-started from the last
 eigenvector, refreshed every ``rho_every`` accepted steps and after a
 rejection, multiplied by ``rho_safety``. Every accepted step also checks the
-local stiffness ``|f_{n+1} - f_n| / |y_{n+1} - y_n|`` and raises the estimate
-if that exceeds it, so a stiffening problem (a smaller epsilon, a folded
-sheet) is followed.
+local stiffness ``|f_{n+1} - f_n| / |y_{n+1} - y_n|`` and, if ``dt`` times it
+exceeds ``beta(s)``, refreshes the estimate at the next step, so a stiffening
+problem (a smaller epsilon, a folded sheet) is followed.
 
 Guard. Non-finite stages count as a rejection (the step is cut by 10); ten
 rejections in a row, or a step below ``1e-12``, raise
@@ -373,12 +373,13 @@ class RKC:
         self.dt_min = min(self.dt_min, h)
         self.dt_max = max(self.dt_max, h)
         self.dt_last = h
-        # local stiffness seen by the step: follow a stiffening problem
+        # local stiffness seen by the step: if it exceeds what the stages cover,
+        # re-estimate rho at the next step (|df|/|dy| alone is polluted by df/dt)
         dyn = float(np.linalg.norm(y_new - y))
         if dyn > 0:
             lam = float(np.linalg.norm(self._f1 - self._f0)) / dyn
             if h * lam > self._betas[s]:
-                self._rho = max(self._rho, self.rho_safety * lam)
+                self._rho_age = self.rho_every
         # next step
         if self.adaptive:
             fac = 10.0
