@@ -96,7 +96,8 @@ def _safe_dt(model: SheetModel, y: np.ndarray, dt: float) -> float:
 
 def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | None = None,
                    mesh: Mesh | None = None, progress: Callable[[float], None] | None = None,
-                   integrator_options: dict | None = None) -> RunResult:
+                   integrator_options: dict | None = None, y0: np.ndarray | None = None,
+                   t0: float = 0.0) -> RunResult:
     """Integrate the sheet from its initial shape to ``config.t_end``.
 
     Parameters
@@ -115,6 +116,10 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
     integrator_options : dict, optional
         Extra keyword options for the integrator (``rtol``... ); ``config.tol``
         is passed as ``rtol = atol = tol`` to adaptive integrators.
+    y0 : (N, 3) array, optional
+        Start from this configuration instead of ``config``'s perturbation
+        (continuations, period maps); ``t0`` is its time and the run ends at
+        ``t0 + config.t_end``.
 
     Raises
     ------
@@ -129,9 +134,14 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         opts.setdefault("rtol", config.tol)
         opts.setdefault("atol", config.tol)
     integ = make_integrator(config.integrator, **opts)
-    y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)
+    if y0 is None:
+        y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)
+    else:
+        y = np.array(y0, dtype=np.float64, copy=True)
+        if y.shape != mesh.points.shape or not np.isfinite(y).all():
+            raise ValueError(f"y0 must be a finite {mesh.points.shape} array")
 
-    t, dt = 0.0, config.dt
+    t, dt = float(t0), config.dt
     n_saves = 0
     wall0 = time.perf_counter()
 
@@ -145,9 +155,9 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
 
     last_obs = save(t, y)
     n_save_total = max(1, math.ceil(config.t_end / config.save_every - 1e-9))
-    reported = 0.0
+    reported = t
     for k in range(1, n_save_total + 1):
-        t_save = min(k * config.save_every, config.t_end)
+        t_save = t0 + min(k * config.save_every, config.t_end)
         while t < t_save - 1e-12 * max(1.0, t_save):
             dt_try = min(dt, t_save - t)
             try:

@@ -24,6 +24,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "command-line options override it")
     p.add_argument("--ev", type=float, help="elasto-viscous number eta*gamma_dot*a^3/K_B")
     p.add_argument("--ca", type=float, help="capillary number eta*gamma_dot*a/G (default 0.01)")
+    p.add_argument("--kb-ratio", type=float, help="dihedral constant over bending stiffness "
+                   "k_b/K_B (default 1.09, the paper's; 0.948 is this ring mesh's own "
+                   "cylinder calibration, docs/validation.md)")
     p.add_argument("--n-rings", type=int, help="disk mesh rings (12 = paper: 625 nodes)")
     p.add_argument("--t-end", type=float, help="final time, strain units (default 50)")
     p.add_argument("--dt", type=float, help="time step, strain units (default 6e-5)")
@@ -41,7 +44,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-_SHEET = ("ev", "ca")
+_SHEET = ("ev", "ca", "kb_ratio")
 _RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
         "save_every", "epsilon")
 
