@@ -1,0 +1,169 @@
+"""Private numba kernels for regularized Stokeslets (Cortez, Fauci & Medovikov 2005).
+
+Free space, viscosity 1, the ``1/(8 pi)`` included::
+
+    u(x_t) = sum_s [(r**2 + 2 eps**2) f_s + (f_s . r) r] / (8 pi (r**2 + eps**2)**1.5),
+    r = x_t - x_s.
+
+All kernels take *struct-of-arrays* inputs (separate contiguous 1-D ``x, y, z``
+and ``fx, fy, fz`` arrays) so that the inner loop over sources is a unit-stride
+reduction that LLVM vectorizes, and write into a preallocated ``(T, 3)`` output
+(written once per target, outside the inner loop). The ``s == t`` term is
+included: it is finite (``f / (4 pi eps)``).
+
+Validation lives in :mod:`sim.hydro`; these functions trust their inputs.
+
+Kernels
+-------
+- ``stokeslet_serial`` / ``stokeslet_parallel``: float64 throughout
+  (``parallel=True``, ``prange`` over targets).
+- ``stokeslet_f32_serial`` / ``stokeslet_f32_parallel``: positions, forces and
+  the per-pair arithmetic in float32; per target, the sources are summed in
+  float32 over blocks of ``F32_BLOCK`` and the block sums added in float64.
+  (Widening every term to float64 inside the loop halves the SIMD width and
+  measured only 1.4x faster than float64, against 2-3x for this blocking.)
+- ``mobility_fill``: the dense ``(3N, 3N)`` node-major mobility matrix.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["stokeslet_serial", "stokeslet_parallel", "stokeslet_f32_serial",
+           "stokeslet_f32_parallel", "mobility_fill", "F32_BLOCK"]
+
+_C = 1.0 / (8.0 * math.pi)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+def _one_target(xt, yt, zt, sx, sy, sz, fx, fy, fz, eps2):
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for j in range(sx.shape[0]):
+        dx = xt - sx[j]
+        dy = yt - sy[j]
+        dz = zt - sz[j]
+        d2 = dx * dx + dy * dy + dz * dz + eps2
+        inv = 1.0 / d2
+        h3 = inv * np.sqrt(inv)
+        a = (d2 + eps2) * h3
+        b = (fx[j] * dx + fy[j] * dy + fz[j] * dz) * h3
+        ax += a * fx[j] + b * dx
+        ay += a * fy[j] + b * dy
+        az += a * fz[j] + b * dz
+    return ax, ay, az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stokeslet_serial(tx, ty, tz, sx, sy, sz, fx, fy, fz, eps2, out):
+    """Velocities at targets ``(tx, ty, tz)`` into ``out`` ``(T, 3)``; one thread."""
+    for i in range(tx.shape[0]):
+        ax, ay, az = _one_target(tx[i], ty[i], tz[i], sx, sy, sz, fx, fy, fz, eps2)
+        out[i, 0] = _C * ax
+        out[i, 1] = _C * ay
+        out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
+def stokeslet_parallel(tx, ty, tz, sx, sy, sz, fx, fy, fz, eps2, out):
+    """As :func:`stokeslet_serial`, targets split over numba threads."""
+    for i in prange(tx.shape[0]):
+        ax, ay, az = _one_target(tx[i], ty[i], tz[i], sx, sy, sz, fx, fy, fz, eps2)
+        out[i, 0] = _C * ax
+        out[i, 1] = _C * ay
+        out[i, 2] = _C * az
+
+
+#: Float32 partial sums cover at most this many sources before being added in float64.
+F32_BLOCK = 512
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _block_f32(xt, yt, zt, sx, sy, sz, fx, fy, fz, eps2, j0, j1):
+    # every operand is float32 (eps2 and the constants included) so the loop
+    # runs at float32 SIMD width; the vectorized reduction keeps one partial
+    # sum per lane, so each float32 partial sum holds only a few dozen terms
+    one = np.float32(1.0)
+    bx = np.float32(0.0)
+    by = np.float32(0.0)
+    bz = np.float32(0.0)
+    # unsigned offsets: no negative-index wraparound check, so LLVM vectorizes
+    for k in range(np.uint64(j1 - j0)):
+        j = np.uint64(j0) + k
+        dx = xt - sx[j]
+        dy = yt - sy[j]
+        dz = zt - sz[j]
+        d2 = dx * dx + dy * dy + dz * dz + eps2
+        inv = one / d2
+        h3 = inv * np.sqrt(inv)
+        a = (d2 + eps2) * h3
+        b = (fx[j] * dx + fy[j] * dy + fz[j] * dz) * h3
+        bx += a * fx[j] + b * dx
+        by += a * fy[j] + b * dy
+        bz += a * fz[j] + b * dz
+    return bx, by, bz
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _one_target_f32(xt, yt, zt, sx, sy, sz, fx, fy, fz, eps2):
+    n = sx.shape[0]
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for j0 in range(0, n, F32_BLOCK):
+        j1 = min(j0 + F32_BLOCK, n)
+        bx, by, bz = _block_f32(xt, yt, zt, sx, sy, sz, fx, fy, fz, eps2, j0, j1)
+        ax += np.float64(bx)
+        ay += np.float64(by)
+        az += np.float64(bz)
+    return ax, ay, az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stokeslet_f32_serial(tx, ty, tz, sx, sy, sz, fx, fy, fz, eps2, out):
+    """Float32 inputs (``eps2`` a ``np.float32``), float64 sums, float64 ``out``."""
+    for i in range(tx.shape[0]):
+        ax, ay, az = _one_target_f32(tx[i], ty[i], tz[i], sx, sy, sz, fx, fy, fz, eps2)
+        out[i, 0] = _C * ax
+        out[i, 1] = _C * ay
+        out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
+def stokeslet_f32_parallel(tx, ty, tz, sx, sy, sz, fx, fy, fz, eps2, out):
+    """As :func:`stokeslet_f32_serial`, targets split over numba threads."""
+    for i in prange(tx.shape[0]):
+        ax, ay, az = _one_target_f32(tx[i], ty[i], tz[i], sx, sy, sz, fx, fy, fz, eps2)
+        out[i, 0] = _C * ax
+        out[i, 1] = _C * ay
+        out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
+def mobility_fill(x, y, z, eps2, out):
+    """Dense mobility into ``out`` ``(3N, 3N)``: ``out[3i+k, 3j+l] = G_kl(x_i - x_j)``."""
+    n = x.shape[0]
+    for i in prange(n):
+        for j in range(n):
+            dx = x[i] - x[j]
+            dy = y[i] - y[j]
+            dz = z[i] - z[j]
+            d2 = dx * dx + dy * dy + dz * dz + eps2
+            inv = 1.0 / d2
+            h3 = _C * inv * np.sqrt(inv)
+            a = (d2 + eps2) * h3
+            r0 = 3 * i
+            c0 = 3 * j
+            out[r0, c0] = a + dx * dx * h3
+            out[r0, c0 + 1] = dx * dy * h3
+            out[r0, c0 + 2] = dx * dz * h3
+            out[r0 + 1, c0] = dy * dx * h3
+            out[r0 + 1, c0 + 1] = a + dy * dy * h3
+            out[r0 + 1, c0 + 2] = dy * dz * h3
+            out[r0 + 2, c0] = dz * dx * h3
+            out[r0 + 2, c0 + 1] = dz * dy * h3
+            out[r0 + 2, c0 + 2] = a + dz * dz * h3

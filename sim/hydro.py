@@ -1,0 +1,398 @@
+"""Regularized Stokeslets: node velocities from node forces, free space, viscosity 1.
+
+The Cortez--Fauci--Medovikov (2005) blob ``phi = 15 eps**4 / (8 pi (r**2 + eps**2)**3.5)``
+gives the regularized Stokeslet (the ``1/(8 pi)`` included, ``eta = 1``)::
+
+    u_i = sum_j [(r**2 + 2 eps**2) f_j + (f_j . r) r] / (8 pi (r**2 + eps**2)**1.5),
+    r = x_i - x_j,
+
+the ``j = i`` term included (it is finite, ``f_i / (4 pi eps)``). Units are the
+simulator's: lengths in *a*, forces in ``eta gamma_dot a**2``, velocities in
+``gamma_dot a``.
+
+Public functions validate their inputs and call the numba kernels of
+:mod:`sim._hydro_kernels`; ``_stokeslet_velocity_reference`` and
+``_mobility_matrix_reference`` are plain-NumPy versions used by the tests.
+
+Serial or parallel
+------------------
+:func:`stokeslet_velocity` runs the ``prange`` kernel when numba has more than
+one thread (``numba.get_num_threads()``) and the pair count ``T * N`` is at
+least :data:`PARALLEL_MIN_PAIRS` (8192, about 90 nodes); below that the
+thread start-up costs more than it saves. Measured on the 2-core development
+machine (shared, so noisy): serial and parallel break even near N = 64
+(15 us each), at N = 128 parallel takes 25 us against 35 us serial, and at the
+paper's N = 625 0.30 ms against 0.59 ms (docs/performance.md, "Stokeslet
+kernel"). ``parallel=True/False`` forces the choice.
+
+Precision
+---------
+``precision="float64"`` (default) is float64 throughout. ``precision="float32"``
+rounds positions and forces to float32, does the pair arithmetic in float32,
+sums blocks of at most 512 sources in float32 and the block sums in float64;
+it is 2--3x faster and its relative error against float64 is a few 1e-7
+(measured in docs/performance.md). Use it only where that error is acceptable
+(e.g. explicit time stepping whose own error is far larger).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import scipy.linalg
+
+from . import _hydro_kernels as _k
+from .mesh import Mesh
+
+__all__ = ["stokeslet_velocity", "stokeslet_velocity_at", "mobility_matrix", "default_epsilon",
+           "rigid_disk_drag", "StokesletEvaluator", "EPSILON_OVER_H", "PARALLEL_MIN_PAIRS",
+           "DISK_DRAG_BROADSIDE", "DISK_DRAG_EDGEWISE"]
+
+#: Default regularization as a multiple of the mesh spacing ``mesh.spacing``;
+#: chosen from the rigid-disk drag table in docs/validation.md.
+EPSILON_OVER_H = 0.4
+
+#: Smallest ``targets * sources`` for which the parallel kernel is used.
+PARALLEL_MIN_PAIRS = 8192
+
+#: Exact Stokes drag on a rigid disk of radius 1 at unit speed, eta = 1.
+DISK_DRAG_BROADSIDE = 16.0
+DISK_DRAG_EDGEWISE = 32.0 / 3.0
+
+_PRECISIONS = ("float64", "float32")
+
+
+# ----------------------------------------------------------------------------- validation
+
+def _as_points(name: str, a, n: int | None = None) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise ValueError(f"{name} must have {n} rows, got {arr.shape[0]}")
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} must have at least one row")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains non-finite values")
+    return arr
+
+
+def _as_epsilon(epsilon) -> float:
+    try:
+        eps = float(epsilon)
+    except (TypeError, ValueError):
+        raise ValueError(f"epsilon must be a number, got {epsilon!r}") from None
+    if not math.isfinite(eps) or eps <= 0:
+        raise ValueError(f"epsilon must be finite and > 0, got {epsilon!r}")
+    return eps
+
+
+def _check_precision(precision: str) -> str:
+    if precision not in _PRECISIONS:
+        raise ValueError(f"precision must be one of {_PRECISIONS}, got {precision!r}")
+    return precision
+
+
+def _check_out(out, n: int) -> np.ndarray:
+    if out is None:
+        return np.empty((n, 3))
+    if not isinstance(out, np.ndarray) or out.dtype != np.float64 or out.shape != (n, 3):
+        raise ValueError(f"out must be a float64 array of shape ({n}, 3)")
+    if not out.flags.writeable:
+        raise ValueError("out must be writeable")
+    return out
+
+
+def _use_parallel(parallel: bool | None, n_targets: int, n_sources: int) -> bool:
+    if parallel is not None:
+        return bool(parallel)
+    return numba.get_num_threads() > 1 and n_targets * n_sources >= PARALLEL_MIN_PAIRS
+
+
+def _kernel(precision: str, parallel: bool):
+    if precision == "float32":
+        return _k.stokeslet_f32_parallel if parallel else _k.stokeslet_f32_serial
+    return _k.stokeslet_parallel if parallel else _k.stokeslet_serial
+
+
+def _run(tgt_soa: np.ndarray, src_soa: np.ndarray, f_soa: np.ndarray, eps: float,
+         precision: str, parallel: bool, out: np.ndarray) -> None:
+    """Kernel call on (3, T), (3, N), (3, N) C-contiguous arrays of the right dtype."""
+    eps2 = np.float32(eps * eps) if precision == "float32" else eps * eps
+    _kernel(precision, parallel)(tgt_soa[0], tgt_soa[1], tgt_soa[2], src_soa[0], src_soa[1],
+                                 src_soa[2], f_soa[0], f_soa[1], f_soa[2], eps2, out)
+
+
+def _soa(a: np.ndarray, precision: str) -> np.ndarray:
+    return np.ascontiguousarray(a.T, dtype=np.float32 if precision == "float32" else np.float64)
+
+
+# ----------------------------------------------------------------------------- public API
+
+def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None = None,
+                       precision: str = "float64", parallel: bool | None = None) -> np.ndarray:
+    """Velocities at the nodes induced by regularized Stokeslets at the same nodes.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like of float
+        Node positions (units of *a*).
+    forces : (N, 3) array_like of float
+        Point forces the nodes exert on the fluid (units of ``eta gamma_dot a**2``).
+    epsilon : float
+        Regularization length, > 0 (units of *a*).
+    out : (N, 3) float64 ndarray, optional
+        Where to write the result; allocated if omitted.
+    precision : {"float64", "float32"}
+        Kernel arithmetic (see the module docstring); the result is float64.
+    parallel : bool, optional
+        Force the parallel (True) or serial (False) kernel; by default chosen
+        from ``numba.get_num_threads()`` and ``N**2`` (module docstring).
+
+    Returns
+    -------
+    (N, 3) float64 ndarray
+        ``u_i`` (units of ``gamma_dot a``), equal to ``mobility_matrix(points, eps) @ forces.ravel()``.
+    """
+    p = _as_points("points", points)
+    f = _as_points("forces", forces, p.shape[0])
+    eps = _as_epsilon(epsilon)
+    _check_precision(precision)
+    n = p.shape[0]
+    out = _check_out(out, n)
+    ps = _soa(p, precision)
+    _run(ps, ps, _soa(f, precision), eps, precision, _use_parallel(parallel, n, n), out)
+    return out
+
+
+def stokeslet_velocity_at(targets, sources, forces, epsilon: float, *,
+                          out: np.ndarray | None = None, precision: str = "float64",
+                          parallel: bool | None = None) -> np.ndarray:
+    """Velocities at arbitrary targets induced by regularized Stokeslets at sources.
+
+    Parameters
+    ----------
+    targets : (T, 3) array_like of float
+        Where the velocity is wanted (units of *a*).
+    sources : (N, 3) array_like of float
+        Stokeslet positions.
+    forces : (N, 3) array_like of float
+        Force of each Stokeslet on the fluid.
+    epsilon : float
+        Regularization length, > 0.
+    out, precision, parallel
+        As in :func:`stokeslet_velocity`; ``out`` has shape ``(T, 3)``.
+
+    Returns
+    -------
+    (T, 3) float64 ndarray
+    """
+    t = _as_points("targets", targets)
+    s = _as_points("sources", sources)
+    f = _as_points("forces", forces, s.shape[0])
+    eps = _as_epsilon(epsilon)
+    _check_precision(precision)
+    out = _check_out(out, t.shape[0])
+    _run(_soa(t, precision), _soa(s, precision), _soa(f, precision), eps, precision,
+         _use_parallel(parallel, t.shape[0], s.shape[0]), out)
+    return out
+
+
+class StokesletEvaluator:
+    """Allocation-free repeated :func:`stokeslet_velocity` for a fixed node count.
+
+    Holds the struct-of-arrays work buffers, so a time stepper calling it every
+    right-hand-side evaluation allocates nothing. Inputs are not re-validated
+    beyond their shape (the caller owns them); use the function for one-off calls.
+
+    Parameters
+    ----------
+    n_nodes : int
+        N, the number of nodes.
+    epsilon : float
+        Regularization length, > 0.
+    precision : {"float64", "float32"}
+    parallel : bool, optional
+        As in :func:`stokeslet_velocity` (decided once, at construction).
+    """
+
+    def __init__(self, n_nodes: int, epsilon: float, *, precision: str = "float64",
+                 parallel: bool | None = None):
+        n = int(n_nodes)
+        if n < 1:
+            raise ValueError(f"n_nodes must be >= 1, got {n_nodes}")
+        self.n_nodes = n
+        self.epsilon = _as_epsilon(epsilon)
+        self.precision = _check_precision(precision)
+        self.parallel = _use_parallel(parallel, n, n)
+        dt = np.float32 if precision == "float32" else np.float64
+        self._p = np.empty((3, n), dtype=dt)
+        self._f = np.empty((3, n), dtype=dt)
+
+    def __call__(self, points: np.ndarray, forces: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write the node velocities for ``points``, ``forces`` (N, 3) into ``out`` (N, 3)."""
+        n = self.n_nodes
+        if points.shape != (n, 3) or forces.shape != (n, 3) or out.shape != (n, 3):
+            raise ValueError(f"points, forces and out must have shape ({n}, 3)")
+        np.copyto(self._p, points.T, casting="same_kind")
+        np.copyto(self._f, forces.T, casting="same_kind")
+        _run(self._p, self._p, self._f, self.epsilon, self.precision, self.parallel, out)
+        return out
+
+
+def mobility_matrix(points, epsilon: float) -> np.ndarray:
+    """Dense regularized-Stokeslet mobility, node-major.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like of float
+        Node positions (units of *a*).
+    epsilon : float
+        Regularization length, > 0.
+
+    Returns
+    -------
+    (3N, 3N) float64 ndarray
+        ``M[3i+k, 3j+l] = [(r**2 + 2 eps**2) delta_kl + r_k r_l] / (8 pi (r**2 + eps**2)**1.5)``
+        with ``r = x_i - x_j``, so that ``u.ravel() = M @ f.ravel()``. Symmetric,
+        and positive definite for distinct points.
+    """
+    p = _as_points("points", points)
+    eps = _as_epsilon(epsilon)
+    n = p.shape[0]
+    out = np.empty((3 * n, 3 * n))
+    ps = _soa(p, "float64")
+    _k.mobility_fill(ps[0], ps[1], ps[2], eps * eps, out)
+    return out
+
+
+def default_epsilon(mesh: Mesh) -> float:
+    """The regularization the simulator uses: ``EPSILON_OVER_H * mesh.spacing`` = 0.4 h.
+
+    ``h = mesh.spacing`` is the mean edge length. The multiple 0.4 is chosen
+    from the rigid-disk drag table (docs/validation.md, "Hydrodynamics:
+    rigid-disk drag and the choice of epsilon"): at n_rings = 12 it gives the
+    broadside drag 16 within 0.3% and the edgewise drag 32/3 within 4.7%, both
+    errors falling monotonically with refinement at fixed epsilon/h (n_rings
+    4 to 20). epsilon = 0.5 h (a prototype's choice) leaves the edgewise error
+    at 6.4%, near the 7% bound; 0.3 h balances the two errors (2.0%, 2.4%) but
+    raises the mobility of the most oscillatory force pattern (the smallest
+    eigenvalue of M, which sets the stiffness of the elastic modes) by 1.8x over
+    0.4 h; at 0.35 h, where the broadside error changes sign, it does not shrink
+    monotonically.
+
+    Parameters
+    ----------
+    mesh : Mesh
+
+    Returns
+    -------
+    float
+        epsilon in units of *a*.
+    """
+    return float(EPSILON_OVER_H * mesh.spacing)
+
+
+def _direction(direction) -> np.ndarray:
+    if isinstance(direction, str):
+        named = {"broadside": (0.0, 0.0, 1.0), "edgewise": (1.0, 0.0, 0.0)}
+        if direction not in named:
+            raise ValueError(f"direction must be 'broadside', 'edgewise' or a 3-vector, "
+                             f"got {direction!r}")
+        return np.array(named[direction])
+    d = np.asarray(direction, dtype=np.float64)
+    if d.shape != (3,) or not np.all(np.isfinite(d)) or not np.any(d):
+        raise ValueError(f"direction must be a finite non-zero 3-vector, got {direction!r}")
+    return d / np.linalg.norm(d)
+
+
+def rigid_disk_forces(mesh: Mesh, epsilon: float, direction) -> np.ndarray:
+    """Node forces ``(N, 3)`` that translate the mesh rigidly at unit speed.
+
+    Solves ``M f = U`` (``U`` the same unit vector at every node) by Cholesky.
+    ``direction`` is ``"broadside"`` (+z, normal to the flat disk),
+    ``"edgewise"`` (+x) or a 3-vector (normalized here).
+    """
+    eps = _as_epsilon(epsilon)
+    u = _direction(direction)
+    m = mobility_matrix(mesh.points, eps)
+    rhs = np.tile(u, mesh.n_nodes)
+    f = scipy.linalg.solve(m, rhs, assume_a="pos", overwrite_a=True, check_finite=False)
+    return f.reshape(-1, 3)
+
+
+def rigid_disk_drag(mesh: Mesh, epsilon: float, direction) -> float:
+    """Total drag on the rigidly translating (flat) mesh at unit speed, eta = 1.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Usually ``disk_mesh(n_rings)`` (radius 1).
+    epsilon : float
+        Regularization length, > 0.
+    direction : {"broadside", "edgewise"} or (3,) array_like
+        Translation direction: broadside = +z (normal), edgewise = +x (in plane).
+
+    Returns
+    -------
+    float
+        ``|sum_j f_j|`` in units of ``eta a U``. Exact for the unit disk:
+        16 broadside (:data:`DISK_DRAG_BROADSIDE`), 32/3 edgewise
+        (:data:`DISK_DRAG_EDGEWISE`).
+    """
+    return float(np.linalg.norm(rigid_disk_forces(mesh, epsilon, direction).sum(axis=0)))
+
+
+def drag_error_table(n_rings_list=(4, 6, 8, 12, 16), eps_over_h_list=(0.25, 0.5, 0.75, 1.0)
+                     ) -> list[dict]:
+    """Relative errors of the rigid-disk drag over meshes and ``epsilon / h``.
+
+    Returns
+    -------
+    list of dict
+        One row per ``(n_rings, eps_over_h)`` with keys ``n_rings``, ``n_nodes``,
+        ``h``, ``eps_over_h``, ``epsilon``, ``broadside``, ``edgewise`` (the drags)
+        and ``err_broadside``, ``err_edgewise`` (signed, ``drag / exact - 1``).
+    """
+    from .mesh import disk_mesh
+
+    rows = []
+    for nr in n_rings_list:
+        mesh = disk_mesh(nr)
+        for c in eps_over_h_list:
+            eps = c * mesh.spacing
+            fb = rigid_disk_drag(mesh, eps, "broadside")
+            fe = rigid_disk_drag(mesh, eps, "edgewise")
+            rows.append(dict(n_rings=int(nr), n_nodes=mesh.n_nodes, h=mesh.spacing,
+                             eps_over_h=float(c), epsilon=eps, broadside=fb, edgewise=fe,
+                             err_broadside=fb / DISK_DRAG_BROADSIDE - 1.0,
+                             err_edgewise=fe / DISK_DRAG_EDGEWISE - 1.0))
+    return rows
+
+
+# ----------------------------------------------------------------------------- references
+
+def _stokeslet_velocity_reference(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray,
+                                  epsilon: float) -> np.ndarray:
+    """Plain-NumPy regularized Stokeslet sum ``(T, 3)`` (O(T N) memory; tests only)."""
+    r = targets[:, None, :] - sources[None, :, :]           # (T, N, 3)
+    r2 = np.einsum("tnk,tnk->tn", r, r)
+    e2 = epsilon * epsilon
+    d3 = (r2 + e2) ** 1.5
+    fr = np.einsum("tnk,nk->tn", r, forces)
+    u = ((r2 + 2 * e2) / d3)[:, :, None] * forces[None, :, :] + (fr / d3)[:, :, None] * r
+    return u.sum(axis=1) / (8 * np.pi)
+
+
+def _mobility_matrix_reference(points: np.ndarray, epsilon: float) -> np.ndarray:
+    """Plain-NumPy mobility ``(3N, 3N)``, node-major (tests only)."""
+    n = points.shape[0]
+    r = points[:, None, :] - points[None, :, :]             # (N, N, 3)
+    r2 = np.einsum("ijk,ijk->ij", r, r)
+    e2 = epsilon * epsilon
+    d3 = (r2 + e2) ** 1.5
+    g = ((r2 + 2 * e2) / d3)[:, :, None, None] * np.eye(3) + \
+        r[:, :, :, None] * r[:, :, None, :] / d3[:, :, None, None]   # (N, N, 3, 3)
+    return g.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) / (8 * np.pi)
