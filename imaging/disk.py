@@ -1,0 +1,127 @@
+"""Find the dark disk in a frame: centre and radius in px.
+
+The frame is subsampled (every ``step``-th pixel), thresholded with Otsu's
+method, closed morphologically (so the bright laser line crossing the disk
+does not cut it in two), and the largest dark connected region is taken; its
+filled outline gives the area (radius ``sqrt(A/pi)``) and the centroid.
+Frames without contrast (all black, all white) or without a round dark region
+of plausible size give ``Disk(ok=False, reason=...)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["Disk", "find_disk", "to_uint8"]
+
+
+@dataclass(frozen=True)
+class Disk:
+    """A disk found in a frame (or why not).
+
+    Attributes
+    ----------
+    ok : bool
+    reason : str
+    cx_px, cy_px : float
+        Centre (column, row), px, full-frame coordinates.
+    r_px : float
+        Equivalent radius ``sqrt(area/pi)``, px.
+    dark_level, bright_level : float
+        Mean grey levels (8-bit scale) of the disk and of the background.
+    """
+    ok: bool
+    reason: str = ""
+    cx_px: float = math.nan
+    cy_px: float = math.nan
+    r_px: float = math.nan
+    dark_level: float = math.nan
+    bright_level: float = math.nan
+
+
+def to_uint8(img: np.ndarray) -> np.ndarray:
+    """Scale a uint8/uint16/float(0..1) grey image to uint8 (view if already uint8)."""
+    if img.dtype == np.uint8:
+        return img
+    if img.dtype == np.uint16:
+        return (img >> 8).astype(np.uint8)
+    if img.dtype.kind == "f":
+        return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+    raise ValueError(f"unsupported image dtype {img.dtype}")
+
+
+def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
+              min_radius_px: float = 8.0, max_area_frac: float = 0.9,
+              min_roundness: float = 0.6, close_px: int = 16) -> Disk:
+    """Segment the dark disk.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (H, W)
+        Grey frame (uint8, uint16 or float in [0, 1]).
+    step : int
+        Subsampling step for the segmentation (px).
+    min_contrast : float
+        Minimum difference between background and disk means (8-bit grey
+        levels), else "no disk".
+    min_radius_px : float
+        Smallest accepted radius, px.
+    max_area_frac : float
+        Largest accepted dark area, as a fraction of the frame.
+    min_roundness : float
+        Smallest accepted ``4 pi A / P^2`` of the outline (1 for a circle).
+    close_px : int
+        Size (full-resolution px) of the morphological closing that bridges the
+        laser line across the disk.
+
+    Returns
+    -------
+    Disk
+    """
+    if frame.ndim != 2:
+        raise ValueError(f"frame must be 2-D, got shape {frame.shape}")
+    if step < 1:
+        raise ValueError(f"step must be >= 1, got {step}")
+    sub = np.ascontiguousarray(to_uint8(frame)[::step, ::step])
+    if sub.size < 16:
+        return Disk(False, "no disk: frame too small")
+    thr, dark = cv2.threshold(sub, 0, 255, cv2.THRESH_BINARY_INV | cv2.THRESH_OTSU)
+    n_dark = int(np.count_nonzero(dark))
+    if n_dark == 0 or n_dark == sub.size:
+        return Disk(False, "no disk: frame has no contrast")
+    dark_mean = cv2.mean(sub, mask=dark)[0]
+    bright_mean = cv2.mean(sub, mask=255 - dark)[0]
+    if bright_mean - dark_mean < min_contrast:
+        return Disk(False, f"no disk: contrast {bright_mean - dark_mean:.0f} below {min_contrast:.0f} grey levels")
+    ksz = max(3, int(round(close_px / step)) | 1)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ksz, ksz))
+    closed = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)
+    contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return Disk(False, "no disk: no dark region")
+    areas = [cv2.contourArea(c) for c in contours]
+    i = int(np.argmax(areas))
+    A = areas[i]
+    if A <= 0:
+        return Disk(False, "no disk: no dark region")
+    if A > max_area_frac * sub.size:
+        return Disk(False, "no disk: dark region fills the frame")
+    P = cv2.arcLength(contours[i], True)
+    roundness = 4 * math.pi * A / max(P * P, 1e-12)
+    r = math.sqrt(A / math.pi) * step
+    if r < min_radius_px:
+        return Disk(False, f"no disk: dark region too small (r = {r:.1f} px)")
+    if roundness < min_roundness:
+        return Disk(False, f"no disk: dark region not round (roundness {roundness:.2f})")
+    m = cv2.moments(contours[i])
+    # contour vertices are pixel centres of the subsampled grid (offset 0 -> full-res 0)
+    cx = m["m10"] / m["m00"] * step
+    cy = m["m01"] / m["m00"] * step
+    # the contour runs through the outermost dark pixel centres: add half a subsampled pixel
+    r = r + 0.5 * step
+    return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r),
+                dark_level=float(dark_mean), bright_level=float(bright_mean))

@@ -1,0 +1,320 @@
+"""Lazy frame sources behind one small protocol.
+
+A :class:`FrameSource` has ``len(src)``, ``src.get_frame(i) -> ndarray (H, W)``
+(grey: luminance of colour frames, or one chosen channel) and ``src.fps``
+(frames per second, or None if unknown). Frames are read one at a time, so a
+10^4-frame video never sits in memory. Sources are picklable (video files are
+reopened in the receiving process), so they can be sent to worker processes.
+
+* :class:`ArrayFrames` - a NumPy stack (tests, synthetic data);
+* :class:`VideoFrames` - any video OpenCV's FFmpeg backend reads (avi, mp4, ...);
+* :class:`ImageFolderFrames` - a folder of images (png, tif, bmp, jpg), 8 or 16 bit;
+* :class:`TiffStackFrames` - a multi-page TIFF, read page by page.
+
+:func:`open_frames` picks one from a path.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Iterator, Protocol, runtime_checkable
+
+import cv2
+import numpy as np
+
+__all__ = ["FrameSource", "ArrayFrames", "VideoFrames", "ImageFolderFrames",
+           "TiffStackFrames", "open_frames", "to_grey", "CHANNELS", "VIDEO_EXTENSIONS",
+           "IMAGE_EXTENSIONS"]
+
+CHANNELS = ("luminance", "red", "green", "blue")
+VIDEO_EXTENSIONS = (".avi", ".mp4", ".mov", ".mkv", ".m4v", ".wmv", ".mpg", ".mpeg", ".webm")
+IMAGE_EXTENSIONS = (".png", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg", ".pgm", ".ppm")
+TIFF_EXTENSIONS = (".tif", ".tiff")
+
+
+@runtime_checkable
+class FrameSource(Protocol):
+    """What the extractor reads: ``len``, ``get_frame(i)`` and ``fps``."""
+
+    fps: float | None
+
+    def __len__(self) -> int: ...
+
+    def get_frame(self, i: int) -> np.ndarray: ...
+
+
+def to_grey(img: np.ndarray, channel: str = "luminance") -> np.ndarray:
+    """Grey image from a grey or BGR(A) OpenCV image.
+
+    Parameters
+    ----------
+    img : ndarray, shape (H, W) or (H, W, C)
+        As OpenCV returns it (colour channels in B, G, R order).
+    channel : {"luminance", "red", "green", "blue"}
+        Luminance (ITU-R 601 weights, dtype kept) or one channel (e.g. the
+        laser's colour).
+
+    Returns
+    -------
+    ndarray, shape (H, W)
+    """
+    if channel not in CHANNELS:
+        raise ValueError(f"channel must be one of {CHANNELS}, got {channel!r}")
+    if img.ndim == 2:
+        return img
+    if img.ndim != 3 or img.shape[2] not in (1, 3, 4):
+        raise ValueError(f"unsupported image shape {img.shape}")
+    if img.shape[2] == 1:
+        return img[:, :, 0]
+    if channel == "luminance":
+        return cv2.cvtColor(img[:, :, :3], cv2.COLOR_BGR2GRAY)
+    return np.ascontiguousarray(img[:, :, {"blue": 0, "green": 1, "red": 2}[channel]])
+
+
+class _Base:
+    fps: float | None = None
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for i in range(len(self)):
+            yield self.get_frame(i)
+
+    def _check(self, i: int) -> int:
+        n = len(self)
+        i = int(i)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"frame {i} out of range (0..{n - 1})")
+        return i
+
+
+class ArrayFrames(_Base):
+    """Frames from an array of shape (n, H, W) or (n, H, W, C) (BGR order)."""
+
+    def __init__(self, stack, fps: float | None = None, channel: str = "luminance"):
+        a = np.asarray(stack)
+        if a.ndim not in (3, 4) or a.shape[0] == 0:
+            raise ValueError(f"stack must have shape (n, H, W[, C]) with n > 0, got {a.shape}")
+        self._a = a
+        self.fps = _check_fps(fps)
+        self.channel = channel
+        to_grey(a[0], channel)
+
+    def __len__(self) -> int:
+        return self._a.shape[0]
+
+    def get_frame(self, i: int) -> np.ndarray:
+        return to_grey(self._a[self._check(i)], self.channel)
+
+
+def _check_fps(fps):
+    if fps is None:
+        return None
+    f = float(fps)
+    if not (f > 0 and np.isfinite(f)):
+        raise ValueError(f"fps must be positive, got {fps}")
+    return f
+
+
+class VideoFrames(_Base):
+    """Frames of a video file, decoded lazily by OpenCV.
+
+    Sequential ``get_frame`` calls read the next frame; other calls seek. The
+    frame count is checked by opening the file; ``fps`` comes from the file
+    unless given.
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: float | None = None,
+                 channel: str = "luminance"):
+        self.path = os.fspath(path)
+        if not os.path.isfile(self.path):
+            raise ValueError(f"no such video file: {self.path}")
+        if channel not in CHANNELS:
+            raise ValueError(f"channel must be one of {CHANNELS}, got {channel!r}")
+        self.channel = channel
+        self._cap = None
+        self._next = 0
+        cap = self._open()
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        ok, first = cap.read()
+        if not ok or first is None:
+            cap.release()
+            self._cap = None
+            raise ValueError(f"cannot decode a frame of {self.path}")
+        self._next = 1
+        self._first = first
+        if n <= 0:  # count unknown: count by decoding (once)
+            n = 1
+            while cap.grab():
+                n += 1
+            cap.set(cv2.CAP_PROP_POS_FRAMES, 1)
+        self._n = n
+        file_fps = cap.get(cv2.CAP_PROP_FPS)
+        self.fps = _check_fps(fps) if fps is not None else (float(file_fps) if file_fps and file_fps > 0 else None)
+
+    def _open(self):
+        if self._cap is None:
+            cap = cv2.VideoCapture(self.path)
+            if not cap.isOpened():
+                raise ValueError(f"cannot read video {self.path} (unsupported or corrupt file)")
+            self._cap = cap
+            self._next = 0
+        return self._cap
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_cap"] = None
+        d["_next"] = 0
+        d["_first"] = None
+        return d
+
+    def __len__(self) -> int:
+        return self._n
+
+    def get_frame(self, i: int) -> np.ndarray:
+        i = self._check(i)
+        if i == 0 and self._first is not None:
+            return to_grey(self._first, self.channel)
+        cap = self._open()
+        if i != self._next:
+            cap.set(cv2.CAP_PROP_POS_FRAMES, i)
+        ok, img = cap.read()
+        if not ok or img is None:
+            raise ValueError(f"cannot decode frame {i} of {self.path}")
+        self._next = i + 1
+        return to_grey(img, self.channel)
+
+    def close(self) -> None:
+        """Release the decoder (reopened on the next read)."""
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
+
+    def __del__(self):  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _natural_key(p: Path):
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", p.name)]
+
+
+def _imread(path: str) -> np.ndarray:
+    img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ValueError(f"cannot read image {path}")
+    return img
+
+
+class ImageFolderFrames(_Base):
+    """Frames from the image files of a folder, in natural name order."""
+
+    def __init__(self, folder: str | os.PathLike, fps: float | None = None,
+                 channel: str = "luminance", extensions=IMAGE_EXTENSIONS):
+        d = Path(folder)
+        if not d.is_dir():
+            raise ValueError(f"no such folder: {d}")
+        files = sorted((p for p in d.iterdir() if p.is_file() and p.suffix.lower() in extensions),
+                       key=_natural_key)
+        if not files:
+            raise ValueError(f"no images ({', '.join(extensions)}) in folder {d}")
+        self.files = [str(p) for p in files]
+        self.fps = _check_fps(fps)
+        self.channel = channel
+        to_grey(_imread(self.files[0]), channel)
+
+    def __len__(self) -> int:
+        return len(self.files)
+
+    def get_frame(self, i: int) -> np.ndarray:
+        return to_grey(_imread(self.files[self._check(i)]), self.channel)
+
+
+class TiffStackFrames(_Base):
+    """Pages of a (multi-page) TIFF, read one page per call with ``cv2.imreadmulti``."""
+
+    def __init__(self, path: str | os.PathLike, fps: float | None = None,
+                 channel: str = "luminance"):
+        self.path = os.fspath(path)
+        if not os.path.isfile(self.path):
+            raise ValueError(f"no such file: {self.path}")
+        try:
+            n = int(cv2.imcount(self.path, cv2.IMREAD_UNCHANGED))
+        except cv2.error:
+            n = 0
+        if n <= 0:
+            raise ValueError(f"cannot read TIFF {self.path}")
+        self._n = n
+        self.fps = _check_fps(fps)
+        self.channel = channel
+        self.get_frame(0)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def get_frame(self, i: int) -> np.ndarray:
+        i = self._check(i)
+        ok, pages = cv2.imreadmulti(self.path, start=i, count=1, flags=cv2.IMREAD_UNCHANGED)
+        if not ok or not pages:
+            raise ValueError(f"cannot read page {i} of {self.path}")
+        return to_grey(pages[0], self.channel)
+
+
+def open_frames(path: str | os.PathLike, *, fps: float | None = None,
+                channel: str = "luminance") -> FrameSource:
+    """Open a video file, a multi-page TIFF or a folder of images.
+
+    Parameters
+    ----------
+    path : path-like
+    fps : float, optional
+        Overrides the file's frame rate (needed for image folders and TIFFs to
+        get times).
+    channel : {"luminance", "red", "green", "blue"}
+
+    Returns
+    -------
+    FrameSource
+
+    Raises
+    ------
+    ValueError
+        Missing path, empty folder, unsupported format, unreadable file (one line).
+    """
+    p = Path(path)
+    if channel not in CHANNELS:
+        raise ValueError(f"channel must be one of {CHANNELS}, got {channel!r}")
+    if not p.exists():
+        raise ValueError(f"no such file or folder: {p}")
+    if p.is_dir():
+        return ImageFolderFrames(p, fps=fps, channel=channel)
+    ext = p.suffix.lower()
+    if ext in TIFF_EXTENSIONS:
+        return TiffStackFrames(p, fps=fps, channel=channel)
+    if ext in VIDEO_EXTENSIONS:
+        return VideoFrames(p, fps=fps, channel=channel)
+    if ext in IMAGE_EXTENSIONS:
+        return _SingleImage(p, fps, channel)
+    raise ValueError(f"unsupported format {ext or '(no extension)'}: {p} "
+                     f"(videos {', '.join(VIDEO_EXTENSIONS)}, TIFF stacks, image folders)")
+
+
+class _SingleImage(_Base):
+    """A single image file as a one-frame source."""
+
+    def __init__(self, path, fps, channel):
+        self.path = os.fspath(path)
+        self.fps = _check_fps(fps)
+        self.channel = channel
+        self._img = to_grey(_imread(self.path), channel)
+
+    def __len__(self):
+        return 1
+
+    def get_frame(self, i):
+        self._check(i)
+        return self._img

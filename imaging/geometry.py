@@ -1,0 +1,239 @@
+"""Camera and laser geometry: pixel size, sheet angle, sign, calibration, undistortion.
+
+Conventions
+-----------
+* The camera looks down the vorticity axis ``z``; pixel ``(row, col)`` maps to
+  ``x = col * px``, ``y = row * px`` (``px = um_per_px * 1e-6`` m).
+* The laser sheet is ``z = tan(alpha) * (across - across0)``; ``across`` is ``x``
+  when the line in the image is closer to vertical (it runs along the rows)
+  and ``y`` when it is closer to horizontal. A surface at height ``h`` moves
+  the line to ``across0 + h / tan(alpha)``.
+* ``sign = +1``: the sheet rises towards ``+across`` (increasing column or
+  row index); then ``kappa > 0`` means the disk is concave up (centre below
+  its rim). ``sign = -1`` (``flip_sign=True``) for a mirrored set-up.
+* ``alpha`` is the angle *in the fluid*: refraction at the free surface
+  changes the angle of the sheet, so estimate ``tan(alpha)`` from a flat target
+  at known heights with :func:`calibrate_tan_alpha` (or
+  :func:`calibrate_from_frames`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Geometry", "Calibration", "calibrate_tan_alpha", "calibrate_from_frames",
+           "undistort_points", "tan_alpha_from_deg"]
+
+
+def tan_alpha_from_deg(laser_angle_deg: float) -> float:
+    """``tan(alpha)`` of a sheet angle in degrees, checked to lie in (0, 90)."""
+    a = float(laser_angle_deg)
+    if not (0.0 < a < 90.0):
+        raise ValueError(f"laser angle must be in (0, 90) degrees, got {laser_angle_deg}")
+    return math.tan(math.radians(a))
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Explicit measurement geometry.
+
+    Attributes
+    ----------
+    um_per_px : float
+        Pixel size in the object plane, micrometres.
+    tan_alpha : float
+        tan of the sheet angle to the plane z = 0, in the fluid.
+    sign : int
+        +1 or -1, see the module docstring.
+    camera_matrix : ndarray, shape (3, 3), optional
+        OpenCV camera matrix for lens-distortion correction.
+    dist_coeffs : ndarray, shape (k,), optional
+        OpenCV distortion coefficients (k = 4, 5, 8, 12 or 14).
+    """
+    um_per_px: float
+    tan_alpha: float
+    sign: int = 1
+    camera_matrix: np.ndarray | None = None
+    dist_coeffs: np.ndarray | None = None
+
+    def __post_init__(self):
+        if not (self.um_per_px > 0 and math.isfinite(self.um_per_px)):
+            raise ValueError(f"um_per_px must be positive, got {self.um_per_px}")
+        if not (self.tan_alpha > 0 and math.isfinite(self.tan_alpha)):
+            raise ValueError(f"tan_alpha must be positive, got {self.tan_alpha}")
+        if self.sign not in (1, -1):
+            raise ValueError(f"sign must be +1 or -1, got {self.sign}")
+        if (self.camera_matrix is None) != (self.dist_coeffs is None):
+            raise ValueError("give both camera_matrix and dist_coeffs, or neither")
+        if self.camera_matrix is not None and np.shape(self.camera_matrix) != (3, 3):
+            raise ValueError(f"camera_matrix must be 3x3, got shape {np.shape(self.camera_matrix)}")
+
+    @classmethod
+    def from_degrees(cls, um_per_px: float, laser_angle_deg: float, *, flip_sign: bool = False,
+                     camera_matrix=None, dist_coeffs=None) -> "Geometry":
+        """Build from the sheet angle in degrees."""
+        return cls(um_per_px, tan_alpha_from_deg(laser_angle_deg), -1 if flip_sign else 1,
+                   None if camera_matrix is None else np.asarray(camera_matrix, float),
+                   None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel())
+
+    @property
+    def px_m(self) -> float:
+        """Pixel size, m."""
+        return self.um_per_px * 1e-6
+
+
+def undistort_points(cols: np.ndarray, rows: np.ndarray, camera_matrix: np.ndarray,
+                     dist_coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Remove lens distortion from pixel positions (OpenCV model).
+
+    Parameters
+    ----------
+    cols, rows : ndarray, shape (n,)
+        Distorted pixel positions.
+    camera_matrix : ndarray, shape (3, 3)
+    dist_coeffs : ndarray, shape (k,)
+
+    Returns
+    -------
+    cols, rows : ndarray, shape (n,)
+        Undistorted positions in the same pixel frame (``P = camera_matrix``).
+    """
+    import cv2
+    cols = np.asarray(cols, dtype=np.float64)
+    rows = np.asarray(rows, dtype=np.float64)
+    if cols.size == 0:
+        return cols, rows
+    pts = np.stack([cols, rows], axis=-1).reshape(-1, 1, 2)
+    K = np.asarray(camera_matrix, dtype=np.float64)
+    out = cv2.undistortPoints(pts, K, np.asarray(dist_coeffs, dtype=np.float64), P=K)
+    out = out.reshape(-1, 2)
+    return out[:, 0].reshape(cols.shape), out[:, 1].reshape(rows.shape)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Sheet angle from a flat target at known heights.
+
+    Attributes
+    ----------
+    tan_alpha : float
+        Fitted tan(alpha) (in the fluid).
+    tan_alpha_err : float
+        Its standard error.
+    across0_m : float
+        Across position of the line on the plane z = 0, m (in the coordinates
+        of the positions given).
+    rms_m : float
+        RMS residual of the line positions, m.
+    """
+    tan_alpha: float
+    tan_alpha_err: float
+    across0_m: float
+    rms_m: float
+
+    @property
+    def alpha_deg(self) -> float:
+        """The sheet angle, degrees."""
+        return math.degrees(math.atan(self.tan_alpha))
+
+
+def calibrate_tan_alpha(across_m, heights_m, *, sign: int = 1) -> Calibration:
+    """Fit ``across = across0 + sign * z / tan(alpha)`` to line positions at known heights.
+
+    Parameters
+    ----------
+    across_m : array_like, shape (n,)
+        Mean across position of the line on the flat target at each height, m.
+    heights_m : array_like, shape (n,)
+        Target heights, m (n >= 2, not all equal).
+    sign : {+1, -1}
+        Sign convention (see module docstring).
+
+    Returns
+    -------
+    Calibration
+    """
+    c = np.asarray(across_m, dtype=np.float64).ravel()
+    z = np.asarray(heights_m, dtype=np.float64).ravel()
+    if c.shape != z.shape:
+        raise ValueError(f"across_m and heights_m differ in length: {c.size} vs {z.size}")
+    if c.size < 2 or np.ptp(z) == 0:
+        raise ValueError("calibration needs at least two different target heights")
+    if not (np.all(np.isfinite(c)) and np.all(np.isfinite(z))):
+        raise ValueError("calibration positions and heights must be finite")
+    if sign not in (1, -1):
+        raise ValueError(f"sign must be +1 or -1, got {sign}")
+    A = np.stack([np.ones_like(z), z], axis=1)
+    coef, *_ = np.linalg.lstsq(A, c, rcond=None)
+    r = c - A @ coef
+    dof = max(c.size - 2, 1)
+    s2 = float(r @ r) / dof
+    cov = s2 * np.linalg.inv(A.T @ A)
+    slope = sign * coef[1]  # = 1/tan(alpha)
+    if not slope > 0:
+        raise ValueError("the line does not move towards +across with height: check the sign")
+    ta = 1.0 / slope
+    ta_err = math.sqrt(max(cov[1, 1], 0.0)) / slope ** 2
+    return Calibration(float(ta), float(ta_err), float(coef[0]), float(math.sqrt(float(r @ r) / c.size)))
+
+
+def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = "centroid",
+                          line_sigma_px: float = 1.5, orientation: str = "auto",
+                          roi: tuple[int, int, int, int] | None = None,
+                          sign: int = 1) -> Calibration:
+    """Estimate tan(alpha) from frames of a flat target at known heights.
+
+    Each frame shows the laser line on a flat plate (no disk); the line's
+    median across position over the region of interest is taken per frame and
+    :func:`calibrate_tan_alpha` is fitted.
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of ndarray, shape (H, W)
+        One frame per height.
+    heights_m : array_like, shape (n,)
+        Plate heights, m.
+    um_per_px : float
+    method : {"centroid", "gaussian", "parabola3"}
+    line_sigma_px : float
+    orientation : {"auto", "vertical", "horizontal"}
+    roi : (row0, row1, col0, col1), optional
+        Measure only there (default: the whole frame).
+    sign : {+1, -1}
+
+    Returns
+    -------
+    Calibration
+        ``across0_m`` in full-frame coordinates (``col * px`` or ``row * px``).
+    """
+    from .line import detect_orientation, row_line_points
+    from .disk import to_uint8
+    if not um_per_px > 0:
+        raise ValueError(f"um_per_px must be positive, got {um_per_px}")
+    z = np.asarray(heights_m, dtype=np.float64).ravel()
+    n = len(frames)
+    if n != z.size:
+        raise ValueError(f"{n} frames but {z.size} heights")
+    pos = np.empty(n)
+    for i in range(n):
+        f = frames.get_frame(i) if hasattr(frames, "get_frame") else np.asarray(frames[i])
+        r0, c0 = 0, 0
+        if roi is not None:
+            r0, r1, c0, c1 = roi
+            f = f[r0:r1, c0:c1]
+        o = orientation
+        if o == "auto":
+            o = detect_orientation(to_uint8(f)[::4, ::4]) or "vertical"
+        g = f if o == "vertical" else f.T
+        off = c0 if o == "vertical" else r0
+        lo = np.zeros(g.shape[0], dtype=np.int64)
+        hi = np.full(g.shape[0], g.shape[1], dtype=np.int64)
+        p, _ = row_line_points(np.ascontiguousarray(g), 0, lo, hi, method=method,
+                               line_sigma_px=line_sigma_px)
+        if not np.isfinite(p).any():
+            raise ValueError(f"calibration frame {i}: no laser line found")
+        pos[i] = (np.nanmedian(p) + off) * um_per_px * 1e-6
+    return calibrate_tan_alpha(pos, z, sign=sign)
