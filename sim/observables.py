@@ -16,7 +16,8 @@ __all__ = ["OBSERVABLES", "observables", "centre_curvatures", "material_normal",
            "best_fit_normal", "area_ratio", "CENTRE_FIT_RADIUS"]
 
 #: Radius (units of a) of the neighbourhood of the centre node used for the
-#: quadratic fit of the centre curvatures (at least the first two rings).
+#: quadratic fit of the centre curvatures; coarse meshes use at least
+#: ``2.05 * mesh.spacing`` (the first two rings).
 CENTRE_FIT_RADIUS = 0.3
 
 #: names of the scalar observables returned by :func:`observables`, in order
@@ -54,11 +55,12 @@ def best_fit_normal(points: np.ndarray, mesh: Mesh) -> np.ndarray:
     return n
 
 
-def centre_curvatures(points: np.ndarray, mesh: Mesh, *, radius: float = CENTRE_FIT_RADIUS
+def centre_curvatures(points: np.ndarray, mesh: Mesh, *, radius: float | None = None
                       ) -> dict[str, float]:
     """Curvatures at the centre node from a local quadratic fit.
 
-    The nodes within ``radius`` (reference distance) of the centre node are
+    The nodes within ``radius`` (reference distance; default
+    :data:`CENTRE_FIT_RADIUS`, at least two rings) of the centre node are
     expressed in a local frame: normal ``n`` = material normal of that patch,
     ``e1`` = the lab x axis projected on the tangent plane, ``e2 = n x e1``
     (close to the lab y axis for a sheet near the flow-gradient plane). The
@@ -74,6 +76,8 @@ def centre_curvatures(points: np.ndarray, mesh: Mesh, *, radius: float = CENTRE_
     -------
     dict with ``kappa_y, kappa_x, gaussian_curvature, mean_curvature`` (1/a).
     """
+    if radius is None:
+        radius = max(CENTRE_FIT_RADIUS, 2.05 * mesh.spacing)
     ref = mesh.points
     c = mesh.centre
     sel = np.linalg.norm(ref - ref[c], axis=1) <= radius + 1e-12

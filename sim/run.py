@@ -24,11 +24,15 @@ from .observables import OBSERVABLES, observables
 from .params import SheetParams, SimConfig
 
 __all__ = ["Writer", "MemoryWriter", "RunResult", "SimulationBlowup", "run_simulation",
-           "MAX_DELTA_Z"]
+           "MAX_DELTA_Z", "MAX_SPAN"]
 
 #: Δz (units of a) beyond which a run is declared blown up (a disk of radius 1
 #: cannot honestly span more than its diameter; 10 leaves a wide margin).
 MAX_DELTA_Z = 10.0
+
+#: In-plane span (max over x and y of max - min, units of a) beyond which a run
+#: is declared blown up: a nearly inextensible disk spans about 2.
+MAX_SPAN = 10.0
 
 
 class Writer(Protocol):
@@ -174,9 +178,13 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
                 raise SimulationBlowup("non-finite node positions (step too large for the "
                                        "elastic stiffness, or an inverted triangle)", t,
                                        _safe_dt(model, y, dt_try))
-            dz = np.ptp(y_new[:, 2])
-            if dz > MAX_DELTA_Z:
-                raise SimulationBlowup(f"delta_z = {dz:.3g} a exceeds {MAX_DELTA_Z:g} a", t,
+            span = np.ptp(y_new, axis=0)
+            if span[2] > MAX_DELTA_Z:
+                raise SimulationBlowup(f"delta_z = {span[2]:.3g} a exceeds {MAX_DELTA_Z:g} a",
+                                       t, _safe_dt(model, y, dt_try))
+            if max(span[0], span[1]) > MAX_SPAN:
+                raise SimulationBlowup(f"in-plane span {max(span[0], span[1]):.3g} a exceeds "
+                                       f"{MAX_SPAN:g} a (runaway stretching)", t,
                                        _safe_dt(model, y, dt_try))
             # a step cut short to land on a save time must not shrink the next one
             if dt_try < dt and not integ.adaptive:

@@ -10,7 +10,7 @@ from sim.run import MemoryWriter, run_simulation
 @pytest.fixture(scope="module")
 def flat_run():
     w = MemoryWriter()
-    cfg = SimConfig(n_rings=6, t_end=2 * np.pi, dt=2e-3, perturbation="flat", save_every=np.pi / 8)
+    cfg = SimConfig(n_rings=6, t_end=2 * np.pi, dt=1e-3, perturbation="flat", save_every=np.pi / 8)
     run_simulation(SheetParams(ev=5.0, ca=0.01), cfg, writer=w)
     return w.arrays()
 

@@ -16,7 +16,7 @@ FAST = ["--n-rings", "3", "--t-end", "0.2", "--dt", "2e-3", "--save-every", "0.1
 
 @pytest.mark.parametrize("bad, word", [
     (["--ev", "0"], "ev"), (["--ev", "-1"], "ev"), (["--ev", "5", "--ca", "0"], "ca"),
-    (["--ev", "5", "--dt", "-1e-3"], "dt"), (["--ev", "5", "--n-rings", "1"], "n_rings"),
+    (["--ev", "5", "--dt=-1e-3"], "dt"), (["--ev", "5", "--n-rings", "1"], "n_rings"),
     (["--ev", "nan"], "ev"), (["--ev", "inf"], "ev"), (["--ev", "5", "--t-end", "nan"], "t_end"),
     (["--ca", "0.01"], "--ev"),
 ])
