@@ -47,7 +47,7 @@ from . import _hydro_kernels as _k
 from .mesh import Mesh
 
 __all__ = ["stokeslet_velocity", "stokeslet_velocity_at", "mobility_matrix", "default_epsilon",
-           "rigid_disk_drag", "StokesletEvaluator", "EPSILON_OVER_H", "PARALLEL_MIN_PAIRS",
+           "rigid_disk_drag", "rigid_disk_forces", "drag_error_table", "StokesletEvaluator", "EPSILON_OVER_H", "PARALLEL_MIN_PAIRS",
            "DISK_DRAG_BROADSIDE", "DISK_DRAG_EDGEWISE"]
 
 #: Default regularization as a multiple of the mesh spacing ``mesh.spacing``;
@@ -308,6 +308,16 @@ def _direction(direction) -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
+def _translation_forces(points: np.ndarray, eps: float, dirs: list[np.ndarray]) -> np.ndarray:
+    """Forces ``(D, N, 3)`` translating ``points`` rigidly along each unit vector; one Cholesky."""
+    m = mobility_matrix(points, eps)
+    n = points.shape[0]
+    rhs = np.stack([np.tile(u, n) for u in dirs], axis=1)        # (3N, D)
+    fac = scipy.linalg.cho_factor(m, overwrite_a=True, check_finite=False)
+    f = scipy.linalg.cho_solve(fac, rhs, check_finite=False)
+    return f.T.reshape(len(dirs), n, 3)
+
+
 def rigid_disk_forces(mesh: Mesh, epsilon: float, direction) -> np.ndarray:
     """Node forces ``(N, 3)`` that translate the mesh rigidly at unit speed.
 
@@ -315,12 +325,7 @@ def rigid_disk_forces(mesh: Mesh, epsilon: float, direction) -> np.ndarray:
     ``direction`` is ``"broadside"`` (+z, normal to the flat disk),
     ``"edgewise"`` (+x) or a 3-vector (normalized here).
     """
-    eps = _as_epsilon(epsilon)
-    u = _direction(direction)
-    m = mobility_matrix(mesh.points, eps)
-    rhs = np.tile(u, mesh.n_nodes)
-    f = scipy.linalg.solve(m, rhs, assume_a="pos", overwrite_a=True, check_finite=False)
-    return f.reshape(-1, 3)
+    return _translation_forces(mesh.points, _as_epsilon(epsilon), [_direction(direction)])[0]
 
 
 def rigid_disk_drag(mesh: Mesh, epsilon: float, direction) -> float:
@@ -363,8 +368,9 @@ def drag_error_table(n_rings_list=(4, 6, 8, 12, 16), eps_over_h_list=(0.25, 0.5,
         mesh = disk_mesh(nr)
         for c in eps_over_h_list:
             eps = c * mesh.spacing
-            fb = rigid_disk_drag(mesh, eps, "broadside")
-            fe = rigid_disk_drag(mesh, eps, "edgewise")
+            f = _translation_forces(mesh.points, eps,
+                                    [_direction("broadside"), _direction("edgewise")])
+            fb, fe = (float(np.linalg.norm(fk.sum(axis=0))) for fk in f)
             rows.append(dict(n_rings=int(nr), n_nodes=mesh.n_nodes, h=mesh.spacing,
                              eps_over_h=float(c), epsilon=eps, broadside=fb, edgewise=fe,
                              err_broadside=fb / DISK_DRAG_BROADSIDE - 1.0,

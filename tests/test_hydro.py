@@ -1,0 +1,256 @@
+"""Regularized Stokeslets: kernels against NumPy references, the mobility matrix,
+exact Stokes drag on a rigid flat disk, and the far field against the Oseen tensor."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim import _hydro_kernels as hk
+from sim.hydro import (DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, EPSILON_OVER_H,
+                       StokesletEvaluator, _mobility_matrix_reference,
+                       _stokeslet_velocity_reference, default_epsilon, drag_error_table,
+                       mobility_matrix,
+                       rigid_disk_drag, rigid_disk_forces, stokeslet_velocity,
+                       stokeslet_velocity_at)
+from sim.mesh import disk_mesh
+
+F32_EPS = float(np.finfo(np.float32).eps)
+
+
+def _cloud(rng, n, scale=1.0):
+    return scale * rng.standard_normal((n, 3)), rng.standard_normal((n, 3))
+
+
+def _rel(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+# ----------------------------------------------------------------------------- kernels
+
+@pytest.mark.parametrize("parallel", [False, True])
+@pytest.mark.parametrize("n", [1, 7, 157])
+def test_float64_kernels_match_reference(n, parallel):
+    rng = np.random.default_rng(10 + n)
+    p, f = _cloud(rng, n)
+    eps = 0.07
+    ref = _stokeslet_velocity_reference(p, p, f, eps)
+    u = stokeslet_velocity(p, f, eps, parallel=parallel)
+    np.testing.assert_allclose(u, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_target_source_form_matches_reference(parallel):
+    rng = np.random.default_rng(3)
+    src, f = _cloud(rng, 93)
+    tgt = rng.uniform(-2, 2, (41, 3))
+    tgt[:5] = src[:5]                  # coincident target and source: finite, included
+    ref = _stokeslet_velocity_reference(tgt, src, f, 0.2)
+    u = stokeslet_velocity_at(tgt, src, f, 0.2, parallel=parallel)
+    np.testing.assert_allclose(u, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
+    # the node form is the target form with targets = sources
+    np.testing.assert_allclose(stokeslet_velocity_at(src, src, f, 0.2),
+                               stokeslet_velocity(src, f, 0.2), rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+@pytest.mark.parametrize("n_src", [157, hk.F32_BLOCK * 2 + 37])
+def test_float32_kernels_match_reference(n_src, parallel):
+    """Float32 arithmetic on float32-rounded inputs: error a few float32 ulps.
+
+    The reference is evaluated in float64 on the same rounded inputs, so the
+    difference is the kernel's own arithmetic (pair terms and block sums); the
+    total error against float64 inputs adds the input rounding.
+    """
+    rng = np.random.default_rng(n_src)
+    src, f = _cloud(rng, n_src)
+    tgt = rng.uniform(-2, 2, (33, 3))
+    eps = 0.1
+    r32 = [a.astype(np.float32).astype(np.float64) for a in (tgt, src, f)]
+    ref_rounded = _stokeslet_velocity_reference(*r32, eps)
+    ref = _stokeslet_velocity_reference(tgt, src, f, eps)
+    u = stokeslet_velocity_at(tgt, src, f, eps, precision="float32", parallel=parallel)
+    assert u.dtype == np.float64
+    assert _rel(u, ref_rounded) < 20 * F32_EPS
+    assert _rel(u, ref) < 50 * F32_EPS
+    # and it is really float32 arithmetic, not float64 in disguise
+    assert _rel(u, ref) > 1e-3 * F32_EPS
+
+
+def test_self_term_is_finite_and_exact():
+    # a lone blob moves at f / (4 pi eps): (2 eps^2 f) / (8 pi eps^3)
+    f = np.array([[0.3, -1.2, 0.7]])
+    for eps in (0.01, 0.3):
+        u = stokeslet_velocity(np.zeros((1, 3)), f, eps)
+        np.testing.assert_allclose(u, f / (4 * np.pi * eps), rtol=1e-14)
+
+
+def test_translation_invariance_and_linearity():
+    rng = np.random.default_rng(5)
+    p, f = _cloud(rng, 80)
+    g = rng.standard_normal((80, 3))
+    u = stokeslet_velocity(p, f, 0.1)
+    np.testing.assert_allclose(stokeslet_velocity(p + [3.0, -1.0, 2.0], f, 0.1), u,
+                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(stokeslet_velocity(p, 2 * f - 3 * g, 0.1),
+                               2 * u - 3 * stokeslet_velocity(p, g, 0.1), rtol=1e-12, atol=1e-12)
+
+
+def test_evaluator_matches_function_and_writes_out():
+    rng = np.random.default_rng(8)
+    p, f = _cloud(rng, 120)
+    for precision in ("float64", "float32"):
+        ev = StokesletEvaluator(120, 0.05, precision=precision)
+        out = np.full((120, 3), np.nan)
+        res = ev(p, f, out)
+        assert res is out
+        np.testing.assert_allclose(out, stokeslet_velocity(p, f, 0.05, precision=precision),
+                                   rtol=1e-13, atol=0)
+
+
+def test_out_argument_is_used():
+    rng = np.random.default_rng(9)
+    p, f = _cloud(rng, 30)
+    out = np.zeros((30, 3))
+    res = stokeslet_velocity(p, f, 0.1, out=out)
+    assert res is out
+    np.testing.assert_allclose(out, _stokeslet_velocity_reference(p, p, f, 0.1), rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------- mobility
+
+def test_mobility_matches_reference_and_velocity():
+    mesh = disk_mesh(6)
+    rng = np.random.default_rng(1)
+    p = mesh.points + 0.05 * rng.standard_normal(mesh.points.shape)
+    eps = default_epsilon(mesh)
+    m = mobility_matrix(p, eps)
+    assert m.shape == (3 * mesh.n_nodes, 3 * mesh.n_nodes)
+    np.testing.assert_allclose(m, _mobility_matrix_reference(p, eps), rtol=1e-12, atol=1e-14)
+    f = rng.standard_normal(p.shape)
+    np.testing.assert_allclose((m @ f.ravel()).reshape(-1, 3), stokeslet_velocity(p, f, eps),
+                               rtol=1e-11, atol=1e-12)
+
+
+@pytest.mark.parametrize("n_rings", [4, 6])
+def test_mobility_symmetric_positive_definite(n_rings):
+    mesh = disk_mesh(n_rings)
+    rng = np.random.default_rng(n_rings)
+    for pts in (mesh.points, mesh.points + 0.1 * mesh.spacing * rng.standard_normal((mesh.n_nodes, 3))):
+        m = mobility_matrix(pts, default_epsilon(mesh))
+        np.testing.assert_allclose(m, m.T, rtol=1e-14, atol=1e-15)
+        w = np.linalg.eigvalsh(m)
+        # positive definite, and well away from singular
+        assert w[0] > 1e-3 * w[-1]
+
+
+# ----------------------------------------------------------------------------- rigid disk
+
+@pytest.fixture(scope="module")
+def default_ratio_table():
+    """Drag errors at the default epsilon / h on n_rings 4, 6, 8, 12 (one Cholesky each)."""
+    return drag_error_table(n_rings_list=(4, 6, 8, 12), eps_over_h_list=(EPSILON_OVER_H,))
+
+
+def test_rigid_disk_drag_paper_mesh_default_epsilon(default_ratio_table):
+    """Exact Stokes drag on a disk of radius 1 at unit speed: 16 broadside, 32/3 edgewise."""
+    row = default_ratio_table[-1]
+    mesh = disk_mesh(12)
+    assert row["n_rings"] == 12 and row["epsilon"] == pytest.approx(default_epsilon(mesh))
+    assert abs(row["broadside"] / DISK_DRAG_BROADSIDE - 1) < 0.03
+    assert abs(row["edgewise"] / DISK_DRAG_EDGEWISE - 1) < 0.07
+    # the public one-direction function gives the same numbers
+    assert rigid_disk_drag(mesh, default_epsilon(mesh), "broadside") == pytest.approx(
+        row["broadside"], rel=1e-10)
+
+
+def test_rigid_disk_drag_direction_and_in_plane_isotropy():
+    """The force is along the motion, and (8-fold symmetric mesh) in-plane drag is isotropic."""
+    mesh = disk_mesh(6)
+    eps = default_epsilon(mesh)
+    for d in ("broadside", "edgewise", (0.0, 1.0, 0.0)):
+        f = rigid_disk_forces(mesh, eps, d).sum(axis=0)
+        u = np.array({"broadside": (0, 0, 1), "edgewise": (1, 0, 0)}.get(d, d), float)
+        assert np.linalg.norm(f - (f @ u) * u) < 1e-9 * np.linalg.norm(f)
+        assert f @ u > 0
+    ex = rigid_disk_drag(mesh, eps, "edgewise")
+    for ang in (0.3, 1.1):
+        d = (np.cos(ang), np.sin(ang), 0.0)
+        assert rigid_disk_drag(mesh, eps, d) == pytest.approx(ex, rel=1e-10)
+
+
+def _assert_converges(rows):
+    h = [r["h"] for r in rows]
+    for key in ("err_broadside", "err_edgewise"):
+        err = [abs(r[key]) for r in rows]
+        assert all(b < a for a, b in zip(err, err[1:])), (key, err)
+        order = np.polyfit(np.log(h), np.log(err), 1)[0]
+        assert order > 0.5, (key, order, err)
+
+
+def test_rigid_disk_drag_converges_at_default_eps_over_h(default_ratio_table):
+    """|drag error| falls monotonically with refinement, with a positive fitted order."""
+    _assert_converges(default_ratio_table)
+
+
+def test_rigid_disk_drag_converges_at_eps_equal_h():
+    _assert_converges(drag_error_table(n_rings_list=(4, 6, 8, 12), eps_over_h_list=(1.0,)))
+
+
+# ----------------------------------------------------------------------------- far field
+
+def test_far_field_approaches_oseen_tensor_as_eps2_over_r2():
+    """u_reg - u_Oseen = (eps^2 / r^2) [f/2 - 3/2 (f.rh) rh] / (8 pi r) + O(eps^4/r^4)."""
+    eps = 0.1
+    f = np.array([[0.3, -0.5, 0.8]])
+    rh = np.array([2.0, 1.0, -2.0]) / 3.0
+    r = np.array([1.0, 2.0, 4.0, 8.0, 16.0])
+    x = r[:, None] * rh
+    u = stokeslet_velocity_at(x, np.zeros((1, 3)), f, eps)
+    fr = f[0] @ rh
+    oseen = (f[0] + fr * rh) / (8 * np.pi * r[:, None])
+    err = np.linalg.norm(u - oseen, axis=1) / np.linalg.norm(oseen, axis=1)
+    slope = np.polyfit(np.log(r), np.log(err), 1)[0]
+    assert slope == pytest.approx(-2.0, abs=0.05)
+    # and the leading coefficient itself, at the farthest points
+    lead = (eps / r[:, None]) ** 2 * (0.5 * f[0] - 1.5 * fr * rh) / (8 * np.pi * r[:, None])
+    rel_lead = np.linalg.norm(u - oseen - lead, axis=1) / np.linalg.norm(lead, axis=1)
+    assert np.all(rel_lead[2:] < 10 * (eps / r[2:]) ** 2)
+
+
+# ----------------------------------------------------------------------------- bad input
+
+@pytest.mark.parametrize("eps", [0.0, -1.0, np.nan, np.inf, "x"])
+def test_bad_epsilon(eps):
+    with pytest.raises(ValueError, match="epsilon"):
+        stokeslet_velocity(np.zeros((2, 3)), np.zeros((2, 3)), eps)
+    with pytest.raises(ValueError, match="epsilon"):
+        mobility_matrix(np.zeros((2, 3)), eps)
+
+
+def test_bad_shapes_and_values():
+    p = np.zeros((4, 3))
+    with pytest.raises(ValueError, match="points"):
+        stokeslet_velocity(np.zeros((4, 2)), p, 0.1)
+    with pytest.raises(ValueError, match="forces"):
+        stokeslet_velocity(p, np.zeros((3, 3)), 0.1)
+    bad = p.copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        stokeslet_velocity(p, bad, 0.1)
+    with pytest.raises(ValueError, match="targets"):
+        stokeslet_velocity_at(np.zeros((0, 3)), p, p, 0.1)
+    with pytest.raises(ValueError, match="out"):
+        stokeslet_velocity(p, p, 0.1, out=np.zeros((4, 3), dtype=np.float32))
+    with pytest.raises(ValueError, match="precision"):
+        stokeslet_velocity(p, p, 0.1, precision="float16")
+    with pytest.raises(ValueError, match="direction"):
+        rigid_disk_drag(disk_mesh(2), 0.1, (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="direction"):
+        rigid_disk_drag(disk_mesh(2), 0.1, "sideways")
+
+
+def test_default_epsilon_is_fixed_multiple_of_spacing():
+    for nr in (4, 12):
+        mesh = disk_mesh(nr)
+        assert default_epsilon(mesh) == pytest.approx(EPSILON_OVER_H * mesh.spacing, rel=1e-15)
