@@ -67,6 +67,12 @@ class ExtractOptions:
     max_rms_px : float
         A fit with a larger RMS residual is flagged.
     min_points : int
+    fit_halfwidth_frac : float
+        Fit only points within this fraction of the usable radius from the
+        centre (1: the whole line, as in the paper). A parabola through the
+        whole line gives the line's mean curvature; a smaller window gets
+        closer to the curvature *at* the centre for non-parabolic shapes
+        (saddles) at the price of more noise.
     reference_across_px : float, optional
         Across position (full-frame px) of the line on the plane z = 0; the
         default is the disk centre's, so ``height_m`` is the height above the
@@ -86,6 +92,7 @@ class ExtractOptions:
     min_span_frac: float = 0.5
     max_rms_px: float = 1.5
     min_points: int = 20
+    fit_halfwidth_frac: float = 1.0
     reference_across_px: float | None = None
 
     def __post_init__(self):
@@ -96,6 +103,8 @@ class ExtractOptions:
         if self.orientation not in ("auto", "vertical", "horizontal"):
             raise ValueError(f"orientation must be auto, vertical or horizontal, got {self.orientation!r}")
         line_window(self.line_sigma_px)
+        if not 0.0 < self.fit_halfwidth_frac <= 1.0:
+            raise ValueError(f"fit_halfwidth_frac must be in (0, 1], got {self.fit_halfwidth_frac}")
         if self.disk_px is not None:
             if len(self.disk_px) != 3 or not self.disk_px[2] > 0:
                 raise ValueError(f"disk_px must be (cx, cy, r) with r > 0, got {self.disk_px}")
@@ -228,7 +237,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     scale = _grey_scale(g.dtype)
     coarse_method = "centroid" if opts.method == "steger" else opts.method
     pos, amp = row_line_points(g, a_lo, lo, hi, method=coarse_method,
-                               line_sigma_px=opts.line_sigma_px)
+                               line_sigma_px=opts.line_sigma_px, track=True,
+                               min_amp=opts.min_contrast * scale)
     fin = np.isfinite(pos)
     if not fin.any():
         return _fail("no line on the disk", disk, orient)
@@ -242,13 +252,16 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     n = along.size
     if n < opts.min_points:
         return _fail(f"no line on the disk ({n} points)", disk, orient, along + off_al, across + off_ac, n)
-    srt = np.sort(along)
+    srt = along if opts.method != "steger" else np.sort(along)
     gap = float(np.max(np.diff(srt))) if n > 1 else 0.0
     if gap > opts.max_gap_frac * R:
         return _fail(f"broken line: gap of {gap:.0f} px", disk, orient, along + off_al, across + off_ac, n)
     if srt[0] > ca - opts.min_span_frac * Rm or srt[-1] < ca + opts.min_span_frac * Rm:
         return _fail("line does not span the disk", disk, orient, along + off_al, across + off_ac, n)
 
+    if opts.fit_halfwidth_frac < 1.0:
+        sel = np.abs(along - ca) <= opts.fit_halfwidth_frac * Rm
+        along, across = along[sel], across[sel]
     along_f = along + off_al
     across_f = across + off_ac
     ca_f, cc_f = ca + off_al, cc + off_ac

@@ -146,6 +146,29 @@ def _irls_parabola(u, y, n_huber, n_tukey, scale_floor, w):
     return b0, b1, b2, scale
 
 
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _fit_stats(u, y, w, b0, b1, b2):
+    """Kept count, RMS residual of kept points, sum w r^2 and A^T W A of a weighted fit."""
+    M = np.zeros((3, 3))
+    n_kept = 0
+    ss = 0.0
+    swr = 0.0
+    for i in range(u.shape[0]):
+        ui = u[i]
+        r = y[i] - (b0 + b1 * ui + b2 * ui * ui)
+        wi = w[i]
+        if wi > 0.0:
+            n_kept += 1
+            ss += r * r
+            swr += wi * r * r
+            u2 = ui * ui
+            M[0, 0] += wi; M[0, 1] += wi * ui; M[0, 2] += wi * u2
+            M[1, 2] += wi * u2 * ui; M[2, 2] += wi * u2 * u2
+    M[1, 0] = M[0, 1]; M[1, 1] = M[0, 2]; M[2, 0] = M[0, 2]; M[2, 1] = M[1, 2]
+    rms = math.sqrt(ss / n_kept) if n_kept > 0 else np.nan
+    return n_kept, rms, swr, M
+
+
 def _irls_parabola_numpy(u, y, n_huber, n_tukey, scale_floor):
     """Plain NumPy reference of :func:`_irls_parabola`: ``(b, scale, w)``."""
     A = np.vander(u, 3, increasing=True)
@@ -260,10 +283,10 @@ def fit_laser_line(along_m, across_m, *, tan_alpha: float, centre_along_m: float
         return LineFit(False, "line points do not extend along the line", n_total=n)
     if require_bracket and not (s.min() < 0 < s.max()):
         return LineFit(False, "line points do not reach both sides of the centre", n_total=n)
-    c_mid = float(np.median(c))
+    c_mid = float(c.mean())
     u = s / L
     yv = c - c_mid
-    floor = 1e-9 * max(float(np.ptp(yv)), L, 1e-300)
+    floor = 1e-9 * max(float(np.max(np.abs(yv))), L, 1e-300)
     w = np.empty(n)
     b0, b1, b2, scale = _irls_parabola(u, yv, 3, 30, floor, w)
     if not np.isfinite(b0):
@@ -278,19 +301,13 @@ def fit_laser_line(along_m, across_m, *, tan_alpha: float, centre_along_m: float
         b0, b1, b2 = _wls(u, yv, w)
         if not np.isfinite(b0):
             return LineFit(False, "parabola fit is singular (points degenerate)", n_total=n)
-    kept = w > 0
-    n_kept = int(kept.sum())
+    n_kept, rms, swr, M = _fit_stats(u, yv, w, b0, b1, b2)
     if n_kept < max(min_points, 3):
         return LineFit(False, f"too few points kept by the robust fit ({n_kept})", n_total=n)
-    r = yv - (b0 + b1 * u + b2 * u * u)
-    rms = float(np.sqrt(np.mean(r[kept] ** 2)))
     # covariance of (b0, b1, b2) as a weighted least-squares fit with the final weights
-    A = np.vander(u[kept], 3, increasing=True)
-    wk = w[kept]
-    dof = max(n_kept - 3, 1)
-    s2 = float(np.sum(wk * r[kept] ** 2) / dof)
+    s2 = swr / max(n_kept - 3, 1)
     try:
-        cov_b = s2 * np.linalg.inv(A.T @ (A * wk[:, None]))
+        cov_b = s2 * np.linalg.inv(M)
     except np.linalg.LinAlgError:
         return LineFit(False, "parabola fit is singular (points degenerate)", n_total=n)
     J = np.diag([1.0, 1.0 / L, 1.0 / L ** 2])  # b -> c
@@ -308,4 +325,4 @@ def fit_laser_line(along_m, across_m, *, tan_alpha: float, centre_along_m: float
     herr = ta * float(np.sqrt(max(cov[0, 0], 0.0)))
     return LineFit(True, "", kappa_per_m=float(kappa), kappa_err_per_m=kerr,
                    height_m=float(height), height_err_m=herr, slope=float(sign * T),
-                   rms_m=rms, n_points=n_kept, n_total=n, coeffs=(float(c0), float(c1), float(c2)))
+                   rms_m=float(rms), n_points=int(n_kept), n_total=n, coeffs=(float(c0), float(c1), float(c2)))

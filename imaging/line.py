@@ -73,6 +73,129 @@ def line_window(line_sigma_px: float) -> tuple[int, int]:
     return k, max(2, int(math.ceil(line_sigma_px)))
 
 
+@njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+def _one_row(img, r, a, b, sa, sb, k, bgw, sat, method, thr_frac):
+    """Peak (position, amplitude) of row ``r``: argmax in ``[sa, sb)``, window in ``[a, b)``."""
+    A_out = 0.0
+    if b - a < 2 * k + 1 + bgw:
+        return np.nan, A_out
+    p = sa
+    best = img[r, sa]
+    for c in range(sa + 1, sb):
+        v = img[r, c]
+        if v > best:
+            best = v
+            p = c
+    q = p  # end of a flat (saturated) top: centre the window on the plateau
+    while q + 1 < b and img[r, q + 1] == best:
+        q += 1
+    w0 = p - k
+    w1 = q + k
+    if w0 < a or w1 >= b:
+        return np.nan, A_out
+    # local linear background from the strips on both sides of the window
+    nl = 0
+    sl = 0.0
+    for c in range(max(a, w0 - bgw), w0):
+        sl += img[r, c]
+        nl += 1
+    nr = 0
+    sr = 0.0
+    for c in range(w1 + 1, min(b, w1 + 1 + bgw)):
+        sr += img[r, c]
+        nr += 1
+    if nl == 0 and nr == 0:
+        return np.nan, A_out
+    if nl > 0 and nr > 0:
+        bl = sl / nl
+        br = sr / nr
+        xl = w0 - 0.5 * (nl + 1)
+        xr = w1 + 0.5 * (nr + 1)
+        slope = (br - bl) / (xr - xl)
+        b0 = bl + slope * (p - xl)
+    elif nl > 0:
+        slope = 0.0
+        b0 = sl / nl
+    else:
+        slope = 0.0
+        b0 = sr / nr
+    A = best - b0
+    A_out = A
+    if A <= 0.0:
+        return np.nan, A_out
+    if method == 2:  # 3-point parabola around the argmax (biased when clipped)
+        l = img[r, p - 1] - 0.0
+        m = best - 0.0
+        rr = img[r, p + 1] - 0.0
+        den = l - 2.0 * m + rr
+        if den < 0.0:
+            return p + 0.5 * (l - rr) / den, A_out
+        return np.nan, A_out
+    thr = thr_frac * A
+    if method == 0:
+        s0 = 0.0
+        s1 = 0.0
+        for c in range(w0, w1 + 1):
+            v = img[r, c] - (b0 + slope * (c - p)) - thr
+            if v > 0.0:
+                s0 += v
+                s1 += v * (c - p)
+        if s0 > 0.0:
+            return p + s1 / s0, A_out
+        return np.nan, A_out
+    # method 1: Guo's iterated weighted fit of ln(v) = c0 + c1 u + c2 u^2
+    # on unsaturated pixels above thr; weights v^2, then fitted model^2
+    c0 = 0.0
+    c1 = 0.0
+    c2 = 0.0
+    good = True
+    for it in range(3):
+        s00 = 0.0; s01 = 0.0; s02 = 0.0; s03 = 0.0; s04 = 0.0
+        t0 = 0.0; t1 = 0.0; t2 = 0.0
+        cnt = 0
+        for c in range(w0, w1 + 1):
+            raw = img[r, c]
+            if raw >= sat:
+                continue
+            v = raw - (b0 + slope * (c - p))
+            if v <= thr:
+                continue
+            u = c - p + 0.0
+            if it == 0:
+                w = v * v
+            else:
+                f = math.exp(c0 + c1 * u + c2 * u * u)
+                w = f * f
+            lv = math.log(v)
+            u2 = u * u
+            s00 += w; s01 += w * u; s02 += w * u2; s03 += w * u2 * u; s04 += w * u2 * u2
+            t0 += w * lv; t1 += w * lv * u; t2 += w * lv * u2
+            cnt += 1
+        if cnt < 3:
+            good = False
+            break
+        # solve the symmetric 3x3 system by Cramer's rule
+        det = (s00 * (s02 * s04 - s03 * s03) - s01 * (s01 * s04 - s03 * s02)
+               + s02 * (s01 * s03 - s02 * s02))
+        if det == 0.0:
+            good = False
+            break
+        c0 = (t0 * (s02 * s04 - s03 * s03) - s01 * (t1 * s04 - s03 * t2)
+              + s02 * (t1 * s03 - s02 * t2)) / det
+        c1 = (s00 * (t1 * s04 - t2 * s03) - t0 * (s01 * s04 - s03 * s02)
+              + s02 * (s01 * t2 - t1 * s02)) / det
+        c2 = (s00 * (s02 * t2 - s03 * t1) - s01 * (s01 * t2 - t1 * s02)
+              + t0 * (s01 * s03 - s02 * s02)) / det
+        if c2 >= 0.0:
+            good = False
+            break
+    if good:
+        mu = -c1 / (2.0 * c2)
+        if w0 - p <= mu <= w1 - p:
+            return p + mu, A_out
+    return np.nan, A_out
+
+
 @njit(cache=True, fastmath=True, error_model="numpy")
 def _row_peaks(img, r0, lo, hi, k, bgw, sat, method, thr_frac, pos, amp):
     """Per-row peak position (px, across) and amplitude above background.
@@ -80,129 +203,62 @@ def _row_peaks(img, r0, lo, hi, k, bgw, sat, method, thr_frac, pos, amp):
     ``img`` (H, W) any real dtype; rows ``r0 + i`` searched in ``[lo[i], hi[i])``.
     Writes ``pos[i]`` (NaN where rejected) and ``amp[i]``.
     """
-    n = lo.shape[0]
-    for ii in range(n):
-        r = r0 + ii
+    for ii in range(lo.shape[0]):
         a = lo[ii]
         b = hi[ii]
-        pos[ii] = np.nan
-        amp[ii] = 0.0
         if b - a < 2 * k + 1 + bgw:
+            pos[ii] = np.nan
+            amp[ii] = 0.0
             continue
-        p = a
-        best = img[r, a]
-        for c in range(a + 1, b):
-            v = img[r, c]
-            if v > best:
-                best = v
-                p = c
-        q = p  # end of a flat (saturated) top: centre the window on the plateau
-        while q + 1 < b and img[r, q + 1] == best:
-            q += 1
-        w0 = p - k
-        w1 = q + k
-        if w0 < a or w1 >= b:
-            continue
-        # local linear background from the strips on both sides of the window
-        nl = 0
-        sl = 0.0
-        for c in range(max(a, w0 - bgw), w0):
-            sl += img[r, c]
-            nl += 1
-        nr = 0
-        sr = 0.0
-        for c in range(w1 + 1, min(b, w1 + 1 + bgw)):
-            sr += img[r, c]
-            nr += 1
-        if nl == 0 and nr == 0:
-            continue
-        if nl > 0 and nr > 0:
-            bl = sl / nl
-            br = sr / nr
-            xl = w0 - 0.5 * (nl + 1)
-            xr = w1 + 0.5 * (nr + 1)
-            slope = (br - bl) / (xr - xl)
-            b0 = bl + slope * (p - xl)
-        elif nl > 0:
-            slope = 0.0
-            b0 = sl / nl
+        pos[ii], amp[ii] = _one_row(img, r0 + ii, a, b, a, b, k, bgw, sat, method, thr_frac)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _row_peaks_tracked(img, r0, lo, hi, k, bgw, sat, method, thr_frac, band, min_amp,
+                       pos, amp):
+    """As :func:`_row_peaks`, but searching the argmax only within ``+-band`` px
+    of the last accepted peak (amplitude >= ``min_amp``) of the neighbouring
+    rows, sweeping from the middle row outwards; rows without such a
+    neighbour are searched over their whole interval.
+    """
+    n = lo.shape[0]
+    mid = n // 2
+    for sweep in range(2):
+        prev = -1.0
+        since = 0
+        if sweep == 0:
+            i_start, i_stop, step = mid, n, 1
         else:
-            slope = 0.0
-            b0 = sr / nr
-        A = best - b0
-        amp[ii] = A
-        if A <= 0.0:
-            continue
-        if method == 2:  # 3-point parabola around the argmax (biased when clipped)
-            l = img[r, p - 1] - 0.0
-            m = best - 0.0
-            rr = img[r, p + 1] - 0.0
-            den = l - 2.0 * m + rr
-            if den < 0.0:
-                pos[ii] = p + 0.5 * (l - rr) / den
-            continue
-        thr = thr_frac * A
-        if method == 0:
-            s0 = 0.0
-            s1 = 0.0
-            for c in range(w0, w1 + 1):
-                v = img[r, c] - (b0 + slope * (c - p)) - thr
-                if v > 0.0:
-                    s0 += v
-                    s1 += v * (c - p)
-            if s0 > 0.0:
-                pos[ii] = p + s1 / s0
-            continue
-        # method 1: Guo's iterated weighted fit of ln(v) = c0 + c1 u + c2 u^2
-        # on unsaturated pixels above thr; weights v^2, then fitted model^2
-        c0 = 0.0
-        c1 = 0.0
-        c2 = 0.0
-        good = True
-        for it in range(3):
-            s00 = 0.0; s01 = 0.0; s02 = 0.0; s03 = 0.0; s04 = 0.0
-            t0 = 0.0; t1 = 0.0; t2 = 0.0
-            cnt = 0
-            for c in range(w0, w1 + 1):
-                raw = img[r, c]
-                if raw >= sat:
-                    continue
-                v = raw - (b0 + slope * (c - p))
-                if v <= thr:
-                    continue
-                u = c - p + 0.0
-                if it == 0:
-                    w = v * v
-                else:
-                    f = math.exp(c0 + c1 * u + c2 * u * u)
-                    w = f * f
-                lv = math.log(v)
-                u2 = u * u
-                s00 += w; s01 += w * u; s02 += w * u2; s03 += w * u2 * u; s04 += w * u2 * u2
-                t0 += w * lv; t1 += w * lv * u; t2 += w * lv * u2
-                cnt += 1
-            if cnt < 3:
-                good = False
-                break
-            # solve the symmetric 3x3 system by Cramer's rule
-            det = (s00 * (s02 * s04 - s03 * s03) - s01 * (s01 * s04 - s03 * s02)
-                   + s02 * (s01 * s03 - s02 * s02))
-            if det == 0.0:
-                good = False
-                break
-            c0 = (t0 * (s02 * s04 - s03 * s03) - s01 * (t1 * s04 - s03 * t2)
-                  + s02 * (t1 * s03 - s02 * t2)) / det
-            c1 = (s00 * (t1 * s04 - t2 * s03) - t0 * (s01 * s04 - s03 * s02)
-                  + s02 * (s01 * t2 - t1 * s02)) / det
-            c2 = (s00 * (s02 * t2 - s03 * t1) - s01 * (s01 * t2 - t1 * s02)
-                  + t0 * (s01 * s03 - s02 * s02)) / det
-            if c2 >= 0.0:
-                good = False
-                break
-        if good:
-            mu = -c1 / (2.0 * c2)
-            if w0 - p <= mu <= w1 - p:
-                pos[ii] = p + mu
+            i_start, i_stop, step = mid - 1, -1, -1
+        for ii in range(i_start, i_stop, step):
+            a = lo[ii]
+            b = hi[ii]
+            if b - a < 2 * k + 1 + bgw:
+                pos[ii] = np.nan
+                amp[ii] = 0.0
+                since += 1
+                continue
+            if prev >= 0.0 and since <= 3:
+                sa = max(a, int(prev) - band)
+                sb = min(b, int(prev) + band + 1)
+                if sb - sa < 1:
+                    sa = a
+                    sb = b
+            else:
+                sa = a
+                sb = b
+            p, A = _one_row(img, r0 + ii, a, b, sa, sb, k, bgw, sat, method, thr_frac)
+            if sa != a or sb != b:
+                # tracking lost (peak on the band's edge or weak): search the whole row
+                if not (p == p) or A < min_amp or p <= sa + 0.5 or p >= sb - 1.5:
+                    p, A = _one_row(img, r0 + ii, a, b, a, b, k, bgw, sat, method, thr_frac)
+            pos[ii] = p
+            amp[ii] = A
+            if p == p and A >= min_amp:
+                prev = p
+                since = 0
+            else:
+                since += 1
 
 
 def _row_peaks_numpy(img, r0, lo, hi, k, bgw, sat, method, thr_frac):
@@ -285,6 +341,7 @@ def saturation_level(dtype) -> float:
 def row_line_points(img: np.ndarray, row0: int, lo: np.ndarray, hi: np.ndarray, *,
                     method: str = "centroid", line_sigma_px: float = 1.5,
                     thr_frac: float | None = None, saturation: float | None = None,
+                    track: bool = False, min_amp: float = 0.0,
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Sub-pixel line centre in each row of ``img[row0:row0+len(lo)]``.
 
@@ -307,6 +364,13 @@ def row_line_points(img: np.ndarray, row0: int, lo: np.ndarray, hi: np.ndarray, 
     saturation : float, optional
         Pixels at or above it are treated as clipped (default: dtype full
         scale).
+    track : bool
+        Search each row's argmax only near the neighbouring rows' line (from
+        the middle row outwards, falling back to the whole interval when the
+        track is lost): same result on a clean line, several times faster,
+        and not lured away by a brighter spot elsewhere on the row.
+    min_amp : float
+        Amplitude a peak needs to be followed by the tracker (grey levels).
 
     Returns
     -------
@@ -337,7 +401,12 @@ def row_line_points(img: np.ndarray, row0: int, lo: np.ndarray, hi: np.ndarray, 
     pos = np.empty(n)
     amp = np.empty(n)
     if n:
-        _row_peaks(img, int(row0), lo, hi, k, bgw, sat, METHODS[method], float(thr_frac), pos, amp)
+        if track:
+            _row_peaks_tracked(img, int(row0), lo, hi, k, bgw, sat, METHODS[method],
+                               float(thr_frac), 2 * k + 2, float(min_amp), pos, amp)
+        else:
+            _row_peaks(img, int(row0), lo, hi, k, bgw, sat, METHODS[method], float(thr_frac),
+                       pos, amp)
     return pos, amp
 
 

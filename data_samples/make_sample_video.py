@@ -1,0 +1,79 @@
+"""Make the synthetic sample video ``flapping_sample.avi`` and its ground truth.
+
+A dark disk (a = 11.4 mm) seen from above at 50 um/px (512 x 512 px, radius
+228 px; half the experiment's resolution to keep the file small) flaps like
+the disk of the paper: along the laser line its curvature follows
+``a kappa(t) = 1.0 sin(2 pi gamma_dot t / 15.1)`` with a weaker opposite
+curvature across (a saddle, negative Gaussian curvature), a slow drift of its
+height and of its position in the image, sheet angle 45 deg, shear rate
+1.2 1/s, 10 frames/s, 150 frames. The laser line is a Gaussian of sigma
+1.5 px whose core clips at full scale; noise sigma 3 grey levels; a weaker
+line on the background; an illumination gradient. Frame 60 is all black
+(a dropped frame) and frame 100 has no laser line: both must be flagged.
+
+Written with MJPG at quality 100 (encodes and decodes with
+opencv-python-headless everywhere). The ground truth
+``flapping_sample_truth.csv`` has, per frame, ``frame, time_s, strain,
+kappa_per_m, a_kappa, height_m, ok`` (``ok`` False where the frame cannot
+be measured); ``kappa_per_m`` and ``height_m`` are those of the
+sheet/surface intersection curve at the disk centre (see
+:func:`imaging.synthetic.true_kappa`), height relative to the sheet level at
+the disk centre's column.
+
+Run: ``python data_samples/make_sample_video.py`` (about half a minute).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from imaging import synthetic as S
+
+HERE = Path(__file__).resolve().parent
+A = 11.4e-3          # disk radius, m
+UM_PER_PX = 50.0
+SHAPE = (512, 512)
+FPS = 10.0
+SHEAR_RATE = 1.2     # 1/s
+PERIOD = 15.1        # flapping period, strain units
+N = 150
+ANGLE = 45.0
+
+
+def main(out_dir: Path = HERE, seed: int = 2026) -> None:
+    rng = np.random.default_rng(seed)
+    ta = math.tan(math.radians(ANGLE))
+    frames, rows = [], []
+    for i in range(N):
+        t = i / FPS
+        strain = SHEAR_RATE * t
+        ak = 1.0 * math.sin(2 * math.pi * strain / PERIOD)
+        k = ak / A
+        z0 = 0.3e-3 * math.sin(2 * math.pi * t / 11.0)
+        height = S.saddle(k, -0.3 * k, z0_m=z0)
+        cx = 255.5 + 6.0 * math.sin(2 * math.pi * t / 9.0)
+        cy = 255.5 + 4.0 * math.cos(2 * math.pi * t / 13.0)
+        peak = 0.0 if i == 100 else 320.0
+        f, tr = S.render_frame(height, shape=SHAPE, um_per_px=UM_PER_PX, disk_centre_px=(cx, cy),
+                               disk_radius_px=A / (UM_PER_PX * 1e-6), laser_angle_deg=ANGLE,
+                               line_sigma_px=1.5, line_peak=peak, disk_level=18.0,
+                               background_level=140.0, background_line_peak=50.0,
+                               background_z_m=-4e-3, gradient=(0.08, -0.05),
+                               blur_sigma_px=0.5, noise_sigma=3.0, rng=rng)
+        ok = i not in (60, 100)
+        if i == 60:
+            f = np.zeros_like(f)
+        frames.append(f)
+        rows.append(dict(frame=i, time_s=t, strain=strain, kappa_per_m=tr.kappa_per_m,
+                         a_kappa=A * tr.kappa_per_m, height_m=tr.height_m, ok=ok))
+    S.write_video(out_dir / "flapping_sample.avi", frames, FPS, fourcc="MJPG")
+    pd.DataFrame(rows).to_csv(out_dir / "flapping_sample_truth.csv", index=False)
+    _ = ta
+
+
+if __name__ == "__main__":
+    main()
