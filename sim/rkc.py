@@ -20,9 +20,13 @@ damping, and the stage count is the smallest ``s`` with ``beta(s) >= dt * rho``.
 Error control. The embedded estimate of the RKC code,
 ``est = 0.8 (y_n - y_{n+1}) + 0.4 dt (f_n + f_{n+1})`` (a local-error
 estimate for the second-order step), is measured in the weighted RMS norm
-``sqrt(mean((est / (atol + rtol * max(|y_n|, |y_{n+1}|)))**2))`` and the step
-is accepted when that is ``<= 1``: with ``rtol = atol = tol`` and positions of
-order the disk radius, ``tol`` is the local error per step in units of *a*.
+``err = sqrt(mean((est / (atol + rtol * max(|y_n|, |y_{n+1}|)))**2))``. By
+default (``error_per="unit_time"``) the step is accepted when ``err / dt <= 1``
+(dt in units of 1/gamma_dot): with ``rtol = atol = tol`` and positions of order
+the disk radius, ``tol`` is the local error per strain unit in units of *a*,
+and the global error is then proportional to ``tol`` (measured in
+tests/test_integrators.py). ``error_per="step"`` is the RKC code's
+error-per-step criterion ``err <= 1``.
 ``f_{n+1}`` is reused as the next step's ``f_n`` (first same as last), so the
 estimate costs nothing extra. The step controller is the RKC code's
 (elementary and predictive factors, bounded to ``[0.1, 10]``).
@@ -186,6 +190,14 @@ class RKC:
         Factor on the power-iteration estimate.
     max_stages : int
         Largest stage count; the step is capped at ``beta(max_stages) / rho``.
+    min_stages : int
+        Smallest stage count (default 2); a large value fixes ``s`` over a
+        range of steps (used to measure the method's order).
+    error_per : {"unit_time", "step"}
+        ``"unit_time"`` (default): the local error *per unit time* (per strain
+        unit) must stay under the tolerance, which makes the global error
+        proportional to ``tol``; ``"step"``: the local error per step, as in
+        the RKC code (global error ~ ``tol**(2/3)``).
     seed : int
         Seed of the first power iteration's random start.
     """
@@ -195,7 +207,8 @@ class RKC:
 
     def __init__(self, rtol: float | None = None, atol: float | None = None, *,
                  damping: float = 10.0, rho_every: int = 25, rho_safety: float = 1.2,
-                 max_stages: int = 400, seed: int = 0):
+                 max_stages: int = 400, min_stages: int = 2, error_per: str = "unit_time",
+                 seed: int = 0):
         from .integrators import IntegratorStats  # noqa: PLC0415 (avoid import cycle)
 
         if (rtol is None) != (atol is None):
@@ -217,6 +230,10 @@ class RKC:
             raise ValueError(f"rho_safety must be >= 1, got {rho_safety!r}")
         if int(max_stages) != max_stages or max_stages < 2:
             raise ValueError(f"max_stages must be an integer >= 2, got {max_stages!r}")
+        if int(min_stages) != min_stages or not 2 <= min_stages <= max_stages:
+            raise ValueError(f"min_stages must be an integer in [2, max_stages], got "
+                             f"{min_stages!r}")
+        self.min_stages = int(min_stages)
         self.rtol = None if rtol is None else float(rtol)
         self.atol = None if atol is None else float(atol)
         self.damping = float(damping)
@@ -224,6 +241,10 @@ class RKC:
         self.rho_safety = float(rho_safety)
         self.max_stages = int(max_stages)
         self.seed = int(seed)
+        if error_per not in ("unit_time", "step"):
+            raise ValueError(f"error_per must be 'unit_time' or 'step', got {error_per!r}")
+        self.error_per = error_per
+        self._q = 2.0 if error_per == "unit_time" else 3.0  # err ~ h**q
         self.stats = IntegratorStats()
         self._coef: dict[int, dict] = {}
         self._betas = np.array([0.0, 0.0] + [rkc_beta(s, self.damping)
@@ -269,7 +290,7 @@ class RKC:
         """Smallest stage count whose stability interval covers ``h * rho``."""
         need = h * rho
         s = int(np.searchsorted(self._betas[2:], need)) + 2
-        return min(max(s, 2), self.max_stages)
+        return min(max(s, self.min_stages), self.max_stages)
 
     def _refresh_rho(self, rhs, t, y):
         est = estimate_spectral_radius(rhs, t, y, f0=self._f0, v0=self._rho_vec,
@@ -339,6 +360,9 @@ class RKC:
             if ok:
                 rt, at = (self.rtol, self.atol) if self.adaptive else (0.0, 1.0)
                 err, abs_err = error_norms(y, y_new, self._f0, self._f1, h, rt, at)
+                if self.error_per == "unit_time":  # local error per unit time (1/gamma_dot)
+                    err /= h
+                    abs_err /= h
             else:
                 err, abs_err = math.inf, math.inf
             if not self.adaptive:
@@ -360,7 +384,7 @@ class RKC:
             if not fresh:
                 self._refresh_rho(rhs, t, y)
                 fresh = True
-            fac = 0.1 if not math.isfinite(err) else max(0.1, 0.8 * err ** (-1.0 / 3.0))
+            fac = 0.1 if not math.isfinite(err) else max(0.1, 0.8 * err ** (-1.0 / self._q))
             h *= fac
         # accepted
         self.stats.n_accepted += 1
@@ -384,10 +408,11 @@ class RKC:
         if self.adaptive:
             fac = 10.0
             e = max(err, 1e-10)
-            fac = min(fac, 0.8 * e ** (-1.0 / 3.0))
-            if self._err_old is not None and self._h_old is not None:
-                fac = min(fac, 0.8 * (h / self._h_old) * self._err_old ** (1.0 / 3.0)
-                          / e ** (2.0 / 3.0))
+            q = self._q
+            fac = min(fac, 0.8 * e ** (-1.0 / q))
+            if self._err_old is not None and self._h_old is not None:  # Gustafsson
+                fac = min(fac, 0.8 * (h / self._h_old) * self._err_old ** (1.0 / q)
+                          / e ** (2.0 / q))
             if n_rej:
                 fac = min(fac, 1.0)
             h_next = h * max(0.1, fac)
@@ -409,7 +434,7 @@ class RKC:
                 "adaptive": int(self.adaptive),
                 "rtol": float("nan") if self.rtol is None else self.rtol,
                 "atol": float("nan") if self.atol is None else self.atol,
-                "damping": self.damping, "stages_max": self.stages_max,
+                "damping": self.damping, "error_per": self.error_per, "stages_max": self.stages_max,
                 "stages_mean": self.stages_sum / n, "spectral_radius": self._rho,
                 "n_rho_estimates": self.n_rho, "n_rhs_spectral": self.n_rho_rhs,
                 "error_estimate_max": self.err_max, "error_estimate_last": self.err_last,

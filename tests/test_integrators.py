@@ -100,18 +100,20 @@ def test_rkc_second_order_on_nonautonomous_scalar():
     assert fitted_order(dts, errs) == pytest.approx(2, abs=0.3)
 
 
-def test_adaptive_rkc_error_follows_tolerance(reference):
+@pytest.mark.parametrize("error_per, slope", [("unit_time", 1.0), ("step", 2 / 3)])
+def test_adaptive_rkc_error_follows_tolerance(error_per, slope, reference):
     tols = [1e-3, 1e-4, 1e-5, 1e-6]
     errs, costs = [], []
     for tol in tols:
-        integ = make_integrator("rkc", rtol=tol, atol=tol)
+        integ = make_integrator("rkc", rtol=tol, atol=tol, error_per=error_per)
         y = integrate_adaptive(integ, heat_rhs, Y0, T_END, 1e-4)
         errs.append(np.max(np.abs(y - reference)))
         costs.append(integ.stats.n_rhs)
         s = integ.summary()
         assert s["error_estimate_max"] <= 1.0 and s["n_rhs"] == integ.stats.n_rhs
-    # error-per-step control of a 2nd-order method: global error ~ tol**(2/3)
-    assert fitted_order(tols, errs) == pytest.approx(2 / 3, abs=0.2)
+    # error per unit time: global error ~ tol (tolerance proportionality);
+    # error per step of a 2nd-order method: global error ~ tol**(2/3)
+    assert fitted_order(tols, errs) == pytest.approx(slope, abs=0.2)
     assert all(e < 10 * tol for e, tol in zip(errs, tols))
     assert costs == sorted(costs)
 
