@@ -1,0 +1,95 @@
+"""``sheetlab compare``: experimental vs simulated a kappa(strain) -> report.png + summary.json."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+
+HELP = "compare an experimental kappa table with a simulation (HDF5 trajectory or kappa table)"
+
+_H5 = (".h5", ".hdf5", ".hdf")
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("compare", help=HELP, description=HELP)
+    p.add_argument("exp", metavar="EXP", help="experimental kappa table (CSV with strain, a_kappa)")
+    p.add_argument("sim", metavar="SIM", help="simulation: HDF5 trajectory (measured with the "
+                   "synthetic laser sheet and imaging's fit) or a kappa table CSV")
+    p.add_argument("--laser-angle", type=float, default=45.0,
+                   help="laser sheet inclination for HDF5 input, degrees (default 45)")
+    p.add_argument("--laser-x0", type=float, default=0.0,
+                   help="where the laser sheet meets z = 0, units of a (default 0: the centre)")
+    p.add_argument("--max-shift", type=float, default=None,
+                   help="largest strain shift tried in the alignment (default 0.6 period)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    return p
+
+
+def load_any(path: str, *, laser_angle_deg: float, x0: float):
+    """A kappa table from a CSV, or measured from an HDF5 trajectory."""
+    from ..compare import load_kappa_table, load_sim_kappa
+
+    if Path(path).suffix.lower() in _H5:
+        return load_sim_kappa(path, laser_angle_deg=laser_angle_deg, x0=x0)
+    return load_kappa_table(path)
+
+
+def out_dir(path: str) -> Path:
+    d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise UsageError(f"--out {str(d)!r} exists and is not a folder")
+    if not d.parent.is_dir():
+        raise UsageError(f"--out: parent folder {str(d.parent)!r} does not exist")
+    d.mkdir(exist_ok=True)
+    return d
+
+
+def run(args) -> int:
+    from ..compare import compare, kappa_series, write_json_atomic
+    from ..plots import new_axes, plot_kappa_overlay, save_figure
+    from sim.laser import LaserSheet
+
+    LaserSheet(args.laser_angle, args.laser_x0)  # validate before any work
+    out = out_dir(args.out)
+    exp_df = load_any(args.exp, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
+    sim_df = load_any(args.sim, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
+    for label, path, df in (("EXP", args.exp, exp_df), ("SIM", args.sim, sim_df)):
+        try:
+            kappa_series(df, name=f"{label} {path}")
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    print(f"experiment: {args.exp}: {len(exp_df)} rows")
+    print(f"simulation: {args.sim}: {len(sim_df)} rows"
+          + (f" (laser {args.laser_angle:g} deg, x0 = {args.laser_x0:g})"
+             if Path(args.sim).suffix.lower() in _H5 else ""))
+    try:
+        c = compare(exp_df, sim_df, max_shift=args.max_shift)
+    except ValueError as exc:
+        raise UsageError(f"cannot compare {args.exp} with {args.sim}: {exc}") from None
+    summary = {"experiment": str(args.exp), "simulation": str(args.sim),
+               "laser_angle_deg": args.laser_angle, "laser_x0": args.laser_x0,
+               "comparison": c.to_dict()}
+    if "a_kappa_true" in sim_df.columns:
+        ok = sim_df["ok"].astype(bool) if "ok" in sim_df.columns else True
+        d = (sim_df["a_kappa"] - sim_df["a_kappa_true"])[ok].to_numpy(float)
+        d = d[np.isfinite(d)]
+        if d.size:
+            summary["laser_vs_true"] = {"rms": float(np.sqrt(np.mean(d * d))),
+                                        "max_abs": float(np.max(np.abs(d))), "n": int(d.size)}
+    ax = new_axes(figsize=(7.5, 4.2))
+    plot_kappa_overlay(exp_df, sim_df, comparison=c, ax=ax)
+    pngs = save_figure(ax.figure, out / "report")
+    js = write_json_atomic(out / "summary.json", summary)
+    pe, ps = c.period_exp, c.period_sim
+    fmt = lambda p: f"{p.period:.3g} +- {p.period_err:.2g}" if p.ok else f"none ({p.reason})"
+    print(f"period: experiment {fmt(pe)}, simulation {fmt(ps)}; ratio sim/exp "
+          + (f"{c.period_ratio:.4f}" if np.isfinite(c.period_ratio) else "n/a"))
+    print(f"aligned by shifting the simulation {c.shift_strain:+.3f} strain (correlation "
+          f"{c.correlation:.3f}); RMS amplitude ratio {c.amplitude_ratio:.3f}; "
+          f"RMS difference {c.rms_difference:.3f} ({c.rms_difference_rel:.0%})")
+    print(f"wrote {pngs[0]}, {js}")
+    return 0

@@ -1,0 +1,85 @@
+"""``sheetlab plot``: a simulation's observables against time and a snapshot of the disk."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+
+HELP = "plot a simulation trajectory: observables vs time and a disk snapshot with the laser line"
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("plot", help=HELP, description=HELP)
+    p.add_argument("sim", metavar="SIM.h5", help="HDF5 trajectory from sheetlab simulate")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--frame", type=int, default=-1,
+                   help="saved frame for the snapshot (default -1: the last)")
+    p.add_argument("--laser-angle", type=float, default=45.0, help="laser angle, degrees")
+    p.add_argument("--laser-x0", type=float, default=0.0, help="laser x0, units of a")
+    p.add_argument("--observables", default="delta_z,kappa_y,kappa_x,gaussian_curvature,"
+                   "area_ratio", help="comma-separated observables to plot (those present)")
+    return p
+
+
+def read_frames(path: str, frame: int):
+    """``(t, points_of_frame, triangles, observables dict)`` from a trajectory file."""
+    import h5py
+
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{str(p)!r}: no such file")
+    try:
+        f = h5py.File(p, "r")
+    except OSError:
+        raise UsageError(f"{str(p)!r}: not a readable HDF5 file") from None
+    with f:
+        for key in ("trajectory/t", "trajectory/points", "mesh/triangles"):
+            if key not in f:
+                raise UsageError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
+        t = np.asarray(f["trajectory/t"][...], dtype=np.float64)
+        if t.size == 0:
+            raise UsageError(f"{str(p)!r}: the trajectory has no frames")
+        if not -t.size <= frame < t.size:
+            raise UsageError(f"--frame {frame} out of range (the file has {t.size} frames)")
+        pts = np.asarray(f["trajectory/points"][frame], dtype=np.float64)
+        tri = np.asarray(f["mesh/triangles"][...], dtype=np.int64)
+        obs = {}
+        if "observables" in f:
+            for k, d in f["observables"].items():
+                if d.shape == t.shape:
+                    obs[k] = np.asarray(d[...], dtype=np.float64)
+    return t, pts, tri, obs
+
+
+def run(args) -> int:
+    from sim.laser import LaserSheet
+
+    from ..compare import load_sim_kappa
+    from ..plots import new_axes, plot_disk_snapshot, plot_observables, save_figure
+    from .compare import out_dir
+
+    sheet = LaserSheet(args.laser_angle, args.laser_x0)
+    t, pts, tri, obs = read_frames(args.sim, args.frame)
+    out = out_dir(args.out)
+    wanted = [k.strip() for k in args.observables.split(",") if k.strip()]
+    shown = {k: obs[k] for k in wanted if k in obs}
+    laser = load_sim_kappa(args.sim, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
+    shown["a_kappa (laser)"] = laser["a_kappa"].to_numpy(float)
+    axes = plot_observables(t, shown)
+    if "kappa_y" in shown:  # the laser's reading beside the true centre curvature
+        axes[list(shown).index("kappa_y")].plot(t, shown["a_kappa (laser)"], ":", lw=1.0)
+    a = save_figure(axes[0].figure, out / "observables")
+    ax = new_axes(figsize=(5.0, 4.2))
+    frame = args.frame % t.size
+    plot_disk_snapshot(pts, tri, sheet=sheet, ax=ax)
+    ax.set_title(f"frame {frame}, strain {t[frame]:.2f}", fontsize=9)
+    b = save_figure(ax.figure, out / "snapshot")
+    missing = [k for k in wanted if k not in obs]
+    print(f"{args.sim}: {t.size} frames, strain {t[0]:.2f}-{t[-1]:.2f}; plotted "
+          f"{', '.join(shown)}" + (f" (not in file: {', '.join(missing)})" if missing else ""))
+    print(f"wrote {a[0]}, {b[0]} (and PDFs)")
+    return 0

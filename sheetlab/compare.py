@@ -1,0 +1,388 @@
+"""Experiment vs simulation: align two a(kappa)(gamma_dot t) series and say how they agree.
+
+Both series are in strain units ``gamma_dot t`` and dimensionless curvature
+``a kappa``. :func:`compare_series`
+
+1. estimates each series' period (:func:`sheetlab.periods.estimate_period`)
+   and amplitude (:func:`sheetlab.periods.amplitude`);
+2. puts both on one uniform strain grid (the finer of the two median
+   spacings; linear interpolation, so short gaps are bridged) and finds the
+   shift of the simulation that maximises the Pearson correlation over the
+   overlap, within ``max_shift`` (default 0.6 of the longer period: the phase
+   is only defined modulo a period), refined to a fraction of a grid step by
+   a parabola through the correlation peak;
+3. reports, on the experiment's own samples inside the aligned overlap, the
+   RMS difference ``exp - sim(x - shift)`` and the RMS amplitude ratio.
+
+Ratios are simulation over experiment. The result is one frozen
+:class:`Comparison` with :meth:`Comparison.to_dict` / :meth:`Comparison.to_json`.
+
+:func:`load_kappa_table` reads a kappa table (imaging's CSV: rows with
+``ok == False`` dropped) and :func:`load_sim_kappa` measures a simulation's
+HDF5 trajectory with the synthetic laser sheet and imaging's own fit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import UsageError
+from .periods import Amplitude, PeriodEstimate, amplitude, estimate_period
+
+__all__ = ["Comparison", "compare", "compare_series", "kappa_series", "load_kappa_table",
+           "load_sim_kappa", "align_shift"]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """How a simulated a(kappa)(strain) agrees with an experimental one.
+
+    Attributes
+    ----------
+    shift_strain : float
+        Strain added to the simulation's strain to overlay it on the
+        experiment (``sim(x - shift)`` matches ``exp(x)``).
+    correlation : float
+        Pearson correlation of the aligned series over the overlap.
+    overlap_strain : tuple of float
+        ``(lo, hi)`` strain interval where both aligned series exist.
+    n_overlap : int
+        Experimental samples inside the overlap.
+    grid_step : float
+        Strain step of the common grid used for the cross-correlation.
+    period_exp, period_sim : PeriodEstimate
+        Each series' period (strain units) or the reason it has none.
+    period_ratio, period_ratio_err : float
+        ``P_sim / P_exp`` and its one-sigma error (NaN unless both periodic).
+    amplitude_exp, amplitude_sim : Amplitude
+        max |a kappa|, peak-to-peak and RMS of each full series.
+    amplitude_ratio : float
+        RMS(sim) / RMS(exp) over the aligned overlap.
+    max_abs_ratio : float
+        max |a kappa| of the simulation over that of the experiment (full series).
+    rms_difference : float
+        RMS of ``exp - sim(x - shift)`` over the overlap (units of a kappa).
+    rms_difference_rel : float
+        ``rms_difference`` over the experiment's RMS in the overlap.
+    notes : tuple of str
+        Caveats (e.g. a series that is not periodic).
+    """
+
+    shift_strain: float
+    correlation: float
+    overlap_strain: tuple[float, float]
+    n_overlap: int
+    grid_step: float
+    period_exp: PeriodEstimate
+    period_sim: PeriodEstimate
+    period_ratio: float
+    period_ratio_err: float
+    amplitude_exp: Amplitude
+    amplitude_sim: Amplitude
+    amplitude_ratio: float
+    max_abs_ratio: float
+    rms_difference: float
+    rms_difference_rel: float
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready dict (nested dataclasses as dicts, NaN as None)."""
+        return _jsonable(asdict(self))
+
+    def to_json(self, path) -> Path:
+        """Write :meth:`to_dict` as JSON, atomically (temporary name, then ``os.replace``)."""
+        return write_json_atomic(path, self.to_dict())
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return v
+
+
+def write_json_atomic(path, obj) -> Path:
+    """Write *obj* as indented JSON to *path* via a temporary file in the same folder."""
+    path = Path(path)
+    text = json.dumps(obj, indent=2, allow_nan=False)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+# --------------------------------------------------------------------------- inputs
+
+def _ok_mask(col: pd.Series) -> np.ndarray:
+    if col.dtype == bool:
+        return col.to_numpy()
+    s = col.astype(str).str.strip().str.lower()
+    return s.isin(("true", "1", "1.0", "yes")).to_numpy()
+
+
+def kappa_series(df: pd.DataFrame, *, name: str = "series") -> tuple[np.ndarray, np.ndarray]:
+    """``(strain, a_kappa)`` of a kappa table: ``ok == False`` and non-finite rows
+    dropped, sorted by strain, repeated strains removed.
+
+    Raises ``ValueError`` (naming *name*) for a missing column or fewer than 8
+    usable rows.
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"{name}: expected a DataFrame, got {type(df).__name__}")
+    missing = [c for c in ("strain", "a_kappa") if c not in df.columns]
+    if missing:
+        raise ValueError(f"{name}: missing column(s) {', '.join(missing)} "
+                         "(a kappa table needs strain and a_kappa)")
+    keep = np.ones(len(df), dtype=bool)
+    if "ok" in df.columns:
+        keep &= _ok_mask(df["ok"])
+    x = pd.to_numeric(df["strain"], errors="coerce").to_numpy(dtype=np.float64)
+    y = pd.to_numeric(df["a_kappa"], errors="coerce").to_numpy(dtype=np.float64)
+    keep &= np.isfinite(x) & np.isfinite(y)
+    x, y = x[keep], y[keep]
+    order = np.argsort(x, kind="stable")
+    x, y = x[order], y[order]
+    if x.size:
+        uniq = np.concatenate([[True], np.diff(x) > 0])
+        x, y = x[uniq], y[uniq]
+    if x.size < 8:
+        raise ValueError(f"{name}: only {x.size} usable rows (need >= 8 with ok and finite "
+                         "strain, a_kappa)")
+    return x, y
+
+
+def load_kappa_table(path) -> pd.DataFrame:
+    """Read a kappa table CSV; a one-line :class:`UsageError` if it cannot be read."""
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{str(p)!r}: no such file")
+    try:
+        df = pd.read_csv(p)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{str(p)!r}: not a readable CSV table ({str(exc).splitlines()[0]})") from None
+    if df.empty:
+        raise UsageError(f"{str(p)!r}: the table has no rows")
+    return df
+
+
+def load_sim_kappa(path, *, laser_angle_deg: float = 45.0, x0: float = 0.0) -> pd.DataFrame:
+    """Measure a simulated trajectory the way the experiment is measured.
+
+    Each saved frame of the HDF5 trajectory (``/trajectory/t`` (T,),
+    ``/trajectory/points`` (T, N, 3), ``/mesh/triangles`` (M, 3), optionally
+    ``/observables/kappa_y`` (T,), all lengths in units of *a*) is cut by the
+    laser sheet ``z = tan(alpha) (x - x0)`` (:func:`sim.laser.intersect_mesh`)
+    and the line is fitted by imaging's own :func:`imaging.fit.fit_laser_line`
+    (along = y, across = x, centred on the centre node's y, or the mean y of
+    the nodes when the file does not name one).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``frame, strain, a_kappa, a_kappa_err, height, a_kappa_true, ok, reason``
+        (``a_kappa_true`` is ``kappa_y`` from the file, NaN when absent).
+    """
+    import h5py
+
+    from imaging.fit import fit_laser_line
+    from sim.laser import LaserSheet, intersect_mesh
+
+    sheet = LaserSheet(laser_angle_deg, x0)
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{str(p)!r}: no such file")
+    try:
+        f = h5py.File(p, "r")
+    except OSError:
+        raise UsageError(f"{str(p)!r}: not a readable HDF5 file") from None
+    with f:
+        for key in ("trajectory/t", "trajectory/points", "mesh/triangles"):
+            if key not in f:
+                raise UsageError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
+        t = np.asarray(f["trajectory/t"][...], dtype=np.float64)
+        pts = f["trajectory/points"]
+        tri = np.asarray(f["mesh/triangles"][...], dtype=np.int64)
+        if pts.ndim != 3 or pts.shape[0] != t.size or pts.shape[2] != 3:
+            raise UsageError(f"{str(p)!r}: /trajectory/points has shape {pts.shape}, "
+                             f"expected ({t.size}, N, 3)")
+        if t.size == 0:
+            raise UsageError(f"{str(p)!r}: the trajectory has no frames")
+        centre = f["mesh"].attrs.get("centre", None)
+        true = (np.asarray(f["observables/kappa_y"][...], dtype=np.float64)
+                if "observables/kappa_y" in f else np.full(t.size, np.nan))
+        if true.shape != t.shape:
+            true = np.full(t.size, np.nan)
+        rows = []
+        for i in range(t.size):
+            xyz = np.asarray(pts[i], dtype=np.float64)
+            yc = float(xyz[int(centre), 1]) if centre is not None else float(xyz[:, 1].mean())
+            line = intersect_mesh(xyz, tri, sheet)
+            if line.shape[0] == 0:
+                rows.append((i, t[i], np.nan, np.nan, np.nan, true[i], False,
+                             "laser sheet misses the disk"))
+                continue
+            fit = fit_laser_line(line[:, 1], line[:, 0], tan_alpha=sheet.tan_alpha,
+                                 centre_along_m=yc, reference_across_m=sheet.x0)
+            rows.append((i, t[i], fit.kappa_per_m, fit.kappa_err_per_m, fit.height_m, true[i],
+                         bool(fit.ok), fit.reason))
+    return pd.DataFrame(rows, columns=["frame", "strain", "a_kappa", "a_kappa_err", "height",
+                                       "a_kappa_true", "ok", "reason"])
+
+
+# --------------------------------------------------------------------------- alignment
+
+def _on_grid(x: np.ndarray, y: np.ndarray, g0: float, dx: float) -> tuple[int, np.ndarray]:
+    """Samples of y(x) on the grid ``g0 + k dx`` inside [x0, x1]: first index, values."""
+    k0 = int(math.ceil((x[0] - g0) / dx - 1e-9))
+    k1 = int(math.floor((x[-1] - g0) / dx + 1e-9))
+    k = np.arange(k0, k1 + 1)
+    return k0, np.interp(g0 + k * dx, x, y)
+
+
+def _pearson_at(e: np.ndarray, ke0: int, s: np.ndarray, ks0: int, lag: int,
+                min_overlap: int) -> float:
+    """Pearson correlation of e[k] with s[k - lag] over their common indices k."""
+    lo = max(ke0, ks0 + lag)
+    hi = min(ke0 + e.size, ks0 + lag + s.size)
+    if hi - lo < min_overlap:
+        return -np.inf
+    a = e[lo - ke0:hi - ke0]
+    b = s[lo - ks0 - lag:hi - ks0 - lag]
+    a = a - a.mean()
+    b = b - b.mean()
+    den = math.sqrt(float(a @ a) * float(b @ b))
+    return float(a @ b) / den if den > 0 else -np.inf
+
+
+def align_shift(xe, ye, xs, ys, *, max_shift: float, centre: float = 0.0,
+                grid_step: float | None = None) -> tuple[float, float, float]:
+    """Shift of the simulation maximising its correlation with the experiment.
+
+    Parameters
+    ----------
+    xe, ye, xs, ys : (n,) ndarray
+        Sorted experimental and simulated strains and a kappa values.
+    max_shift : float
+        Search ``centre - max_shift <= shift <= centre + max_shift``.
+    centre : float
+        Middle of the search window (strain).
+    grid_step : float, optional
+        Grid spacing; default the finer of the two median spacings.
+
+    Returns
+    -------
+    (shift, correlation, grid_step)
+        ``sim(x - shift)`` best matches ``exp(x)``. Of the correlation maxima
+        within 0.02 of the best (periodic series repeat one period apart), the
+        one nearest ``centre`` is taken and refined by a parabola through it
+        and its neighbours.
+    """
+    dx = grid_step or min(float(np.median(np.diff(xe))), float(np.median(np.diff(xs))))
+    if not (dx > 0 and math.isfinite(dx)):
+        raise ValueError("cannot build a strain grid (non-increasing strain)")
+    g0 = min(xe[0], xs[0])
+    ke0, e = _on_grid(xe, ye, g0, dx)
+    ks0, s = _on_grid(xs, ys, g0, dx)
+    min_overlap = max(8, int(0.5 * min(e.size, s.size)))
+    lags = np.arange(int(math.floor((centre - max_shift) / dx)),
+                     int(math.ceil((centre + max_shift) / dx)) + 1)
+    c = np.array([_pearson_at(e, ke0, s, ks0, int(L), min_overlap) for L in lags])
+    if not np.any(np.isfinite(c)):
+        raise ValueError("the two series do not overlap enough to be aligned "
+                         f"(need {min_overlap} common grid points within the shift window)")
+    # a periodic pair correlates almost equally one period apart: among the
+    # maxima within 0.02 of the best, take the one nearest the window centre
+    best = float(np.max(c))
+    interior = np.flatnonzero((c[1:-1] >= c[:-2]) & (c[1:-1] >= c[2:])) + 1
+    cand = [j for j in interior if c[j] >= best - 0.02] or [int(np.argmax(c))]
+    i = int(min(cand, key=lambda j: abs(lags[j] * dx - centre)))
+    off = 0.0
+    if 0 < i < c.size - 1 and np.all(np.isfinite(c[i - 1:i + 2])):
+        den = c[i - 1] - 2 * c[i] + c[i + 1]
+        if den < 0:
+            off = float(np.clip(0.5 * (c[i - 1] - c[i + 1]) / den, -0.5, 0.5))
+    return (lags[i] + off) * dx, float(c[i]), dx
+
+
+def compare_series(xe, ye, xs, ys, *, max_shift: float | None = None,
+                   shift_centre: float = 0.0, period_method: str = "auto") -> Comparison:
+    """Compare a simulated ``(xs, ys)`` with an experimental ``(xe, ye)`` a kappa(strain).
+
+    Parameters
+    ----------
+    xe, ye : (n,) array_like
+        Experimental strain and a kappa.
+    xs, ys : (m,) array_like
+        Simulated strain and a kappa.
+    max_shift : float, optional
+        Half-width of the shift search (strain); default 0.6 of the longer
+        period when both are periodic, else a quarter of the shorter record.
+    shift_centre : float
+        Middle of the shift search.
+    period_method : str
+        Passed to :func:`sheetlab.periods.estimate_period`.
+    """
+    xe, ye = kappa_series(pd.DataFrame({"strain": xe, "a_kappa": ye}), name="experiment")
+    xs, ys = kappa_series(pd.DataFrame({"strain": xs, "a_kappa": ys}), name="simulation")
+    pe = estimate_period(xe, ye, period_method)
+    ps = estimate_period(xs, ys, period_method)
+    notes = []
+    for label, p in (("experiment", pe), ("simulation", ps)):
+        if not p.ok:
+            notes.append(f"{label} not periodic: {p.reason}")
+    if pe.ok and ps.ok:
+        ratio = ps.period / pe.period
+        ratio_err = ratio * math.hypot(ps.period_err / ps.period, pe.period_err / pe.period)
+    else:
+        ratio = ratio_err = math.nan
+    if max_shift is None:
+        max_shift = (0.6 * max(pe.period, ps.period) if pe.ok and ps.ok
+                     else 0.25 * min(xe[-1] - xe[0], xs[-1] - xs[0]))
+    if not (max_shift >= 0 and math.isfinite(max_shift)):
+        raise ValueError(f"max_shift must be finite and >= 0, got {max_shift}")
+    shift, corr, dx = align_shift(xe, ye, xs, ys, max_shift=max_shift, centre=shift_centre)
+    lo, hi = max(xe[0], xs[0] + shift), min(xe[-1], xs[-1] + shift)
+    sel = (xe >= lo) & (xe <= hi)
+    a = ye[sel]
+    b = np.interp(xe[sel] - shift, xs, ys)
+    rms_e = float(np.sqrt(np.mean(a * a)))
+    rms_s = float(np.sqrt(np.mean(b * b)))
+    diff = float(np.sqrt(np.mean((a - b) ** 2)))
+    ae, asim = amplitude(ye), amplitude(ys)
+    return Comparison(
+        shift_strain=float(shift), correlation=corr, overlap_strain=(float(lo), float(hi)),
+        n_overlap=int(sel.sum()), grid_step=float(dx), period_exp=pe, period_sim=ps,
+        period_ratio=float(ratio), period_ratio_err=float(ratio_err),
+        amplitude_exp=ae, amplitude_sim=asim,
+        amplitude_ratio=rms_s / rms_e if rms_e > 0 else math.nan,
+        max_abs_ratio=asim.max_abs / ae.max_abs if ae.max_abs > 0 else math.nan,
+        rms_difference=diff, rms_difference_rel=diff / rms_e if rms_e > 0 else math.nan,
+        notes=tuple(notes))
+
+
+def compare(exp_df: pd.DataFrame, sim_df: pd.DataFrame, **kwargs) -> Comparison:
+    """:func:`compare_series` on two kappa tables (``strain``, ``a_kappa``; ``ok`` honoured)."""
+    xe, ye = kappa_series(exp_df, name="experiment")
+    xs, ys = kappa_series(sim_df, name="simulation")
+    return compare_series(xe, ye, xs, ys, **kwargs)

@@ -1,0 +1,220 @@
+"""Figures: experiment vs simulation a(kappa) overlay, kappa_max vs E_V, disk snapshot,
+observables against time.
+
+Every function takes ``ax=None`` (or ``axes=None``), draws into the given Axes
+or a new :class:`matplotlib.figure.Figure` (no pyplot, no global state, no
+``show``), and returns the Axes. :func:`save_figure` writes PNG and PDF.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from .compare import Comparison, kappa_series
+
+__all__ = ["plot_kappa_overlay", "plot_kappa_max_vs_ev", "plot_disk_snapshot",
+           "plot_observables", "save_figure", "new_axes", "EXPERIMENT_FLAPPING_BAND"]
+
+#: E_V range where the paper's experiments flap (Fig. 2d's grey band).
+EXPERIMENT_FLAPPING_BAND = (24.0, 59.0)
+
+
+def new_axes(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **kw):
+    """A fresh Figure's Axes (an array when more than one)."""
+    fig = Figure(figsize=figsize, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
+    return axes[0, 0] if axes.size == 1 else axes
+
+
+def plot_kappa_overlay(exp_df: pd.DataFrame, sim_df: pd.DataFrame, *,
+                       comparison: Comparison | None = None, ax=None):
+    """Experimental and simulated a kappa against strain (the paper's Fig. 2c).
+
+    The simulation is drawn at ``strain + comparison.shift_strain`` when a
+    :class:`~sheetlab.compare.Comparison` is given (its period and amplitude
+    ratios go in the legend), and its true centre curvature ``a_kappa_true``
+    (when the table has it) as a dashed line.
+
+    Parameters
+    ----------
+    exp_df, sim_df : DataFrame
+        Kappa tables with ``strain`` and ``a_kappa`` (rows with ``ok == False``
+        are dropped).
+    comparison : Comparison, optional
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    Axes
+        Lines, in order: experiment, simulation (laser), [simulation (true)].
+    """
+    ax = ax if ax is not None else new_axes()
+    xe, ye = kappa_series(exp_df, name="experiment")
+    xs, ys = kappa_series(sim_df, name="simulation")
+    shift = comparison.shift_strain if comparison is not None else 0.0
+    ax.plot(xe, ye, "o", ms=2.5, color="k", label="experiment")
+    label = "simulation (laser line)"
+    if comparison is not None:
+        label += f", shifted by {shift:+.2f}"
+    ax.plot(xs + shift, ys, "-", color="tab:red", lw=1.5, label=label)
+    if "a_kappa_true" in sim_df.columns:
+        t = sim_df[["strain", "a_kappa_true"]].apply(pd.to_numeric, errors="coerce").dropna()
+        if len(t):
+            t = t.sort_values("strain")
+            ax.plot(t["strain"].to_numpy() + shift, t["a_kappa_true"].to_numpy(), "--",
+                    color="tab:blue", lw=1.0, label="simulation (true centre kappa_y)")
+    ax.axhline(0.0, color="0.7", lw=0.5)
+    ax.set_xlabel(r"strain $\dot\gamma t$")
+    ax.set_ylabel(r"$a\kappa$")
+    if comparison is not None:
+        parts = []
+        if np.isfinite(comparison.period_ratio):
+            parts.append(f"T_sim/T_exp = {comparison.period_ratio:.3f}")
+        parts.append(f"RMS ratio = {comparison.amplitude_ratio:.3f}")
+        parts.append(f"RMS diff = {comparison.rms_difference:.3f}")
+        ax.set_title("; ".join(parts), fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    return ax
+
+
+def plot_kappa_max_vs_ev(table, *, band=EXPERIMENT_FLAPPING_BAND, ax=None):
+    """Maximum |a kappa| against E_V with the experimental flapping band (Fig. 2d).
+
+    Parameters
+    ----------
+    table : DataFrame or mapping
+        Columns ``ev`` and ``a_kappa_max`` (or ``kappa_max``); an optional
+        boolean ``flapping`` column draws flapping runs filled, others open.
+    band : (float, float) or None
+        E_V interval shaded grey (the paper's experiments flap for 24-59).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    Axes
+    """
+    ax = ax if ax is not None else new_axes()
+    df = pd.DataFrame(table)
+    col = "a_kappa_max" if "a_kappa_max" in df.columns else "kappa_max"
+    if "ev" not in df.columns or col not in df.columns:
+        raise ValueError("kappa_max table needs columns ev and a_kappa_max (or kappa_max)")
+    df = df.sort_values("ev")
+    if band is not None:
+        lo, hi = map(float, band)
+        if not lo < hi:
+            raise ValueError(f"band must be (low, high) with low < high, got {band!r}")
+        ax.axvspan(lo, hi, color="0.85", zorder=0,
+                   label=f"experiment flaps ($E_V$ = {lo:g}-{hi:g})")
+    ev = df["ev"].to_numpy(float)
+    km = df[col].to_numpy(float)
+    if "flapping" in df.columns:
+        fl = df["flapping"].astype(bool).to_numpy()
+        ax.plot(ev[fl], km[fl], "o", color="tab:red", label="simulation, flapping")
+        ax.plot(ev[~fl], km[~fl], "o", mfc="none", color="tab:red", label="simulation, not flapping")
+    else:
+        ax.plot(ev, km, "o-", color="tab:red", label="simulation")
+    ax.set_xlabel(r"$E_V$")
+    ax.set_ylabel(r"$a\kappa_{max}$")
+    ax.legend(fontsize=8, loc="best")
+    return ax
+
+
+def plot_disk_snapshot(points, triangles, *, sheet=None, ax=None, cmap="coolwarm"):
+    """A disk seen down z (the flow-gradient plane), coloured by height, laser line drawn.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        Node positions (units of a).
+    triangles : (M, 3) int array_like
+    sheet : sim.laser.LaserSheet, optional
+        Draws the laser line (:func:`sim.laser.intersect_mesh`) in white
+        over a black outline.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    Axes
+        ``ax.collections[0]`` is the height map (its array = node heights z).
+    """
+    from matplotlib.tri import Triangulation
+
+    p = np.asarray(points, dtype=np.float64)
+    tri = np.asarray(triangles, dtype=np.int64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3), got {p.shape}")
+    ax = ax if ax is not None else new_axes(figsize=(5.0, 4.2))
+    z = p[:, 2]
+    lim = float(np.max(np.abs(z))) or 1.0
+    coll = ax.tripcolor(Triangulation(p[:, 0], p[:, 1], tri), z, shading="gouraud",
+                        cmap=cmap, vmin=-lim, vmax=lim)
+    ax.figure.colorbar(coll, ax=ax, label="height z / a")
+    if sheet is not None:
+        from sim.laser import intersect_mesh
+
+        line = intersect_mesh(p, tri, sheet)
+        if line.shape[0]:
+            ax.plot(line[:, 0], line[:, 1], "-", color="k", lw=3.0)
+            ax.plot(line[:, 0], line[:, 1], "-", color="w", lw=1.5,
+                    label=f"laser line ({sheet.angle_deg:g} deg, x0 = {sheet.x0:g})")
+            ax.legend(fontsize=8, loc="upper right")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x / a (flow)")
+    ax.set_ylabel("y / a (gradient)")
+    return ax
+
+
+def plot_observables(t, observables: Mapping[str, np.ndarray], *, axes=None):
+    """Each observable against time, one panel each, sharing the time axis.
+
+    Parameters
+    ----------
+    t : (T,) array_like
+        Time (strain units).
+    observables : mapping name -> (T,) array
+    axes : sequence of Axes, optional
+        One per observable.
+
+    Returns
+    -------
+    ndarray of Axes
+        In the order of ``observables``.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    names = list(observables)
+    if not names:
+        raise ValueError("no observables to plot")
+    for k in names:
+        if np.shape(observables[k]) != t.shape:
+            raise ValueError(f"observable {k!r} has shape {np.shape(observables[k])}, "
+                             f"time has {t.shape}")
+    if axes is None:
+        axes = new_axes(len(names), 1, figsize=(6.4, 1.6 * len(names) + 0.6), sharex=True)
+    axes = np.atleast_1d(np.asarray(axes, dtype=object)).ravel()
+    if axes.size != len(names):
+        raise ValueError(f"{len(names)} observables but {axes.size} axes")
+    for ax, k in zip(axes, names):
+        ax.plot(t, np.asarray(observables[k], dtype=np.float64), "-", lw=1.0)
+        ax.set_ylabel(k, fontsize=8)
+    axes[-1].set_xlabel(r"strain $\dot\gamma t$")
+    return axes
+
+
+def save_figure(fig, path_without_ext) -> list[Path]:
+    """Write *fig* as ``<path>.png`` (150 dpi) and ``<path>.pdf``; return the two paths."""
+    base = Path(path_without_ext)
+    if base.suffix.lower() in (".png", ".pdf"):
+        base = base.with_suffix("")
+    if not base.parent.is_dir():
+        raise OSError(f"output folder {str(base.parent)!r} does not exist")
+    out = []
+    for ext, kw in ((".png", {"dpi": 150}), (".pdf", {})):
+        path = base.with_name(base.name + ext)
+        fig.savefig(path, **kw)
+        out.append(path)
+    return out
