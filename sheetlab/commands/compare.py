@@ -54,7 +54,6 @@ def run(args) -> int:
     from sim.laser import LaserSheet
 
     LaserSheet(args.laser_angle, args.laser_x0)  # validate before any work
-    out = out_dir(args.out)
     exp_df = load_any(args.exp, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
     sim_df = load_any(args.sim, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
     for label, path, df in (("EXP", args.exp, exp_df), ("SIM", args.sim, sim_df)):
@@ -70,6 +69,7 @@ def run(args) -> int:
         c = compare(exp_df, sim_df, max_shift=args.max_shift)
     except ValueError as exc:
         raise UsageError(f"cannot compare {args.exp} with {args.sim}: {exc}") from None
+    out = out_dir(args.out)
     summary = {"experiment": str(args.exp), "simulation": str(args.sim),
                "laser_angle_deg": args.laser_angle, "laser_x0": args.laser_x0,
                "comparison": c.to_dict()}
