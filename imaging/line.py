@@ -426,6 +426,7 @@ def _gauss_kernels(sigma: float):
 
 def steger_line_points(img: np.ndarray, *, sigma: float, mask: np.ndarray | None = None,
                        min_strength: float | None = None, one_per_row: bool = True,
+                       refine: int = 2,
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Steger's ridge points of a bright line.
 
@@ -446,6 +447,9 @@ def steger_line_points(img: np.ndarray, *, sigma: float, mask: np.ndarray | None
     one_per_row : bool
         Keep only the point closest to its pixel in each image row (for a
         line that runs along the rows).
+    refine : int
+        Newton steps along the normal with bilinearly interpolated
+        derivatives after Steger's one-step estimate (0: classic Steger).
 
     Returns
     -------
@@ -498,6 +502,24 @@ def steger_line_points(img: np.ndarray, *, sigma: float, mask: np.ndarray | None
     gx, gy = rx[r, c].astype(np.float64), ry[r, c].astype(np.float64)
     dnn = Rxx * nx * nx + 2 * Rxy * nx * ny + Ryy * ny * ny
     t = -(gx * nx + gy * ny) / dnn
+    # Newton refinement along n with bilinearly interpolated derivatives: the
+    # one-step estimate from the pixel centre has a phase-dependent error when
+    # the profile is far from its Taylor parabola (clipped, flat-topped lines)
+    Hh, Ww = f.shape
+    for _ in range(refine):
+        yq = np.clip(r + t * ny, 0, Hh - 1.000001)
+        xq = np.clip(c + t * nx, 0, Ww - 1.000001)
+        y0 = np.floor(yq).astype(np.intp)
+        x0 = np.floor(xq).astype(np.intp)
+        fy, fx = yq - y0, xq - x0
+
+        def bil(a):
+            return ((1 - fy) * ((1 - fx) * a[y0, x0] + fx * a[y0, x0 + 1])
+                    + fy * ((1 - fx) * a[y0 + 1, x0] + fx * a[y0 + 1, x0 + 1]))
+        d1 = bil(rx) * nx + bil(ry) * ny
+        d2 = bil(rxx) * nx * nx + 2 * bil(rxy) * nx * ny + bil(ryy) * ny * ny
+        step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), 0.0)
+        t = t + np.clip(step, -0.5, 0.5)
     px, py = t * nx, t * ny
     # Steger accepts |t n| <= 0.5; the one-step Newton estimate overshoots by a
     # few percent from half a pixel away, so a line centred on a pixel boundary
