@@ -381,8 +381,9 @@ def period_autocorrelation(t, y) -> PeriodEstimate:
     FFT for lags up to half the record. Its first maximum after it first goes
     negative gives a rough period ``P``; the maxima near ``P, 2P, ...`` are
     refined by parabolas, and the period is the slope of peak lag against
-    peak number (error: the slope's standard error, or a tenth of a sample
-    when only one peak is available).
+    peak number. The error is the periodic model's (as for
+    :func:`period_fft`): the peaks' own scatter understates it, since
+    neighbouring lags share most of their samples.
     """
     method = "autocorrelation"
     t, y = _prepare(t, y)
@@ -425,16 +426,14 @@ def period_autocorrelation(t, y) -> PeriodEstimate:
             nums.append(m)
         m += 1
     lags_a, nums_a = np.asarray(lags, float), np.asarray(nums, float)
-    if lags_a.size >= 3:
-        (slope, _), cov = np.polyfit(nums_a, lags_a, 1, cov="unscaled")
-        res = lags_a - np.polyval([slope, _], nums_a)
-        err = np.sqrt(cov[0, 0] * float(res @ res) / (lags_a.size - 2))
-    elif lags_a.size == 2:
-        slope = float(lags_a[1] - lags_a[0])
-        err = 0.1
+    if lags_a.size >= 2:
+        slope = float(np.polyfit(nums_a, lags_a, 1)[0])
     else:
-        slope, err = rough, 0.1
-    return _finish(method, t, y, slope * dt, err * dt)
+        slope = rough
+    period = slope * dt
+    # neighbouring autocorrelation peaks share most of their samples, so the
+    # scatter of their lags understates the error: use the periodic model's
+    return _finish(method, t, y, period, _period_err(t, y, period))
 
 
 def period_lombscargle(t, y, *, oversample: int = 10) -> PeriodEstimate:
