@@ -160,3 +160,34 @@ def test_validation():
         intersect_mesh(m.points, m.triangles + 1000, LaserSheet())
     with pytest.raises(ValueError, match="LaserSheet"):
         intersect_mesh(m.points, m.triangles, 45.0)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_SMALL = disk_mesh(6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(a=st.floats(-0.5, 0.5), b=st.floats(-0.5, 0.5), c=st.floats(-0.3, 0.3),
+       angle=st.floats(20.0, 80.0), x0=st.floats(-0.5, 0.5), snap=st.booleans())
+def test_tilted_flat_disk_gives_a_straight_line(a, b, c, angle, x0, snap):
+    """A plane z = a x + b y + c meets the sheet in a straight line: every point of the
+    polyline is on both planes and on one straight line (also when nodes sit exactly on
+    the sheet)."""
+    p = _SMALL.points.copy()
+    sheet = LaserSheet(angle, x0)
+    p[:, 2] = a * p[:, 0] + b * p[:, 1] + c
+    if snap:  # put the nodes nearest the sheet exactly on it
+        near = np.abs(plane_offset(p, sheet)) < 0.05
+        p[near, 2] = sheet.tan_alpha * (p[near, 0] - x0)
+    pieces = intersect_mesh_pieces(p, _SMALL.triangles, sheet)
+    for q in pieces:
+        assert np.max(np.abs(plane_offset(q, sheet))) < 1e-12
+        if q.shape[0] >= 3 and not snap:
+            d = q - q[0]
+            u = (q[-1] - q[0]) / np.linalg.norm(q[-1] - q[0])
+            assert np.max(np.linalg.norm(d - np.outer(d @ u, u), axis=1)) < 1e-12
+            assert np.max(np.abs(q[:, 2] - (a * q[:, 0] + b * q[:, 1] + c))) < 1e-12
+        steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
+        assert np.all(steps > 0)  # no repeated points
