@@ -53,8 +53,7 @@ def replace_section(path: Path, title: str, body: str) -> None:
     else:
         end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")),
                    len(lines))
-        tail = ["\n"] + lines[end:] if end < len(lines) else []
-        lines[start:end] = new + tail
+        lines[start:end] = new + (["\n"] if end < len(lines) else [])
     path.write_text("".join(lines))
 
 
