@@ -38,7 +38,7 @@ from .errors import UsageError
 from .periods import Amplitude, PeriodEstimate, amplitude, estimate_period
 
 __all__ = ["Comparison", "compare", "compare_series", "kappa_series", "load_kappa_table",
-           "load_sim_kappa", "align_shift"]
+           "load_sim_kappa", "laser_kappa", "align_shift", "write_json_atomic"]
 
 
 @dataclass(frozen=True)
@@ -186,16 +186,70 @@ def load_kappa_table(path) -> pd.DataFrame:
     return df
 
 
-def load_sim_kappa(path, *, laser_angle_deg: float = 45.0, x0: float = 0.0) -> pd.DataFrame:
+def laser_kappa(points, triangles, sheet, *, centre_xy=None, rim_margin: float = 0.03,
+                fit_halfwidth_frac: float = 1.0):
+    """Measure one mesh as the camera would: laser line -> imaging's fit.
+
+    The line (:func:`sim.laser.intersect_mesh`) is restricted as imaging
+    restricts camera points: within ``R - margin`` of the disk centre, with
+    ``R`` the radius of the circle of the disk's projected area and
+    ``margin = rim_margin * R`` (imaging's default margin is 3% of the radius),
+    and, for ``fit_halfwidth_frac < 1``, within that fraction of ``R - margin``
+    along the line. It is then fitted by :func:`imaging.fit.fit_laser_line`
+    (along = y, across = x, evaluated at the centre's y).
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        Node positions, units of *a* (so the curvature comes out as a kappa).
+    triangles : (M, 3) int array_like
+    sheet : sim.laser.LaserSheet
+    centre_xy : (float, float), optional
+        Disk centre seen from the camera; default the mean of the nodes' (x, y).
+    rim_margin : float
+        Fraction of the radius dropped at the rim, in [0, 1).
+    fit_halfwidth_frac : float
+        In (0, 1]; 1 fits the whole line, as in the paper.
+
+    Returns
+    -------
+    imaging.fit.LineFit
+        ``kappa_per_m`` is then curvature in 1/(mesh unit).
+    """
+    from imaging.fit import LineFit, fit_laser_line
+    from sim.laser import intersect_mesh
+
+    if not 0.0 <= rim_margin < 1.0:
+        raise ValueError(f"rim_margin must be in [0, 1), got {rim_margin}")
+    if not 0.0 < fit_halfwidth_frac <= 1.0:
+        raise ValueError(f"fit_halfwidth_frac must be in (0, 1], got {fit_halfwidth_frac}")
+    p = np.asarray(points, dtype=np.float64)
+    tri = np.asarray(triangles, dtype=np.int64)
+    xc, yc = (p[:, 0].mean(), p[:, 1].mean()) if centre_xy is None else map(float, centre_xy)
+    line = intersect_mesh(p, tri, sheet)
+    if line.shape[0] == 0:
+        return LineFit(False, "laser sheet misses the disk")
+    e1, e2 = p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]]
+    area = 0.5 * float(np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum())
+    rm = math.sqrt(area / math.pi) * (1.0 - rim_margin)
+    keep = np.hypot(line[:, 0] - xc, line[:, 1] - yc) <= rm
+    if fit_halfwidth_frac < 1.0:
+        keep &= np.abs(line[:, 1] - yc) <= fit_halfwidth_frac * rm
+    line = line[keep]
+    return fit_laser_line(line[:, 1], line[:, 0], tan_alpha=sheet.tan_alpha,
+                          centre_along_m=yc, reference_across_m=sheet.x0)
+
+
+def load_sim_kappa(path, *, laser_angle_deg: float = 45.0, x0: float = 0.0,
+                   rim_margin: float = 0.03, fit_halfwidth_frac: float = 1.0) -> pd.DataFrame:
     """Measure a simulated trajectory the way the experiment is measured.
 
     Each saved frame of the HDF5 trajectory (``/trajectory/t`` (T,),
     ``/trajectory/points`` (T, N, 3), ``/mesh/triangles`` (M, 3), optionally
     ``/observables/kappa_y`` (T,), all lengths in units of *a*) is cut by the
-    laser sheet ``z = tan(alpha) (x - x0)`` (:func:`sim.laser.intersect_mesh`)
-    and the line is fitted by imaging's own :func:`imaging.fit.fit_laser_line`
-    (along = y, across = x, centred on the centre node's y, or the mean y of
-    the nodes when the file does not name one).
+    laser sheet ``z = tan(alpha) (x - x0)`` and measured by
+    :func:`laser_kappa` (imaging's own fit), centred on the centre node
+    (``/mesh`` attribute ``centre``; the mean of the nodes when absent).
 
     Returns
     -------
@@ -205,8 +259,7 @@ def load_sim_kappa(path, *, laser_angle_deg: float = 45.0, x0: float = 0.0) -> p
     """
     import h5py
 
-    from imaging.fit import fit_laser_line
-    from sim.laser import LaserSheet, intersect_mesh
+    from sim.laser import LaserSheet
 
     sheet = LaserSheet(laser_angle_deg, x0)
     p = Path(path)
@@ -236,14 +289,9 @@ def load_sim_kappa(path, *, laser_angle_deg: float = 45.0, x0: float = 0.0) -> p
         rows = []
         for i in range(t.size):
             xyz = np.asarray(pts[i], dtype=np.float64)
-            yc = float(xyz[int(centre), 1]) if centre is not None else float(xyz[:, 1].mean())
-            line = intersect_mesh(xyz, tri, sheet)
-            if line.shape[0] == 0:
-                rows.append((i, t[i], np.nan, np.nan, np.nan, true[i], False,
-                             "laser sheet misses the disk"))
-                continue
-            fit = fit_laser_line(line[:, 1], line[:, 0], tan_alpha=sheet.tan_alpha,
-                                 centre_along_m=yc, reference_across_m=sheet.x0)
+            cxy = None if centre is None else (xyz[int(centre), 0], xyz[int(centre), 1])
+            fit = laser_kappa(xyz, tri, sheet, centre_xy=cxy, rim_margin=rim_margin,
+                              fit_halfwidth_frac=fit_halfwidth_frac)
             rows.append((i, t[i], fit.kappa_per_m, fit.kappa_err_per_m, fit.height_m, true[i],
                          bool(fit.ok), fit.reason))
     return pd.DataFrame(rows, columns=["frame", "strain", "a_kappa", "a_kappa_err", "height",

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LaserSheet", "intersect_mesh", "intersect_mesh_pieces", "plane_offset"]
+__all__ = ["LaserSheet", "intersect_mesh", "intersect_mesh_pieces", "plane_offset",
+           "mesh_surface"]
 
 
 @dataclass(frozen=True)
@@ -212,3 +213,46 @@ def intersect_mesh(points, triangles, sheet: LaserSheet) -> np.ndarray:
     """
     pieces = intersect_mesh_pieces(points, triangles, sheet)
     return pieces[0] if pieces else np.empty((0, 3))
+
+
+def mesh_surface(points, triangles, *, scale: float = 1.0, centre=(0.0, 0.0)):
+    """The mesh as a height field seen from the camera: ``(height(x, y), inside(x, y))``.
+
+    For rendering synthetic camera frames of a simulated disk (e.g. with
+    :func:`imaging.synthetic.render_frame`, which takes exactly these two
+    callables). ``height`` is the mesh's own piecewise-linear surface over its
+    triangles projected on z = 0 (so its laser line is the one
+    :func:`intersect_mesh` finds), valid while that projection does not fold;
+    it returns 0 outside the disk. ``inside`` is True on the projected disk.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        Node positions (mesh units, e.g. disk radii).
+    triangles : (M, 3) int array_like
+    scale : float
+        Length of one mesh unit in the caller's units (e.g. the disk radius in
+        metres): both callables take and ``height`` returns the caller's units.
+    centre : (float, float)
+        Mesh (x, y) that maps to the caller's origin (e.g. the centre node's).
+    """
+    from matplotlib.tri import LinearTriInterpolator, Triangulation
+
+    p, tri = _validate(points, triangles)
+    scale = float(scale)
+    if not (scale > 0 and math.isfinite(scale)):
+        raise ValueError(f"scale must be finite and > 0, got {scale!r}")
+    cx, cy = (float(c) for c in centre)
+    triang = Triangulation(p[:, 0] - cx, p[:, 1] - cy, tri)
+    interp = LinearTriInterpolator(triang, p[:, 2])
+    finder = triang.get_trifinder()
+
+    def height(x, y):
+        z = interp(np.asarray(x, dtype=np.float64) / scale, np.asarray(y, dtype=np.float64) / scale)
+        return scale * np.ma.filled(z.astype(np.float64), 0.0)
+
+    def inside(x, y):
+        return finder(np.asarray(x, dtype=np.float64) / scale,
+                      np.asarray(y, dtype=np.float64) / scale) >= 0
+
+    return height, inside

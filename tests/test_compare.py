@@ -239,3 +239,24 @@ def test_cli_compare_bad_inputs_one_line_exit_2(tmp_path, capsys, case):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("sheetlab compare: error: ")
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_laser_kappa_restricts_points_like_imaging():
+    from sheetlab.compare import laser_kappa
+    from sim.laser import LaserSheet
+
+    m = disk_mesh(40)
+    p = m.points.copy()
+    p[:, 2] = 0.8 * (p[:, 0] ** 2 + p[:, 1] ** 2) / 2  # paraboloid, a kappa = 0.8
+    sheet = LaserSheet(45.0, 0.0)
+    whole = laser_kappa(p, m.triangles, sheet, rim_margin=0.0)
+    rim = laser_kappa(p, m.triangles, sheet)  # imaging's default 3% margin
+    local = laser_kappa(p, m.triangles, sheet, fit_halfwidth_frac=0.2)
+    assert whole.ok and rim.ok and local.ok
+    assert rim.n_total < whole.n_total
+    # the line steepens towards the rim: a whole-line parabola overestimates
+    # (docs/validation.md), a short window approaches the centre's 0.8
+    assert whole.kappa_per_m > rim.kappa_per_m > 1.1 * 0.8
+    assert local.kappa_per_m == pytest.approx(0.8, rel=1.5e-2)
+    with pytest.raises(ValueError, match="fit_halfwidth_frac"):
+        laser_kappa(p, m.triangles, sheet, fit_halfwidth_frac=0.0)

@@ -191,3 +191,30 @@ def test_tilted_flat_disk_gives_a_straight_line(a, b, c, angle, x0, snap):
             assert np.max(np.abs(q[:, 2] - (a * q[:, 0] + b * q[:, 1] + c))) < 1e-12
         steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
         assert np.all(steps > 0)  # no repeated points
+
+
+def test_mesh_surface_is_the_mesh_and_carries_the_same_line():
+    """The height field handed to the frame renderer is the mesh's own PL surface:
+    at the nodes it returns z, and the laser line solved on it (imaging's
+    line_truth) is the polyline intersect_mesh finds."""
+    from imaging.synthetic import line_truth
+    from sim.laser import mesh_surface
+
+    m = disk_mesh(12)
+    p = m.points.copy()
+    p[:, 2] = 0.3 * p[:, 1] ** 2 - 0.1 * p[:, 0] ** 2 + 0.05 * p[:, 0]
+    a = 11.4e-3  # metres per mesh unit
+    height, inside = mesh_surface(p, m.triangles, scale=a)
+    assert np.allclose(height(a * p[:, 0] * 0.999, a * p[:, 1] * 0.999),
+                       a * (0.3 * (0.999 * p[:, 1]) ** 2 - 0.1 * (0.999 * p[:, 0]) ** 2
+                            + 0.05 * 0.999 * p[:, 0]), atol=a * 0.3 * m.spacing ** 2)
+    interior = np.hypot(p[:, 0], p[:, 1]) < 0.99
+    assert np.allclose(height(a * p[interior, 0], a * p[interior, 1]), a * p[interior, 2],
+                       rtol=0, atol=1e-15)
+    assert inside(0.0, 0.0) and not inside(1.01 * a, 0.0)
+    sheet = LaserSheet(45.0, 0.1)
+    c = intersect_mesh(p, m.triangles, sheet)
+    inner = np.hypot(c[:, 0], c[:, 1]) < 0.95  # the fixed-point iteration stays on the disk
+    across = line_truth(height, a * c[inner, 1], tan_alpha=sheet.tan_alpha,
+                        across0_m=a * sheet.x0)
+    assert np.max(np.abs(across - a * c[inner, 0])) < 1e-12
