@@ -100,7 +100,7 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     ksz = max(3, int(round(close_px / step)) | 1)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ksz, ksz))
     closed = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)
-    contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return Disk(False, "no disk: no dark region")
     areas = [cv2.contourArea(c) for c in contours]

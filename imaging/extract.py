@@ -311,6 +311,9 @@ def _measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOpti
     out = []
     for i in range(start, stop):
         m = measure_frame(frames.get_frame(i), opts)
+        if opts.orientation == "auto" and m.ok:
+            # the set-up fixes the orientation: keep the first one detected
+            opts = replace(opts, orientation=m.orientation)
         f, d = m.fit, m.disk
         out.append((i, f.kappa_per_m, f.kappa_err_per_m, f.height_m, f.height_err_m,
                     f.rms_m / opts.geometry.px_m, f.n_points if f.ok else f.n_total,
@@ -320,6 +323,7 @@ def _measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOpti
 
 def _worker_init():
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    cv2.setNumThreads(1)  # one core per worker
 
 
 def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: float | None = None,
@@ -330,7 +334,7 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
                   disk_px: tuple[float, float, float] | None = None,
                   roi: tuple[int, int, int, int] | None = None,
                   camera_matrix=None, dist_coeffs=None, start: int = 0, stop: int | None = None,
-                  jobs: int = 1, chunk: int = 64, progress: bool = False,
+                  jobs: int = 1, chunk: int | None = None, progress: bool = False,
                   **options) -> pd.DataFrame:
     """Curvature and height of the disk along the laser line, per frame.
 
@@ -347,6 +351,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
     line_sigma_px : float
         Gaussian sigma of the line profile, px.
     orientation : {"auto", "vertical", "horizontal"}
+        ``"auto"`` detects it on the first measurable frame (of each work
+        unit) and keeps it.
     fit_method : {"irls", "ransac"}
     flip_sign : bool
         Mirrored set-up: flips the sign of kappa and height.
@@ -364,8 +370,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         Frame range (stop exclusive, default all).
     jobs : int
         Worker processes (spawn start method); 1 runs in this process.
-    chunk : int
-        Frames per work unit.
+    chunk : int, optional
+        Frames per work unit (default ``min(64, max(4, n / (4 jobs)))``).
     progress : bool
         Show a tqdm progress bar on stderr.
     **options
@@ -403,6 +409,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         raise ValueError(f"bad frame range {start}..{stop} of {n} frames")
     if int(jobs) < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if chunk is None:
+        chunk = int(min(64, max(4, math.ceil((stop - start) / (4 * int(jobs))))))
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     fps_ = fps if fps is not None else getattr(frames, "fps", None)

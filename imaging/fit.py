@@ -139,7 +139,7 @@ def _irls_parabola(u, y, n_huber, n_tukey, scale_floor, w):
                 else:
                     w[i] = 0.0
         nb0, nb1, nb2 = _wls(u, y, w)
-        done = (abs(nb0 - b0) + abs(nb1 - b1) + abs(nb2 - b2)) < 1e-10 * scale and it >= n_huber
+        done = (abs(nb0 - b0) + abs(nb1 - b1) + abs(nb2 - b2)) < 1e-8 * scale and it >= n_huber
         b0, b1, b2 = nb0, nb1, nb2
         if done:
             break
@@ -191,7 +191,7 @@ def _irls_parabola_numpy(u, y, n_huber, n_tukey, scale_floor):
             c = 4.685 * scale
             w = np.where(a < c, (1 - (a / c) ** 2) ** 2, 0.0)
         nb = wls(w)
-        done = np.abs(nb - b).sum() < 1e-10 * scale and it >= n_huber
+        done = np.abs(nb - b).sum() < 1e-8 * scale and it >= n_huber
         b = nb
         if done:
             break
