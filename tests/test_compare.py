@@ -227,12 +227,13 @@ def _bad_inputs(tmp_path):
         "not a trajectory": [e, str(tmp_path / "nomesh.h5")],
         "no overlap": [str(tmp_path / "far.csv"), s],
         "bad laser angle": [e, s, "--laser-angle", "95"],
+        "bad fit window": [e, s, "--fit-halfwidth-frac", "0"],
     }
 
 
 @pytest.mark.parametrize("case", ["missing file", "empty csv", "header only", "missing column",
                                   "unreadable h5", "not a trajectory", "no overlap",
-                                  "bad laser angle"])
+                                  "bad laser angle", "bad fit window"])
 def test_cli_compare_bad_inputs_one_line_exit_2(tmp_path, capsys, case):
     argv = _bad_inputs(tmp_path)[case]
     assert main(["compare", *argv, "--out", str(tmp_path / "o")]) == 2

@@ -23,18 +23,24 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="laser sheet inclination for HDF5 input, degrees (default 45)")
     p.add_argument("--laser-x0", type=float, default=0.0,
                    help="where the laser sheet meets z = 0, units of a (default 0: the centre)")
+    p.add_argument("--fit-halfwidth-frac", type=float, default=1.0,
+                   help="for HDF5 input: fit the laser line within this fraction of the "
+                   "usable radius (default 1: the whole line, as imaging and the paper do)")
+    p.add_argument("--rim-margin", type=float, default=0.03,
+                   help="for HDF5 input: fraction of the radius dropped at the rim (default "
+                   "0.03, imaging's default)")
     p.add_argument("--max-shift", type=float, default=None,
                    help="largest strain shift tried in the alignment (default 0.6 period)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     return p
 
 
-def load_any(path: str, *, laser_angle_deg: float, x0: float):
+def load_any(path: str, *, laser_angle_deg: float, x0: float, **fit):
     """A kappa table from a CSV, or measured from an HDF5 trajectory."""
     from ..compare import load_kappa_table, load_sim_kappa
 
     if Path(path).suffix.lower() in _H5:
-        return load_sim_kappa(path, laser_angle_deg=laser_angle_deg, x0=x0)
+        return load_sim_kappa(path, laser_angle_deg=laser_angle_deg, x0=x0, **fit)
     return load_kappa_table(path)
 
 
@@ -54,8 +60,13 @@ def run(args) -> int:
     from sim.laser import LaserSheet
 
     LaserSheet(args.laser_angle, args.laser_x0)  # validate before any work
-    exp_df = load_any(args.exp, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
-    sim_df = load_any(args.sim, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
+    if not 0.0 < args.fit_halfwidth_frac <= 1.0:
+        raise UsageError(f"--fit-halfwidth-frac must be in (0, 1], got {args.fit_halfwidth_frac}")
+    if not 0.0 <= args.rim_margin < 1.0:
+        raise UsageError(f"--rim-margin must be in [0, 1), got {args.rim_margin}")
+    fit = {"rim_margin": args.rim_margin, "fit_halfwidth_frac": args.fit_halfwidth_frac}
+    exp_df = load_any(args.exp, laser_angle_deg=args.laser_angle, x0=args.laser_x0, **fit)
+    sim_df = load_any(args.sim, laser_angle_deg=args.laser_angle, x0=args.laser_x0, **fit)
     for label, path, df in (("EXP", args.exp, exp_df), ("SIM", args.sim, sim_df)):
         try:
             kappa_series(df, name=f"{label} {path}")
@@ -72,6 +83,7 @@ def run(args) -> int:
     out = out_dir(args.out)
     summary = {"experiment": str(args.exp), "simulation": str(args.sim),
                "laser_angle_deg": args.laser_angle, "laser_x0": args.laser_x0,
+               "rim_margin": args.rim_margin, "fit_halfwidth_frac": args.fit_halfwidth_frac,
                "comparison": c.to_dict()}
     if "a_kappa_true" in sim_df.columns:
         ok = sim_df["ok"].astype(bool) if "ok" in sim_df.columns else True
