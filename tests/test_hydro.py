@@ -197,6 +197,13 @@ def test_rigid_disk_drag_converges_at_eps_equal_h():
     _assert_converges(drag_error_table(n_rings_list=(4, 6, 8, 12), eps_over_h_list=(1.0,)))
 
 
+@pytest.mark.slow
+def test_rigid_disk_drag_keeps_converging_on_finer_meshes():
+    """n_rings 12, 16, 20 (N up to 1681, a 5043^2 Cholesky): still monotone at the default."""
+    _assert_converges(drag_error_table(n_rings_list=(12, 16, 20),
+                                       eps_over_h_list=(EPSILON_OVER_H,)))
+
+
 # ----------------------------------------------------------------------------- far field
 
 def test_far_field_approaches_oseen_tensor_as_eps2_over_r2():
