@@ -279,12 +279,12 @@ def default_epsilon(mesh: Mesh) -> float:
     rigid-disk drag and the choice of epsilon"): at n_rings = 12 it gives the
     broadside drag 16 within 0.3% and the edgewise drag 32/3 within 4.7%, both
     errors falling monotonically with refinement at fixed epsilon/h (n_rings
-    4 to 20). epsilon = 0.5 h (a prototype's choice) leaves the edgewise error
-    at 6.4%, near the 7% bound; 0.3 h balances the two errors (2.0%, 2.4%) but
-    raises the mobility of the most oscillatory force pattern (the smallest
-    eigenvalue of M, which sets the stiffness of the elastic modes) by 1.8x over
-    0.4 h; at 0.35 h, where the broadside error changes sign, it does not shrink
-    monotonically.
+    4 to 24). epsilon = 0.5 h (a prototype's choice) leaves the edgewise error
+    at 6.4%, near the 7% bound, for a problem 1.46x less stiff (spectral radius of
+    the sheet's right-hand side in the paper case, 2430 against 3540); 0.3 h
+    balances the two errors (2.0%, 2.4%) but is 1.54x stiffer than 0.4 h and its
+    broadside error converges slowly; at 0.35 h, where the broadside error changes
+    sign, it does not shrink monotonically.
 
     Parameters
     ----------
