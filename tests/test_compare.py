@@ -261,3 +261,32 @@ def test_laser_kappa_restricts_points_like_imaging():
     assert local.kappa_per_m == pytest.approx(0.8, rel=1.5e-2)
     with pytest.raises(ValueError, match="fit_halfwidth_frac"):
         laser_kappa(p, m.triangles, sheet, fit_halfwidth_frac=0.0)
+
+
+@pytest.mark.parametrize("shape, x0", [("cylinder", 0.0), ("saddle", 0.2), ("paraboloid", 0.0)])
+def test_sim_frames_extract_loop_agrees_with_direct_intersection(shape, x0):
+    """sim mesh -> camera frame (imaging's renderer, via sim.laser.mesh_surface) ->
+    imaging's extraction gives the a kappa of the direct laser intersection fitted
+    by the same code, within imaging's 2% tolerance, at the experiment's scale
+    (a = 11.4 mm, 25 um/px, noise 2 grey levels)."""
+    from imaging.extract import ExtractOptions, measure_frame
+    from imaging.geometry import Geometry
+    from imaging.synthetic import render_frame
+    from sheetlab.compare import laser_kappa
+    from sim.laser import LaserSheet, mesh_surface
+
+    a = 11.4e-3
+    m = disk_mesh(12)
+    p = m.points.copy()
+    x, y = p[:, 0], p[:, 1]
+    p[:, 2] = {"cylinder": 0.8 * y * y / 2, "saddle": 0.8 * (y * y - x * x) / 2,
+               "paraboloid": -0.5 * (x * x + y * y) / 2}[shape]
+    sheet = LaserSheet(45.0, x0)
+    direct = laser_kappa(p, m.triangles, sheet, centre_xy=(0.0, 0.0))
+    height, inside = mesh_surface(p, m.triangles, scale=a)
+    frame, _ = render_frame(height, disk_mask=inside, laser_angle_deg=45.0,
+                            line_offset_m=a * x0, um_per_px=25.0, noise_sigma=2.0,
+                            rng=np.random.default_rng(0))
+    meas = measure_frame(frame, ExtractOptions(geometry=Geometry(um_per_px=25.0, tan_alpha=1.0)))
+    assert direct.ok and meas.ok, meas.reason
+    assert a * meas.fit.kappa_per_m == pytest.approx(direct.kappa_per_m, rel=2e-2)
