@@ -28,6 +28,7 @@ from pathlib import Path
 
 import cv2
 import matplotlib
+import matplotlib.ticker
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -58,7 +59,7 @@ def render_set(n, *, noise, line_sigma, peak=260.0, seed=0):
     return out
 
 
-def evaluate(frames, method, line_sigma, *, orientation="vertical", time_it=False, min_time=0.6):
+def evaluate(frames, method, line_sigma, *, orientation="vertical", time_it=False):
     opts = ExtractOptions(Geometry.from_degrees(UM, 45.0), method=method, line_sigma_px=line_sigma,
                           orientation=orientation)
     err, cerr, n_bad = [], [], 0
@@ -75,14 +76,14 @@ def evaluate(frames, method, line_sigma, *, orientation="vertical", time_it=Fals
     c_rms = float(np.sqrt(np.mean(cerr[inl] ** 2))) if inl.any() else math.nan
     c_out = float(100 * (1 - inl.mean())) if cerr.size else math.nan
     fps = math.nan
-    if time_it:
-        n = 0
-        t0 = time.perf_counter()
-        while time.perf_counter() - t0 < min_time:
+    if time_it:  # best of 5 rounds: the machine is shared, the best round is the least disturbed
+        best = math.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
             for f, _ in frames:
                 measure_frame(f, opts)
-            n += len(frames)
-        fps = n / (time.perf_counter() - t0)
+            best = min(best, (time.perf_counter() - t0) / len(frames))
+        fps = 1.0 / best
     rms = float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan
     worst = float(np.max(np.abs(err))) if err.size else math.nan
     return c_rms, c_out, rms, worst, n_bad, fps
@@ -172,7 +173,7 @@ def main(argv=None) -> int:
     text = f"""{SECTION}
 
 Machine: 2 cores, 24 GB, no GPU ({cpu}); shared with other jobs while measured, so
-the speeds are noisy (lower bounds). Produced by `python benchmarks/bench_imaging.py`
+the speeds are noisy: each is the best of 5 rounds over the {n} frames. Produced by `python benchmarks/bench_imaging.py`
 (total {elapsed:.0f} s). Frames: 1024 × 1024, 25 µm/px, disk radius 456 px, sheet at 45°,
 C-shapes with a·κ uniform in [−1.5, 1.5], line peak 260 grey levels over the disk
 (clips at 255 in the core), {n} frames per setting. Speed is `measure_frame`
@@ -202,13 +203,15 @@ as fast as the centroid but biased by a clipped core (`clipped` rows).
     ax = axes[0]
     for sw, noise, w, m, c_rms, c_out, rms, worst, bad, fps in rows:
         if sw == "method":
-            ax.scatter(1e3 / fps, rms, s=40)
-            ax.annotate(m, (1e3 / fps, rms), textcoords="offset points", xytext=(5, 5))
+            ax.scatter(1e3 / fps, c_rms, s=40)
+            ax.annotate(f"{m}\n(a·κ RMS {rms:.1e})", (1e3 / fps, c_rms), textcoords="offset points",
+                        xytext=(6, -4), fontsize=8)
     ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("time per 1 MP frame, ms (1 core)")
-    ax.set_ylabel("RMS error of a·κ (noise σ = 5)")
+    ax.set_xlabel("time per 1 MP frame, ms (1 core, machine shared)")
+    ax.set_ylabel("line-centre RMS error, px (noise σ = 5)")
+    ax.set_ylim(bottom=0)
     ax.set_title("accuracy vs speed")
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax = axes[1]
     for m in METHODS:
         pts = sorted([(r[1], r[6]) for r in rows if r[3] == m and r[0] in ("noise", "method")])

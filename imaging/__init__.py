@@ -11,6 +11,7 @@ for all of it is :mod:`~imaging.synthetic`.
 ``imaging`` never imports ``sheetlab``.
 """
 
+from . import synthetic
 from .disk import Disk, find_disk
 from .extract import ExtractOptions, FrameMeasurement, extract_kappa, measure_frame
 from .fit import LineFit, fit_laser_line
@@ -19,7 +20,7 @@ from .frames import (ArrayFrames, FrameSource, ImageFolderFrames, TiffStackFrame
 from .geometry import Calibration, Geometry, calibrate_from_frames, calibrate_tan_alpha
 from .line import detect_orientation, row_line_points, steger_line_points
 
-__all__ = ["Disk", "find_disk", "ExtractOptions", "FrameMeasurement", "extract_kappa",
+__all__ = ["synthetic", "Disk", "find_disk", "ExtractOptions", "FrameMeasurement", "extract_kappa",
            "measure_frame", "LineFit", "fit_laser_line", "ArrayFrames", "FrameSource",
            "ImageFolderFrames", "TiffStackFrames", "VideoFrames", "open_frames", "Calibration",
            "Geometry", "calibrate_from_frames", "calibrate_tan_alpha", "detect_orientation",

@@ -121,9 +121,13 @@ def _check_fps(fps):
 class VideoFrames(_Base):
     """Frames of a video file, decoded lazily by OpenCV.
 
-    Sequential ``get_frame`` calls read the next frame; other calls seek. The
-    frame count is checked by opening the file; ``fps`` comes from the file
-    unless given.
+    Sequential ``get_frame`` calls read the next frame; other calls seek
+    (``CAP_PROP_POS_FRAMES``), which is exact for intra-frame codecs (MJPG,
+    FFV1, raw); with inter-frame codecs (H.264 mp4) OpenCV's seek may land near
+    rather than on the frame, so read those sequentially (``jobs=1``) when
+    exact frame numbers matter. The frame count comes from the container
+    (counted by decoding when it is missing); ``fps`` from the file unless
+    given.
     """
 
     def __init__(self, path: str | os.PathLike, fps: float | None = None,

@@ -67,6 +67,40 @@ def test_other_estimators_meet_the_same_budget(method):
         assert abs(m.fit.kappa_per_m - tr.kappa_per_m) <= _tol(tr.kappa_per_m)
 
 
+@pytest.mark.parametrize("fit_method", ["irls", "ransac"])
+def test_reflections_on_the_disk_are_dropped(fit_method):
+    """Bright specular spots on the disk, some on rows the line crosses, brighter
+    than the line: the tracker and the robust fit keep kappa within budget."""
+    rng = np.random.default_rng(30)
+    f, tr = _frame(1.2, rng=rng)
+    f = f.copy()
+    for r, c in [(300, 700), (420, 380), (640, 250), (700, 760), (560, 520)]:
+        f[r:r + 6, c:c + 6] = 255
+    m = measure_frame(f, ExtractOptions(Geometry.from_degrees(UM, 45.0), fit_method=fit_method))
+    assert m.ok, m.reason
+    assert abs(m.fit.kappa_per_m - tr.kappa_per_m) <= _tol(tr.kappa_per_m)
+
+
+def test_renderer_takes_an_outline_mask_and_any_height_callable():
+    """An elliptical outline (a tilted or bent disk seen from above) and a
+    height given as an interpolant on a grid, as a simulated mesh would be."""
+    from scipy.interpolate import RegularGridInterpolator
+    g = np.linspace(-1.2 * A, 1.2 * A, 241)
+    Xg, Yg = np.meshgrid(g, g, indexing="ij")
+    interp = RegularGridInterpolator((g, g), 0.5 * (0.9 / A) * Yg ** 2, method="cubic")
+
+    def height(x, y):
+        return interp(np.stack([np.ravel(x), np.ravel(y)], -1)).reshape(np.shape(x))
+
+    def inside(x, y):
+        return (x / (0.9 * A)) ** 2 + (y / A) ** 2 <= 1.0
+    f, tr = S.render_frame(height, shape=(256, 256), um_per_px=100, disk_mask=inside,
+                           noise_sigma=3, rng=np.random.default_rng(0))
+    assert tr.kappa_per_m == pytest.approx(0.9 / A, rel=1e-3)
+    m = measure_frame(f, OPTS_SMALL)
+    assert m.ok and abs(m.fit.kappa_per_m - tr.kappa_per_m) <= _tol(tr.kappa_per_m)
+
+
 def test_flip_sign_and_other_angle():
     """A 30 deg sheet (tan alpha 0.577): the line moves 1.7x more per height."""
     f, tr = _frame(0.8, laser_angle_deg=30.0)
