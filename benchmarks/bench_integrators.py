@@ -1,0 +1,339 @@
+"""Speed against accuracy of the time integrators on the paper's case.
+
+E_V = 47, Ca = 0.01, C-shape start (Delta z0 = 1e-4 a), the same case for every
+method. For each mesh (n_rings 6, 8, 12, 16) and each integrator over a range
+of steps (Euler, Heun: fractions of their own stability limit 2/rho) or
+tolerances (RKC), the run goes through the simulator's own loop
+(:func:`sim.run.run_simulation`) over a window of ``--window`` strain units
+(saves every 0.25), and we record
+
+- wall time per strain unit (the window's time divided by its length),
+- right-hand-side evaluations per strain unit,
+- the error: the largest deviation of Delta z(t) and of the centre curvature
+  kappa_y(t) from a reference run, each divided by the reference's range over
+  the window (the issue's "within 1 % of their range" measure). The reference
+  is a tight RKC run (local error per step 1e-10) on the same mesh; the mesh
+  comparison table puts each mesh's reference against the finest mesh's.
+
+Forward Euler at the paper's step 6e-5 is timed over a short run (a few
+hundred steps) and its cost extrapolated per strain unit; its error is
+extrapolated from the measured Euler points with the method's first order.
+Where a method stops being stable is found by running it just beyond its
+predicted limit (1.1 * 2/rho): the guard's :class:`InstabilityError` is
+recorded as "unstable".
+
+Writes the chart ``docs/integrators_speed_accuracy.png`` and the section
+"## Time integration: speed against accuracy" of ``docs/performance.md``.
+
+Usage::
+
+    python benchmarks/bench_integrators.py            # full (< ~10 min on 2 cores)
+    python benchmarks/bench_integrators.py --quick    # n_rings 6 and 12 only
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from sim.initial import initial_shape  # noqa: E402
+from sim.mesh import disk_mesh  # noqa: E402
+from sim.model import SheetModel  # noqa: E402
+from sim.params import SheetParams, SimConfig  # noqa: E402
+from sim.run import MemoryWriter, SimulationBlowup, run_simulation  # noqa: E402
+from sim.stability import estimate_spectral_radius  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "performance.md"
+CHART = ROOT / "docs" / "integrators_speed_accuracy.png"
+SECTION = "## Time integration: speed against accuracy"
+PARAMS = SheetParams(ev=47.0, ca=0.01)
+AMPLITUDE = 1e-4
+SAVE_EVERY = 0.25
+PAPER_DT = 6e-5
+KEYS = ("delta_z", "kappa_y")
+
+
+def run(n_rings: int, integrator: str, window: float, *, dt: float = 1e-3,
+        tol: float | None = None, **options) -> dict:
+    """One run through the simulator's loop; timing, observables, cost, status."""
+    cfg = SimConfig(n_rings=n_rings, t_end=window, dt=dt, integrator=integrator, tol=tol,
+                    perturbation="c-shape", amplitude=AMPLITUDE, save_every=SAVE_EVERY)
+    w = MemoryWriter()
+    t0 = time.perf_counter()
+    try:
+        res = run_simulation(PARAMS, cfg, writer=w, integrator_options=options or None)
+    except SimulationBlowup as exc:
+        return {"status": "unstable", "message": str(exc), "t_fail": exc.t,
+                "wall": time.perf_counter() - t0}
+    t, _, obs = w.arrays()
+    return {"status": "ok", "wall": res.wall_s, "t": t, "obs": obs,
+            "n_rhs": res.integrator["n_rhs"], "summary": res.integrator, "window": window}
+
+
+def rel_error(obs: dict, ref: dict) -> float:
+    """max over KEYS of max |obs - ref| / range(ref)."""
+    return max(float(np.max(np.abs(obs[k] - ref[k])) / np.ptp(ref[k])) for k in KEYS)
+
+
+def euler_limit(n_rings: int) -> tuple[float, float]:
+    """(rho, 2/rho) at the initial shape, by converged power iteration."""
+    mesh = disk_mesh(n_rings)
+    model = SheetModel(mesh, PARAMS)
+    y0 = initial_shape(mesh, "c-shape", AMPLITUDE)
+    rho = estimate_spectral_radius(model.rhs, 0.0, y0, rtol=1e-4, max_iter=500).raw
+    return rho, 2.0 / rho
+
+
+def euler_paper_cost(n_rings: int, n_steps: int = 400) -> float:
+    """Wall seconds per strain unit of forward Euler at dt = 6e-5 (short timed run)."""
+    run(n_rings, "euler", 20 * PAPER_DT, dt=PAPER_DT)  # warm-up (numba, caches)
+    r = run(n_rings, "euler", n_steps * PAPER_DT, dt=PAPER_DT)
+    return r["wall"] / (n_steps * PAPER_DT)
+
+
+def sweep(n_rings: int, window: float, full: bool) -> dict:
+    rho, lim = euler_limit(n_rings)
+    ref = run(n_rings, "rkc", window, tol=1e-10, error_per="step")
+    rows = []
+
+    def add(method, setting, r, dt=None):
+        row = {"n_rings": n_rings, "method": method, "setting": setting, "dt": dt,
+               "status": r["status"]}
+        if r["status"] == "ok":
+            row.update(wall_per_unit=r["wall"] / window, rhs_per_unit=r["n_rhs"] / window,
+                       error=rel_error(r["obs"], ref["obs"]))
+            s = r["summary"]
+            row["stages_mean"] = s.get("stages_mean")
+        else:
+            row["message"] = r["message"]
+        rows.append(row)
+        print(f"  n_rings={n_rings:2d} {method:12s} {setting:>14s}: "
+              + (f"{row['wall_per_unit']:8.3f} s/unit {row['rhs_per_unit']:9.0f} rhs/unit "
+                 f"err {row['error']:.2e}" if r["status"] == "ok" else "UNSTABLE"),
+              flush=True)
+
+    tols = [1e-2, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-6] if full else [1e-3, 1e-4, 1e-5]
+    for tol in tols:
+        add("rkc", f"tol {tol:.0e}", run(n_rings, "rkc", window, tol=tol))
+    if full:
+        for tol in (1e-3, 1e-4, 1e-5):
+            add("rkc eps=2/13", f"tol {tol:.0e}",
+                run(n_rings, "rkc", window, tol=tol, damping=2 / 13))
+    plan = {"euler": [0.9, 0.5, 0.25], "heun": [0.9, 0.5]} if full else {"euler": [0.9]}
+    for method, fracs in plan.items():
+        for frac in fracs:
+            add(method, f"{frac:g} x 2/rho", run(n_rings, method, window, dt=frac * lim),
+                dt=frac * lim)
+        add(method, "1.1 x 2/rho", run(n_rings, method, window, dt=1.1 * lim), dt=1.1 * lim)
+    cost_paper = euler_paper_cost(n_rings)
+    eul = [r for r in rows if r["method"] == "euler" and r["status"] == "ok"]
+    finest = min(eul, key=lambda r: r["dt"])
+    err_paper = finest["error"] * PAPER_DT / finest["dt"]  # first order
+    rows.append({"n_rings": n_rings, "method": "euler", "setting": "dt 6e-5 (paper)",
+                 "dt": PAPER_DT, "status": "extrapolated", "wall_per_unit": cost_paper,
+                 "rhs_per_unit": 1 / PAPER_DT, "error": err_paper})
+    print(f"  n_rings={n_rings:2d} euler dt=6e-5: {cost_paper:.2f} s/unit (timed short run), "
+          f"error ~{err_paper:.1e} (first-order extrapolation)", flush=True)
+    return {"n_rings": n_rings, "rho": rho, "limit": lim, "rows": rows, "ref": ref}
+
+
+def mesh_table(results: dict) -> list[dict]:
+    """Each mesh's reference observables against the finest mesh's (discretization)."""
+    finest = max(results)
+    ref = results[finest]["ref"]["obs"]
+    out = []
+    for n in sorted(results):
+        obs = results[n]["ref"]["obs"]
+        row = {"n_rings": n}
+        for k in KEYS:
+            row[k] = float(np.max(np.abs(obs[k] - ref[k])) / np.ptp(ref[k]))
+        out.append(row)
+    return out
+
+
+def targets(res12: dict) -> dict:
+    rows = res12["rows"]
+    rkc_ok = [r for r in rows if r["method"] == "rkc" and r["status"] == "ok"
+              and r["error"] <= 0.01]
+    best = min(rkc_ok, key=lambda r: r["wall_per_unit"]) if rkc_ok else None
+    paper = next(r for r in rows if r["setting"] == "dt 6e-5 (paper)")
+    stable = [r for r in rows if r["method"] == "euler" and r["status"] == "ok"]
+    largest = max(stable, key=lambda r: r["dt"]) if stable else None
+    out = {"best": best, "paper": paper, "euler_largest": largest}
+    if best:
+        out["speedup_paper"] = paper["wall_per_unit"] / best["wall_per_unit"]
+        out["rhs_ratio_paper"] = paper["rhs_per_unit"] / best["rhs_per_unit"]
+        if largest:
+            out["speedup_largest"] = largest["wall_per_unit"] / best["wall_per_unit"]
+            out["rhs_ratio_largest"] = largest["rhs_per_unit"] / best["rhs_per_unit"]
+        out["run800_s"] = 800 * best["wall_per_unit"]
+    return out
+
+
+def plot(results: dict, ax=None):
+    """Error against wall time per strain unit, one line per method and mesh."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7.5, 5.2))
+    colours = {"rkc": "C0", "rkc eps=2/13": "C2", "euler": "C3", "heun": "C1"}
+    styles = {6: ":", 8: "-.", 12: "-", 16: "--"}
+    for n, res in sorted(results.items()):
+        for method, col in colours.items():
+            pts = [r for r in res["rows"] if r["method"] == method and r["status"] == "ok"]
+            if not pts:
+                continue
+            pts.sort(key=lambda r: r["wall_per_unit"])
+            ax.loglog([r["wall_per_unit"] for r in pts], [r["error"] for r in pts],
+                      styles.get(n, "-"), marker="o", color=col, ms=4,
+                      label=f"{method}, n_rings {n}", alpha=1.0 if n == 12 else 0.55)
+            if method == "euler":
+                ext = [r for r in res["rows"] if r["status"] == "extrapolated"]
+                for r in ext:
+                    ax.loglog(r["wall_per_unit"], r["error"], marker="o", mfc="none",
+                              color=col, ms=7, alpha=1.0 if n == 12 else 0.55)
+                    if n == 12:
+                        ax.annotate("Euler dt=6e-5\n(extrapolated)",
+                                    (r["wall_per_unit"], r["error"]), fontsize=7,
+                                    textcoords="offset points", xytext=(-70, 8))
+                uns = [r for r in res["rows"] if r["method"] == method
+                       and r["status"] == "unstable"]
+                if uns and n == 12:
+                    ax.axhline(1.0, color="0.6", lw=0.8)
+                    fastest = min(pts, key=lambda r: r["wall_per_unit"])
+                    ax.annotate(f"unstable beyond dt = 2/rho = {res['limit']:.2g}",
+                                (fastest["wall_per_unit"], fastest["error"]), fontsize=7,
+                                textcoords="offset points", xytext=(-40, 25),
+                                arrowprops={"arrowstyle": "->", "lw": 0.6})
+    ax.axhline(0.01, color="k", lw=0.8, ls=":")
+    ax.text(ax.get_xlim()[0] * 1.1, 0.0115, "1 % of range", fontsize=7)
+    ax.set_xlabel("wall time per strain unit [s] (2 shared cores)")
+    ax.set_ylabel("error: max |obs - ref| / range(ref), obs = Δz, κ_centre")
+    ax.set_title("E_V = 47, Ca = 0.01, C-shape: speed against accuracy")
+    ax.legend(fontsize=6, ncol=2, loc="lower left")
+    return ax
+
+
+def fmt(x, spec=".3g"):
+    return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def markdown(results: dict, window: float, total_s: float, full: bool) -> str:
+    lines = [SECTION, "",
+             f"Produced by `python benchmarks/bench_integrators.py{'' if full else ' --quick'}` "
+             f"({time.strftime('%Y-%m-%d')}, {total_s / 60:.1f} min in all). Machine: "
+             f"{os.cpu_count()} cores shared with other jobs, 24 GB, "
+             f"{platform.processor() or platform.machine()}, no GPU, numba threads = "
+             f"{numba.get_num_threads()}; timings are noisy (other engineers' jobs ran at the "
+             "same time).", "",
+             f"Case: E_V = 47, Ca = 0.01, C-shape Δz0 = {AMPLITUDE:g} a, window of {window:g} "
+             "strain units through `sim.run.run_simulation` (saves every 0.25). Error = largest "
+             "deviation of Δz(t) and centre κ_y(t) from a tight RKC reference on the same mesh "
+             "(local error per step 1e-10; its own error is ~2e-6 on this measure), divided by the reference's range over the window. "
+             "Euler/Heun steps are fractions of their stability limit 2/ρ (ρ by power "
+             "iteration at t = 0); `1.1 x 2/rho` rows show where they stop being stable (the "
+             "guard or the run loop stops them). RKC: damping 10 unless marked ε = 2/13; "
+             "`tol` = rtol = atol, local error per strain unit. Euler at the paper's "
+             "dt = 6e-5: cost from a 400-step timed run, error extrapolated at first order "
+             "from the finest measured Euler point.", "",
+             "| n_rings | ρ | 2/ρ | method | setting | s/strain unit | rhs/strain unit | "
+             "mean stages | error | status |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for n, res in sorted(results.items()):
+        for r in res["rows"]:
+            lines.append(
+                f"| {n} | {res['rho']:.0f} | {res['limit']:.2e} | {r['method']} | "
+                f"{r['setting']} | {fmt(r.get('wall_per_unit'))} | "
+                f"{fmt(r.get('rhs_per_unit'), '.0f')} | {fmt(r.get('stages_mean'), '.1f')} | "
+                f"{fmt(r.get('error'), '.2e')} | {r['status']} |")
+    lines += ["", "Mesh comparison (each mesh's reference against the finest mesh's, "
+              "same error measure):", "", "| n_rings | Δz error | κ_y error |", "|---|---|---|"]
+    for r in mesh_table(results):
+        lines.append(f"| {r['n_rings']} | {r['delta_z']:.2e} | {r['kappa_y']:.2e} |")
+    if 12 in results:
+        tg = targets(results[12])
+        b = tg.get("best")
+        lines += ["", "Targets at n_rings = 12 (issue 4), measured in this one run:", ""]
+        if b:
+            lines += [
+                f"- cheapest RKC point with error ≤ 1 %: {b['setting']}, error {b['error']:.2e}, "
+                f"{b['wall_per_unit']:.3f} s per strain unit ({b['rhs_per_unit']:.0f} rhs).",
+                f"- against forward Euler at dt = 6e-5 ({tg['paper']['wall_per_unit']:.1f} s per "
+                f"strain unit, extrapolated): **{tg['speedup_paper']:.0f}×** faster in wall "
+                f"time, {tg['rhs_ratio_paper']:.0f}× fewer right-hand-side evaluations "
+                "(target ≥ 50×).",
+            ]
+            if tg.get("euler_largest"):
+                el = tg["euler_largest"]
+                lines.append(f"- against forward Euler at its largest stable step measured "
+                             f"({el['setting']}, dt = {el['dt']:.2e}, "
+                             f"{el['wall_per_unit']:.2f} s per strain unit, error "
+                             f"{el['error']:.1e}): **{tg['speedup_largest']:.1f}×** faster "
+                             f"in wall time, {tg['rhs_ratio_largest']:.1f}× fewer evaluations "
+                             "(target ≥ 5×).")
+            lines.append(f"- an 800-strain-unit run at this setting: ≈ {tg['run800_s'] / 60:.1f} "
+                         "min (extrapolated from the window; target ≤ 5 min).")
+        else:
+            lines.append("- no RKC point reached 1 % error.")
+    lines += ["", f"![speed against accuracy]({CHART.name})", ""]
+    return "\n".join(lines)
+
+
+def write_section(text: str, path: Path = DOC) -> None:
+    """Replace (or append) this benchmark's ``## ...`` section, leaving the rest intact."""
+    old = path.read_text() if path.exists() else "# Performance\n"
+    start = old.find(SECTION)
+    if start < 0:
+        new = old.rstrip("\n") + "\n\n" + text
+    else:
+        nxt = old.find("\n## ", start + len(SECTION))
+        new = old[:start] + text + ("\n" + old[nxt + 1:] if nxt >= 0 else "")
+    path.write_text(new if new.endswith("\n") else new + "\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="n_rings 6 and 12, fewer points")
+    ap.add_argument("--window", type=float, default=4.0, help="strain units per run")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="numba threads (default 1: the parallel kernel degrades badly on "
+                         "shared cores)")
+    ap.add_argument("--meshes", type=int, nargs="*", default=None)
+    ap.add_argument("--no-write", action="store_true", help="print only")
+    args = ap.parse_args(argv)
+    numba.set_num_threads(args.threads)
+    meshes = args.meshes or ([6, 12] if args.quick else [6, 8, 12, 16])
+    full = not args.quick
+    t0 = time.perf_counter()
+    results = {}
+    for n in meshes:
+        print(f"n_rings = {n}", flush=True)
+        results[n] = sweep(n, args.window, full=full or n == 12)
+    total = time.perf_counter() - t0
+    text = markdown(results, args.window, total, full)
+    print(text)
+    if not args.no_write:
+        fig, ax = plt.subplots(figsize=(7.5, 5.2))
+        plot(results, ax=ax)
+        fig.tight_layout()
+        fig.savefig(CHART, dpi=130)
+        plt.close(fig)
+        write_section(text)
+        print(f"wrote {CHART} and the section of {DOC}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
