@@ -187,11 +187,15 @@ Per-column centroid: **{fps_c:.0f} frames/s per core** (target ≥ 1000: a 100 f
 is measured ≥ 10× faster than filmed).
 
 {hdr}{body}
-Steger costs ~5–10× the per-row estimators (five Gaussian-derivative filters over a band
-around the line) and buys a lower point scatter (it also smooths along the line), which
-shows in the RMS of a·κ only at high noise; the per-row centroid and Gaussian fit
-already reach errors of ~10⁻³ in a·κ, far below the 2 % budget. The 3-point parabola is
-as fast as the centroid but biased by a clipped core (`clipped` rows).
+What Steger buys for its cost (5 Gaussian-derivative filters over a band around the
+line, ~6–9× the per-row time): about half the line-centre scatter (it also smooths
+along the line) and no stray points at low contrast or high noise, where the per-row
+estimators leave a few rows (< 0.5 %) off the line for the robust fit to drop. In
+a·κ it hardly shows: per-row scatter averages out over ~800 points, and all three
+stay at 10⁻⁵–10⁻⁴, far inside the 2 % (0.01/a) budget. The 3-point parabola is as
+fast as the centroid, fine on an unclipped line, and off by ~1 px on a clipped core
+(`clipped` rows); that bias is mostly common to all rows, so it shifts the height more
+than it bends κ.
 
 ![accuracy vs speed](imaging_speed_accuracy.png)
 """
