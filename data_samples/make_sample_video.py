@@ -46,7 +46,6 @@ ANGLE = 45.0
 
 def main(out_dir: Path = HERE, seed: int = 2026) -> None:
     rng = np.random.default_rng(seed)
-    ta = math.tan(math.radians(ANGLE))
     frames, rows = [], []
     for i in range(N):
         t = i / FPS
@@ -72,7 +71,6 @@ def main(out_dir: Path = HERE, seed: int = 2026) -> None:
                          a_kappa=A * tr.kappa_per_m, height_m=tr.height_m, ok=ok))
     S.write_video(out_dir / "flapping_sample.avi", frames, FPS, fourcc="MJPG")
     pd.DataFrame(rows).to_csv(out_dir / "flapping_sample_truth.csv", index=False)
-    _ = ta
 
 
 if __name__ == "__main__":

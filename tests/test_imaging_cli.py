@@ -54,13 +54,15 @@ def test_sample_video_centre_window_and_hdf5(tmp_path, capsys):
     """Same video, Gaussian estimator, HDF5 output, frames 20..40 only."""
     out = tmp_path / "kappa.h5"
     rc, _, _ = _run(capsys, SAMPLE, "--um-per-px", 50, "--tan-alpha", 1.0, "--method", "gaussian",
-                    "--start", 20, "--stop", 40, "--flip-sign", "--no-progress", "--out", out)
+                    "--start", 20, "--stop", 40, "--flip-sign", "--fps", 20, "--no-progress",
+                    "--out", out)
     assert rc == 0
     truth = pd.read_csv(TRUTH).iloc[20:40]
     with h5py.File(out) as f:
         g = f["kappa"]
         frame = g["frame"][:]
         kappa = g["kappa_per_m"][:]
+        np.testing.assert_allclose(g["time_s"][:], frame / 20.0)  # --fps overrides the file
         assert g.attrs["sign"] == -1
         assert g["reason"].dtype.kind == "O"
     assert list(frame) == list(range(20, 40))
