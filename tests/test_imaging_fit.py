@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from imaging import fit as F
 from imaging import geometry as G
@@ -208,3 +209,24 @@ def test_geometry_validation():
         G.Geometry(25.0, 1.0, camera_matrix=np.eye(3))
     g = G.Geometry.from_degrees(25, 45, flip_sign=True)
     assert g.sign == -1 and g.tan_alpha == pytest.approx(1.0) and g.px_m == pytest.approx(25e-6)
+
+
+
+@settings(max_examples=40, deadline=None)
+@given(c0=st.floats(-5e-3, 5e-3), c1=st.floats(-1.0, 1.0), ak=st.floats(-1.5, 1.5),
+       ta=st.floats(0.3, 3.0), yc=st.floats(-3e-3, 3e-3), sign=st.sampled_from([1, -1]))
+def test_any_exact_parabola_is_recovered(c0, c1, ak, ta, yc, sign):
+    """Property: for points exactly on across = c0 + c1 s + c2 s^2 the fit returns
+    those coefficients and the closed-form kappa, height and slope."""
+    c2 = ak / A / (2 * ta)
+    y = np.linspace(-A, A, 300) + yc
+    s = y - yc
+    x = c0 + c1 * s + c2 * s * s
+    f = F.fit_laser_line(y, x, tan_alpha=ta, centre_along_m=yc, sign=sign)
+    assert f.ok
+    np.testing.assert_allclose(f.coeffs, (c0, c1, c2), rtol=1e-7, atol=1e-10)
+    T = ta * c1
+    assert f.kappa_per_m == pytest.approx(sign * 2 * c2 * ta / (1 + T * T) ** 1.5,
+                                          rel=1e-6, abs=1e-8 / A)
+    assert f.height_m == pytest.approx(sign * ta * c0, rel=1e-7, abs=1e-12)
+    assert f.slope == pytest.approx(sign * T, rel=1e-7, abs=1e-10)
