@@ -6,7 +6,8 @@ the disk of the paper: along the laser line its curvature follows
 ``a kappa(t) = 1.0 sin(2 pi gamma_dot t / 15.1)`` with a weaker opposite
 curvature across (a saddle, negative Gaussian curvature), a slow drift of its
 height and of its position in the image, sheet angle 45 deg, shear rate
-1.2 1/s, 10 frames/s, 150 frames. The laser line is a Gaussian of sigma
+3 1/s, 10 frames/s, 150 frames (45 strain units: three flapping periods, the
+fewest the period estimators accept with margin). The laser line is a Gaussian of sigma
 1.5 px whose core clips at full scale; noise sigma 3 grey levels; a weaker
 line on the background; an illumination gradient. Frame 60 is all black
 (a dropped frame) and frame 100 has no laser line: both must be flagged.
@@ -20,11 +21,18 @@ sheet/surface intersection curve at the disk centre (see
 :func:`imaging.synthetic.true_kappa`), height relative to the sheet level at
 the disk centre's column.
 
+The description ``flapping_sample.json`` (read by ``sheetlab demo``) holds the
+calibration and the physical conditions: a soft elastomer disk (E = 35.6 kPa,
+h = 288 um, nu = 0.5, a = 11.4 mm) in glycerol (eta = 1 Pa s, rho = 1200
+kg/m^3) at 3 1/s, chosen so that E_V = 47 and Ca = 0.01 as in the paper's
+Fig. 2 simulations.
+
 Run: ``python data_samples/make_sample_video.py`` (about half a minute).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -38,7 +46,7 @@ A = 11.4e-3          # disk radius, m
 UM_PER_PX = 50.0
 SHAPE = (512, 512)
 FPS = 10.0
-SHEAR_RATE = 1.2     # 1/s
+SHEAR_RATE = 3.0     # 1/s
 PERIOD = 15.1        # flapping period, strain units
 N = 150
 ANGLE = 45.0
@@ -71,6 +79,16 @@ def main(out_dir: Path = HERE, seed: int = 2026) -> None:
                          a_kappa=A * tr.kappa_per_m, height_m=tr.height_m, ok=ok))
     S.write_video(out_dir / "flapping_sample.avi", frames, FPS, fourcc="MJPG")
     pd.DataFrame(rows).to_csv(out_dir / "flapping_sample_truth.csv", index=False)
+    meta = {
+        "description": "synthetic laser-line video of a flapping disk (ground truth in 'truth')",
+        "video": "flapping_sample.avi", "truth": "flapping_sample_truth.csv",
+        "um_per_px": UM_PER_PX, "laser_angle_deg": ANGLE, "fps": FPS,
+        "radius_mm": A * 1e3, "shear_rate_per_s": SHEAR_RATE,
+        "material": {"young_pa": 35.623e3, "thickness_m": 288.0e-6, "poisson": 0.5},
+        "fluid": {"viscosity_pa_s": 1.0, "density_kg_m3": 1.2e3},
+        "seed": seed, "period_strain": PERIOD,
+    }
+    (out_dir / "flapping_sample.json").write_text(json.dumps(meta, indent=2) + "\n")
 
 
 if __name__ == "__main__":

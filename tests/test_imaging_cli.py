@@ -29,7 +29,7 @@ def test_sample_video_matches_its_ground_truth(tmp_path, capsys):
     assert SAMPLE.stat().st_size <= 5 * 2 ** 20
     out = tmp_path / "kappa.csv"
     rc, _, err = _run(capsys, SAMPLE, "--um-per-px", 50, "--laser-angle", 45, "--radius-mm", 11.4,
-                      "--shear-rate", 1.2, "--no-progress", "--out", out)
+                      "--shear-rate", 3.0, "--no-progress", "--out", out)
     assert rc == 0
     summary = err.strip().splitlines()
     assert len(summary) == 1

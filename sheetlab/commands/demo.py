@@ -1,0 +1,208 @@
+"""``sheetlab demo``: the whole toolkit on the bundled sample, in a few minutes.
+
+1. extract a kappa(t) table from the bundled synthetic video (``imaging``);
+2. turn the sample's physical conditions into E_V, Ca, Re (``sheetlab.conditions``);
+3. simulate the matching disk at the cheapest fidelity that serves (``sim``;
+   the choice is justified in docs/results.md, "Fidelity");
+4. measure the simulation with the same synthetic laser sheet and fit, align it
+   with the experiment and write the report (``sheetlab.compare``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+
+HELP = "run extract -> conditions -> simulate -> compare on the bundled sample"
+
+#: The bundled sample (next to the package in a source checkout).
+SAMPLE = Path(__file__).resolve().parents[2] / "data_samples" / "flapping_sample.json"
+
+#: Cheapest fidelity that keeps the flapping period and amplitude within a few
+#: per cent of the finest run (docs/results.md, "Fidelity").
+DEMO_N_RINGS = 8
+DEMO_TOL = 1e-3
+#: Strain units simulated before the comparison window (the C-shape start
+#: settles into flapping within about one period).
+DEMO_TRANSIENT = 15.0
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("demo", help=HELP, description=HELP)
+    p.add_argument("--out", default="demo_out", metavar="DIR",
+                   help="output folder (default demo_out)")
+    p.add_argument("--sample", default=str(SAMPLE), metavar="JSON",
+                   help="sample description (video, calibration, material, fluid)")
+    p.add_argument("--n-rings", type=int, default=DEMO_N_RINGS,
+                   help=f"simulation mesh rings (default {DEMO_N_RINGS})")
+    p.add_argument("--tol", type=float, default=DEMO_TOL,
+                   help=f"RKC error tolerance (default {DEMO_TOL:g})")
+    p.add_argument("--transient", type=float, default=DEMO_TRANSIENT,
+                   help=f"strain units simulated before the comparison window "
+                   f"(default {DEMO_TRANSIENT:g})")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    return p
+
+
+def _load_sample(path: str) -> tuple[dict, Path]:
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"sample description {str(p)!r} not found (the demo needs the "
+                         "source checkout's data_samples/, or pass --sample)")
+    try:
+        meta = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UsageError(f"cannot read sample description {str(p)!r}: {exc}") from None
+    need = ("video", "um_per_px", "laser_angle_deg", "fps", "radius_mm", "shear_rate_per_s",
+            "material", "fluid")
+    missing = [k for k in need if k not in meta]
+    if missing:
+        raise UsageError(f"sample description {str(p)!r} lacks {', '.join(missing)}")
+    video = (p.parent / meta["video"]).resolve()
+    if not video.is_file():
+        raise UsageError(f"sample video {str(video)!r} not found")
+    return meta, video
+
+
+def _step(i: int, text: str) -> None:
+    print(f"[{i}/4] {text}", flush=True)
+
+
+def run(args) -> int:
+    from imaging import extract_kappa, open_frames
+    from sim.mesh import disk_mesh
+    from sim.params import SimConfig
+    from sim.run import SimulationBlowup, run_simulation
+
+    from .. import __version__
+    from ..compare import compare, load_sim_kappa
+    from ..conditions import Fluid, Material, ReynoldsWarning, conditions
+    from ..plots import new_axes, plot_kappa_overlay, plot_observables, save_figure
+    from ..trajectory_file import TrajectoryWriter, read_trajectory
+    from .compare import out_dir
+
+    meta, video = _load_sample(args.sample)
+    if not np.isfinite(args.transient) or args.transient < 0:
+        raise UsageError(f"--transient must be >= 0, got {args.transient}")
+    SimConfig(n_rings=args.n_rings, tol=args.tol, integrator="rkc")  # validate early
+    out = out_dir(args.out)
+    t_all = time.perf_counter()
+
+    # 1. extract ---------------------------------------------------------------------
+    t0 = time.perf_counter()
+    frames = open_frames(str(video), fps=float(meta["fps"]))
+    exp_df = extract_kappa(frames, um_per_px=float(meta["um_per_px"]),
+                           laser_angle_deg=float(meta["laser_angle_deg"]),
+                           shear_rate=float(meta["shear_rate_per_s"]),
+                           radius_m=float(meta["radius_mm"]) * 1e-3, progress=not args.quiet)
+    exp_csv = out / "kappa_experiment.csv"
+    tmp = exp_csv.with_name(f".{exp_csv.name}.part")
+    exp_df.to_csv(tmp, index=False)
+    tmp.replace(exp_csv)
+    ok = exp_df["ok"].astype(bool)
+    flagged = exp_df.loc[~ok, "reason"].value_counts().to_dict()
+    msg = (f"extract: {video.name}: {len(exp_df)} frames, {int(ok.sum())} measured"
+           + (f", flagged {', '.join(f'{n} {r}' for r, n in flagged.items())}" if flagged else "")
+           + f" -> {exp_csv} ({time.perf_counter() - t0:.1f} s)")
+    truth = video.with_name(meta.get("truth", ""))
+    if meta.get("truth") and truth.is_file():
+        import pandas as pd
+
+        tr = pd.read_csv(truth)
+        m = exp_df.merge(tr, on="frame", suffixes=("", "_true"))
+        m = m[m["ok"].astype(bool) & m["ok_true"].astype(bool)]
+        err = (m["a_kappa"] - m["a_kappa_true"]).to_numpy(float)
+        msg += f"\n      accuracy against the sample's ground truth: RMS error of a*kappa " \
+               f"{np.sqrt(np.mean(err ** 2)):.4f}, max {np.abs(err).max():.4f}"
+    _step(1, msg)
+
+    # 2. conditions ------------------------------------------------------------------
+    mat = Material(radius_m=float(meta["radius_mm"]) * 1e-3, **meta["material"])
+    fluid = Fluid(**meta["fluid"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ReynoldsWarning)
+        cond = conditions(mat, fluid, float(meta["shear_rate_per_s"]))
+    re_note = f" ({caught[0].message})" if caught else ""
+    _step(2, f"conditions: E = {mat.young_pa / 1e3:.3g} kPa, h = {mat.thickness_m * 1e6:.3g} um, "
+             f"a = {mat.radius_m * 1e3:.3g} mm, eta = {fluid.viscosity_pa_s:g} Pa s, "
+             f"shear rate {cond.shear_rate_per_s:g} 1/s -> E_V = {cond.ev:.3g}, "
+             f"Ca = {cond.ca:.3g}, Re = {cond.reynolds:.2g}{re_note}")
+
+    # 3. simulate --------------------------------------------------------------------
+    t0 = time.perf_counter()
+    span = float(np.nanmax(exp_df.loc[ok, "strain"]))
+    params = cond.sheet_params()
+    cfg = SimConfig(n_rings=args.n_rings, t_end=args.transient + span, dt=1e-3,
+                    integrator="rkc", tol=args.tol, perturbation="c-shape", amplitude=0.1,
+                    save_every=0.25)
+    mesh = disk_mesh(cfg.n_rings)
+    from sim.hydro import default_epsilon
+
+    h5 = out / "simulation.h5"
+    attrs = {**cfg.as_dict(), "ev": params.ev, "ca": params.ca, "kb_ratio": params.kb_ratio,
+             "epsilon": default_epsilon(mesh), "package_version": __version__,
+             "source": "sheetlab demo"}
+    writer = TrajectoryWriter(h5, mesh, attrs, overwrite=True)
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.t_end, unit="strain", desc="simulate", file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} strain [{elapsed}<{remaining}]")
+    try:
+        res = run_simulation(params, cfg, writer=writer, mesh=mesh,
+                             progress=bar.update if bar else None)
+    except SimulationBlowup as exc:
+        writer.close("blew-up", str(exc))
+        raise UsageError(f"the demo simulation failed: {exc}") from None
+    finally:
+        if bar:
+            bar.close()
+    writer.close("complete", "", {f"integrator_{k}": v for k, v in res.integrator.items()
+                                  if k != "integrator"} | {"wall_s": res.wall_s})
+    _step(3, f"simulate: E_V = {params.ev:.3g}, Ca = {params.ca:.3g}, n_rings = {cfg.n_rings} "
+             f"({mesh.n_nodes} nodes), RKC tol {cfg.tol:g}, C-shape start dz0 = 0.1 a, "
+             f"{cfg.t_end:.1f} strain units ({args.transient:g} transient) in "
+             f"{time.perf_counter() - t0:.1f} s, {res.integrator['n_rhs']} rhs evaluations "
+             f"-> {h5}")
+
+    # 4. compare ---------------------------------------------------------------------
+    sim_df = load_sim_kappa(h5, laser_angle_deg=float(meta["laser_angle_deg"]))
+    sim_df["strain"] = sim_df["strain"] - args.transient
+    sim_df = sim_df[sim_df["strain"] >= 0].reset_index(drop=True)
+    c = compare(exp_df, sim_df)
+    ax = new_axes(figsize=(7.5, 4.2))
+    plot_kappa_overlay(exp_df, sim_df, comparison=c, ax=ax)
+    ax.set_title(f"sheetlab demo: E_V = {cond.ev:.3g}, Ca = {cond.ca:.2g}")
+    pngs = save_figure(ax.figure, out / "report")
+    traj = read_trajectory(h5)
+    keys = ["delta_z", "kappa_y", "gaussian_curvature", "area_ratio", "normal_z"]
+    axes = plot_observables(traj["t"], {k: traj["observables"][k] for k in keys})
+    save_figure(axes[0].figure, out / "simulation_observables")
+    summary = {"sheetlab_version": __version__, "sample": str(Path(args.sample).resolve()),
+               "conditions": cond.as_dict(),
+               "simulation": {**cfg.as_dict(), "ev": params.ev, "ca": params.ca,
+                              "transient_strain": args.transient, "wall_s": res.wall_s,
+                              "integrator": res.integrator},
+               "extract": {"frames": int(len(exp_df)), "measured": int(ok.sum()),
+                           "flagged": {str(k): int(v) for k, v in flagged.items()}},
+               "comparison": c.to_dict()}
+    from ..compare import write_json_atomic
+
+    js = write_json_atomic(out / "summary.json", summary)
+    pe, ps = c.period_exp, c.period_sim
+    fmt = lambda p: f"{p.period:.3g} +- {p.period_err:.2g}" if p.ok else f"none ({p.reason})"
+    _step(4, f"compare: period (strain units) experiment {fmt(pe)}, simulation {fmt(ps)}, "
+             f"ratio sim/exp {c.period_ratio:.3f}; amplitude ratio {c.amplitude_ratio:.3f}; "
+             f"phase-aligned RMS difference of a*kappa {c.rms_difference:.3f} "
+             f"-> {pngs[0]}, {js}")
+    print(f"sheetlab demo: done in {time.perf_counter() - t_all:.0f} s; outputs in {out}/")
+    return 0
