@@ -1,0 +1,191 @@
+"""Fidelity of the flapping disk: the cheapest mesh and tolerance that serve.
+
+At E_V = 47, Ca = 0.01 with a C-shape of amplitude 0.1 the disk flaps (a kappa_y
+swings about +-1 with a period of ~13-14 strain units). This script runs that
+case on disk meshes of ``n_rings`` 6, 8, 12, 16 with RKC at tol 1e-3 and 1e-4
+(on a 2-worker spawn pool, :func:`sheetlab.sweep.run_sweep`) and compares each
+run's flapping period, max |a kappa_y| and max Δz (both over the last half of
+the run, which holds ~3 cycles) with the finest mesh at the tightest
+tolerance. The cheapest run whose period and amplitude are within ``--within``
+(default 3 %) of the finest is the model that serves.
+
+Usage::
+
+    python benchmarks/fidelity_flapping.py            # the real table, writes docs/results.md
+    python benchmarks/fidelity_flapping.py --quick    # tiny check that the script works
+
+Writes (not with --quick) the "## Fidelity: the cheapest model that serves"
+section of docs/results.md and docs/results_fidelity.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sheetlab.sweep import SweepCase, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results.md"
+SECTION = "## Fidelity: the cheapest model that serves"
+RESULTS_HEADER = """# Scientific results
+
+Results of the simulator against the paper (*Flapping of elastic disks in shear
+flow*, /work/shared/paper/flapping-elastic-disks.tex). Each section is written
+by the benchmark script it names; rerun that script to refresh it.
+"""
+
+
+def machine() -> str:
+    return (f"{platform.machine()}, {os.cpu_count()} cores shared with other jobs, "
+            f"Python {platform.python_version()}")
+
+
+def replace_section(path: Path, heading: str, body: str, header: str = RESULTS_HEADER) -> None:
+    """Replace (or append) the ``heading`` section of a Markdown file, leaving the others."""
+    text = path.read_text() if path.exists() else header
+    lines = text.splitlines(keepends=True)
+    start = next((i for i, ln in enumerate(lines) if ln.rstrip() == heading), None)
+    block = heading + "\n\n" + body.strip() + "\n\n"
+    if start is None:
+        new = text.rstrip() + "\n\n" + block
+    else:
+        end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("## ")),
+                   len(lines))
+        new = "".join(lines[:start]) + block + "".join(lines[end:])
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(new.rstrip() + "\n")
+    os.replace(tmp, path)
+
+
+def build_cases(rings, tols, t_end, save_every) -> list[SweepCase]:
+    return [SweepCase(ev=47.0, ca=0.01, perturbation="c-shape", amplitude=0.1, seed=0,
+                      n_rings=n, t_end=t_end, integrator="rkc", tol=tol, dt=1e-3,
+                      save_every=save_every)
+            for n in rings for tol in tols]
+
+
+def analyse(table: pd.DataFrame, within: float) -> tuple[pd.DataFrame, pd.Series | None]:
+    """Add relative differences from the finest/tightest run; pick the cheapest that serves."""
+    df = table.copy()
+    ref = df.sort_values(["n_rings", "tol"], ascending=[False, True]).iloc[0]
+    for col, name in (("period", "d_period"), ("a_kappa_max_late", "d_kappa"),
+                      ("delta_z_max_late", "d_dz")):
+        df[name] = (df[col] - ref[col]) / ref[col]
+    df["is_reference"] = (df["n_rings"] == ref["n_rings"]) & (df["tol"] == ref["tol"])
+    ok = (df["status"] == "complete") & df["period_ok"].astype(bool)
+    serves = ok & (df["d_period"].abs() <= within) & (df["d_kappa"].abs() <= within)
+    df["serves"] = serves
+    chosen = df[serves].sort_values("int_n_rhs").iloc[0] if serves.any() else None
+    return df, chosen
+
+
+def format_table(df: pd.DataFrame) -> str:
+    rows = ["| n_rings | nodes | tol | status | wall (s) | rhs evals | period T | "
+            "max \\|a κ_y\\| | max Δz | ΔT | Δκ | ΔΔz | serves |",
+            "|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"]
+    for _, r in df.iterrows():
+        nodes = 3 * r.n_rings * (r.n_rings + 1) + 1
+        per = (f"{r.period:.2f} ± {r.period_err:.2f}" if r.period_ok
+               else f"— ({r.period_reason})")
+        ref = " (ref)" if r.is_reference else ""
+        rows.append(
+            f"| {r.n_rings}{ref} | {nodes} | {r.tol:g} | {r.status} | {r.wall_s:.1f} | "
+            f"{int(r.int_n_rhs) if np.isfinite(r.int_n_rhs) else '—'} | {per} | "
+            f"{r.a_kappa_max_late:.3f} | {r.delta_z_max_late:.3f} | {100 * r.d_period:+.1f} % | "
+            f"{100 * r.d_kappa:+.1f} % | {100 * r.d_dz:+.1f} % | {'yes' if r.serves else 'no'} |")
+    return "\n".join(rows)
+
+
+def plot(df: pd.DataFrame, path: Path) -> None:
+    from sheetlab.plots import new_axes
+
+    axes = new_axes(1, 2, figsize=(9.5, 3.6))
+    for tol, marker in zip(sorted(df["tol"].unique()), "os^"):
+        d = df[df["tol"] == tol].sort_values("n_rings")
+        axes[0].plot(d["n_rings"], d["period"], marker + "-", label=f"tol {tol:g}")
+        axes[1].plot(d["n_rings"], d["a_kappa_max_late"], marker + "-", label=f"tol {tol:g}")
+    axes[0].set_xlabel("n_rings")
+    axes[0].set_ylabel(r"flapping period $T\dot\gamma$")
+    axes[1].set_xlabel("n_rings")
+    axes[1].set_ylabel(r"max $|a\kappa_y|$ (last half)")
+    for ax in axes:
+        ax.legend(fontsize=8)
+    axes[0].figure.suptitle(r"Flapping at $E_V$ = 47, Ca = 0.01 against mesh and RKC tolerance",
+                            fontsize=10)
+    axes[0].figure.savefig(path, dpi=120)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny run; prints, writes nothing")
+    ap.add_argument("--rings", type=int, nargs="+", default=[6, 8, 12, 16])
+    ap.add_argument("--tols", type=float, nargs="+", default=[1e-3, 1e-4])
+    ap.add_argument("--t-end", type=float, default=80.0)
+    ap.add_argument("--within", type=float, default=0.03,
+                    help="relative tolerance on period and amplitude (default 0.03)")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.rings, args.tols, args.t_end = [3, 4], [1e-3], 4.0
+    # the most expensive runs first, so the pool's two workers finish together
+    cases = build_cases(sorted(args.rings, reverse=True), sorted(args.tols), args.t_end,
+                        save_every=0.25)
+    t0 = time.perf_counter()
+    table = run_sweep(cases, max_workers=args.workers)
+    wall = time.perf_counter() - t0
+    df, chosen = analyse(table, args.within)
+    df = df.sort_values(["n_rings", "tol"], ascending=[True, False]).reset_index(drop=True)
+    text = format_table(df)
+    print(text)
+    if chosen is None:
+        verdict = (f"No run keeps both the period and max |a κ_y| within "
+                   f"{100 * args.within:g} % of the finest run.")
+    else:
+        verdict = (f"**Choice: n_rings = {int(chosen.n_rings)}, RKC tol = {chosen.tol:g}** — the "
+                   f"cheapest run ({int(chosen.int_n_rhs)} rhs evaluations, {chosen.wall_s:.0f} s) "
+                   f"whose period ({100 * chosen.d_period:+.1f} %) and max |a κ_y| "
+                   f"({100 * chosen.d_kappa:+.1f} %) are within {100 * args.within:g} % of the "
+                   f"finest run.")
+    print(f"\n{verdict}\nsweep wall time {wall:.0f} s on {args.workers} workers")
+    if args.quick:
+        return 0
+    png = ROOT / "docs" / "results_fidelity.png"
+    plot(df, png)
+    ref = df[df["is_reference"]].iloc[0]
+    body = f"""Command: `python benchmarks/fidelity_flapping.py` (sweep of {len(cases)} runs on a
+{args.workers}-worker spawn pool, {wall:.0f} s wall; machine: {machine()}; timings are
+indicative, the machine was shared).
+
+Case: E_V = 47, Ca = 0.01, C-shape perturbation z = 0.1 y², RKC (damping 10,
+error per unit time), first step 1e-3, frames every 0.25 strain units, run to
+{args.t_end:g} strain units. Period T: `sheetlab.periods.estimate_period` of κ_y over the
+last half of the run (t ≥ {args.t_end / 2:g}, about 3 cycles), ± its one-sigma error;
+max |a κ_y| and max Δz over the same window. Differences (ΔT, Δκ, ΔΔz) are relative
+to the finest mesh at the tightest tolerance, n_rings = {int(ref.n_rings)}, tol = {ref.tol:g}
+(marked "ref"). "serves": complete, periodic, and T and max |a κ_y| within
+{100 * args.within:g} % of the reference.
+
+{text}
+
+{verdict} This is the fidelity `sheetlab demo` uses, and the one of the κ_max
+sweep below.
+
+The paper reports T ≈ 15 γ̇⁻¹ at E_V = 47 (on the 12-ring mesh with forward Euler).
+
+![period and amplitude against mesh and tolerance](results_fidelity.png)
+"""
+    replace_section(RESULTS, SECTION, body)
+    print(f"wrote {RESULTS.relative_to(ROOT)} and {png.relative_to(ROOT)}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

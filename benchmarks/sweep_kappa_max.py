@@ -1,0 +1,159 @@
+"""The paper's Fig. 2d: max |a kappa| and Δz against E_V with a C-shape perturbation.
+
+Runs E_V in {5, 10, 14, 18, 24, 30, 38, 47, 55, 64, 75} (Ca = 0.01, C-shape
+z = 0.1 y**2) with :func:`sheetlab.sweep.run_sweep` on a 2-worker spawn pool at
+the fidelity chosen by ``benchmarks/fidelity_flapping.py``, classifies every
+run from its reduced record (:func:`classify`), plots max |a kappa_y| against
+E_V with the experimental band 24-59 (:func:`sheetlab.plots.plot_kappa_max_vs_ev`)
+and writes the "## Flapping range: κ_max against E_V" section of
+docs/results.md and docs/results_kappa_max_vs_ev.png.
+
+Usage::
+
+    python benchmarks/sweep_kappa_max.py            # the real sweep (~20 min on 2 cores)
+    python benchmarks/sweep_kappa_max.py --quick    # tiny check that the script works
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from fidelity_flapping import RESULTS, ROOT, machine, replace_section  # noqa: E402
+
+from sheetlab.plots import plot_kappa_max_vs_ev, new_axes  # noqa: E402
+from sheetlab.sweep import SweepCase, run_sweep  # noqa: E402
+
+SECTION = "## Flapping range: κ_max against E_V"
+EVS = (5, 10, 14, 18, 24, 30, 38, 47, 55, 64, 75)
+
+#: max |a kappa_y| over the last half below this: the C shape decayed (it starts at 0.2)
+FLAT_KAPPA = 0.05
+#: |normal_z| of the best-fit plane below this at some time in the last half:
+#: the disk left the flow-gradient plane (reoriented, > ~26 degrees)
+REORIENTED_NZ = 0.9
+#: |mean a kappa_y| over the last half above this fraction of its max: one-signed
+#: (a persistent C), not flapping up and down
+ONE_SIGNED = 0.5
+
+
+def classify(rec) -> str:
+    """Regime of one reduced record (a row of a sweep table).
+
+    - ``"blew-up"`` / ``"error"``: the run did not complete;
+    - ``"reoriented"``: ``normal_z_min_late < REORIENTED_NZ``;
+    - ``"flat/rolling"``: ``a_kappa_max_late < FLAT_KAPPA`` (the C shape decayed);
+    - ``"flapping"``: periodic κ_y (``period_ok``) that changes sign (mean over
+      the last half below ``ONE_SIGNED`` of its max), i.e. the C flips up and down;
+    - ``"other (...)"``: bent but not periodic flapping (the reason says why).
+    """
+    status = str(rec["status"])
+    if status.startswith("blew-up"):
+        return "blew-up"
+    if status != "complete":
+        return "error"
+    if rec["normal_z_min_late"] < REORIENTED_NZ:
+        return "reoriented"
+    if rec["a_kappa_max_late"] < FLAT_KAPPA:
+        return "flat/rolling"
+    one_signed = abs(rec["a_kappa_mean_late"]) > ONE_SIGNED * rec["a_kappa_max_late"]
+    if bool(rec["period_ok"]) and not one_signed:
+        return "flapping"
+    if one_signed:
+        return "other (one-signed bend)"
+    return f"other (not periodic: {rec['period_reason']})"
+
+
+def format_table(df: pd.DataFrame) -> str:
+    rows = ["| E_V | regime | max \\|a κ_y\\| | mean a κ_y | max Δz | final Δz | period T | "
+            "min \\|n_z\\| | A/A0 range | wall (s) | status |",
+            "|---:|---|---:|---:|---:|---:|---:|---:|---|---:|---|"]
+    for _, r in df.iterrows():
+        per = f"{r.period:.2f} ± {r.period_err:.2f}" if r.period_ok else f"— ({r.period_reason})"
+        rows.append(f"| {r.ev:g} | {r.regime} | {r.a_kappa_max_late:.3f} | "
+                    f"{r.a_kappa_mean_late:+.3f} | {r.delta_z_max_late:.3f} | "
+                    f"{r.delta_z_final:.3f} | {per} | {r.normal_z_min_late:.3f} | "
+                    f"{r.area_ratio_min:.3f}–{r.area_ratio_max:.3f} | {r.wall_s:.0f} | "
+                    f"{r.status} |")
+    return "\n".join(rows)
+
+
+def plot(df: pd.DataFrame, path: Path) -> None:
+    axes = new_axes(1, 2, figsize=(10, 3.8))
+    tab = pd.DataFrame({"ev": df["ev"], "a_kappa_max": df["a_kappa_max_late"],
+                        "flapping": df["regime"] == "flapping"})
+    plot_kappa_max_vs_ev(tab, ax=axes[0])
+    axes[0].set_ylabel(r"max $|a\kappa_y|$ (last half of the run)")
+    fl = (df["regime"] == "flapping").to_numpy()
+    ev, dz = df["ev"].to_numpy(float), df["delta_z_max_late"].to_numpy(float)
+    lo, hi = 24.0, 59.0
+    axes[1].axvspan(lo, hi, color="0.85", zorder=0, label="experiment flaps")
+    axes[1].plot(ev[fl], dz[fl], "s", color="tab:blue", label="flapping")
+    axes[1].plot(ev[~fl], dz[~fl], "s", mfc="none", color="tab:blue", label="not flapping")
+    axes[1].set_xlabel(r"$E_V$")
+    axes[1].set_ylabel(r"max $\Delta z / a$ (last half)")
+    axes[1].legend(fontsize=8)
+    axes[0].figure.savefig(path, dpi=120)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny run; prints, writes nothing")
+    ap.add_argument("--evs", type=float, nargs="+", default=list(EVS))
+    ap.add_argument("--n-rings", type=int, default=8)
+    ap.add_argument("--tol", type=float, default=1e-3)
+    ap.add_argument("--t-end", type=float, default=100.0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--csv", type=Path, default=None, help="also write the full table here")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.evs, args.n_rings, args.t_end = [10.0, 47.0], 3, 4.0
+    cases = [SweepCase(ev=ev, ca=0.01, perturbation="c-shape", amplitude=0.1, seed=0,
+                       n_rings=args.n_rings, t_end=args.t_end, integrator="rkc", tol=args.tol,
+                       dt=1e-3, save_every=0.25)
+             for ev in sorted(args.evs, reverse=True)]   # stiff (large E_V) runs first
+    t0 = time.perf_counter()
+    table = run_sweep(cases, max_workers=args.workers, csv_path=args.csv)
+    wall = time.perf_counter() - t0
+    df = table.sort_values("ev").reset_index(drop=True)
+    df["regime"] = [classify(r) for _, r in df.iterrows()]
+    text = format_table(df)
+    print(text)
+    flapping = df.loc[df["regime"] == "flapping", "ev"].to_numpy(float)
+    rng = (f"{flapping.min():g}–{flapping.max():g}" if flapping.size else "none")
+    print(f"\nflapping E_V: {rng}; sweep wall time {wall:.0f} s on {args.workers} workers")
+    if args.quick:
+        return 0
+    png = ROOT / "docs" / "results_kappa_max_vs_ev.png"
+    plot(df, png)
+    body = f"""Command: `python benchmarks/sweep_kappa_max.py` ({len(cases)} runs on a
+{args.workers}-worker spawn pool, {wall / 60:.1f} min wall; machine: {machine()}; timings
+indicative, the machine was shared).
+
+Setup: Ca = 0.01, C-shape z = 0.1 y² (κ_y(0) = 0.2/a), n_rings = {args.n_rings}, RKC tol
+{args.tol:g} (the fidelity chosen above), run to **{args.t_end:g} strain units** (the paper ran
+800; see the caveats), frames every 0.25. "Late" quantities are over the last half of the
+run (t ≥ {args.t_end / 2:g}). Regime from the reduced record (`classify` in the script):
+reoriented if the best-fit normal's |n_z| < {REORIENTED_NZ} at some late frame; flat/rolling if
+max |a κ_y| < {FLAT_KAPPA}; flapping if κ_y is periodic (`estimate_period` ok) and changes sign
+(|mean| < {ONE_SIGNED} max); otherwise "other".
+
+{text}
+
+Flapping (by this classification) for E_V = {rng} of the E_V sampled.
+
+![max |a kappa| and delta z against E_V](results_kappa_max_vs_ev.png)
+"""
+    replace_section(RESULTS, SECTION, body)
+    print(f"wrote {RESULTS.relative_to(ROOT)} and {png.relative_to(ROOT)}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
