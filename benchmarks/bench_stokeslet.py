@@ -199,11 +199,13 @@ Kernel notes (measured while building it; `sim/_hydro_kernels.py`):
   near N = 64 in a separate sweep (≈ 15 µs each, most of it call overhead).
 - The public function's extra cost over `StokesletEvaluator` is input validation and
   the struct-of-arrays copies (a few µs at N = 625).
-- On a machine whose load exceeds its cores the two-thread kernels can be *many times
-  slower* than serial: the OpenMP fork–join waits for a thread the scheduler has
-  parked (numba's threading layer here is `omp`). On a shared machine call
-  `numba.set_num_threads(1)` (or set `NUMBA_NUM_THREADS=1`); the automatic choice then
-  falls back to the serial kernel.
+- Threads on a loaded machine: numba's OpenMP layer (`omp` here) spins its workers by
+  default, and when the load exceeds the cores each fork–join waits a scheduler tick
+  for a parked worker: at N = 625 the two-thread kernel took 15 ms against 1.2 ms
+  serial (load ≈ 4). With passive waiting it took ≈ 1.2 ms under the same load, so
+  `sim._hydro_kernels` sets `OMP_WAIT_POLICY=PASSIVE` unless the user has set it (it
+  applies to the whole process's OpenMP runtime). On a busy shared machine
+  `numba.set_num_threads(1)` is still the better choice: two threads gain nothing there.
 
 ![Stokeslet kernel timings](perf_stokeslet.png)
 """

@@ -23,10 +23,11 @@ thread start-up costs more than it saves. Measured on the 2-core development
 machine (shared, so noisy): serial and parallel break even near N = 64
 (15 us each), at N = 128 parallel takes 25 us against 35 us serial, and at the
 paper's N = 625 0.30 ms against 0.59 ms (docs/performance.md, "Stokeslet
-kernel"). ``parallel=True/False`` forces the choice. On an oversubscribed
-machine (load above the core count) the parallel kernel can be several times
-slower than the serial one (the fork-join waits for a descheduled thread); there,
-``numba.set_num_threads(1)`` makes the automatic choice serial.
+kernel"). ``parallel=True/False`` forces the choice. On an oversubscribed machine
+(load above the core count) two threads gain nothing; with OpenMP's default
+spinning workers they were 13x slower than serial there, which is why
+:mod:`sim._hydro_kernels` sets ``OMP_WAIT_POLICY=PASSIVE`` unless the user has
+set it. ``numba.set_num_threads(1)`` makes the automatic choice serial.
 
 Precision
 ---------
