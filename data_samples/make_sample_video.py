@@ -6,8 +6,8 @@ the disk of the paper: along the laser line its curvature follows
 ``a kappa(t) = 1.0 sin(2 pi gamma_dot t / 15.1)`` with a weaker opposite
 curvature across (a saddle, negative Gaussian curvature), a slow drift of its
 height and of its position in the image, sheet angle 45 deg, shear rate
-3 1/s, 10 frames/s, 150 frames (45 strain units: three flapping periods, the
-fewest the period estimators accept with margin). The laser line is a Gaussian of sigma
+3 1/s, 10 frames/s, 200 frames (60 strain units: four flapping periods, so
+the period estimators see three full cycles after any phase). The laser line is a Gaussian of sigma
 1.5 px whose core clips at full scale; noise sigma 3 grey levels; a weaker
 line on the background; an illumination gradient. Frame 60 is all black
 (a dropped frame) and frame 100 has no laser line: both must be flagged.
@@ -48,7 +48,7 @@ SHAPE = (512, 512)
 FPS = 10.0
 SHEAR_RATE = 3.0     # 1/s
 PERIOD = 15.1        # flapping period, strain units
-N = 150
+N = 200
 ANGLE = 45.0
 
 

@@ -33,7 +33,7 @@ def test_sample_video_matches_its_ground_truth(tmp_path, capsys):
     assert rc == 0
     summary = err.strip().splitlines()
     assert len(summary) == 1
-    assert "150 frames, 148 measured, 2 flagged" in summary[0]
+    assert "200 frames, 198 measured, 2 flagged" in summary[0]
     assert "no disk" in summary[0] and "no line" in summary[0]
     df = pd.read_csv(out, keep_default_na=False, na_values=[""])
     truth = pd.read_csv(TRUTH)
