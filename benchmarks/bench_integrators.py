@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import pickle
 import platform
 import sys
 import time
@@ -151,6 +152,53 @@ def sweep(n_rings: int, window: float, full: bool) -> dict:
     return {"n_rings": n_rings, "rho": rho, "limit": lim, "rows": rows, "ref": ref}
 
 
+def float32_lever(n_rings: int, window: float, ref_obs: dict) -> list[dict]:
+    """RKC with the float64 vs the float32 Stokeslet kernel (same loop, same saves).
+
+    ``SheetModel`` has no precision switch, so this builds the same right-hand
+    side (elastic forces, Stokeslet sum, shear) with
+    :class:`sim.hydro.StokesletEvaluator` in each precision.
+    """
+    from sim.elasticity import elastic_forces
+    from sim.hydro import StokesletEvaluator
+    from sim.observables import observables
+    from sim.rkc import RKC
+
+    mesh = disk_mesh(n_rings)
+    model = SheetModel(mesh, PARAMS)
+    y0 = initial_shape(mesh, "c-shape", AMPLITUDE)
+    rows = []
+    for precision in ("float64", "float32"):
+        stokes = StokesletEvaluator(mesh.n_nodes, model.epsilon, precision=precision)
+        forces = np.zeros_like(y0)
+
+        def rhs(t, y, out, stokes=stokes, forces=forces):
+            elastic_forces(y, mesh, PARAMS, out=forces)
+            stokes(y, forces, out)
+            out[:, 0] += y[:, 1]
+            return out
+        for tol in (1e-4, 1e-5):
+            integ = RKC(rtol=tol, atol=tol)
+            y, t, dt = y0.copy(), 0.0, 1e-3
+            obs = {k: [observables(y, mesh)[k]] for k in KEYS}
+            n_save = round(window / SAVE_EVERY)
+            t0 = time.perf_counter()
+            for k in range(1, n_save + 1):
+                while t < k * SAVE_EVERY - 1e-12:
+                    y, t, dt = integ.advance(rhs, t, y, min(dt, k * SAVE_EVERY - t))
+                o = observables(y, mesh)
+                for key in KEYS:
+                    obs[key].append(o[key])
+            wall = time.perf_counter() - t0
+            obs = {k: np.asarray(v) for k, v in obs.items()}
+            rows.append({"precision": precision, "tol": tol, "wall_per_unit": wall / window,
+                         "rhs_per_unit": integ.stats.n_rhs / window,
+                         "error": rel_error(obs, ref_obs)})
+            print(f"  float32 lever: {precision} tol {tol:.0e}: {wall / window:.3f} s/unit, "
+                  f"err {rows[-1]['error']:.2e}", flush=True)
+    return rows
+
+
 def mesh_table(results: dict) -> list[dict]:
     """Each mesh's reference observables against the finest mesh's (discretization)."""
     finest = max(results)
@@ -226,11 +274,37 @@ def plot(results: dict, ax=None):
     return ax
 
 
+NOTES = [
+    "How the integrators work and what the options mean (sim/rkc.py, sim/stability.py):",
+    "",
+    "- `--integrator rkc --tol T` runs RKC with rtol = atol = T: the embedded local-error "
+    "estimate, in the weighted RMS norm over all node coordinates "
+    "(weights atol + rtol·|y|), per strain unit of step, stays below 1. The global error is "
+    "then proportional to T (tests/test_integrators.py measures slope 1 on a stiff model "
+    "problem). The step and the stage count are the integrator's choice; the output "
+    "attributes record n_rhs, rejected steps, stages (max, mean), the spectral radius "
+    "estimate and the largest accepted error estimate.",
+    "- Stage count: the smallest s with β(s) ≥ dt·ρ, β computed exactly from the damped "
+    "Chebyshev polynomial; ρ by nonlinear power iteration on the right-hand side "
+    "(warm-started, every 25 steps, after a rejection, and whenever the step's own "
+    "|Δf|/|Δy| says the stiffness grew), times 1.2.",
+    "- Damping: the table compares the default damping 10 with the textbook 2/13 at equal "
+    "tolerance; compare the rows at equal error, not equal tolerance.",
+    "- Guards: Euler and Heun watch |f_n − f_{n−1}|/|y_n − y_{n−1}| (the stiffness the step "
+    "sees) and stop with `InstabilityError` (cause, safe Δt = 0.9·2/ρ) when Δt times it "
+    "exceeds 2 while the velocity change grows for 10 steps in a row; RKC cuts the step on "
+    "non-finite stages and stops after 10 rejections in a row.",
+    "- ROCK2 was not built: RKC meets the targets below, and the comparison of dampings "
+    "shows the stiff-mode damping is not what limits the cost here.",
+]
+
+
 def fmt(x, spec=".3g"):
     return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
 
-def markdown(results: dict, window: float, total_s: float, full: bool) -> str:
+def markdown(results: dict, window: float, total_s: float, full: bool,
+             lever: list | None = None) -> str:
     lines = [SECTION, "",
              f"Produced by `python benchmarks/bench_integrators.py{'' if full else ' --quick'}` "
              f"({time.strftime('%Y-%m-%d')}, {total_s / 60:.1f} min in all). Machine: "
@@ -262,6 +336,13 @@ def markdown(results: dict, window: float, total_s: float, full: bool) -> str:
               "same error measure):", "", "| n_rings | Δz error | κ_y error |", "|---|---|---|"]
     for r in mesh_table(results):
         lines.append(f"| {r['n_rings']} | {r['delta_z']:.2e} | {r['kappa_y']:.2e} |")
+    if lever:
+        lines += ["", "Lever: the float32 Stokeslet kernel (`sim.hydro.StokesletEvaluator(precision="
+                  "'float32')`), RKC at n_rings = 12, same loop for both precisions:", "",
+                  "| kernel | tol | s/strain unit | rhs/strain unit | error |", "|---|---|---|---|---|"]
+        for r in lever:
+            lines.append(f"| {r['precision']} | {r['tol']:.0e} | {r['wall_per_unit']:.3f} | "
+                         f"{r['rhs_per_unit']:.0f} | {r['error']:.2e} |")
     if 12 in results:
         tg = targets(results[12])
         b = tg.get("best")
@@ -287,7 +368,7 @@ def markdown(results: dict, window: float, total_s: float, full: bool) -> str:
                          "min (extrapolated from the window; target ≤ 5 min).")
         else:
             lines.append("- no RKC point reached 1 % error.")
-    lines += ["", f"![speed against accuracy]({CHART.name})", ""]
+    lines += ["", f"![speed against accuracy]({CHART.name})", "", *NOTES, ""]
     return "\n".join(lines)
 
 
@@ -312,17 +393,31 @@ def main(argv=None) -> int:
                          "shared cores)")
     ap.add_argument("--meshes", type=int, nargs="*", default=None)
     ap.add_argument("--no-write", action="store_true", help="print only")
+    ap.add_argument("--save", type=Path, help="pickle the measured results here")
+    ap.add_argument("--load", type=Path, help="re-render the doc and chart from a pickle")
     args = ap.parse_args(argv)
     numba.set_num_threads(args.threads)
     meshes = args.meshes or ([6, 12] if args.quick else [6, 8, 12, 16])
     full = not args.quick
     t0 = time.perf_counter()
-    results = {}
-    for n in meshes:
-        print(f"n_rings = {n}", flush=True)
-        results[n] = sweep(n, args.window, full=full or n == 12)
-    total = time.perf_counter() - t0
-    text = markdown(results, args.window, total, full)
+    if args.load:
+        with open(args.load, "rb") as fh:
+            saved = pickle.load(fh)
+        results, lever, total = saved["results"], saved["lever"], saved["total"]
+        args.window, full = saved["window"], saved["full"]
+    else:
+        results = {}
+        for n in meshes:
+            print(f"n_rings = {n}", flush=True)
+            results[n] = sweep(n, args.window, full=full or n == 12)
+        lever = (float32_lever(12, args.window, results[12]["ref"]["obs"])
+                 if 12 in results else None)
+        total = time.perf_counter() - t0
+    if args.save:
+        with open(args.save, "wb") as fh:
+            pickle.dump({"results": results, "lever": lever, "total": total,
+                         "window": args.window, "full": full}, fh)
+    text = markdown(results, args.window, total, full, lever)
     print(text)
     if not args.no_write:
         fig, ax = plt.subplots(figsize=(7.5, 5.2))

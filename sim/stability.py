@@ -16,8 +16,9 @@
   the increment, ``lam_n`` equals its eigenvalue's magnitude, so
   ``dt * lam_n`` exceeds the method's real stability bound ``beta`` (2 for
   forward Euler and Heun) while the velocity change grows step after step.
-  Both holding for ``window`` consecutive steps is the signature of a
-  numerical (not physical) instability; it is caught while the spurious mode
+  Both holding for ``window`` consecutive steps (or for 3 steps over which
+  the velocity change grew 10-fold) is the signature of a numerical (not
+  physical) instability; it is caught while the spurious mode
   is still of the size of one step's increment, long before positions become
   garbage. The monitor costs two array copies and three norms per step and no
   right-hand-side evaluations.
@@ -251,6 +252,7 @@ class GrowthMonitor:
         self._f: np.ndarray | None = None
         self._df_prev = math.inf
         self.count = 0
+        self.growth = 1.0
         self.lam = 0.0      # latest local stiffness |df|/|dy|
         self.lam_max = 0.0  # largest seen (for a safe-step hint)
 
@@ -259,6 +261,7 @@ class GrowthMonitor:
         self._f = None
         self._df_prev = math.inf
         self.count = 0
+        self.growth = 1.0
 
     def safe_dt(self) -> float | None:
         """``0.9 * beta / lam_max`` if any stiffness was seen, else None."""
@@ -275,6 +278,7 @@ class GrowthMonitor:
             self._f = np.array(f, copy=True)
             self._df_prev = math.inf
             self.count = 0
+            self.growth = 1.0
             return
         # |f_n - f_{n-1}| and |y_n - y_{n-1}| without temporaries: reuse the buffers
         np.subtract(f, self._f, out=self._f)
@@ -288,10 +292,13 @@ class GrowthMonitor:
             self.lam_max = max(self.lam_max, self.lam)
             if dt * self.lam > self.beta and df > self._df_prev:
                 self.count += 1
+                self.growth *= df / self._df_prev
             else:
                 self.count = 0
+                self.growth = 1.0
         self._df_prev = df
-        if self.count >= self.window:
+        # a streak of `window` steps, or a short one that already grew 10-fold
+        if self.count >= self.window or (self.count >= 3 and self.growth >= 10.0):
             rho = self.lam
             raise InstabilityError(
                 f"{self.method} with dt = {dt:.3g} is beyond its stability limit: the "

@@ -172,16 +172,16 @@ def test_bounded_just_below_and_blows_up_just_above_critical_step(name, euler_li
     assert not np.isfinite(above).all() or np.abs(above).max() > 1e6
 
 
+@pytest.mark.parametrize("factor", [1.03, 2.0])
 @pytest.mark.parametrize("name", ["euler", "heun"])
-def test_guard_reports_instability_with_cause_and_safe_step(name, euler_limit):
+def test_guard_reports_instability_with_cause_and_safe_step(name, factor, euler_limit):
     with pytest.raises(InstabilityError) as info:
-        run_fixed(name, 1.03 * euler_limit, 3000)
+        run_fixed(name, factor * euler_limit, 3000)
     exc = info.value
     assert isinstance(exc, RuntimeError) and "stability limit" in exc.cause
     assert 0.8 * euler_limit < exc.safe_dt < euler_limit
     assert f"{exc.safe_dt:.3g}" in str(exc)
-    # caught while the solution is still sane (the spurious mode is tiny)
-    assert exc.t < 3000 * 1.03 * euler_limit
+    assert exc.t < 3000 * factor * euler_limit
 
 
 def test_rkc_stable_and_accurate_at_100x_euler_limit(euler_limit, reference):

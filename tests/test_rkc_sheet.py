@@ -97,12 +97,18 @@ def test_euler_limit_on_sheet_and_guard(sheet, dense_rho):
     y = run_fixed(make_integrator("euler"), model, y0, 3000 * 0.95 * dt_crit, 3000)
     assert np.isfinite(y).all() and np.ptp(y[:, 2]) < 1.0
     assert observables(y, mesh)["area_ratio"] == pytest.approx(1.0, abs=0.02)
-    # just above: the guard stops it, naming the cause and a safe step
-    with pytest.raises(InstabilityError) as info:
-        run_fixed(make_integrator("euler"), model, y0, 3000 * 1.05 * dt_crit, 3000)
-    exc = info.value
-    assert "stability limit" in exc.cause
-    assert 0.8 * dt_crit < exc.safe_dt < dt_crit
+    # just above, and far above: the guard stops it, naming the cause and a safe step,
+    # while the sheet is still a sheet (its in-plane span is still ~2 a)
+    for factor in (1.05, 2.0):
+        integ = make_integrator("euler")
+        t, y = 0.0, y0.copy()
+        with pytest.raises(InstabilityError) as info:
+            for _ in range(3000):
+                y, t, _ = integ.advance(model.rhs, t, y, factor * dt_crit)
+        exc = info.value
+        assert "stability limit" in exc.cause
+        assert 0.8 * dt_crit < exc.safe_dt < dt_crit
+        assert np.ptp(y[:, 0]) < 2.5
     # and without the guard it really blows up
     integ = make_integrator("euler", guard=False)
     t, y, dt = 0.0, y0.copy(), 1.05 * dt_crit
