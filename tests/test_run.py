@@ -1,0 +1,42 @@
+"""The run loop: blow-up guards and the step they advise, restarts from a state."""
+
+import numpy as np
+import pytest
+
+from sim.initial import initial_shape
+from sim.mesh import disk_mesh
+from sim.model import SheetModel
+from sim.params import SheetParams, SimConfig
+from sim.run import MemoryWriter, SimulationBlowup, run_simulation
+from sim.stability import spectral_radius
+
+PARAMS = SheetParams(ev=47.0, ca=0.01)
+
+
+@pytest.mark.parametrize("factor", [1.5, 4.0, 20.0])
+def test_blowup_advises_a_step_near_the_linear_stability_limit(factor):
+    """Forward Euler above 2/rho blows up; the advice is within [0.5, 1] x 2/rho0."""
+    mesh = disk_mesh(4)
+    y0 = initial_shape(mesh, "c-shape", 0.1)
+    rho0 = spectral_radius(SheetModel(mesh, PARAMS).rhs, 0.0, y0)
+    limit = 2.0 / rho0
+    cfg = SimConfig(n_rings=4, t_end=3.0, dt=factor * limit, perturbation="c-shape",
+                    amplitude=0.1, save_every=0.02)
+    with pytest.raises(SimulationBlowup) as info:
+        run_simulation(PARAMS, cfg, mesh=mesh)
+    assert 0.5 * limit <= info.value.safe_dt <= limit
+    assert "--dt" in str(info.value)
+
+
+def test_restart_from_a_saved_state_continues_the_same_trajectory():
+    """Two runs of 0.2 joined at a save equal one run of 0.4 (fixed-step Euler)."""
+    cfg = SimConfig(n_rings=3, t_end=0.4, dt=1e-3, perturbation="c-shape", amplitude=0.1,
+                    save_every=0.2)
+    whole = MemoryWriter()
+    run_simulation(PARAMS, cfg, writer=whole)
+    half = SimConfig(**{**cfg.as_dict(), "t_end": 0.2})
+    first, second = MemoryWriter(), MemoryWriter()
+    r = run_simulation(PARAMS, half, writer=first)
+    run_simulation(PARAMS, half, writer=second, y0=r.points, t0=r.t_end)
+    np.testing.assert_allclose(second.t, whole.t[1:], atol=1e-12)
+    np.testing.assert_allclose(second.points[-1], whole.points[-1], rtol=0, atol=1e-12)
