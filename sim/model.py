@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .elasticity import elastic_forces
-from .hydro import default_epsilon, stokeslet_velocity
+from .hydro import StokesletEvaluator, default_epsilon
 from .mesh import Mesh
 from .params import SheetParams
 
@@ -50,6 +50,8 @@ class SheetModel:
         Stokeslet regularization; default :func:`sim.hydro.default_epsilon`.
     flow : SimpleShear, optional
         Background flow (unit simple shear by default).
+    precision : {"float64", "float32"}
+        Arithmetic of the Stokeslet sum (see :mod:`sim.hydro`).
 
     Notes
     -----
@@ -59,7 +61,7 @@ class SheetModel:
     """
 
     def __init__(self, mesh: Mesh, params: SheetParams, *, epsilon: float | None = None,
-                 flow: SimpleShear | None = None):
+                 flow: SimpleShear | None = None, precision: str = "float64"):
         self.mesh = mesh
         self.params = params
         self.epsilon = float(default_epsilon(mesh) if epsilon is None else epsilon)
@@ -67,6 +69,7 @@ class SheetModel:
             raise ValueError(f"epsilon must be finite and > 0, got {epsilon}")
         self.flow = SimpleShear() if flow is None else flow
         self._forces = np.zeros((mesh.n_nodes, 3))
+        self._stokeslet = StokesletEvaluator(mesh.n_nodes, self.epsilon, precision=precision)
         self.n_rhs = 0
 
     def forces(self, y: np.ndarray) -> np.ndarray:
@@ -76,7 +79,7 @@ class SheetModel:
     def rhs(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Node velocities at configuration ``y`` (N, 3), written into ``out``."""
         elastic_forces(y, self.mesh, self.params, out=self._forces)
-        stokeslet_velocity(y, self._forces, self.epsilon, out=out)
+        self._stokeslet(y, self._forces, out)
         self.flow.add_velocity(y, out)
         self.n_rhs += 1
         return out

@@ -81,20 +81,26 @@ class RunResult:
     final_observables: dict = field(default_factory=dict)
 
 
-def _safe_dt(model: SheetModel, y: np.ndarray, dt: float) -> float:
-    """A step that forward Euler would survive at configuration ``y``.
+def _safe_dt(model: SheetModel, states: tuple[np.ndarray, ...], dt: float) -> float:
+    """A step that forward Euler would survive, ``0.9 * 2 / rho``.
 
-    Uses the spectral-radius estimate of :mod:`sim.stability` when available
-    (``0.9 * 2 / rho``), else a conservative tenth of the failed step.
+    ``rho`` (:func:`sim.stability.spectral_radius`) is the smallest estimate
+    over ``states`` (the run passes its initial state and its last saved
+    frame): the stiffness of a sane sheet hardly changes during a run, while a
+    frame already wrecked by the instability reports a meaningless, huge rho.
+    Falls back to a tenth of the failed step.
     """
     try:
         from .stability import spectral_radius
     except ImportError:  # stability module not available
         return dt / 10
-    try:
-        rho = spectral_radius(model.rhs, 0.0, y)
-    except Exception:  # the state may be too broken to linearize around
-        return dt / 10
+    rhos = []
+    for y in states:
+        try:
+            rhos.append(spectral_radius(model.rhs, 0.0, y))
+        except Exception:  # noqa: BLE001 - a broken state cannot be linearized around
+            continue
+    rho = min((r for r in rhos if np.isfinite(r) and r > 0), default=0.0)
     return min(dt / 2, 0.9 * 2.0 / rho) if rho > 0 else dt / 10
 
 
@@ -149,8 +155,12 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
     n_saves = 0
     wall0 = time.perf_counter()
 
+    y_start = y.copy()  # the initial and the last saved states: where a safe step
+    y_good = y.copy()   # is estimated if the run blows up
+
     def save(t_, y_):
-        nonlocal n_saves
+        nonlocal n_saves, y_good
+        y_good = y_.copy()
         obs = observables(y_, mesh)
         if writer is not None:
             writer.save(t_, y_, obs)
@@ -168,24 +178,27 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
                 y_new, t_new, dt_next = integ.advance(model.rhs, t, y, dt_try)
             except (FloatingPointError, ZeroDivisionError) as exc:
                 raise SimulationBlowup(f"arithmetic failure ({exc})", t,
-                                       _safe_dt(model, y, dt_try)) from None
+                                       _safe_dt(model, (y_start, y_good), dt_try)) from None
             except RuntimeError as exc:
                 if hasattr(exc, "safe_dt"):  # an integrator's instability guard
+                    # the guard's growth rate is measured on a state already going
+                    # bad; the linearization at the last saved frame is more reliable
+                    safe = _safe_dt(model, (y_start, y_good), dt_try)
                     raise SimulationBlowup(getattr(exc, "cause", str(exc)), t,
-                                           exc.safe_dt) from None
+                                           safe or exc.safe_dt) from None
                 raise
             if not np.isfinite(y_new).all():
                 raise SimulationBlowup("non-finite node positions (step too large for the "
                                        "elastic stiffness, or an inverted triangle)", t,
-                                       _safe_dt(model, y, dt_try))
+                                       _safe_dt(model, (y_start, y_good), dt_try))
             span = np.ptp(y_new, axis=0)
             if span[2] > MAX_DELTA_Z:
                 raise SimulationBlowup(f"delta_z = {span[2]:.3g} a exceeds {MAX_DELTA_Z:g} a",
-                                       t, _safe_dt(model, y, dt_try))
+                                       t, _safe_dt(model, (y_start, y_good), dt_try))
             if max(span[0], span[1]) > MAX_SPAN:
                 raise SimulationBlowup(f"in-plane span {max(span[0], span[1]):.3g} a exceeds "
                                        f"{MAX_SPAN:g} a (runaway stretching)", t,
-                                       _safe_dt(model, y, dt_try))
+                                       _safe_dt(model, (y_start, y_good), dt_try))
             # a step cut short to land on a save time must not shrink the next one
             if dt_try < dt and not integ.adaptive:
                 dt_next = dt
