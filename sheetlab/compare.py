@@ -255,39 +255,29 @@ def load_sim_kappa(path, *, laser_angle_deg: float = 45.0, x0: float = 0.0,
     -------
     pandas.DataFrame
         ``frame, strain, a_kappa, a_kappa_err, height, a_kappa_true, ok, reason``
-        (``a_kappa_true`` is ``kappa_y`` from the file, NaN when absent).
+        (``a_kappa_true`` is ``kappa_y`` from the file, signed like the laser
+        reading by the lab +z axis, NaN when absent).
     """
-    import h5py
-
     from sim.laser import LaserSheet
 
+    from .trajectory_file import open_trajectory
+
     sheet = LaserSheet(laser_angle_deg, x0)
-    p = Path(path)
-    if not p.is_file():
-        raise UsageError(f"{str(p)!r}: no such file")
-    try:
-        f = h5py.File(p, "r")
-    except OSError:
-        raise UsageError(f"{str(p)!r}: not a readable HDF5 file") from None
-    with f:
-        for key in ("trajectory/t", "trajectory/points", "mesh/triangles"):
-            if key not in f:
-                raise UsageError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
-        t = np.asarray(f["trajectory/t"][...], dtype=np.float64)
+    with open_trajectory(path) as (f, n):
+        t = np.asarray(f["trajectory/t"][:n], dtype=np.float64)
         pts = f["trajectory/points"]
         tri = np.asarray(f["mesh/triangles"][...], dtype=np.int64)
-        if pts.ndim != 3 or pts.shape[0] != t.size or pts.shape[2] != 3:
-            raise UsageError(f"{str(p)!r}: /trajectory/points has shape {pts.shape}, "
-                             f"expected ({t.size}, N, 3)")
-        if t.size == 0:
-            raise UsageError(f"{str(p)!r}: the trajectory has no frames")
         centre = f["mesh"].attrs.get("centre", None)
-        true = (np.asarray(f["observables/kappa_y"][...], dtype=np.float64)
-                if "observables/kappa_y" in f else np.full(t.size, np.nan))
-        if true.shape != t.shape:
-            true = np.full(t.size, np.nan)
+        obs = f.get("observables", {})
+        true = np.full(n, np.nan)
+        if "kappa_y" in obs and obs["kappa_y"].shape[0] >= n:
+            true = np.asarray(obs["kappa_y"][:n], dtype=np.float64)
+            # kappa_y is signed by the material normal, the laser by the lab +z:
+            # put the true value in the lab's convention (they differ once the disk turns over)
+            if "normal_z" in obs and obs["normal_z"].shape[0] >= n:
+                true = true * np.where(np.asarray(obs["normal_z"][:n]) < 0, -1.0, 1.0)
         rows = []
-        for i in range(t.size):
+        for i in range(n):
             xyz = np.asarray(pts[i], dtype=np.float64)
             cxy = None if centre is None else (xyz[int(centre), 0], xyz[int(centre), 1])
             fit = laser_kappa(xyz, tri, sheet, centre_xy=cxy, rim_margin=rim_margin,

@@ -23,8 +23,10 @@ a killed run leaves a readable file holding every frame up to the last save
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import os
+import tempfile
 from pathlib import Path
 
 import h5py
@@ -36,7 +38,7 @@ from sim.observables import OBSERVABLES
 from . import __version__
 from .errors import UsageError
 
-__all__ = ["TrajectoryWriter", "read_trajectory", "check_writable"]
+__all__ = ["TrajectoryWriter", "open_trajectory", "read_trajectory", "check_writable"]
 
 
 def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
@@ -49,8 +51,13 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise UsageError(f"output directory {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"output directory {str(parent)!r} is not writable")
+    try:  # os.access says yes to root everywhere: try a real file
+        fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".probe", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UsageError(f"cannot create files in {str(parent)!r}: "
+                         f"{exc.strerror or exc}") from None
     return p
 
 
@@ -157,6 +164,40 @@ class TrajectoryWriter:
         self._f = f
 
 
+@contextlib.contextmanager
+def open_trajectory(path):
+    """Open a trajectory file for reading, checked: ``with open_trajectory(p) as (f, n):``.
+
+    Yields the open :class:`h5py.File` and ``n``, the number of complete saved
+    frames (``n_saved``; a killed run's datasets may be one frame longer).
+
+    Raises
+    ------
+    UsageError
+        Missing file, not HDF5, not a sheetlab trajectory, or no frames.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{str(p)!r}: no such file")
+    try:
+        f = h5py.File(p, "r")
+    except OSError:
+        raise UsageError(f"{str(p)!r}: not a readable HDF5 file") from None
+    with f:
+        for key in ("trajectory/t", "trajectory/points", "mesh/triangles"):
+            if key not in f:
+                raise UsageError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
+        n_t = f["trajectory/t"].shape[0]
+        pts = f["trajectory/points"]
+        if pts.ndim != 3 or pts.shape[0] < n_t or pts.shape[2] != 3:
+            raise UsageError(f"{str(p)!r}: /trajectory/points has shape {pts.shape}, "
+                             f"expected ({n_t}, N, 3)")
+        n = min(int(f.attrs.get("n_saved", n_t)), n_t)
+        if n == 0:
+            raise UsageError(f"{str(p)!r}: the trajectory has no frames")
+        yield f, n
+
+
 def read_trajectory(path) -> dict:
     """Read a trajectory file into memory.
 
@@ -165,22 +206,13 @@ def read_trajectory(path) -> dict:
     dict with ``attrs`` (dict), ``t`` (T,), ``points`` (T, N, 3), ``points0`` (N, 3),
     ``triangles`` (M, 3), ``observables`` (dict of (T,) arrays).
     """
-    p = Path(path)
-    if not p.is_file():
-        raise UsageError(f"no such file: {str(p)!r}")
-    try:
-        with h5py.File(p, "r") as f:
-            if "trajectory" not in f or "mesh" not in f:
-                raise UsageError(f"{str(p)!r} is not a sheetlab trajectory file")
-            n = int(f.attrs.get("n_saved", f["trajectory/t"].shape[0]))
-            obs = {k: f[f"observables/{k}"][:n] for k in f.get("observables", {})}
-            return {
-                "attrs": {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()},
-                "t": f["trajectory/t"][:n],
-                "points": f["trajectory/points"][:n],
-                "points0": f["mesh/points0"][:],
-                "triangles": f["mesh/triangles"][:],
-                "observables": obs,
-            }
-    except OSError as exc:
-        raise UsageError(f"cannot read {str(p)!r} as HDF5 ({exc})") from None
+    with open_trajectory(path) as (f, n):
+        obs = {k: f[f"observables/{k}"][:n] for k in f.get("observables", {})}
+        return {
+            "attrs": {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()},
+            "t": f["trajectory/t"][:n],
+            "points": f["trajectory/points"][:n],
+            "points0": f["mesh/points0"][:] if "mesh/points0" in f else None,
+            "triangles": f["mesh/triangles"][:],
+            "observables": obs,
+        }

@@ -50,7 +50,10 @@ def out_dir(path: str) -> Path:
         raise UsageError(f"--out {str(d)!r} exists and is not a folder")
     if not d.parent.is_dir():
         raise UsageError(f"--out: parent folder {str(d.parent)!r} does not exist")
-    d.mkdir(exist_ok=True)
+    try:
+        d.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create --out folder {str(d)!r}: {exc.strerror or exc}") from None
     return d
 
 

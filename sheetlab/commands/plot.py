@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
 import numpy as np
 
 from ..errors import UsageError
@@ -27,31 +25,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def read_frames(path: str, frame: int):
     """``(t, points_of_frame, triangles, observables dict)`` from a trajectory file."""
-    import h5py
+    from ..trajectory_file import open_trajectory
 
-    p = Path(path)
-    if not p.is_file():
-        raise UsageError(f"{str(p)!r}: no such file")
-    try:
-        f = h5py.File(p, "r")
-    except OSError:
-        raise UsageError(f"{str(p)!r}: not a readable HDF5 file") from None
-    with f:
-        for key in ("trajectory/t", "trajectory/points", "mesh/triangles"):
-            if key not in f:
-                raise UsageError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
-        t = np.asarray(f["trajectory/t"][...], dtype=np.float64)
-        if t.size == 0:
-            raise UsageError(f"{str(p)!r}: the trajectory has no frames")
-        if not -t.size <= frame < t.size:
-            raise UsageError(f"--frame {frame} out of range (the file has {t.size} frames)")
-        pts = np.asarray(f["trajectory/points"][frame], dtype=np.float64)
+    with open_trajectory(path) as (f, n):
+        t = np.asarray(f["trajectory/t"][:n], dtype=np.float64)
+        if not -n <= frame < n:
+            raise UsageError(f"--frame {frame} out of range (the file has {n} frames)")
+        pts = np.asarray(f["trajectory/points"][frame % n], dtype=np.float64)
         tri = np.asarray(f["mesh/triangles"][...], dtype=np.int64)
         obs = {}
-        if "observables" in f:
-            for k, d in f["observables"].items():
-                if d.shape == t.shape:
-                    obs[k] = np.asarray(d[...], dtype=np.float64)
+        for k, d in f.get("observables", {}).items():
+            if d.shape[0] >= n:
+                obs[k] = np.asarray(d[:n], dtype=np.float64)
     return t, pts, tri, obs
 
 
