@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 import warnings
 from pathlib import Path
@@ -86,7 +85,8 @@ def run(args) -> int:
     from ..compare import compare, load_sim_kappa
     from ..conditions import Fluid, Material, ReynoldsWarning, conditions
     from ..plots import new_axes, plot_kappa_overlay, plot_observables, save_figure
-    from ..trajectory_file import TrajectoryWriter, read_trajectory
+    from ..runner import simulate_to_file
+    from ..trajectory_file import read_trajectory
     from .compare import out_dir
 
     meta, video = _load_sample(args.sample)
@@ -144,30 +144,12 @@ def run(args) -> int:
                     integrator="rkc", tol=args.tol, perturbation="c-shape", amplitude=0.1,
                     save_every=0.25)
     mesh = disk_mesh(cfg.n_rings)
-    from sim.hydro import default_epsilon
-
     h5 = out / "simulation.h5"
-    attrs = {**cfg.as_dict(), "ev": params.ev, "ca": params.ca, "kb_ratio": params.kb_ratio,
-             "epsilon": default_epsilon(mesh), "package_version": __version__,
-             "source": "sheetlab demo"}
-    writer = TrajectoryWriter(h5, mesh, attrs, overwrite=True)
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=cfg.t_end, unit="strain", desc="simulate", file=sys.stderr,
-                   bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} strain [{elapsed}<{remaining}]")
     try:
-        res = run_simulation(params, cfg, writer=writer, mesh=mesh,
-                             progress=bar.update if bar else None)
+        res = simulate_to_file(params, cfg, h5, mesh=mesh, overwrite=True,
+                               progress=not args.quiet, extra_attrs={"source": "sheetlab demo"})
     except SimulationBlowup as exc:
-        writer.close("blew-up", str(exc))
         raise UsageError(f"the demo simulation failed: {exc}") from None
-    finally:
-        if bar:
-            bar.close()
-    writer.close("complete", "", {f"integrator_{k}": v for k, v in res.integrator.items()
-                                  if k != "integrator"} | {"wall_s": res.wall_s})
     _step(3, f"simulate: E_V = {params.ev:.3g}, Ca = {params.ca:.3g}, n_rings = {cfg.n_rings} "
              f"({mesh.n_nodes} nodes), RKC tol {cfg.tol:g}, C-shape start dz0 = 0.1 a, "
              f"{cfg.t_end:.1f} strain units ({args.transient:g} transient) in "

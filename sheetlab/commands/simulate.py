@@ -8,12 +8,12 @@ import sys
 from sim.integrators import INTEGRATORS
 from sim.mesh import disk_mesh
 from sim.params import PERTURBATIONS, SheetParams, SimConfig
-from sim.run import SimulationBlowup, run_simulation
+from sim.run import SimulationBlowup
 
-from .. import __version__
 from ..config import load_run_config
 from ..errors import UsageError
-from ..trajectory_file import TrajectoryWriter, check_writable
+from ..runner import simulate_to_file
+from ..trajectory_file import check_writable
 
 HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
 
@@ -69,46 +69,13 @@ def run(args) -> int:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
     check_writable(args.out, overwrite=args.overwrite)
     mesh = disk_mesh(config.n_rings)
-    from sim.hydro import default_epsilon
-
-    eps = config.epsilon if config.epsilon is not None else default_epsilon(mesh)
-    attrs = {**config.as_dict(), "ev": params.ev, "ca": params.ca, "kb_ratio": params.kb_ratio,
-             "epsilon": eps, "n_nodes": mesh.n_nodes, "n_triangles": mesh.n_triangles,
-             "package_version": __version__}
-    writer = TrajectoryWriter(args.out, mesh, attrs, overwrite=args.overwrite)
-
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=config.t_end, unit="strain", desc="simulate", file=sys.stderr,
-                   bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} strain [{elapsed}<{remaining}]")
     try:
-        result = run_simulation(params, config, writer=writer, mesh=mesh,
-                                progress=bar.update if bar else None)
+        result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
+                                  progress=not args.quiet)
     except SimulationBlowup as exc:
-        if bar:
-            bar.close()
-        writer.close("blew-up", str(exc), {"blowup_t": exc.t, "blowup_cause": exc.cause,
-                                           "safe_dt": exc.safe_dt or 0.0})
         print(f"sheetlab simulate: {exc} (frames up to the last save are in {args.out})",
               file=sys.stderr)
         return 3
-    except KeyboardInterrupt:
-        if bar:
-            bar.close()
-        writer.close("interrupted", "stopped by the user")
-        raise
-    except BaseException:
-        if bar:
-            bar.close()
-        writer.close("failed", "the run stopped on an internal error")
-        raise
-    if bar:
-        bar.close()
-    extra = {f"integrator_{k}": v for k, v in result.integrator.items() if k != "integrator"}
-    extra["wall_s"] = result.wall_s
-    writer.close("complete", "", extra)
     o = result.final_observables
     print(f"sheetlab simulate: E_V={params.ev:g} Ca={params.ca:g} n_rings={config.n_rings} "
           f"({mesh.n_nodes} nodes), {config.integrator}: {result.t_end:g} strain units in "

@@ -1,0 +1,63 @@
+"""Run a simulation into a trajectory file, with a progress bar: shared by the CLI commands."""
+
+from __future__ import annotations
+
+import sys
+
+from sim.hydro import default_epsilon
+from sim.mesh import Mesh, disk_mesh
+from sim.params import SheetParams, SimConfig
+from sim.run import RunResult, SimulationBlowup, run_simulation
+
+from . import __version__
+from .trajectory_file import TrajectoryWriter
+
+__all__ = ["simulate_to_file", "run_attrs"]
+
+
+def run_attrs(params: SheetParams, config: SimConfig, mesh: Mesh, **extra) -> dict:
+    """Every parameter of a run, as recorded in the trajectory file's root attributes."""
+    eps = config.epsilon if config.epsilon is not None else default_epsilon(mesh)
+    return {**config.as_dict(), "ev": params.ev, "ca": params.ca, "kb_ratio": params.kb_ratio,
+            "epsilon": eps, "n_nodes": mesh.n_nodes, "n_triangles": mesh.n_triangles,
+            "package_version": __version__, **extra}
+
+
+def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh | None = None,
+                     overwrite: bool = False, progress: bool = True,
+                     extra_attrs: dict | None = None) -> RunResult:
+    """Run :func:`sim.run.run_simulation` writing every save to ``out`` (HDF5).
+
+    The file's ``status`` ends as "complete", "blew-up" (the exception is
+    re-raised after the file is closed, valid up to its last save),
+    "interrupted" or "failed".
+    """
+    mesh = disk_mesh(config.n_rings) if mesh is None else mesh
+    writer = TrajectoryWriter(out, mesh, run_attrs(params, config, mesh, **(extra_attrs or {})),
+                              overwrite=overwrite)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.t_end, unit="strain", desc="simulate", file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} strain [{elapsed}<{remaining}]")
+    try:
+        result = run_simulation(params, config, writer=writer, mesh=mesh,
+                                progress=bar.update if bar else None)
+    except SimulationBlowup as exc:
+        writer.close("blew-up", str(exc), {"blowup_t": exc.t, "blowup_cause": exc.cause,
+                                           "safe_dt": exc.safe_dt or 0.0})
+        raise
+    except KeyboardInterrupt:
+        writer.close("interrupted", "stopped by the user")
+        raise
+    except BaseException:
+        writer.close("failed", "the run stopped on an internal error")
+        raise
+    finally:
+        if bar:
+            bar.close()
+    extra = {f"integrator_{k}": v for k, v in result.integrator.items() if k != "integrator"}
+    extra["wall_s"] = result.wall_s
+    writer.close("complete", "", extra)
+    return result
