@@ -15,8 +15,8 @@ tolerances (RKC), the run goes through the simulator's own loop
   is a tight RKC run (local error per step 1e-10) on the same mesh; the mesh
   comparison table puts each mesh's reference against the finest mesh's.
 
-Forward Euler at the paper's step 6e-5 is timed over a short run (a few
-hundred steps) and its cost extrapolated per strain unit; its error is
+Runs shorter than 5 s are timed best of 3 (the machine is shared). Forward
+Euler at the paper's step 6e-5 is timed over a short run (400 steps, best of 5) and its cost extrapolated per strain unit; its error is
 extrapolated from the measured Euler points with the method's first order.
 Where a method stops being stable is found by running it just beyond its
 predicted limit (1.1 * 2/rho): the guard's :class:`InstabilityError` is
@@ -69,8 +69,12 @@ KEYS = ("delta_z", "kappa_y")
 
 
 def run(n_rings: int, integrator: str, window: float, *, dt: float = 1e-3,
-        tol: float | None = None, **options) -> dict:
-    """One run through the simulator's loop; timing, observables, cost, status."""
+        tol: float | None = None, best_of: int = 3, **options) -> dict:
+    """One run through the simulator's loop; timing, observables, cost, status.
+
+    Runs shorter than 5 s are repeated (``best_of`` in all) and the fastest wall
+    time is kept: the machine is shared, and the runs are deterministic.
+    """
     cfg = SimConfig(n_rings=n_rings, t_end=window, dt=dt, integrator=integrator, tol=tol,
                     perturbation="c-shape", amplitude=AMPLITUDE, save_every=SAVE_EVERY)
     w = MemoryWriter()
@@ -81,7 +85,13 @@ def run(n_rings: int, integrator: str, window: float, *, dt: float = 1e-3,
         return {"status": "unstable", "message": str(exc), "t_fail": exc.t,
                 "wall": time.perf_counter() - t0}
     t, _, obs = w.arrays()
-    return {"status": "ok", "wall": res.wall_s, "t": t, "obs": obs,
+    wall = res.wall_s
+    for _ in range(best_of - 1):
+        if wall > 5.0:
+            break
+        again = run_simulation(PARAMS, cfg, integrator_options=options or None)
+        wall = min(wall, again.wall_s)
+    return {"status": "ok", "wall": wall, "t": t, "obs": obs,
             "n_rhs": res.integrator["n_rhs"], "summary": res.integrator, "window": window}
 
 
@@ -101,14 +111,15 @@ def euler_limit(n_rings: int) -> tuple[float, float]:
 
 def euler_paper_cost(n_rings: int, n_steps: int = 400) -> float:
     """Wall seconds per strain unit of forward Euler at dt = 6e-5 (short timed run)."""
-    run(n_rings, "euler", 20 * PAPER_DT, dt=PAPER_DT)  # warm-up (numba, caches)
-    r = run(n_rings, "euler", n_steps * PAPER_DT, dt=PAPER_DT)
+    run(n_rings, "euler", 20 * PAPER_DT, dt=PAPER_DT, best_of=1)  # warm-up (numba, caches)
+    r = run(n_rings, "euler", n_steps * PAPER_DT, dt=PAPER_DT, best_of=5)
     return r["wall"] / (n_steps * PAPER_DT)
 
 
-def sweep(n_rings: int, window: float, full: bool) -> dict:
+def sweep(n_rings: int, window: float, full: bool, detail: bool = False) -> dict:
+    """All runs on one mesh; ``detail`` adds fixed-step RKC and more Euler/Heun steps."""
     rho, lim = euler_limit(n_rings)
-    ref = run(n_rings, "rkc", window, tol=1e-10, error_per="step")
+    ref = run(n_rings, "rkc", window, tol=1e-10, error_per="step", best_of=1)
     rows = []
 
     def add(method, setting, r, dt=None):
@@ -134,7 +145,15 @@ def sweep(n_rings: int, window: float, full: bool) -> dict:
         for tol in (1e-3, 1e-4, 1e-5):
             add("rkc eps=2/13", f"tol {tol:.0e}",
                 run(n_rings, "rkc", window, tol=tol, damping=2 / 13))
-    plan = {"euler": [0.9, 0.5, 0.25], "heun": [0.9, 0.5]} if full else {"euler": [0.9]}
+    if detail:  # fixed steps, no error control: the damping's effect on stiff transients
+        for damping, label in ((10.0, "rkc fixed"), (2 / 13, "rkc fixed eps=2/13")):
+            for dt in (0.05, 0.125, 0.25):
+                add(label, f"dt {dt:g}", run(n_rings, "rkc", window, dt=dt, damping=damping),
+                    dt=dt)
+    if detail:
+        plan = {"euler": [0.9, 0.5, 0.25], "heun": [0.9, 0.5]}
+    else:
+        plan = {"euler": [0.9, 0.5], "heun": [0.9]} if full else {"euler": [0.9]}
     for method, fracs in plan.items():
         for frac in fracs:
             add(method, f"{frac:g} x 2/rho", run(n_rings, method, window, dt=frac * lim),
@@ -190,6 +209,14 @@ def float32_lever(n_rings: int, window: float, ref_obs: dict) -> list[dict]:
                 for key in KEYS:
                     obs[key].append(o[key])
             wall = time.perf_counter() - t0
+            for _ in range(2):  # best of 3 (same steps: the runs are deterministic)
+                integ2, y, t, dt = RKC(rtol=tol, atol=tol), y0.copy(), 0.0, 1e-3
+                t1 = time.perf_counter()
+                for k in range(1, n_save + 1):
+                    while t < k * SAVE_EVERY - 1e-12:
+                        y, t, dt = integ2.advance(rhs, t, y, min(dt, k * SAVE_EVERY - t))
+                    observables(y, mesh)
+                wall = min(wall, time.perf_counter() - t1)
             obs = {k: np.asarray(v) for k, v in obs.items()}
             rows.append({"precision": precision, "tol": tol, "wall_per_unit": wall / window,
                          "rhs_per_unit": integ.stats.n_rhs / window,
@@ -217,7 +244,9 @@ def targets(res12: dict) -> dict:
     rows = res12["rows"]
     rkc_ok = [r for r in rows if r["method"] == "rkc" and r["status"] == "ok"
               and r["error"] <= 0.01]
-    best = min(rkc_ok, key=lambda r: r["wall_per_unit"]) if rkc_ok else None
+    # cheapest by evaluation count: wall times on the shared machine are noisy, while
+    # the cost of one evaluation is the same for every method
+    best = min(rkc_ok, key=lambda r: r["rhs_per_unit"]) if rkc_ok else None
     paper = next(r for r in rows if r["setting"] == "dt 6e-5 (paper)")
     stable = [r for r in rows if r["method"] == "euler" and r["status"] == "ok"]
     largest = max(stable, key=lambda r: r["dt"]) if stable else None
@@ -232,42 +261,44 @@ def targets(res12: dict) -> dict:
     return out
 
 
-def plot(results: dict, ax=None):
-    """Error against wall time per strain unit, one line per method and mesh."""
+def plot(results: dict, ax=None, x: str = "wall_per_unit"):
+    """Error against cost per strain unit (``x``: wall time or rhs count), per method and mesh."""
     if ax is None:
         _, ax = plt.subplots(figsize=(7.5, 5.2))
-    colours = {"rkc": "C0", "rkc eps=2/13": "C2", "euler": "C3", "heun": "C1"}
+    colours = {"rkc": "C0", "rkc eps=2/13": "C2", "rkc fixed": "C4",
+               "rkc fixed eps=2/13": "C5", "euler": "C3", "heun": "C1"}
     styles = {6: ":", 8: "-.", 12: "-", 16: "--"}
     for n, res in sorted(results.items()):
         for method, col in colours.items():
             pts = [r for r in res["rows"] if r["method"] == method and r["status"] == "ok"]
             if not pts:
                 continue
-            pts.sort(key=lambda r: r["wall_per_unit"])
-            ax.loglog([r["wall_per_unit"] for r in pts], [r["error"] for r in pts],
+            pts.sort(key=lambda r: r[x])
+            ax.loglog([r[x] for r in pts], [r["error"] for r in pts],
                       styles.get(n, "-"), marker="o", color=col, ms=4,
                       label=f"{method}, n_rings {n}", alpha=1.0 if n == 12 else 0.55)
             if method == "euler":
                 ext = [r for r in res["rows"] if r["status"] == "extrapolated"]
                 for r in ext:
-                    ax.loglog(r["wall_per_unit"], r["error"], marker="o", mfc="none",
+                    ax.loglog(r[x], r["error"], marker="o", mfc="none",
                               color=col, ms=7, alpha=1.0 if n == 12 else 0.55)
                     if n == 12:
                         ax.annotate("Euler dt=6e-5\n(extrapolated)",
-                                    (r["wall_per_unit"], r["error"]), fontsize=7,
+                                    (r[x], r["error"]), fontsize=7,
                                     textcoords="offset points", xytext=(-70, 8))
                 uns = [r for r in res["rows"] if r["method"] == method
                        and r["status"] == "unstable"]
                 if uns and n == 12:
                     ax.axhline(1.0, color="0.6", lw=0.8)
-                    fastest = min(pts, key=lambda r: r["wall_per_unit"])
+                    fastest = min(pts, key=lambda r: r[x])
                     ax.annotate(f"unstable beyond dt = 2/rho = {res['limit']:.2g}",
-                                (fastest["wall_per_unit"], fastest["error"]), fontsize=7,
+                                (fastest[x], fastest["error"]), fontsize=7,
                                 textcoords="offset points", xytext=(-40, 25),
                                 arrowprops={"arrowstyle": "->", "lw": 0.6})
     ax.axhline(0.01, color="k", lw=0.8, ls=":")
     ax.text(ax.get_xlim()[0] * 1.1, 0.0115, "1 % of range", fontsize=7)
-    ax.set_xlabel("wall time per strain unit [s] (2 shared cores)")
+    ax.set_xlabel("wall time per strain unit [s] (2 shared cores)" if x == "wall_per_unit"
+                  else "right-hand-side evaluations per strain unit")
     ax.set_ylabel("error: max |obs - ref| / range(ref), obs = Δz, κ_centre")
     ax.set_title("E_V = 47, Ca = 0.01, C-shape: speed against accuracy")
     ax.legend(fontsize=6, ncol=2, loc="lower left")
@@ -288,14 +319,25 @@ NOTES = [
     "Chebyshev polynomial; ρ by nonlinear power iteration on the right-hand side "
     "(warm-started, every 25 steps, after a rejection, and whenever the step's own "
     "|Δf|/|Δy| says the stiffness grew), times 1.2.",
-    "- Damping: the table compares the default damping 10 with the textbook 2/13 at equal "
-    "tolerance; compare the rows at equal error, not equal tolerance.",
+    "- Damping: with error control, damping 10 and the textbook 2/13 land on the same "
+    "error-against-cost curve (compare rows at equal error, not equal tolerance). At fixed "
+    "steps without error control (rows `rkc fixed`) damping 10 is far more accurate, as the "
+    "issue's prototype found: the textbook damping leaves the stiff in-plane modes ringing. "
+    "Damping 10 is the default because it stays accurate when a step is forced (`--dt` "
+    "with RKC, or steps the controller has not yet shrunk).",
+    "- Euler's steps: its largest stable step is already far more accurate (errors ~1e-3 "
+    "of the range) than the paper's 6e-5 needs; the paper's step buys nothing but cost.",
+    "- Saves every 0.25 strain units cap the loosest RKC steps (tol 1e-2 and 1e-3 cost "
+    "the same); the accepted steps at tol 1e-4 average ~0.06 strain units with ~20 stages.",
     "- Guards: Euler and Heun watch |f_n − f_{n−1}|/|y_n − y_{n−1}| (the stiffness the step "
     "sees) and stop with `InstabilityError` (cause, safe Δt = 0.9·2/ρ) when Δt times it "
-    "exceeds 2 while the velocity change grows for 10 steps in a row; RKC cuts the step on "
-    "non-finite stages and stops after 10 rejections in a row.",
-    "- ROCK2 was not built: RKC meets the targets below, and the comparison of dampings "
-    "shows the stiff-mode damping is not what limits the cost here.",
+    "exceeds 2 while the velocity change grows for 10 steps in a row (or 10-fold in 3); "
+    "RKC cuts the step on non-finite stages and stops after 10 rejections in a row.",
+    "- ROCK2 was not built: its stability interval per stage squared (≈0.81 s²) is only "
+    "~1.25× that of RKC with damping 2/13 (0.65 s²), so at the same steps it would save at "
+    "most ~10 % of the evaluations, and RKC with 2/13 already costs the same as damping 10 "
+    "at equal error: the cost here is set by the accuracy of the smooth dynamics, not by "
+    "the stiff modes. The lever that pays is a cheaper evaluation (float32 table).",
 ]
 
 
@@ -321,7 +363,7 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
              "guard or the run loop stops them). RKC: damping 10 unless marked ε = 2/13; "
              "`tol` = rtol = atol, local error per strain unit. Euler at the paper's "
              "dt = 6e-5: cost from a 400-step timed run, error extrapolated at first order "
-             "from the finest measured Euler point.", "",
+             "from the finest measured Euler point. Runs under 5 s are timed best of 3.", "",
              "| n_rings | ρ | 2/ρ | method | setting | s/strain unit | rhs/strain unit | "
              "mean stages | error | status |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -409,7 +451,7 @@ def main(argv=None) -> int:
         results = {}
         for n in meshes:
             print(f"n_rings = {n}", flush=True)
-            results[n] = sweep(n, args.window, full=full or n == 12)
+            results[n] = sweep(n, args.window, full=full or n == 12, detail=n == 12)
         lever = (float32_lever(12, args.window, results[12]["ref"]["obs"])
                  if 12 in results else None)
         total = time.perf_counter() - t0
@@ -420,8 +462,10 @@ def main(argv=None) -> int:
     text = markdown(results, args.window, total, full, lever)
     print(text)
     if not args.no_write:
-        fig, ax = plt.subplots(figsize=(7.5, 5.2))
-        plot(results, ax=ax)
+        fig, axes = plt.subplots(1, 2, figsize=(14, 5.4))
+        plot(results, ax=axes[0])
+        plot(results, ax=axes[1], x="rhs_per_unit")
+        axes[1].get_legend().remove()
         fig.tight_layout()
         fig.savefig(CHART, dpi=130)
         plt.close(fig)
