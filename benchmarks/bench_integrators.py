@@ -226,6 +226,18 @@ def float32_lever(n_rings: int, window: float, ref_obs: dict) -> list[dict]:
     return rows
 
 
+def long_run(n_rings: int = 12, t_end: float = 20.0) -> list[dict]:
+    """RKC over ``t_end`` strain units: the steady cost per strain unit, start-up amortized."""
+    rows = []
+    for tol in (1e-4, 5e-5):
+        r = run(n_rings, "rkc", t_end, tol=tol, best_of=1)
+        rows.append({"tol": tol, "t_end": t_end, "wall_per_unit": r["wall"] / t_end,
+                     "rhs_per_unit": r["n_rhs"] / t_end})
+        print(f"  long run n_rings={n_rings} tol {tol:.0e}: {rows[-1]['wall_per_unit']:.3f} "
+              f"s/unit, {rows[-1]['rhs_per_unit']:.0f} rhs/unit", flush=True)
+    return rows
+
+
 def mesh_table(results: dict) -> list[dict]:
     """Each mesh's reference observables against the finest mesh's (discretization)."""
     finest = max(results)
@@ -325,8 +337,9 @@ NOTES = [
     "issue's prototype found: the textbook damping leaves the stiff in-plane modes ringing. "
     "Damping 10 is the default because it stays accurate when a step is forced (`--dt` "
     "with RKC, or steps the controller has not yet shrunk).",
-    "- Euler's steps: its largest stable step is already far more accurate (errors ~1e-3 "
-    "of the range) than the paper's 6e-5 needs; the paper's step buys nothing but cost.",
+    "- Forward Euler at its largest stable step is already accurate to ~1e-3 of the range, "
+    "ten times better than the 1 % asked for; going down to the paper's 6e-5 buys "
+    "accuracy nobody asked for at ~10× the cost.",
     "- Saves every 0.25 strain units cap the loosest RKC steps (tol 1e-2 and 1e-3 cost "
     "the same); the accepted steps at tol 1e-4 average ~0.06 strain units with ~20 stages.",
     "- Guards: Euler and Heun watch |f_n − f_{n−1}|/|y_n − y_{n−1}| (the stiffness the step "
@@ -341,12 +354,21 @@ NOTES = [
 ]
 
 
+def _f32_ratio(lever: list | None) -> float | None:
+    """Measured float32/float64 wall-time ratio of the lever table (mean over tolerances)."""
+    if not lever:
+        return None
+    r = [a["wall_per_unit"] / b["wall_per_unit"] for a in lever for b in lever
+         if a["precision"] == "float32" and b["precision"] == "float64" and a["tol"] == b["tol"]]
+    return float(np.mean(r)) if r else None
+
+
 def fmt(x, spec=".3g"):
     return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
 
 def markdown(results: dict, window: float, total_s: float, full: bool,
-             lever: list | None = None) -> str:
+             lever: list | None = None, longr: list | None = None) -> str:
     lines = [SECTION, "",
              f"Produced by `python benchmarks/bench_integrators.py{'' if full else ' --quick'}` "
              f"({time.strftime('%Y-%m-%d')}, {total_s / 60:.1f} min in all). Machine: "
@@ -408,6 +430,17 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
                              "(target ≥ 5×).")
             lines.append(f"- an 800-strain-unit run at this setting: ≈ {tg['run800_s'] / 60:.1f} "
                          "min (extrapolated from the window; target ≤ 5 min).")
+            paper = tg["paper"]
+            for lr in longr or []:
+                lines.append(
+                    f"- long run, RKC tol {lr['tol']:.0e} over {lr['t_end']:g} strain units "
+                    f"(start-up transient amortized): {lr['rhs_per_unit']:.0f} rhs and "
+                    f"{lr['wall_per_unit']:.3f} s per strain unit, i.e. "
+                    f"{paper['rhs_per_unit'] / lr['rhs_per_unit']:.0f}× fewer evaluations and "
+                    f"{paper['wall_per_unit'] / lr['wall_per_unit']:.0f}× less wall time than "
+                    f"Euler at 6e-5; 800 strain units ≈ {800 * lr['wall_per_unit'] / 60:.1f} min"
+                    + (f", ≈ {800 * lr['wall_per_unit'] * f32 / 60:.1f} min with the float32 "
+                       "kernel" if (f32 := _f32_ratio(lever)) else "") + ".")
         else:
             lines.append("- no RKC point reached 1 % error.")
     lines += ["", f"![speed against accuracy]({CHART.name})", "", *NOTES, ""]
@@ -446,6 +479,7 @@ def main(argv=None) -> int:
         with open(args.load, "rb") as fh:
             saved = pickle.load(fh)
         results, lever, total = saved["results"], saved["lever"], saved["total"]
+        longr = saved.get("long")
         args.window, full = saved["window"], saved["full"]
     else:
         results = {}
@@ -454,12 +488,13 @@ def main(argv=None) -> int:
             results[n] = sweep(n, args.window, full=full or n == 12, detail=n == 12)
         lever = (float32_lever(12, args.window, results[12]["ref"]["obs"])
                  if 12 in results else None)
+        longr = long_run() if 12 in results and full else None
         total = time.perf_counter() - t0
     if args.save:
         with open(args.save, "wb") as fh:
-            pickle.dump({"results": results, "lever": lever, "total": total,
+            pickle.dump({"results": results, "lever": lever, "total": total, "long": longr,
                          "window": args.window, "full": full}, fh)
-    text = markdown(results, args.window, total, full, lever)
+    text = markdown(results, args.window, total, full, lever, longr)
     print(text)
     if not args.no_write:
         fig, axes = plt.subplots(1, 2, figsize=(14, 5.4))

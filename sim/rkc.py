@@ -298,7 +298,7 @@ class RKC:
         self.stats.n_rhs += est.n_rhs
         self.n_rho_rhs += est.n_rhs
         self.n_rho += 1
-        self._rho = est.rho
+        self._rho = max(est.rho, 1e-300)  # a zero Jacobian: refresh on schedule only
         self._rho_vec = est.vector
         self._rho_age = 0
 
