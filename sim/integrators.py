@@ -11,8 +11,8 @@ internally) and propose the next step. ``integrator.stats`` counts
 right-hand-side evaluations, accepted and rejected steps; ``integrator.summary()``
 returns what the run records in its output attributes.
 
-Integrators hold their own work arrays (no allocation per step after the first)
-and their state (e.g. a spectral-radius estimate); they are cheap to create, so
+Integrators hold their own work arrays (nothing is allocated per stage; each
+step returns one fresh array, the new state, so callers may keep it) and their state (e.g. a spectral-radius estimate); they are cheap to create, so
 a run makes a fresh one with :func:`make_integrator`.
 
 Registered: ``euler`` (forward Euler), ``heun`` (RK2), ``rkc`` (second-order
