@@ -186,7 +186,12 @@ def _harmonic_refine(t: np.ndarray, y: np.ndarray, f0: float) -> float:
     return float(res.x) if res.success else f0
 
 
-def _period_err(t: np.ndarray, y: np.ndarray, period: float) -> float:
+#: Relative precision of a refined period: the bounded Brent search of
+#: :func:`_harmonic_refine` stops within ``sqrt(eps) |f|`` (plus ``xatol``).
+_REFINE_RTOL = 4.0 * np.sqrt(np.finfo(float).eps)
+
+
+def _stat_err(t: np.ndarray, y: np.ndarray, period: float) -> float:
     """One-sigma error of *period* from the curvature of the periodic model's
     residual: ``var(f) = 2 s^2 / RSS''(f)``, ``s^2 = RSS / (n - p)``
     (the least-squares, Cramer-Rao-like error for white noise)."""
@@ -201,6 +206,30 @@ def _period_err(t: np.ndarray, y: np.ndarray, period: float) -> float:
         return np.inf
     sigma_f = np.sqrt(2.0 * (r0 / dof) / curv)
     return float(sigma_f * period ** 2)
+
+
+def _period_err(t: np.ndarray, y: np.ndarray, period: float) -> float:
+    """One-sigma error of a least-squares refined *period*: the statistical
+    error (:func:`_stat_err`) combined with the refinement's precision
+    (``_REFINE_RTOL * period``), so that a noise-free signal does not claim
+    an error below what the search resolved."""
+    return float(np.hypot(_stat_err(t, y, period), _REFINE_RTOL * period))
+
+
+def _refined(t: np.ndarray, y: np.ndarray, period: float) -> tuple[float, float]:
+    """*period* refined by least squares on the periodic model, and its error.
+
+    The refined period is the periodic model's best fit near *period*; the
+    error is :func:`_period_err` at it, plus the distance to *period* when
+    the search ended at its bound (a start too far off to trust the fit)."""
+    span = t[-1] - t[0]
+    f0 = 1.0 / period
+    f = _harmonic_refine(t, y, f0)
+    p_ref = 1.0 / f
+    err = _period_err(t, y, p_ref)
+    if abs(f - f0) > 0.24 / span:  # stopped at the edge of the search window
+        err = float(np.hypot(err, p_ref - period))
+    return p_ref, err
 
 
 def _explained(t: np.ndarray, y: np.ndarray, period: float) -> float:
@@ -279,14 +308,60 @@ def _finish(method: str, t: np.ndarray, y: np.ndarray, period: float,
 
 # --------------------------------------------------------------------------- estimators
 
+def _crossings(t: np.ndarray, y0: np.ndarray, h: float, sign: int) -> tuple[np.ndarray, np.ndarray]:
+    """Zero crossings of *y0* in direction *sign* (+1 upward, -1 downward) with
+    hysteresis *h*: times, and each time's variance per unit noise variance.
+
+    A crossing is the root of a straight line fitted to the samples from the
+    last one beyond ``-sign h`` to the first one beyond ``+sign h``; its
+    variance is ``(1/m + (tc - tm)^2 / Sxx) / b^2`` times the noise variance
+    (``m`` samples, mean time ``tm``, line slope ``b``).
+    """
+    z = sign * y0
+    times, lev = [], []
+    state, last_low = 0, -1  # -1 below -h, +1 above +h (of z)
+    for i in range(z.size):
+        if z[i] < -h:
+            state, last_low = -1, i
+        elif z[i] > h:
+            if state == -1:
+                ts, zs = t[last_low:i + 1], z[last_low:i + 1]
+                tm = ts.mean()
+                if ts.size >= 3:
+                    b, a = np.polyfit(ts - tm, zs, 1)
+                    tc = tm - a / b if b > 0 else np.nan
+                else:
+                    b = (zs[1] - zs[0]) / (ts[1] - ts[0])
+                    tc = ts[0] - zs[0] / b
+                if np.isfinite(tc):
+                    times.append(tc)
+                    sxx = float(np.sum((ts - tm) ** 2))
+                    lev.append((1.0 / ts.size + (tc - tm) ** 2 / sxx) / b ** 2)
+            state = 1
+    return np.asarray(times, dtype=np.float64), np.asarray(lev, dtype=np.float64)
+
+
 def period_zero_crossings(t, y) -> PeriodEstimate:
-    """Period from interpolated upward zero crossings of ``y - mean(y)``.
+    """Period from interpolated zero crossings of ``y - mean(y)``.
 
     A crossing counts only when the signal goes from below ``-h`` to above
-    ``+h`` (``h = 0.25 std``), so noise near zero does not add crossings; its
-    time is the root of a straight line fitted to the samples inside the band
-    ``|y| < h`` around it. The period is the least-squares slope of crossing
-    time against cycle index, its error the slope's standard error.
+    ``+h`` (upward) or from above ``+h`` to below ``-h`` (downward),
+    ``h = 0.25 std``, so noise near zero does not add crossings; its time is
+    the root of a straight line fitted to the samples inside the band
+    ``|y| < h`` around it. The period is the common slope of crossing time
+    against cycle index for the upward and the downward crossings (one
+    intercept each: an asymmetric wave's downward crossing is not half a
+    period after its upward one), weighted by each crossing's timing
+    precision (a steep crossing is timed better than a shallow one).
+
+    Its error combines in quadrature the slope's standard error -- the larger
+    of the one from the crossings' scatter about the lines and the one
+    propagated from each crossing's timing error (the noise level of the
+    periodic model's residual over the local line's slope; the scatter of a
+    few crossings has few degrees of freedom and can be zero by coincidence)
+    -- with the distance to the least-squares period of the periodic model
+    (:func:`_refined`), which is how the straight-line crossings' own bias
+    (the signal's curvature across the band at each sampling phase) shows.
 
     Parameters
     ----------
@@ -301,37 +376,42 @@ def period_zero_crossings(t, y) -> PeriodEstimate:
         return _fail(method, why)
     y0 = y - y.mean()
     h = _HYSTERESIS * y0.std()
-    crossings = []
-    state = 0  # -1 below -h, +1 above +h
-    last_low = -1
-    for i in range(y0.size):
-        if y0[i] < -h:
-            state, last_low = -1, i
-        elif y0[i] > h:
-            if state == -1:
-                sel = slice(last_low, i + 1)  # from the last sample below -h to this one
-                ts, ys = t[sel], y0[sel]
-                if ts.size >= 3:
-                    b, a = np.polyfit(ts - ts.mean(), ys, 1)
-                    tc = ts.mean() - a / b if b > 0 else np.nan
-                else:
-                    tc = ts[0] - ys[0] * (ts[1] - ts[0]) / (ys[1] - ys[0])
-                if np.isfinite(tc):
-                    crossings.append(tc)
-            state = 1
-    if len(crossings) < 3:
-        return _fail(method, f"{len(crossings)} upward zero crossings (< 3): not periodic")
-    c = np.asarray(crossings)
-    idx = np.arange(c.size, dtype=np.float64)
-    (slope, icpt), cov = np.polyfit(idx, c, 1, cov="unscaled")
-    res = c - (slope * idx + icpt)
-    dof = max(c.size - 2, 1)
-    s2 = float(res @ res) / dof
-    err = float(np.sqrt(cov[0, 0] * s2)) if c.size > 2 else np.nan
+    up, lev_up = _crossings(t, y0, h, +1)
+    down, lev_down = _crossings(t, y0, h, -1)
+    if up.size < 3:
+        return _fail(method, f"{up.size} upward zero crossings (< 3): not periodic")
+    slope0 = float(np.polyfit(np.arange(up.size), up, 1)[0])
     # the scatter of crossing intervals: a chaotic or multi-periodic signal
-    if c.size >= 4 and np.std(np.diff(c)) > 0.25 * slope:
-        return _fail(method, "crossing intervals vary by more than 25%: not periodic",
-                     (t[-1] - t[0]) / slope)
+    for c in (up, down):
+        if c.size >= 4 and np.std(np.diff(c)) > 0.25 * slope0:
+            return _fail(method, "crossing intervals vary by more than 25%: not periodic",
+                         (t[-1] - t[0]) / slope0)
+    if not slope0 > 0:
+        return _fail(method, "crossings do not advance in time: not periodic")
+    if down.size < 2:  # a lone downward crossing only costs a degree of freedom
+        down, lev_down = down[:0], lev_down[:0]
+    c = np.concatenate([up, down])
+    lev = np.concatenate([lev_up, lev_down])
+    x = np.zeros((c.size, 3))
+    x[:, 0] = np.concatenate([np.arange(up.size), np.arange(down.size)])
+    x[: up.size, 1] = 1.0
+    x[up.size:, 2] = 1.0
+    x = x[:, : 3 if down.size else 2]
+    w = 1.0 / lev
+    xtwx_inv = np.linalg.inv(x.T @ (w[:, None] * x))
+    coef = xtwx_inv @ (x.T @ (w * c))
+    slope = float(coef[0])
+    res = c - x @ coef
+    dof = c.size - x.shape[1]
+    se_scatter = (np.sqrt(xtwx_inv[0, 0] * float(w @ res ** 2) / dof) if dof > 0
+                  else 0.0)
+    # each crossing's timing error from the noise level of the periodic model
+    p_ref, _ = _refined(t, y, slope)
+    n_harm = _n_harmonics(t, p_ref)
+    s2 = _harmonic_rss(t, y, 1.0 / p_ref, n_harm) / max(t.size - (2 * n_harm + 2), 1)
+    se_noise = np.sqrt(max(s2, 0.0) * xtwx_inv[0, 0])
+    err = float(np.hypot(np.hypot(max(se_scatter, se_noise), slope - p_ref),
+                         _REFINE_RTOL * slope))
     return _finish(method, t, y, slope, err)
 
 
@@ -369,8 +449,11 @@ def period_fft(t, y, *, pad: int = 8) -> PeriodEstimate:
     i = lo + int(np.argmax(mag[lo:-1]))
     logm = np.log(np.maximum(mag[i - 1:i + 2], np.finfo(float).tiny))
     f = (i + _parabolic_peak(logm, 1)) / (nfft * dt)
-    period = 1.0 / f
-    return _finish(method, t, y, period, _period_err(t, y, period))
+    # the windowed peak of a few-cycle record is biased (the window's
+    # leakage from the negative frequency, the interpolation over gaps):
+    # refine by least squares on the periodic model, on the original samples
+    period, err = _refined(t, y, 1.0 / f)
+    return _finish(method, t, y, period, err)
 
 
 def period_autocorrelation(t, y) -> PeriodEstimate:
@@ -430,10 +513,12 @@ def period_autocorrelation(t, y) -> PeriodEstimate:
         slope = float(np.polyfit(nums_a, lags_a, 1)[0])
     else:
         slope = rough
-    period = slope * dt
-    # neighbouring autocorrelation peaks share most of their samples, so the
-    # scatter of their lags understates the error: use the periodic model's
-    return _finish(method, t, y, period, _period_err(t, y, period))
+    # the lags of a short record's autocorrelation peaks are biased (about
+    # 0.7% at 4 cycles: the overlap shrinks with the lag) and, sharing most of
+    # their samples, their scatter understates the error: refine by least
+    # squares on the periodic model and take its error
+    period, err = _refined(t, y, slope * dt)
+    return _finish(method, t, y, period, err)
 
 
 def period_lombscargle(t, y, *, oversample: int = 10) -> PeriodEstimate:
@@ -467,8 +552,8 @@ def period_lombscargle(t, y, *, oversample: int = 10) -> PeriodEstimate:
     f = fine[j] + _parabolic_peak(pf, j) * (fine[1] - fine[0])
     # the periodogram models one sinusoid: harmonics leak into its peak, so
     # refine by least squares on the multi-harmonic model
-    period = 1.0 / _harmonic_refine(t, y, f)
-    return _finish(method, t, y, period, _period_err(t, y, period))
+    period, err = _refined(t, y, 1.0 / f)
+    return _finish(method, t, y, period, err)
 
 
 _ESTIMATORS = {
@@ -515,8 +600,8 @@ def estimate_period(t, y, method: str = "auto") -> PeriodEstimate:
             break
         rm = _explained(tt, yy, pm)
         if 1.0 - rm < 0.5 * (1.0 - r1) and rm > r1 + 0.05:
-            pm = 1.0 / _harmonic_refine(tt, yy, 1.0 / pm)
-            spectral = _finish(spectral.method, tt, yy, pm, _period_err(tt, yy, pm))
+            pm, err = _refined(tt, yy, pm)
+            spectral = _finish(spectral.method, tt, yy, pm, err)
             break
     if not spectral.ok:
         return spectral
