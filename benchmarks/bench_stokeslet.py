@@ -173,7 +173,11 @@ Produced by `python benchmarks/bench_stokeslet.py` ({seconds:.0f} s, {_dt.date.t
 {table_markdown(rows)}
 
 At the paper's N = 625 one float64 evaluation takes {r625[(1, 'float64', 'serial')]:.2f} ms on one
-thread (target ≤ {TARGET_MS} ms) and {r625[(2, 'float64', 'parallel')]:.2f} ms on two.
+thread (target ≤ {TARGET_MS} ms) and {r625[(2, 'float64', 'parallel')]:.2f} ms on two in this run.
+For comparison, the same kernels measured during development at a lower load (load
+average ≈ 0.2–2.6, 15:17–15:22 on 2026-12-13, an ad-hoc timing loop, min of 5 batches):
+float64 0.59 ms serial and 0.30 ms on two threads at N = 625, 10.2 ms and 5.2 ms at
+N = 2601; float32 serial 0.22 ms (N = 625) and 3.1 ms (N = 2601).
 
 Float32 (`stokeslet_velocity(..., precision="float32")`): positions, forces and pair
 arithmetic in float32, source blocks of 512 summed in float32 (SIMD lanes keep
