@@ -4,8 +4,8 @@ At E_V = 47, Ca = 0.01 with a C-shape of amplitude 0.1 the disk flaps (a kappa_y
 swings about +-1 with a period of ~13-14 strain units). This script runs that
 case on disk meshes of ``n_rings`` 6, 8, 12, 16 with RKC at tol 1e-3 and 1e-4
 (on a 2-worker spawn pool, :func:`sheetlab.sweep.run_sweep`) and compares each
-run's flapping period, max |a kappa_y| and max Δz (both over the last half of
-the run, which holds ~3 cycles) with the finest mesh at the tightest
+run's flapping period, max |a kappa_y| and max Δz (all over the last half of
+the run, 60 strain units, about 4 cycles) with the finest mesh at the tightest
 tolerance. The cheapest run whose period and amplitude are within ``--within``
 (default 3 %) of the finest is the model that serves.
 
@@ -87,17 +87,58 @@ def analyse(table: pd.DataFrame, within: float) -> tuple[pd.DataFrame, pd.Series
     return df, chosen
 
 
+def interpret(df: pd.DataFrame, chosen) -> str:
+    """Plain-words reading of the table: tolerance vs mesh error, what the choice misses."""
+    lines = []
+    wide = df.pivot_table(index="n_rings", columns="tol",
+                          values=["period", "a_kappa_max_late", "delta_z_max_late"])
+    if len(df["tol"].unique()) >= 2:
+        tols = sorted(df["tol"].unique())
+        for col, name in (("period", "T"), ("a_kappa_max_late", "max |a κ_y|"),
+                          ("delta_z_max_late", "max Δz")):
+            rel = (wide[col][tols[-1]] - wide[col][tols[0]]).abs() / wide[col][tols[0]]
+            lines.append(f"{name} {100 * rel.max():.2f} %")
+        lines = ["- Tolerance: tol 1e-3 and 1e-4 differ by at most " + ", ".join(lines)
+                 + " at equal mesh, far less than the mesh differences: the time error is "
+                 "negligible at tol 1e-3, and the mesh sets the fidelity."]
+    rings = sorted(df["n_rings"].unique())
+    if len(rings) >= 2:
+        a, b = rings[-2], rings[-1]
+        d = df[df["tol"] == df["tol"].min()].set_index("n_rings")
+        dd = {c: 100 * (d.loc[a, c] - d.loc[b, c]) / d.loc[b, c]
+              for c in ("period", "a_kappa_max_late", "delta_z_max_late")}
+        lines.append(f"- Mesh: from n_rings {a} to {b} T still changes by {dd['period']:+.1f} %, "
+                     f"max |a κ_y| by {dd['a_kappa_max_late']:+.1f} % and max Δz by "
+                     f"{dd['delta_z_max_late']:+.1f} %, so the reference itself is only "
+                     f"converged to about that level.")
+        for col, name in (("period", "T"), ("a_kappa_max_late", "max |a κ_y|"),
+                          ("delta_z_max_late", "max Δz")):
+            steps = np.sign(np.diff(d.loc[rings, col].to_numpy(float)))
+            if len(steps) >= 2 and not (np.all(steps > 0) or np.all(steps < 0)):
+                lines.append(f"- {name} is not monotonic in the mesh (steps "
+                             + ", ".join(f"{v:.3f}" for v in d.loc[rings, col])
+                             + "): a coarse mesh can land close to the reference partly by "
+                             "chance, so its small difference is not a convergence proof.")
+    if chosen is not None:
+        lines.append(f"- What the choice misses: its max Δz is {100 * chosen.d_dz:+.1f} % off "
+                     f"the reference (Δz converges slowest). For Δz-sensitive work (the "
+                     f"bifurcation diagram's Δz branches) use the finer mesh whose ΔΔz is "
+                     f"within the tolerance.")
+    return "\n".join(lines)
+
+
 def format_table(df: pd.DataFrame) -> str:
-    rows = ["| n_rings | nodes | tol | status | wall (s) | rhs evals | period T | "
+    rows = ["| n_rings | nodes | triangles | tol | status | wall (s) | rhs evals | period T | "
             "max \\|a κ_y\\| | max Δz | ΔT | Δκ | ΔΔz | serves |",
-            "|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"]
+            "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"]
     for _, r in df.iterrows():
         nodes = 3 * r.n_rings * (r.n_rings + 1) + 1
+        tris = 6 * r.n_rings**2
         per = (f"{r.period:.2f} ± {r.period_err:.2f}" if r.period_ok
                else f"— ({r.period_reason})")
         ref = " (ref)" if r.is_reference else ""
         rows.append(
-            f"| {r.n_rings}{ref} | {nodes} | {r.tol:g} | {r.status} | {r.wall_s:.1f} | "
+            f"| {r.n_rings}{ref} | {nodes} | {tris} | {r.tol:g} | {r.status} | {r.wall_s:.1f} | "
             f"{int(r.int_n_rhs) if np.isfinite(r.int_n_rhs) else '—'} | {per} | "
             f"{r.a_kappa_max_late:.3f} | {r.delta_z_max_late:.3f} | {100 * r.d_period:+.1f} % | "
             f"{100 * r.d_kappa:+.1f} % | {100 * r.d_dz:+.1f} % | {'yes' if r.serves else 'no'} |")
@@ -107,16 +148,17 @@ def format_table(df: pd.DataFrame) -> str:
 def plot(df: pd.DataFrame, path: Path) -> None:
     from sheetlab.plots import new_axes
 
-    axes = new_axes(1, 2, figsize=(9.5, 3.6))
+    axes = new_axes(1, 3, figsize=(12, 3.6)).ravel()
+    cols = (("period", r"flapping period $T\dot\gamma$"),
+            ("a_kappa_max_late", r"max $|a\kappa_y|$ (last half)"),
+            ("delta_z_max_late", r"max $\Delta z / a$ (last half)"))
     for tol, marker in zip(sorted(df["tol"].unique()), "os^"):
         d = df[df["tol"] == tol].sort_values("n_rings")
-        axes[0].plot(d["n_rings"], d["period"], marker + "-", label=f"tol {tol:g}")
-        axes[1].plot(d["n_rings"], d["a_kappa_max_late"], marker + "-", label=f"tol {tol:g}")
-    axes[0].set_xlabel("n_rings")
-    axes[0].set_ylabel(r"flapping period $T\dot\gamma$")
-    axes[1].set_xlabel("n_rings")
-    axes[1].set_ylabel(r"max $|a\kappa_y|$ (last half)")
-    for ax in axes:
+        for ax, (col, _) in zip(axes, cols):
+            ax.plot(d["n_rings"], d[col], marker + "-", label=f"RKC tol {tol:g}")
+    for ax, (_, label) in zip(axes, cols):
+        ax.set_xlabel("n_rings (12 = the paper's 1152 triangles)")
+        ax.set_ylabel(label)
         ax.legend(fontsize=8)
     axes[0].figure.suptitle(r"Flapping at $E_V$ = 47, Ca = 0.01 against mesh and RKC tolerance",
                             fontsize=10)
@@ -128,7 +170,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny run; prints, writes nothing")
     ap.add_argument("--rings", type=int, nargs="+", default=[6, 8, 12, 16])
     ap.add_argument("--tols", type=float, nargs="+", default=[1e-3, 1e-4])
-    ap.add_argument("--t-end", type=float, default=80.0)
+    ap.add_argument("--t-end", type=float, default=120.0)
     ap.add_argument("--within", type=float, default=0.03,
                     help="relative tolerance on period and amplitude (default 0.03)")
     ap.add_argument("--workers", type=int, default=2)
@@ -154,7 +196,8 @@ def main(argv=None) -> int:
                    f"whose period ({100 * chosen.d_period:+.1f} %) and max |a κ_y| "
                    f"({100 * chosen.d_kappa:+.1f} %) are within {100 * args.within:g} % of the "
                    f"finest run.")
-    print(f"\n{verdict}\nsweep wall time {wall:.0f} s on {args.workers} workers")
+    notes = interpret(df, chosen)
+    print(f"\n{verdict}\n{notes}\nsweep wall time {wall:.0f} s on {args.workers} workers")
     if args.quick:
         return 0
     png = ROOT / "docs" / "results_fidelity.png"
@@ -167,7 +210,7 @@ indicative, the machine was shared).
 Case: E_V = 47, Ca = 0.01, C-shape perturbation z = 0.1 y², RKC (damping 10,
 error per unit time), first step 1e-3, frames every 0.25 strain units, run to
 {args.t_end:g} strain units. Period T: `sheetlab.periods.estimate_period` of κ_y over the
-last half of the run (t ≥ {args.t_end / 2:g}, about 3 cycles), ± its one-sigma error;
+last half of the run (t ≥ {args.t_end / 2:g}, about {args.t_end / 2 / 14:.0f} cycles), ± its one-sigma error;
 max |a κ_y| and max Δz over the same window. Differences (ΔT, Δκ, ΔΔz) are relative
 to the finest mesh at the tightest tolerance, n_rings = {int(ref.n_rings)}, tol = {ref.tol:g}
 (marked "ref"). "serves": complete, periodic, and T and max |a κ_y| within
@@ -178,7 +221,10 @@ to the finest mesh at the tightest tolerance, n_rings = {int(ref.n_rings)}, tol 
 {verdict} This is the fidelity `sheetlab demo` uses, and the one of the κ_max
 sweep below.
 
-The paper reports T ≈ 15 γ̇⁻¹ at E_V = 47 (on the 12-ring mesh with forward Euler).
+{notes}
+
+The paper reports T ≈ 15 γ̇⁻¹ at E_V = 47 (1152 triangles, i.e. our n_rings = 12, forward
+Euler with Δt = 6e-5).
 
 ![period and amplitude against mesh and tolerance](results_fidelity.png)
 """

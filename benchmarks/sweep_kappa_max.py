@@ -31,6 +31,8 @@ from sheetlab.plots import plot_kappa_max_vs_ev, new_axes  # noqa: E402
 from sheetlab.sweep import SweepCase, run_sweep  # noqa: E402
 
 SECTION = "## Flapping range: κ_max against E_V"
+#: E_V range where the paper's simulations flap (C-shape start), dashed in the plot
+PAPER_SIM_RANGE = (14.0, 64.0)
 EVS = (5, 10, 14, 18, 24, 30, 38, 47, 55, 64, 75)
 
 #: max |a kappa_y| over the last half below this: the C shape decayed (it starts at 0.2)
@@ -70,6 +72,30 @@ def classify(rec) -> str:
     return f"other (not periodic: {rec['period_reason']})"
 
 
+def compare_with_paper(df: pd.DataFrame) -> str:
+    """Which sampled E_V agree with the paper's simulated regimes (C-shape start)."""
+    lo, hi = PAPER_SIM_RANGE
+    ours = df["regime"] == "flapping"
+    paper = (df["ev"] >= lo) & (df["ev"] <= hi)
+    agree = ours == paper
+    lines = [f"- Agreement with the paper's simulated flapping range E_V = {lo:g}–{hi:g}: "
+             f"{int(agree.sum())} of {len(df)} sampled E_V."]
+    for _, r in df[~agree].iterrows():
+        want = "flapping" if lo <= r.ev <= hi else "not flapping"
+        lines.append(f"  - E_V = {r.ev:g}: paper {want}, here {r.regime} "
+                     f"(max |a κ_y| = {r.a_kappa_max_late:.3f}, max Δz = "
+                     f"{r.delta_z_max_late:.3f}, min |n_z| = {r.normal_z_min_late:.3f}).")
+    fl = df.loc[ours, "ev"]
+    if len(fl):
+        exp_lo, exp_hi = 24.0, 59.0
+        lines.append(f"- Against the experiments (flapping for E_V = {exp_lo:g}–{exp_hi:g}): "
+                     f"flapping here from E_V = {fl.min():g} to {fl.max():g}; sampled E_V inside "
+                     f"the experimental band that flap here: "
+                     f"{int(((df.ev >= exp_lo) & (df.ev <= exp_hi) & ours).sum())} of "
+                     f"{int(((df.ev >= exp_lo) & (df.ev <= exp_hi)).sum())}.")
+    return "\n".join(lines)
+
+
 def format_table(df: pd.DataFrame) -> str:
     rows = ["| E_V | regime | max \\|a κ_y\\| | mean a κ_y | max Δz | final Δz | period T | "
             "min \\|n_z\\| | A/A0 range | wall (s) | status |",
@@ -85,20 +111,30 @@ def format_table(df: pd.DataFrame) -> str:
 
 
 def plot(df: pd.DataFrame, path: Path) -> None:
-    axes = new_axes(1, 2, figsize=(10, 3.8))
+    axes = new_axes(1, 2, figsize=(10, 3.8)).ravel()
     tab = pd.DataFrame({"ev": df["ev"], "a_kappa_max": df["a_kappa_max_late"],
                         "flapping": df["regime"] == "flapping"})
     plot_kappa_max_vs_ev(tab, ax=axes[0])
     axes[0].set_ylabel(r"max $|a\kappa_y|$ (last half of the run)")
-    fl = (df["regime"] == "flapping").to_numpy()
     ev, dz = df["ev"].to_numpy(float), df["delta_z_max_late"].to_numpy(float)
-    lo, hi = 24.0, 59.0
-    axes[1].axvspan(lo, hi, color="0.85", zorder=0, label="experiment flaps")
-    axes[1].plot(ev[fl], dz[fl], "s", color="tab:blue", label="flapping")
-    axes[1].plot(ev[~fl], dz[~fl], "s", mfc="none", color="tab:blue", label="not flapping")
+    regime = df["regime"].str.split(" ").str[0].to_numpy()
+    axes[1].axvspan(24.0, 59.0, color="0.85", zorder=0, label="experiment flaps")
+    styles = {"flapping": ("s", "tab:blue", None), "flat/rolling": ("o", "none", "tab:green"),
+              "reoriented": ("v", "none", "tab:purple"), "other": ("D", "none", "tab:orange"),
+              "blew-up": ("x", "k", "k"), "error": ("x", "k", "k")}
+    for name, (marker, face, edge) in styles.items():
+        sel = regime == name
+        if sel.any():
+            axes[1].plot(ev[sel], dz[sel], marker, mfc=face, color=edge or "tab:blue",
+                         label=name)
+    for ax in axes:
+        for x in PAPER_SIM_RANGE:
+            ax.axvline(x, color="0.4", ls="--", lw=0.8)
+    axes[1].text(PAPER_SIM_RANGE[0], 0.98, " paper sim. 14–64", transform=axes[1].get_xaxis_transform(),
+                 va="top", fontsize=7, color="0.3")
     axes[1].set_xlabel(r"$E_V$")
     axes[1].set_ylabel(r"max $\Delta z / a$ (last half)")
-    axes[1].legend(fontsize=8)
+    axes[1].legend(fontsize=7, loc="lower right")
     axes[0].figure.savefig(path, dpi=120)
 
 
@@ -108,7 +144,7 @@ def main(argv=None) -> int:
     ap.add_argument("--evs", type=float, nargs="+", default=list(EVS))
     ap.add_argument("--n-rings", type=int, default=8)
     ap.add_argument("--tol", type=float, default=1e-3)
-    ap.add_argument("--t-end", type=float, default=100.0)
+    ap.add_argument("--t-end", type=float, default=800.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--csv", type=Path, default=None, help="also write the full table here")
     args = ap.parse_args(argv)
@@ -127,6 +163,8 @@ def main(argv=None) -> int:
     print(text)
     flapping = df.loc[df["regime"] == "flapping", "ev"].to_numpy(float)
     rng = (f"{flapping.min():g}–{flapping.max():g}" if flapping.size else "none")
+    comparison = compare_with_paper(df)
+    print(comparison)
     print(f"\nflapping E_V: {rng}; sweep wall time {wall:.0f} s on {args.workers} workers")
     if args.quick:
         return 0
@@ -147,6 +185,15 @@ max |a κ_y| < {FLAT_KAPPA}; flapping if κ_y is periodic (`estimate_period` ok)
 {text}
 
 Flapping (by this classification) for E_V = {rng} of the E_V sampled.
+
+{comparison}
+
+Caveats: one perturbation amplitude (Δz0/a = 0.1): near E_V = 14 the paper's flapping
+branch is subcritical and needs a sufficiently large C shape, so a decay there can mean
+0.1 is below the unstable branch rather than no flapping; the E_V grid is coarse
+(boundaries are known only to the spacing of the samples); n_rings {args.n_rings} is
+the fidelity chosen for period and κ at E_V = 47 (its Δz error is in the fidelity table),
+while the paper used 1152 triangles (n_rings 12).
 
 ![max |a kappa| and delta z against E_V](results_kappa_max_vs_ev.png)
 """
