@@ -41,7 +41,14 @@ def test_demo_recovers_the_sample_ground_truth(demo):
     truth = pd.read_csv(ROOT / "data_samples" / META["truth"])
     ok = truth["ok"].to_numpy(bool)
     assert (exp["ok"].to_numpy(bool) == ok).all()
-    assert np.abs(exp["a_kappa"][ok] - truth["a_kappa"][ok]).max() < 0.05
+    # imaging error: against what a perfect camera reads with the same whole-line
+    # parabola, within issue 3's budget (2% of a*kappa or 0.01, whichever is larger)
+    line = truth["a_kappa_line"][ok].to_numpy()
+    err = np.abs(exp["a_kappa"][ok].to_numpy() - line)
+    assert (err <= np.maximum(0.02 * np.abs(line), 0.01)).all()
+    # against the centre value (column a_kappa) the difference is in addition the
+    # method's own bias on this saddle, a_kappa_line - a_kappa ~ -0.044 (a kappa)^3:
+    # tests/test_imaging_cli.py derives it from the closed-form intersection curve
 
 
 def test_demo_bad_sample_is_one_line_exit_2(tmp_path, capsys):
