@@ -119,9 +119,14 @@ def run(args) -> int:
         tr = pd.read_csv(truth)
         m = exp_df.merge(tr, on="frame", suffixes=("", "_true"))
         m = m[m["ok"].astype(bool) & m["ok_true"].astype(bool)]
-        err = (m["a_kappa"] - m["a_kappa_true"]).to_numpy(float)
-        msg += f"\n      accuracy against the sample's ground truth: RMS error of a*kappa " \
-               f"{np.sqrt(np.mean(err ** 2)):.4f}, max {np.abs(err).max():.4f}"
+        # a_kappa_line: what a perfect camera reads with the same whole-line fit;
+        # a_kappa (centre curvature) differs from it by the laser method's own bias
+        for col, what in (("a_kappa_line", "the exact laser line"),
+                          ("a_kappa_true", "the centre curvature")):
+            if col in m:
+                err = (m["a_kappa"] - m[col]).to_numpy(float)
+                msg += (f"\n      a*kappa against {what}: RMS error "
+                        f"{np.sqrt(np.mean(err ** 2)):.4f}, max {np.abs(err).max():.4f}")
     _step(1, msg)
 
     # 2. conditions ------------------------------------------------------------------
