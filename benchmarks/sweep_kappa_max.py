@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fidelity_flapping import RESULTS, ROOT, machine, replace_section  # noqa: E402
 
 from sheetlab.plots import plot_kappa_max_vs_ev, new_axes  # noqa: E402
-from sheetlab.sweep import SweepCase, run_sweep  # noqa: E402
+from sheetlab.sweep import TILT_VISIBLE, SweepCase, run_sweep  # noqa: E402
 
 SECTION = "## Flapping range: κ_max against E_V"
 #: E_V range where the paper's simulations flap (C-shape start), dashed in the plot
@@ -52,7 +52,12 @@ def classify(rec) -> str:
     - ``"reoriented"``: ``normal_z_min_late < REORIENTED_NZ``;
     - ``"flat/rolling"``: ``a_kappa_max_late < FLAT_KAPPA`` (the C shape decayed);
     - ``"flapping"``: periodic κ_y (``period_ok``) that changes sign (mean over
-      the last half below ``ONE_SIGNED`` of its max), i.e. the C flips up and down;
+      the last half below ``ONE_SIGNED`` of its max), i.e. the C flips up and
+      down, with the disk still in the flow-gradient plane (tilt below
+      ``TILT_VISIBLE`` over the last half);
+    - ``"tilted (...)"``: the disk's normal tilted out of the vorticity axis
+      (tilt > ``TILT_VISIBLE`` from ``t_tilt`` on) without reorienting; the
+      symmetric flapping was lost;
     - ``"other (...)"``: bent but not periodic flapping (the reason says why).
     """
     status = str(rec["status"])
@@ -65,8 +70,11 @@ def classify(rec) -> str:
     if rec["a_kappa_max_late"] < FLAT_KAPPA:
         return "flat/rolling"
     one_signed = abs(rec["a_kappa_mean_late"]) > ONE_SIGNED * rec["a_kappa_max_late"]
-    if bool(rec["period_ok"]) and not one_signed:
+    tilted = rec["tilt_max_late"] > TILT_VISIBLE
+    if bool(rec["period_ok"]) and not one_signed and not tilted:
         return "flapping"
+    if tilted:
+        return f"tilted (tilt > {TILT_VISIBLE:g} from t = {rec['t_tilt']:.0f})"
     if one_signed:
         return "other (one-signed bend)"
     return f"other (not periodic: {rec['period_reason']})"
@@ -96,15 +104,34 @@ def compare_with_paper(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def format_table(df: pd.DataFrame) -> str:
-    rows = ["| E_V | regime | max \\|a κ_y\\| | mean a κ_y | max Δz | final Δz | period T | "
-            "min \\|n_z\\| | A/A0 range | wall (s) | status |",
-            "|---:|---|---:|---:|---:|---:|---:|---:|---|---:|---|"]
+def tilt_notes(table: pd.DataFrame) -> str:
+    """Where the symmetric state's tilt grew out of round-off, how fast, and when it showed."""
+    lines = []
+    for _, r in table.sort_values(["n_rings", "ev"]).iterrows():
+        if np.isfinite(r.tilt_growth_rate) and r.tilt_growth_rate > 0:
+            when = (f"visible (> {TILT_VISIBLE:g}) from t = {r.t_tilt:.0f}"
+                    if np.isfinite(r.t_tilt) else f"still below {TILT_VISIBLE:g} at the end")
+            lines.append(f"- E_V = {r.ev:g}, n_rings {r.n_rings}: the tilt of the normal grew "
+                         f"from round-off at σ = {r.tilt_growth_rate:.4f} per strain unit "
+                         f"(e-folding {1 / r.tilt_growth_rate:.0f}), {when}; regime over the "
+                         f"last half: {r.regime}.")
+    if not lines:
+        return "- No run's tilt grew measurably out of round-off."
+    return "\n".join(lines)
+
+
+def format_table(df: pd.DataFrame, rings: bool = False) -> str:
+    rows = ["| E_V |" + (" n_rings |" if rings else "") + " regime | max \\|a κ_y\\| | mean a κ_y | max Δz | final Δz | period T | "
+            "min \\|n_z\\| | max tilt | tilt growth σ | A/A0 range | wall (s) | status |",
+            "|---:|" + ("---:|" if rings else "") + "---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|"]
     for _, r in df.iterrows():
         per = f"{r.period:.2f} ± {r.period_err:.2f}" if r.period_ok else f"— ({r.period_reason})"
-        rows.append(f"| {r.ev:g} | {r.regime} | {r.a_kappa_max_late:.3f} | "
+        sig = f"{r.tilt_growth_rate:.4f}" if np.isfinite(r.tilt_growth_rate) else "—"
+        rn = f" {r.n_rings} |" if rings else ""
+        rows.append(f"| {r.ev:g} |{rn} {r.regime} | {r.a_kappa_max_late:.3f} | "
                     f"{r.a_kappa_mean_late:+.3f} | {r.delta_z_max_late:.3f} | "
                     f"{r.delta_z_final:.3f} | {per} | {r.normal_z_min_late:.3f} | "
+                    f"{r.tilt_max_late:.1e} | {sig} | "
                     f"{r.area_ratio_min:.3f}–{r.area_ratio_max:.3f} | {r.wall_s:.0f} | "
                     f"{r.status} |")
     return "\n".join(rows)
@@ -120,6 +147,7 @@ def plot(df: pd.DataFrame, path: Path) -> None:
     regime = df["regime"].str.split(" ").str[0].to_numpy()
     axes[1].axvspan(24.0, 59.0, color="0.85", zorder=0, label="experiment flaps")
     styles = {"flapping": ("s", "tab:blue", None), "flat/rolling": ("o", "none", "tab:green"),
+              "tilted": ("^", "none", "tab:red"),
               "reoriented": ("v", "none", "tab:purple"), "other": ("D", "none", "tab:orange"),
               "blew-up": ("x", "k", "k"), "error": ("x", "k", "k")}
     for name, (marker, face, edge) in styles.items():
@@ -146,21 +174,39 @@ def main(argv=None) -> int:
     ap.add_argument("--tol", type=float, default=1e-3)
     ap.add_argument("--t-end", type=float, default=800.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--check-rings", type=int, default=12,
+                    help="finer mesh for the spot checks (0: none)")
+    ap.add_argument("--check-evs", type=float, nargs="*", default=[47.0],
+                    help="E_V rerun on the finer mesh in the same pool")
     ap.add_argument("--csv", type=Path, default=None, help="also write the full table here")
     args = ap.parse_args(argv)
     if args.quick:
         args.evs, args.n_rings, args.t_end = [10.0, 47.0], 3, 4.0
-    cases = [SweepCase(ev=ev, ca=0.01, perturbation="c-shape", amplitude=0.1, seed=0,
-                       n_rings=args.n_rings, t_end=args.t_end, integrator="rkc", tol=args.tol,
-                       dt=1e-3, save_every=0.25)
-             for ev in sorted(args.evs, reverse=True)]   # stiff (large E_V) runs first
+        args.check_rings, args.check_evs = 4, [47.0]
+
+    def case(ev, n_rings):
+        return SweepCase(ev=ev, ca=0.01, perturbation="c-shape", amplitude=0.1, seed=0,
+                         n_rings=n_rings, t_end=args.t_end, integrator="rkc", tol=args.tol,
+                         dt=1e-3, save_every=0.25)
+
+    checks = [case(ev, args.check_rings) for ev in args.check_evs] if args.check_rings else []
+    # the expensive finer-mesh checks first, then stiff (large E_V) runs first
+    cases = checks + [case(ev, args.n_rings) for ev in sorted(args.evs, reverse=True)]
     t0 = time.perf_counter()
     table = run_sweep(cases, max_workers=args.workers, csv_path=args.csv)
     wall = time.perf_counter() - t0
-    df = table.sort_values("ev").reset_index(drop=True)
-    df["regime"] = [classify(r) for _, r in df.iterrows()]
+    table["regime"] = [classify(r) for _, r in table.iterrows()]
+    df = table[table["n_rings"] == args.n_rings].sort_values("ev").reset_index(drop=True)
+    fine = table[table["n_rings"] != args.n_rings].sort_values("ev").reset_index(drop=True)
     text = format_table(df)
     print(text)
+    fine_text = ""
+    if len(fine):
+        pair = pd.concat([df[df["ev"].isin(fine["ev"])], fine]).sort_values(["ev", "n_rings"])
+        fine_text = format_table(pair, rings=True)
+        print("\nfiner-mesh check:\n" + fine_text)
+    tilt_text = tilt_notes(table)
+    print(tilt_text)
     flapping = df.loc[df["regime"] == "flapping", "ev"].to_numpy(float)
     rng = (f"{flapping.min():g}–{flapping.max():g}" if flapping.size else "none")
     comparison = compare_with_paper(df)
@@ -170,8 +216,12 @@ def main(argv=None) -> int:
         return 0
     png = ROOT / "docs" / "results_kappa_max_vs_ev.png"
     plot(df, png)
-    body = f"""Command: `python benchmarks/sweep_kappa_max.py` ({len(cases)} runs on a
-{args.workers}-worker spawn pool, {wall / 60:.1f} min wall; machine: {machine()}; timings
+    fine_section = ""
+    if fine_text:
+        fine_section = (f"\nFiner-mesh check (same setup on n_rings {args.check_rings}, the "
+                        f"paper's 1152 triangles, run in the same pool):\n\n{fine_text}\n")
+    body = f"""Command: `python benchmarks/sweep_kappa_max.py` ({len(cases)} runs, {len(checks)} of them
+finer-mesh checks, on a {args.workers}-worker spawn pool, {wall / 60:.1f} min wall; machine: {machine()}; timings
 indicative, the machine was shared).
 
 Setup: Ca = 0.01, C-shape z = 0.1 y² (κ_y(0) = 0.2/a), n_rings = {args.n_rings}, RKC tol
@@ -188,6 +238,17 @@ Flapping (by this classification) for E_V = {rng} of the E_V sampled.
 
 {comparison}
 
+Tilt (the in-plane part of the best-fit normal, zero for a disk in the flow-gradient
+plane; round-off ~1e-15 for the symmetric C-shape start) and its growth rate σ, fitted
+on log tilt between 1e-12 and 1e-3 (`sheetlab.sweep.tilt_growth`):
+
+{tilt_text}
+
+A growing tilt means the symmetric state is linearly unstable to an out-of-plane tilt
+mode that only round-off seeds: it shows after roughly ln(1e13)/σ strain units, so the
+verdict at such E_V depends on the run length (the paper's 800) and on the noise level,
+not only on E_V.
+{fine_section}
 Caveats: one perturbation amplitude (Δz0/a = 0.1): near E_V = 14 the paper's flapping
 branch is subcritical and needs a sufficiently large C shape, so a decay there can mean
 0.1 is below the unstable branch rather than no flapping; the E_V grid is coarse

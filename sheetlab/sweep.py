@@ -53,7 +53,8 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-__all__ = ["SweepCase", "run_case", "run_sweep", "save_table", "CASE_FIELDS", "RECORD_FIELDS"]
+__all__ = ["SweepCase", "run_case", "run_sweep", "save_table", "tilt_growth", "CASE_FIELDS",
+           "RECORD_FIELDS", "TILT_VISIBLE", "TILT_FIT_RANGE"]
 
 
 @dataclass(frozen=True)
@@ -152,9 +153,36 @@ RECORD_FIELDS = (
     "status", "t_reached", "n_saves", "wall_s", "epsilon",
     "delta_z_final", "delta_z_max_late", "a_kappa_max_late", "a_kappa_y_final",
     "a_kappa_mean_late", "period", "period_err", "period_ok", "period_reason",
-    "period_n_cycles", "normal_z_final", "normal_z_min_late", "area_ratio_min",
-    "area_ratio_max",
+    "period_n_cycles", "normal_z_final", "normal_z_min_late", "tilt_max_late",
+    "tilt_growth_rate", "t_tilt", "area_ratio_min", "area_ratio_max",
 )
+
+#: tilt (in-plane part of the best-fit normal, ``hypot(n_x, n_y)``) beyond which
+#: the disk has visibly left the flow-gradient plane: ``t_tilt`` is when it first does
+TILT_VISIBLE = 1e-2
+#: tilt window for the growth-rate fit: above round-off, below nonlinear saturation
+TILT_FIT_RANGE = (1e-12, 1e-3)
+
+
+def tilt_growth(t: np.ndarray, tilt: np.ndarray) -> float:
+    """Exponential growth rate (1/strain) of a small tilt, or NaN if it did not grow.
+
+    A symmetric start (flat or C-shaped disk in the flow-gradient plane) has a
+    tilt of round-off size; an unstable tilt mode amplifies it by
+    ``exp(sigma t)``. ``sigma`` is the least-squares slope of ``log(tilt)``
+    against ``t`` over the samples with tilt in :data:`TILT_FIT_RANGE` up to the
+    first one that leaves it from above, provided the fitted samples span at
+    least two decades (else NaN: no measurable growth).
+    """
+    lo, hi = TILT_FIT_RANGE
+    above = np.flatnonzero(tilt > hi)
+    stop = above[0] if above.size else tilt.size
+    sel = np.zeros(tilt.size, bool)
+    sel[:stop] = (tilt[:stop] > lo)
+    if sel.sum() < 10 or tilt[sel].max() / tilt[sel].min() < 100:
+        return float("nan")
+    return float(np.polyfit(t[sel], np.log(tilt[sel]), 1)[0])
+
 
 
 def _reduce(t: np.ndarray, obs: dict[str, np.ndarray]) -> dict:
@@ -169,11 +197,14 @@ def _reduce(t: np.ndarray, obs: dict[str, np.ndarray]) -> dict:
     dz = obs["delta_z"]
     nz = np.abs(obs["normal_z"])
     ar = obs["area_ratio"]
+    tilt = np.hypot(obs["normal_x"], obs["normal_y"])
     out.update(
         delta_z_final=float(dz[-1]), delta_z_max_late=float(np.max(dz[late])),
         a_kappa_max_late=float(np.max(np.abs(ky[late]))), a_kappa_y_final=float(ky[-1]),
         a_kappa_mean_late=float(np.mean(ky[late])),
         normal_z_final=float(nz[-1]), normal_z_min_late=float(np.min(nz[late])),
+        tilt_max_late=float(np.max(tilt[late])), tilt_growth_rate=tilt_growth(t, tilt),
+        t_tilt=float(t[np.argmax(tilt > TILT_VISIBLE)]) if np.any(tilt > TILT_VISIBLE) else nan,
         area_ratio_min=float(np.min(ar)), area_ratio_max=float(np.max(ar)),
     )
     from .periods import estimate_period  # noqa: PLC0415
@@ -214,6 +245,10 @@ def run_case(case: SweepCase) -> dict:
         - ``normal_z_final``, ``normal_z_min_late``: |z component| of the best-fit
           normal (1 while the disk stays in the flow-gradient plane; it falls
           when the disk reorients);
+        - ``tilt_max_late``: max ``hypot(n_x, n_y)`` of the best-fit normal over the
+          last half; ``tilt_growth_rate``: :func:`tilt_growth` (1/strain, NaN when
+          the tilt did not grow measurably); ``t_tilt``: first strain with tilt
+          > :data:`TILT_VISIBLE` (NaN if never);
         - ``area_ratio_min``, ``area_ratio_max``: extremes of A/A0 over the run;
         - ``wall_s`` (wall-clock seconds of the integration), ``n_saves``,
           ``epsilon`` (the Stokeslet regularization used);

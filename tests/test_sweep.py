@@ -145,3 +145,18 @@ def test_run_sweep_rejects_non_cases():
         run_sweep([dict(ev=47.0)], progress=False)
     with pytest.raises(ValueError, match="max_workers"):
         run_sweep(CASES, max_workers=0, progress=False)
+
+
+def test_tilt_growth_rate_of_a_synthetic_instability():
+    """A tilt 1e-15 exp(0.053 t) under a flapping-like modulation, saturating at 0.05."""
+    from sheetlab.sweep import tilt_growth
+
+    t = np.arange(0.0, 800.0, 0.25)
+    sigma = 0.053
+    tilt = np.minimum(1e-15 * np.exp(sigma * t) * (1 + 0.5 * np.sin(2 * np.pi * t / 14)), 0.05)
+    assert tilt_growth(t, tilt) == pytest.approx(sigma, rel=0.02)
+    # round-off that never grows: no rate, not a spurious one
+    flat = 1e-15 * (1 + 0.5 * np.sin(t))
+    assert math.isnan(tilt_growth(t, flat))
+    # a tilt that decays from a finite seed has a negative rate
+    assert tilt_growth(t, 1e-4 * np.exp(-0.02 * t)) == pytest.approx(-0.02, rel=1e-6)
