@@ -53,7 +53,7 @@ from numba import njit
 
 from .stability import InstabilityError, estimate_spectral_radius
 
-__all__ = ["RKC", "rkc_coefficients", "rkc_beta", "stage_update", "stage_update_numpy",
+__all__ = ["RKC", "rkc_coefficients", "rkc_beta", "rkc_beta_table", "stage_update", "stage_update_numpy",
            "error_norms", "error_norms_numpy"]
 
 
@@ -122,6 +122,22 @@ def rkc_coefficients(s: int, damping: float = 2.0 / 13.0) -> dict:
 def rkc_beta(s: int, damping: float = 2.0 / 13.0) -> float:
     """Real stability bound ``beta(s)`` of ``s``-stage RKC: stable for ``dt * rho <= beta``."""
     return float(rkc_coefficients(s, damping)["beta"])
+
+
+def rkc_beta_table(max_stages: int, damping: float = 2.0 / 13.0) -> np.ndarray:
+    """``beta(s)`` for ``s = 0 .. max_stages`` (0 for s < 2), vectorized closed form.
+
+    With ``theta = arccosh(w0)``: ``T_s = cosh(s theta)`` and the RKC code's
+    ``w1 = T_s'(w0) / T_s''(w0) = sinh(s theta) (w0**2 - 1)
+    / (s cosh(s theta) sqrt(w0**2 - 1) - w0 sinh(s theta))``; ``beta = (1 + w0) / w1``.
+    """
+    s = np.arange(2, int(max_stages) + 1, dtype=np.float64)
+    w0 = 1.0 + damping / s**2
+    t1 = w0**2 - 1.0
+    t2 = np.sqrt(t1)
+    arg = s * np.log(w0 + t2)
+    w1 = np.sinh(arg) * t1 / (np.cosh(arg) * s * t2 - w0 * np.sinh(arg))
+    return np.concatenate([[0.0, 0.0], (1.0 + w0) / w1])
 
 
 # ---------------------------------------------------------------- kernels
@@ -247,8 +263,7 @@ class RKC:
         self._q = 2.0 if error_per == "unit_time" else 3.0  # err ~ h**q
         self.stats = IntegratorStats()
         self._coef: dict[int, dict] = {}
-        self._betas = np.array([0.0, 0.0] + [rkc_beta(s, self.damping)
-                                             for s in range(2, self.max_stages + 1)])
+        self._betas = rkc_beta_table(self.max_stages, self.damping)
         self._shape = None
         self._rho = 0.0
         self._rho_vec = None

@@ -15,8 +15,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sim.integrators import INTEGRATORS, make_integrator
-from sim.rkc import (RKC, error_norms, error_norms_numpy, rkc_beta, rkc_coefficients,
-                     stage_update, stage_update_numpy)
+from sim.rkc import (RKC, error_norms, error_norms_numpy, rkc_beta, rkc_beta_table,
+                     rkc_coefficients, stage_update, stage_update_numpy)
 from sim.stability import (GrowthMonitor, InstabilityError, estimate_spectral_radius,
                            finite_difference_jacobian, spectral_radius)
 
@@ -244,6 +244,13 @@ def test_rkc_stability_polynomial_and_order_conditions(s, damping):
     assert np.all(np.abs(vm1[inside]) <= 1 + 1e-9)
     # beta is a sharp-enough bound: at twice the interval the method is unstable
     assert abs(vm1[0]) > 1
+
+
+@pytest.mark.parametrize("damping", [2 / 13, 10.0])
+def test_beta_table_matches_recursion(damping):
+    table = rkc_beta_table(400, damping)
+    for s in (2, 3, 10, 57, 400):
+        assert table[s] == pytest.approx(rkc_beta(s, damping), rel=1e-8)
 
 
 def test_rkc_beta_grows_like_s_squared():
