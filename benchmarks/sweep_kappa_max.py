@@ -95,6 +95,17 @@ def compare_with_paper(df: pd.DataFrame) -> str:
                      f"{r.delta_z_max_late:.3f}, min |n_z| = {r.normal_z_min_late:.3f}).")
     fl = df.loc[ours, "ev"]
     if len(fl):
+        below = df.loc[df["ev"] < fl.min(), "ev"]
+        above = df.loc[df["ev"] > fl.max(), "ev"]
+        onset = (f"between E_V = {below.max():g} and {fl.min():g}" if len(below)
+                 else f"at or below E_V = {fl.min():g}")
+        end = (f"between E_V = {fl.max():g} and {above.min():g}" if len(above)
+               else f"above E_V = {fl.max():g}")
+        per = df.loc[ours, "period"]
+        lines.append(f"- Onset of flapping {onset} (paper: 14); symmetric periodic flapping "
+                     f"over the whole last half ends {end} (paper: 64). Flapping period "
+                     f"{per.min():.2f}–{per.max():.2f} strain units across the flapping runs "
+                     f"(paper: T ≈ 15 at E_V = 47).")
         exp_lo, exp_hi = 24.0, 59.0
         lines.append(f"- Against the experiments (flapping for E_V = {exp_lo:g}–{exp_hi:g}): "
                      f"flapping here from E_V = {fl.min():g} to {fl.max():g}; sampled E_V inside "
@@ -220,17 +231,19 @@ def main(argv=None) -> int:
     if fine_text:
         fine_section = (f"\nFiner-mesh check (same setup on n_rings {args.check_rings}, the "
                         f"paper's 1152 triangles, run in the same pool):\n\n{fine_text}\n")
-    body = f"""Command: `python benchmarks/sweep_kappa_max.py` ({len(cases)} runs, {len(checks)} of them
-finer-mesh checks, on a {args.workers}-worker spawn pool, {wall / 60:.1f} min wall; machine: {machine()}; timings
+    body = f"""Command: `python benchmarks/sweep_kappa_max.py` ({len(cases)} runs including {len(checks)}
+finer-mesh check(s), on a {args.workers}-worker spawn pool, {wall / 60:.1f} min wall; machine: {machine()}; timings
 indicative, the machine was shared).
 
 Setup: Ca = 0.01, C-shape z = 0.1 y² (κ_y(0) = 0.2/a), n_rings = {args.n_rings}, RKC tol
-{args.tol:g} (the fidelity chosen above), run to **{args.t_end:g} strain units** (the paper ran
-800; see the caveats), frames every 0.25. "Late" quantities are over the last half of the
+{args.tol:g} (the fidelity chosen above), run to **{args.t_end:g} strain units** (the paper: 800),
+frames every 0.25. "Late" quantities are over the last half of the
 run (t ≥ {args.t_end / 2:g}). Regime from the reduced record (`classify` in the script):
 reoriented if the best-fit normal's |n_z| < {REORIENTED_NZ} at some late frame; flat/rolling if
-max |a κ_y| < {FLAT_KAPPA}; flapping if κ_y is periodic (`estimate_period` ok) and changes sign
-(|mean| < {ONE_SIGNED} max); otherwise "other".
+max |a κ_y| < {FLAT_KAPPA}; flapping if κ_y is periodic (`estimate_period` ok), changes sign
+(|mean| < {ONE_SIGNED} max) and the normal's tilt stays below {TILT_VISIBLE:g}; tilted if the
+tilt exceeds {TILT_VISIBLE:g} (the time it first did is given); otherwise "other" with the
+reason.
 
 {text}
 

@@ -184,7 +184,6 @@ def tilt_growth(t: np.ndarray, tilt: np.ndarray) -> float:
     return float(np.polyfit(t[sel], np.log(tilt[sel]), 1)[0])
 
 
-
 def _reduce(t: np.ndarray, obs: dict[str, np.ndarray]) -> dict:
     """Reduced observables of the saved frames (last half = ``t >= t_last / 2``)."""
     nan = float("nan")
