@@ -410,7 +410,11 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
     if 12 in results:
         tg = targets(results[12])
         b = tg.get("best")
-        lines += ["", "Targets at n_rings = 12 (issue 4), measured in this one run:", ""]
+        lines += ["", "Targets at n_rings = 12 (issue 4), measured in this one run. One "
+                  "evaluation costs the same in every method, so the evaluation ratios are "
+                  "the robust figures; wall-time ratios move with the load of the shared "
+                  "machine (runs minutes apart saw up to 2× different costs per evaluation):",
+                  ""]
         if b:
             lines += [
                 f"- cheapest RKC point with error ≤ 1 %: {b['setting']}, error {b['error']:.2e}, "
@@ -436,8 +440,7 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
                     f"- long run, RKC tol {lr['tol']:.0e} over {lr['t_end']:g} strain units "
                     f"(start-up transient amortized): {lr['rhs_per_unit']:.0f} rhs and "
                     f"{lr['wall_per_unit']:.3f} s per strain unit, i.e. "
-                    f"{paper['rhs_per_unit'] / lr['rhs_per_unit']:.0f}× fewer evaluations and "
-                    f"{paper['wall_per_unit'] / lr['wall_per_unit']:.0f}× less wall time than "
+                    f"{paper['rhs_per_unit'] / lr['rhs_per_unit']:.0f}× fewer evaluations than "
                     f"Euler at 6e-5; 800 strain units ≈ {800 * lr['wall_per_unit'] / 60:.1f} min"
                     + (f", ≈ {800 * lr['wall_per_unit'] * f32 / 60:.1f} min with the float32 "
                        "kernel" if (f32 := _f32_ratio(lever)) else "") + ".")
