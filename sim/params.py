@@ -93,6 +93,9 @@ class SimConfig:
         Stokeslet regularization; ``None`` means :func:`sim.default_epsilon`.
     tol : float or None
         Error tolerance for adaptive integrators; ``None`` for fixed steps.
+    precision : {"float64", "float32"}
+        Arithmetic of the Stokeslet sum (float32: about 2x faster, relative
+        error ~3e-7 per evaluation, far below any step's error; docs/performance.md).
     """
 
     n_rings: int = 12
@@ -105,6 +108,7 @@ class SimConfig:
     save_every: float = 0.5
     epsilon: float | None = None
     tol: float | None = None
+    precision: str = "float64"
 
     def __post_init__(self):
         if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
@@ -122,6 +126,8 @@ class SimConfig:
         if self.perturbation not in PERTURBATIONS:
             raise ValueError(f"perturbation must be one of {', '.join(PERTURBATIONS)}, "
                              f"got {self.perturbation!r}")
+        if self.precision not in ("float64", "float32"):
+            raise ValueError(f"precision must be float64 or float32, got {self.precision!r}")
         if int(self.seed) != self.seed or self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
         object.__setattr__(self, "seed", int(self.seed))

@@ -138,7 +138,7 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         integrator's own instability guard. Frames saved before stay saved.
     """
     mesh = disk_mesh(config.n_rings) if mesh is None else mesh
-    model = SheetModel(mesh, params, epsilon=config.epsilon)
+    model = SheetModel(mesh, params, epsilon=config.epsilon, precision=config.precision)
     opts = dict(integrator_options or {})
     if config.tol is not None:
         opts.setdefault("rtol", config.tol)

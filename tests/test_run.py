@@ -40,3 +40,17 @@ def test_restart_from_a_saved_state_continues_the_same_trajectory():
     run_simulation(PARAMS, half, writer=second, y0=r.points, t0=r.t_end)
     np.testing.assert_allclose(second.t, whole.t[1:], atol=1e-12)
     np.testing.assert_allclose(second.points[-1], whole.points[-1], rtol=0, atol=1e-12)
+
+
+def test_float32_stokeslets_give_the_same_trajectory():
+    """The float32 lever changes each evaluation by ~1e-7: far below the step error."""
+    base = dict(n_rings=6, t_end=5.0, dt=1e-3, integrator="rkc", tol=1e-4,
+                perturbation="c-shape", amplitude=0.1, save_every=0.5)
+    runs = {}
+    for p in ("float64", "float32"):
+        w = MemoryWriter()
+        run_simulation(PARAMS, SimConfig(**base, precision=p), writer=w)
+        runs[p] = w.arrays()
+    for k in ("delta_z", "kappa_y"):
+        a, b = runs["float64"][2][k], runs["float32"][2][k]
+        assert np.abs(a - b).max() < 1e-5 * np.ptp(a)

@@ -38,6 +38,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--save-every", type=float, help="strain units between saved frames")
     p.add_argument("--epsilon", type=float, help="Stokeslet regularization (default: "
                    "sim.default_epsilon of the mesh)")
+    p.add_argument("--precision", choices=("float64", "float32"),
+                   help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
     p.add_argument("--out", required=True, help="output HDF5 file")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -46,7 +48,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 _SHEET = ("ev", "ca", "kb_ratio")
 _RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
-        "save_every", "epsilon")
+        "save_every", "epsilon", "precision")
 
 
 def _resolve(args) -> tuple[SheetParams, SimConfig]:
