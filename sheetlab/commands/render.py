@@ -18,20 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
+from .extract import _positive
 
 HELP = "render a simulated trajectory as a synthetic laser-line camera video"
-
-
-def _positive(name):
-    def conv(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (v > 0 and math.isfinite(v)):
-            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
-        return v
-    return conv
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
