@@ -1,0 +1,108 @@
+"""Time one forward-Euler step at the paper's resolution and its parts.
+
+n_rings = 12 (625 nodes, 1152 triangles), E_V = 47, Ca = 0.01, a C-shape
+(dz0 = 0.1), default epsilon: the elastic forces, the Stokeslet sum
+(:class:`sim.hydro.StokesletEvaluator`, float64 and float32), the whole
+right-hand side (:meth:`sim.model.SheetModel.rhs`) and one
+:class:`sim.integrators.ForwardEuler` step (rhs + guard + update), on one and
+two numba threads. Also the cost of 800 strain units at the paper's
+Delta t = 6e-5 that this implies.
+
+Prints a table and writes it into the "## One time step at the paper's
+resolution" section of docs/performance.md.
+
+Usage (from the repository root; ~15 s)::
+
+    python benchmarks/bench_step.py [--no-write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bench_stokeslet import replace_section, time_call  # noqa: E402
+from sim.elasticity import elastic_forces  # noqa: E402
+from sim.hydro import StokesletEvaluator  # noqa: E402
+from sim.initial import initial_shape  # noqa: E402
+from sim.integrators import ForwardEuler  # noqa: E402
+from sim.mesh import disk_mesh  # noqa: E402
+from sim.model import SheetModel  # noqa: E402
+from sim.params import SheetParams  # noqa: E402
+
+TITLE = "## One time step at the paper's resolution"
+
+
+def measure() -> list[tuple[str, int, float]]:
+    mesh = disk_mesh(12)
+    params = SheetParams(ev=47.0, ca=0.01)
+    y = initial_shape(mesh, "c-shape", 0.1)
+    rows = []
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        model = SheetModel(mesh, params)
+        model32 = SheetModel(mesh, params, precision="float32")
+        f = elastic_forces(y, mesh, params)
+        out = np.empty_like(y)
+        ev64 = StokesletEvaluator(mesh.n_nodes, model.epsilon)
+        ev32 = StokesletEvaluator(mesh.n_nodes, model.epsilon, precision="float32")
+        euler = ForwardEuler()
+        cases = [
+            ("elastic forces", lambda: elastic_forces(y, mesh, params, out=out)),
+            ("Stokeslet sum, float64", lambda: ev64(y, f, out)),
+            ("Stokeslet sum, float32", lambda: ev32(y, f, out)),
+            ("right-hand side, float64", lambda: model.rhs(0.0, y, out)),
+            ("right-hand side, float32", lambda: model32.rhs(0.0, y, out)),
+            ("forward Euler step, float64", lambda: euler.advance(model.rhs, 0.0, y, 6e-5)),
+        ]
+        for name, fn in cases:
+            fn()
+            med, _ = time_call(fn)
+            rows.append((name, threads, med * 1e3))
+    return rows
+
+
+def section(rows) -> str:
+    load = os.getloadavg()[0]
+    lines = [
+        "n_rings = 12 (625 nodes, 1152 triangles), E_V = 47, Ca = 0.01, C-shape dz0 = 0.1, "
+        "default ε. Machine: 2 cores (" + platform.machine() + "), 24 GB, no GPU; "
+        f"numba {numba.__version__}; load average {load:.1f} at the start "
+        "(other jobs on the machine make these numbers noisy). "
+        "Produced by `python benchmarks/bench_step.py`.", "",
+        "| part | numba threads | median ms |", "|---|---:|---:|"]
+    lines += [f"| {n} | {t} | {ms:.3f} |" for n, t, ms in rows]
+    step = next(ms for n, t, ms in rows if n.startswith("forward Euler") and t == 1)
+    steps = 800 / 6e-5
+    lines += ["", f"One forward-Euler step takes {step:.2f} ms on one thread, so the paper's "
+              f"800 strain units at Δt = 6e-5 ({steps:.3g} steps) would take "
+              f"{steps * step / 3.6e6:.1f} hours; the stabilized RKC integrator does the same "
+              "run to 1 % in a few minutes (\"Time integration\" below)."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-write", action="store_true", help="print only")
+    args = ap.parse_args(argv)
+    rows = measure()
+    text = section(rows)
+    print(text)
+    if not args.no_write:
+        replace_section(ROOT / "docs" / "performance.md", TITLE, text)
+        print(f"wrote {TITLE!r} in docs/performance.md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
