@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from sheetlab.sweep import SweepCase, run_sweep
+from sim.mesh import disk_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results.md"
@@ -87,7 +88,7 @@ def analyse(table: pd.DataFrame, within: float) -> tuple[pd.DataFrame, pd.Series
     return df, chosen
 
 
-def interpret(df: pd.DataFrame, chosen) -> str:
+def interpret(df: pd.DataFrame, chosen, within: float) -> str:
     """Plain-words reading of the table: tolerance vs mesh error, what the choice misses."""
     lines = []
     wide = df.pivot_table(index="n_rings", columns="tol",
@@ -115,15 +116,21 @@ def interpret(df: pd.DataFrame, chosen) -> str:
                           ("delta_z_max_late", "max Δz")):
             steps = np.sign(np.diff(d.loc[rings, col].to_numpy(float)))
             if len(steps) >= 2 and not (np.all(steps > 0) or np.all(steps < 0)):
-                lines.append(f"- {name} is not monotonic in the mesh (steps "
+                lines.append(f"- {name} is not monotonic in the mesh (values at n_rings "
+                         + ", ".join(str(n) for n in rings) + ", tol "
+                         + f"{df['tol'].min():g}: "
                              + ", ".join(f"{v:.3f}" for v in d.loc[rings, col])
                              + "): a coarse mesh can land close to the reference partly by "
                              "chance, so its small difference is not a convergence proof.")
     if chosen is not None:
+        all3 = df[df["serves"] & (df["d_dz"].abs() <= within) & ~df["is_reference"]]
+        alt = (f"the cheapest run with Δz within {100 * within:g} % too is n_rings "
+               f"{int(all3.sort_values('int_n_rhs').iloc[0].n_rings)}, tol "
+               f"{all3.sort_values('int_n_rhs').iloc[0].tol:g}" if len(all3)
+               else "no cheaper run than the reference has Δz within the tolerance")
         lines.append(f"- What the choice misses: its max Δz is {100 * chosen.d_dz:+.1f} % off "
                      f"the reference (Δz converges slowest). For Δz-sensitive work (the "
-                     f"bifurcation diagram's Δz branches) use the finer mesh whose ΔΔz is "
-                     f"within the tolerance.")
+                     f"bifurcation diagram's Δz branches) {alt}.")
     return "\n".join(lines)
 
 
@@ -132,8 +139,8 @@ def format_table(df: pd.DataFrame) -> str:
             "max \\|a κ_y\\| | max Δz | ΔT | Δκ | ΔΔz | serves |",
             "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"]
     for _, r in df.iterrows():
-        nodes = 3 * r.n_rings * (r.n_rings + 1) + 1
-        tris = 6 * r.n_rings**2
+        mesh = disk_mesh(int(r.n_rings))
+        nodes, tris = mesh.points.shape[0], mesh.triangles.shape[0]
         per = (f"{r.period:.2f} ± {r.period_err:.2f}" if r.period_ok
                else f"— ({r.period_reason})")
         ref = " (ref)" if r.is_reference else ""
@@ -196,7 +203,7 @@ def main(argv=None) -> int:
                    f"whose period ({100 * chosen.d_period:+.1f} %) and max |a κ_y| "
                    f"({100 * chosen.d_kappa:+.1f} %) are within {100 * args.within:g} % of the "
                    f"finest run.")
-    notes = interpret(df, chosen)
+    notes = interpret(df, chosen, args.within)
     print(f"\n{verdict}\n{notes}\nsweep wall time {wall:.0f} s on {args.workers} workers")
     if args.quick:
         return 0
@@ -218,8 +225,8 @@ to the finest mesh at the tightest tolerance, n_rings = {int(ref.n_rings)}, tol 
 
 {text}
 
-{verdict} This is the fidelity `sheetlab demo` uses, and the one of the κ_max
-sweep below.
+{verdict} `sheetlab demo` uses this fidelity (its defaults are n_rings 8, RKC tol
+1e-3), and so does the κ_max sweep below.
 
 {notes}
 
