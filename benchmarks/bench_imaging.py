@@ -172,8 +172,8 @@ def main(argv=None) -> int:
     fps_c = next(r[9] for r in rows if r[0] == "method" and r[3] == "centroid")
     text = f"""{SECTION}
 
-Machine: 2 cores, 24 GB, no GPU ({cpu}); shared with other jobs while measured, so
-the speeds are noisy: each is the best of 5 rounds over the {n} frames. Produced by `python benchmarks/bench_imaging.py`
+Machine: 2 cores, 24 GB, no GPU ({cpu}); load average {os.getloadavg()[0]:.1f} at the end
+(above ~1 other jobs shared the cores); each speed is the best of 5 rounds over the {n} frames. Produced by `python benchmarks/bench_imaging.py`
 (total {elapsed:.0f} s). Frames: 1024 × 1024, 25 µm/px, disk radius 456 px, sheet at 45°,
 C-shapes with a·κ uniform in [−1.5, 1.5], line peak 260 grey levels over the disk
 (clips at 255 in the core), {n} frames per setting. Speed is `measure_frame`

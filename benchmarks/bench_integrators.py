@@ -372,10 +372,10 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
     lines = [SECTION, "",
              f"Produced by `python benchmarks/bench_integrators.py{'' if full else ' --quick'}` "
              f"({time.strftime('%Y-%m-%d')}, {total_s / 60:.1f} min in all). Machine: "
-             f"{os.cpu_count()} cores shared with other jobs, 24 GB, "
+             f"{os.cpu_count()} cores, 24 GB, "
              f"{platform.processor() or platform.machine()}, no GPU, numba threads = "
-             f"{numba.get_num_threads()}; timings are noisy (other engineers' jobs ran at the "
-             "same time).", "",
+             f"{numba.get_num_threads()}; load average {os.getloadavg()[0]:.1f} at the end "
+             "(above ~1 other jobs shared the cores and the timings are noisy).", "",
              f"Case: E_V = 47, Ca = 0.01, C-shape Δz0 = {AMPLITUDE:g} a, window of {window:g} "
              "strain units through `sim.run.run_simulation` (saves every 0.25). Error = largest "
              "deviation of Δz(t) and centre κ_y(t) from a tight RKC reference on the same mesh "

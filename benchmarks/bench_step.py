@@ -78,7 +78,7 @@ def section(rows) -> str:
         "n_rings = 12 (625 nodes, 1152 triangles), E_V = 47, Ca = 0.01, C-shape dz0 = 0.1, "
         "default ε. Machine: 2 cores (" + platform.machine() + "), 24 GB, no GPU; "
         f"numba {numba.__version__}; load average {load:.1f} at the start "
-        "(other jobs on the machine make these numbers noisy). "
+        "(above ~1 other jobs shared the cores and the numbers are noisy). "
         "Produced by `python benchmarks/bench_step.py`.", "",
         "| part | numba threads | median ms |", "|---|---:|---:|"]
     lines += [f"| {n} | {t} | {ms:.3f} |" for n, t, ms in rows]

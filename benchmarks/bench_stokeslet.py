@@ -165,9 +165,9 @@ def section(rows, errs, seconds, load0, load1) -> str:
 One evaluation of the regularized-Stokeslet sum (all N² pairs, the self term included)
 at the default ε, forces random (seeded), points on a slightly rough disk. Machine:
 {os.cpu_count()} cores ({platform.processor() or platform.machine()}, Intel Xeon with AVX-512), 24 GB, no GPU;
-numba {numba.__version__}, NumPy {np.__version__}. **The machine was shared with other engineers'
-jobs during the measurement** (load average {load0:.1f} before, {load1:.1f} after), so
-the figures are noisy, the two-thread ones most; the lead reruns the benchmark at the end.
+numba {numba.__version__}, NumPy {np.__version__}. Load average {load0:.1f} before,
+{load1:.1f} after (above ~1 other jobs shared the two cores: the figures, the two-thread
+ones most, are then noisy).
 Produced by `python benchmarks/bench_stokeslet.py` ({seconds:.0f} s, {_dt.date.today().isoformat()}).
 
 {table_markdown(rows)}
