@@ -78,7 +78,9 @@ def plot_kappa_overlay(exp_df: pd.DataFrame, sim_df: pd.DataFrame, *,
         parts.append(f"RMS ratio = {comparison.amplitude_ratio:.3f}")
         parts.append(f"RMS diff = {comparison.rms_difference:.3f}")
         ax.set_title("; ".join(parts), fontsize=9)
-    ax.legend(fontsize=8, loc="best")
+    # below the axes: the curves fill the whole frame
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3,
+              frameon=False)
     return ax
 
 

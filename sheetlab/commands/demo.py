@@ -168,7 +168,8 @@ def run(args) -> int:
     c = compare(exp_df, sim_df)
     ax = new_axes(figsize=(7.5, 4.2))
     plot_kappa_overlay(exp_df, sim_df, comparison=c, ax=ax)
-    ax.set_title(f"sheetlab demo: E_V = {cond.ev:.3g}, Ca = {cond.ca:.2g}")
+    ax.set_title(f"sheetlab demo, E_V = {cond.ev:.3g}, Ca = {cond.ca:.2g}: {ax.get_title()}",
+                 fontsize=9)
     pngs = save_figure(ax.figure, out / "report")
     traj = read_trajectory(h5)
     keys = ["delta_z", "kappa_y", "gaussian_curvature", "area_ratio", "normal_z"]
