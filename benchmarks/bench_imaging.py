@@ -33,6 +33,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
 from imaging import synthetic as S  # noqa: E402
 from imaging.extract import ExtractOptions, measure_frame  # noqa: E402
 from imaging.geometry import Geometry  # noqa: E402
@@ -106,21 +107,6 @@ def decode_fps(n=60):
         dt = time.perf_counter() - t0
         cap.release()
     return k / dt
-
-
-def write_section(text: str, path: Path) -> None:
-    """Replace (or append) only this benchmark's section of docs/performance.md."""
-    old = path.read_text() if path.exists() else "# Performance\n"
-    lines = old.splitlines(keepends=True)
-    start = next((i for i, ln in enumerate(lines) if ln.strip() == SECTION), None)
-    if start is None:
-        new = old.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n"
-    else:
-        end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("## ")),
-                   len(lines))
-        new = "".join(lines[:start]) + text.rstrip("\n") + "\n" + ("\n" if end < len(lines) else "") \
-            + "".join(lines[end:])
-    path.write_text(new)
 
 
 def main(argv=None) -> int:
@@ -228,7 +214,7 @@ than it bends κ.
     fig.tight_layout()
     fig.savefig(ROOT / "docs" / "imaging_speed_accuracy.png", dpi=110)
     plt.close(fig)
-    write_section(text, ROOT / "docs" / "performance.md")
+    replace_section(ROOT / "docs" / "performance.md", SECTION, text.split("\n", 1)[1])
     return 0
 
 

@@ -50,6 +50,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
 from sim.initial import initial_shape  # noqa: E402
 from sim.mesh import disk_mesh  # noqa: E402
 from sim.model import SheetModel  # noqa: E402
@@ -450,18 +451,6 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
     return "\n".join(lines)
 
 
-def write_section(text: str, path: Path = DOC) -> None:
-    """Replace (or append) this benchmark's ``## ...`` section, leaving the rest intact."""
-    old = path.read_text() if path.exists() else "# Performance\n"
-    start = old.find(SECTION)
-    if start < 0:
-        new = old.rstrip("\n") + "\n\n" + text
-    else:
-        nxt = old.find("\n## ", start + len(SECTION))
-        new = old[:start] + text + ("\n" + old[nxt + 1:] if nxt >= 0 else "")
-    path.write_text(new if new.endswith("\n") else new + "\n")
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="n_rings 6 and 12, fewer points")
@@ -507,7 +496,7 @@ def main(argv=None) -> int:
         fig.tight_layout()
         fig.savefig(CHART, dpi=130)
         plt.close(fig)
-        write_section(text)
+        replace_section(DOC, SECTION, text.split("\n", 1)[1])
         print(f"wrote {CHART} and the section of {DOC}")
     return 0
 

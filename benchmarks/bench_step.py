@@ -31,7 +31,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench_stokeslet import replace_section, time_call  # noqa: E402
+from _docs import replace_section  # noqa: E402
+from bench_stokeslet import time_call  # noqa: E402
 from sim.elasticity import elastic_forces  # noqa: E402
 from sim.hydro import StokesletEvaluator  # noqa: E402
 from sim.initial import initial_shape  # noqa: E402

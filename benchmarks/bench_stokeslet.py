@@ -33,28 +33,12 @@ import numpy as np  # noqa: E402
 
 from sim.hydro import (PARALLEL_MIN_PAIRS, StokesletEvaluator, default_epsilon,  # noqa: E402
                        stokeslet_velocity)
+from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
 from sim.mesh import disk_mesh  # noqa: E402
 
 TITLE = "## Stokeslet kernel"
 RINGS = (12, 25)
 TARGET_MS = 1.5          # issue 2: one evaluation at N = 625 on one thread
-
-
-def replace_section(path: Path, title: str, body: str) -> None:
-    """Replace (or append) the ``## title`` section of a shared markdown file, nothing else."""
-    text = path.read_text() if path.exists() else "# Performance\n"
-    lines = text.splitlines(keepends=True)
-    start = next((i for i, ln in enumerate(lines) if ln.rstrip("\n") == title), None)
-    new = [title + "\n", "\n", body.rstrip("\n") + "\n"]
-    if start is None:
-        if lines and lines[-1].strip():
-            lines.append("\n")
-        lines.extend(new)
-    else:
-        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")),
-                   len(lines))
-        lines[start:end] = new + (["\n"] if end < len(lines) else [])
-    path.write_text("".join(lines))
 
 
 def time_call(fn, repeats: int = 9, min_seconds: float = 0.04) -> tuple[float, float]:

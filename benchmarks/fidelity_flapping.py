@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from _docs import replace_section  # benchmarks/ is the script's folder
 from sheetlab.sweep import SweepCase, run_sweep
 from sim.mesh import disk_mesh
 
@@ -47,23 +48,6 @@ by the benchmark script it names; rerun that script to refresh it.
 def machine() -> str:
     return (f"{platform.machine()}, {os.cpu_count()} cores shared with other jobs, "
             f"Python {platform.python_version()}")
-
-
-def replace_section(path: Path, heading: str, body: str, header: str = RESULTS_HEADER) -> None:
-    """Replace (or append) the ``heading`` section of a Markdown file, leaving the others."""
-    text = path.read_text() if path.exists() else header
-    lines = text.splitlines(keepends=True)
-    start = next((i for i, ln in enumerate(lines) if ln.rstrip() == heading), None)
-    block = heading + "\n\n" + body.strip() + "\n\n"
-    if start is None:
-        new = text.rstrip() + "\n\n" + block
-    else:
-        end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("## ")),
-                   len(lines))
-        new = "".join(lines[:start]) + block + "".join(lines[end:])
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text(new.rstrip() + "\n")
-    os.replace(tmp, path)
 
 
 def build_cases(rings, tols, t_end, save_every) -> list[SweepCase]:
@@ -235,7 +219,7 @@ Euler with Δt = 6e-5).
 
 ![period and amplitude against mesh and tolerance](results_fidelity.png)
 """
-    replace_section(RESULTS, SECTION, body)
+    replace_section(RESULTS, SECTION, body, header=RESULTS_HEADER)
     print(f"wrote {RESULTS.relative_to(ROOT)} and {png.relative_to(ROOT)}", file=sys.stderr)
     return 0
 

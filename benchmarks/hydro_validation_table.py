@@ -31,6 +31,7 @@ import numpy as np  # noqa: E402
 
 from sim.hydro import (DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, EPSILON_OVER_H,  # noqa: E402
                        drag_error_table, mobility_matrix)
+from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
 from sim.mesh import disk_mesh  # noqa: E402
 
 TITLE = "## Hydrodynamics: rigid-disk drag and the choice of ε"
@@ -38,23 +39,6 @@ RINGS = (4, 6, 8, 12, 16)
 RATIOS = (0.25, 0.3, 0.35, 0.4, 0.5, 0.75, 1.0)
 EXTENDED_RINGS = (20, 24)
 EXTENDED_RATIOS = (0.3, 0.4, 0.5)
-
-
-def replace_section(path: Path, title: str, body: str) -> None:
-    """Replace (or append) the ``## title`` section of a shared markdown file, nothing else."""
-    text = path.read_text() if path.exists() else "# Validation\n"
-    lines = text.splitlines(keepends=True)
-    start = next((i for i, ln in enumerate(lines) if ln.rstrip("\n") == title), None)
-    new = [title + "\n", "\n", body.rstrip("\n") + "\n"]
-    if start is None:
-        if lines and lines[-1].strip():
-            lines.append("\n")
-        lines.extend(new)
-    else:
-        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")),
-                   len(lines))
-        lines[start:end] = new + (["\n"] if end < len(lines) else [])
-    path.write_text("".join(lines))
 
 
 def smallest_mobility_eigenvalues(ratios, n_rings=12) -> dict[float, float]:

@@ -25,7 +25,8 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fidelity_flapping import RESULTS, ROOT, machine, replace_section  # noqa: E402
+from _docs import replace_section  # noqa: E402
+from fidelity_flapping import RESULTS, RESULTS_HEADER, ROOT, machine  # noqa: E402
 
 from sheetlab.plots import plot_kappa_max_vs_ev, new_axes  # noqa: E402
 from sheetlab.sweep import TILT_VISIBLE, SweepCase, run_sweep  # noqa: E402
@@ -271,7 +272,7 @@ while the paper used 1152 triangles (n_rings 12).
 
 ![max |a kappa| and delta z against E_V](results_kappa_max_vs_ev.png)
 """
-    replace_section(RESULTS, SECTION, body)
+    replace_section(RESULTS, SECTION, body, header=RESULTS_HEADER)
     print(f"wrote {RESULTS.relative_to(ROOT)} and {png.relative_to(ROOT)}", file=sys.stderr)
     return 0
 
