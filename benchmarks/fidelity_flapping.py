@@ -46,7 +46,8 @@ by the benchmark script it names; rerun that script to refresh it.
 
 
 def machine() -> str:
-    return (f"{platform.machine()}, {os.cpu_count()} cores shared with other jobs, "
+    return (f"{platform.machine()}, {os.cpu_count()} cores, load average "
+            f"{os.getloadavg()[0]:.1f} at the end (above ~1 other jobs shared the cores), "
             f"Python {platform.python_version()}")
 
 
