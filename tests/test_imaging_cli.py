@@ -249,3 +249,15 @@ def test_subprocess_missing_file_exit_2(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "no such file" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_existing_output_is_kept_unless_overwrite(tmp_path, capsys):
+    out = tmp_path / "kappa.csv"
+    out.write_text("keep me\n")
+    args = (SAMPLE, "--um-per-px", 50, "--laser-angle", 45, "--stop", 3, "--no-progress",
+            "--out", out)
+    rc, _, err = _run(capsys, *args)
+    assert rc == 2 and "--overwrite" in err and len(err.strip().splitlines()) == 1
+    assert out.read_text() == "keep me\n"
+    rc, _, _ = _run(capsys, *args, "--overwrite")
+    assert rc == 0 and len(pd.read_csv(out)) == 3

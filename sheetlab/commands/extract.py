@@ -77,6 +77,7 @@ def add_parser(subparsers):
                    help="stop before this frame")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="output table: .csv, or .h5 for HDF5")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output table")
     return p
 
 
@@ -113,11 +114,14 @@ def run(args) -> int:
     from imaging.extract import extract_kappa
     from imaging.frames import open_frames
 
+    from ..trajectory_file import check_writable
+
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {out.name}")
     if not out.parent.exists():
         raise UsageError(f"output folder does not exist: {out.parent}")
+    check_writable(out, overwrite=args.overwrite)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
     n = len(frames)
     if args.start >= n:
