@@ -50,7 +50,8 @@ import scipy.linalg
 from . import _hydro_kernels as _k
 from .mesh import Mesh
 
-__all__ = ["stokeslet_velocity", "stokeslet_velocity_at", "mobility_matrix", "default_epsilon",
+__all__ = ["stokeslet_velocity", "stokeslet_velocity_at", "free_surface_velocity_at",
+           "mobility_matrix", "default_epsilon",
            "rigid_disk_drag", "rigid_disk_forces", "drag_error_table", "StokesletEvaluator", "EPSILON_OVER_H", "PARALLEL_MIN_PAIRS",
            "DISK_DRAG_BROADSIDE", "DISK_DRAG_EDGEWISE"]
 
@@ -220,10 +221,14 @@ class StokesletEvaluator:
     precision : {"float64", "float32"}
     parallel : bool, optional
         As in :func:`stokeslet_velocity` (decided once, at construction).
+    free_surface_z : float, optional
+        Height of a flat free surface (no penetration, no shear stress) above
+        the sheet: each Stokeslet gets its mirror image, see
+        :func:`free_surface_velocity_at`.
     """
 
     def __init__(self, n_nodes: int, epsilon: float, *, precision: str = "float64",
-                 parallel: bool | None = None):
+                 parallel: bool | None = None, free_surface_z: float | None = None):
         n = int(n_nodes)
         if n < 1:
             raise ValueError(f"n_nodes must be >= 1, got {n_nodes}")
@@ -234,6 +239,13 @@ class StokesletEvaluator:
         dt = np.float32 if precision == "float32" else np.float64
         self._p = np.empty((3, n), dtype=dt)
         self._f = np.empty((3, n), dtype=dt)
+        self.free_surface_z = None if free_surface_z is None else float(free_surface_z)
+        if self.free_surface_z is not None:
+            if not math.isfinite(self.free_surface_z):
+                raise ValueError(f"free_surface_z must be finite, got {free_surface_z!r}")
+            self._q = np.empty((3, n), dtype=dt)   # image sources
+            self._g = np.empty((3, n), dtype=dt)   # image forces
+            self._u = np.empty((n, 3))              # image velocities
 
     def __call__(self, points: np.ndarray, forces: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the node velocities for ``points``, ``forces`` (N, 3) into ``out`` (N, 3)."""
@@ -243,7 +255,53 @@ class StokesletEvaluator:
         np.copyto(self._p, points.T, casting="same_kind")
         np.copyto(self._f, forces.T, casting="same_kind")
         _run(self._p, self._p, self._f, self.epsilon, self.precision, self.parallel, out)
+        if self.free_surface_z is not None:
+            self._q[:2] = self._p[:2]
+            np.subtract(2.0 * self.free_surface_z, self._p[2], out=self._q[2],
+                        casting="same_kind")
+            self._g[:2] = self._f[:2]
+            np.negative(self._f[2], out=self._g[2])
+            _run(self._p, self._q, self._g, self.epsilon, self.precision, self.parallel, self._u)
+            out += self._u
         return out
+
+
+def free_surface_velocity_at(targets, sources, forces, epsilon: float, surface_z: float, *,
+                             precision: str = "float64") -> np.ndarray:
+    """Regularized Stokeslets below a flat free surface ``z = surface_z``.
+
+    A free surface (no penetration, no tangential stress) acts as a mirror:
+    each Stokeslet at ``x`` with force ``(fx, fy, fz)`` gets an image at the
+    reflected point ``(x, y, 2 h - z)`` with force ``(fx, fy, -fz)``. The sum is
+    then mirror-symmetric about the surface: on it the normal velocity vanishes
+    and the tangential velocity has zero normal derivative (zero shear stress),
+    exactly, for the regularized kernel too. The background simple shear
+    ``(y, 0, 0)`` satisfies both conditions on a horizontal surface already.
+
+    Parameters
+    ----------
+    targets : (T, 3), sources : (N, 3), forces : (N, 3) array_like
+        Units of *a* and ``eta gamma_dot a**2``; sources below the surface.
+    epsilon : float
+    surface_z : float
+        Height h of the surface.
+
+    Returns
+    -------
+    (T, 3) float64 ndarray of velocities.
+    """
+    s = _as_points("sources", sources)
+    f = _as_points("forces", forces, s.shape[0])
+    h = float(surface_z)
+    if not math.isfinite(h):
+        raise ValueError(f"surface_z must be finite, got {surface_z!r}")
+    if np.any(s[:, 2] >= h):
+        raise ValueError("sources must lie below the free surface")
+    img = s.copy()
+    img[:, 2] = 2.0 * h - s[:, 2]
+    g = f * np.array([1.0, 1.0, -1.0])
+    u = stokeslet_velocity_at(targets, s, f, epsilon, precision=precision)
+    return u + stokeslet_velocity_at(targets, img, g, epsilon, precision=precision)
 
 
 def mobility_matrix(points, epsilon: float) -> np.ndarray:

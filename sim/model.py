@@ -52,6 +52,9 @@ class SheetModel:
         Background flow (unit simple shear by default).
     precision : {"float64", "float32"}
         Arithmetic of the Stokeslet sum (see :mod:`sim.hydro`).
+    free_surface_z : float, optional
+        Height of a flat free surface above the sheet (image Stokeslets,
+        :func:`sim.hydro.free_surface_velocity_at`); ``None`` for free space.
 
     Notes
     -----
@@ -61,7 +64,8 @@ class SheetModel:
     """
 
     def __init__(self, mesh: Mesh, params: SheetParams, *, epsilon: float | None = None,
-                 flow: SimpleShear | None = None, precision: str = "float64"):
+                 flow: SimpleShear | None = None, precision: str = "float64",
+                 free_surface_z: float | None = None):
         self.mesh = mesh
         self.params = params
         self.epsilon = float(default_epsilon(mesh) if epsilon is None else epsilon)
@@ -69,7 +73,9 @@ class SheetModel:
             raise ValueError(f"epsilon must be finite and > 0, got {epsilon}")
         self.flow = SimpleShear() if flow is None else flow
         self._forces = np.zeros((mesh.n_nodes, 3))
-        self._stokeslet = StokesletEvaluator(mesh.n_nodes, self.epsilon, precision=precision)
+        self.free_surface_z = free_surface_z
+        self._stokeslet = StokesletEvaluator(mesh.n_nodes, self.epsilon, precision=precision,
+                                             free_surface_z=free_surface_z)
         self.n_rhs = 0
 
     def forces(self, y: np.ndarray) -> np.ndarray:

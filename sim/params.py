@@ -96,6 +96,9 @@ class SimConfig:
     precision : {"float64", "float32"}
         Arithmetic of the Stokeslet sum (float32: about 2x faster, relative
         error ~3e-7 per evaluation, far below any step's error; docs/performance.md).
+    free_surface : float or None
+        Height (units of a, > 0) of a flat free surface above the initial sheet
+        plane z = 0, modelled by image Stokeslets; ``None`` for free space.
     """
 
     n_rings: int = 12
@@ -109,6 +112,7 @@ class SimConfig:
     epsilon: float | None = None
     tol: float | None = None
     precision: str = "float64"
+    free_surface: float | None = None
 
     def __post_init__(self):
         if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
@@ -116,7 +120,7 @@ class SimConfig:
         object.__setattr__(self, "n_rings", int(self.n_rings))
         for name in ("t_end", "dt", "save_every"):
             object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
-        for name in ("epsilon", "tol"):
+        for name in ("epsilon", "tol", "free_surface"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
         amp = float(self.amplitude)

@@ -138,7 +138,8 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         integrator's own instability guard. Frames saved before stay saved.
     """
     mesh = disk_mesh(config.n_rings) if mesh is None else mesh
-    model = SheetModel(mesh, params, epsilon=config.epsilon, precision=config.precision)
+    model = SheetModel(mesh, params, epsilon=config.epsilon, precision=config.precision,
+                       free_surface_z=config.free_surface)
     opts = dict(integrator_options or {})
     if config.tol is not None:
         opts.setdefault("rtol", config.tol)
@@ -150,6 +151,8 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         y = np.array(y0, dtype=np.float64, copy=True)
         if y.shape != mesh.points.shape or not np.isfinite(y).all():
             raise ValueError(f"y0 must be a finite {mesh.points.shape} array")
+    if config.free_surface is not None and y[:, 2].max() >= config.free_surface:
+        raise ValueError(f"the initial sheet reaches the free surface at z = {config.free_surface:g}")
 
     t, dt = float(t0), config.dt
     n_saves = 0
@@ -195,6 +198,10 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
             if span[2] > MAX_DELTA_Z:
                 raise SimulationBlowup(f"delta_z = {span[2]:.3g} a exceeds {MAX_DELTA_Z:g} a",
                                        t, _safe_dt(model, (y_start, y_good), dt_try))
+            if config.free_surface is not None and y_new[:, 2].max() >= config.free_surface:
+                raise SimulationBlowup(f"the sheet reached the free surface at z = "
+                                       f"{config.free_surface:g} a (a smaller step will not "
+                                       "help: the model has no contact)", t, None)
             if max(span[0], span[1]) > MAX_SPAN:
                 raise SimulationBlowup(f"in-plane span {max(span[0], span[1]):.3g} a exceeds "
                                        f"{MAX_SPAN:g} a (runaway stretching)", t,

@@ -38,6 +38,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--save-every", type=float, help="strain units between saved frames")
     p.add_argument("--epsilon", type=float, help="Stokeslet regularization (default: "
                    "sim.default_epsilon of the mesh)")
+    p.add_argument("--free-surface", type=float, metavar="H",
+                   help="a flat free surface at height H (units of a) above the disk "
+                   "plane, by image Stokeslets (default: free space)")
     p.add_argument("--precision", choices=("float64", "float32"),
                    help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
     p.add_argument("--out", required=True, help="output HDF5 file")
@@ -48,7 +51,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 _SHEET = ("ev", "ca", "kb_ratio")
 _RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
-        "save_every", "epsilon", "precision")
+        "save_every", "epsilon", "precision", "free_surface")
 
 
 def _resolve(args) -> tuple[SheetParams, SimConfig]:
