@@ -42,6 +42,10 @@ import sys
 import time
 from pathlib import Path
 
+import os as _os
+
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before numba)
+
 import numba
 import numpy as np
 

@@ -28,6 +28,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run as a script from anywhere, without relying on the install
 
+import os as _os
+
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before numba)
+
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -191,8 +195,9 @@ Kernel notes (measured while building it; `sim/_hydro_kernels.py`):
   default, and when the load exceeds the cores each fork–join waits a scheduler tick
   for a parked worker: at N = 625 the two-thread kernel took 15 ms against 1.2 ms
   serial (load ≈ 4). With passive waiting it took ≈ 1.2 ms under the same load, so
-  `sim._hydro_kernels` sets `OMP_WAIT_POLICY=PASSIVE` unless the user has set it (it
-  applies to the whole process's OpenMP runtime). On a busy shared machine
+  the command line (`sheetlab.cli.apply_thread_settings`) and these benchmarks set
+  `OMP_WAIT_POLICY=PASSIVE` unless the user has set it (it applies to the whole
+  process's OpenMP runtime; importing `sim` sets nothing). On a busy shared machine
   `numba.set_num_threads(1)` is still the better choice: two threads gain nothing there.
 
 ![Stokeslet kernel timings](perf_stokeslet.png)

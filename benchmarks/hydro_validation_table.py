@@ -30,7 +30,8 @@ sys.path.insert(0, str(ROOT))  # run as a script from anywhere, without relying 
 import numpy as np  # noqa: E402
 
 from sim.hydro import (DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, EPSILON_OVER_H,  # noqa: E402
-                       drag_error_table, mobility_matrix)
+                       mobility_matrix)
+from sim.validation import drag_error_table  # noqa: E402
 from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
 from sim.mesh import disk_mesh  # noqa: E402
 
@@ -113,7 +114,7 @@ def section(rows, lam, rho, seconds: float, extended: bool) -> str:
     return f"""\
 Rigid translation of the flat unit disk (`sim.disk_mesh(n_rings)`), regularized Stokeslets
 (Cortez–Fauci–Medovikov 2005 blob, η = 1): solve `M f = U` with `U` the unit velocity at
-every node (`sim.hydro.rigid_disk_drag`) and compare `|Σ f|` with the exact Stokes drags
+every node (`sim.validation.rigid_disk_drag`) and compare `|Σ f|` with the exact Stokes drags
 16 ηaU (broadside, along the normal z) and 32/3 ηaU (edgewise, in plane). h is
 `Mesh.spacing` (mean edge length); error = F / F_exact − 1.
 

@@ -44,7 +44,8 @@ h = 288 um, nu = 0.5, a = 11.4 mm) in glycerol (eta = 1 Pa s, rho = 1200
 kg/m^3) at 3 1/s, chosen so that E_V = 47 and Ca = 0.01 as in the paper's
 Fig. 2 simulations.
 
-Run: ``python data_samples/make_sample_video.py`` (about half a minute).
+Run: ``python data_samples/make_sample_video.py`` (about half a minute); it writes
+into ``sheetlab/data/``, the package data that ``sheetlab demo`` reads.
 """
 
 from __future__ import annotations
@@ -61,6 +62,9 @@ from imaging.fit import fit_laser_line
 from imaging.line import line_window
 
 HERE = Path(__file__).resolve().parent
+#: The sample ships with the package (sheetlab/data/, read by ``sheetlab demo``
+#: through importlib.resources); this script is what made it.
+DATA = HERE.parent / "sheetlab" / "data"
 A = 11.4e-3          # disk radius, m
 UM_PER_PX = 50.0
 SHAPE = (512, 512)
@@ -115,7 +119,7 @@ def frame_params(i: int) -> dict:
                 cy_px=255.5 + 4.0 * math.cos(2 * math.pi * t / 13.0))
 
 
-def main(out_dir: Path = HERE, seed: int = 2026) -> None:
+def main(out_dir: Path = DATA, seed: int = 2026) -> None:
     rng = np.random.default_rng(seed)
     frames, rows = [], []
     for i in range(N):

@@ -9,7 +9,6 @@ with ``ok = False`` and a ``reason``, never silently fitted.
 from __future__ import annotations
 
 import math
-import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
@@ -322,8 +321,11 @@ def _measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOpti
 
 
 def _worker_init():
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-    cv2.setNumThreads(1)  # one core per worker
+    """Pool initializer: one thread per worker (numba and OpenCV), in the worker only."""
+    import numba
+
+    numba.set_num_threads(1)
+    cv2.setNumThreads(1)
 
 
 def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: float | None = None,
@@ -432,21 +434,13 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
                 bar.update(e - s)
         else:
             ctx = mp.get_context("spawn")
-            old = os.environ.get("NUMBA_NUM_THREADS")
-            os.environ["NUMBA_NUM_THREADS"] = "1"
-            try:
-                with ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx,
-                                         initializer=_worker_init) as ex:
-                    futs = {ex.submit(_measure_range, frames, s, min(s + chunk, stop), opts):
-                            min(s + chunk, stop) - s for s in range(start, stop, chunk)}
-                    for fu in as_completed(futs):
-                        rows.extend(fu.result())
-                        bar.update(futs[fu])
-            finally:
-                if old is None:
-                    os.environ.pop("NUMBA_NUM_THREADS", None)
-                else:
-                    os.environ["NUMBA_NUM_THREADS"] = old
+            with ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx,
+                                     initializer=_worker_init) as ex:
+                futs = {ex.submit(_measure_range, frames, s, min(s + chunk, stop), opts):
+                        min(s + chunk, stop) - s for s in range(start, stop, chunk)}
+                for fu in as_completed(futs):
+                    rows.extend(fu.result())
+                    bar.update(futs[fu])
     finally:
         bar.close()
     rows.sort(key=lambda r: r[0])

@@ -1,21 +1,24 @@
 """The ``sheetlab`` command line.
 
 Each subcommand lives in :mod:`sheetlab.commands` as a module with
-``add_parser(subparsers)`` and ``run(args) -> int``. Bad input raises
-:class:`sheetlab.errors.UsageError` (or ``ValueError``/``OSError`` from the
-libraries' boundary checks) and becomes one line on stderr with exit code 2.
+``add_parser(subparsers)`` and ``run(args) -> int`` that imports its heavy
+dependencies inside ``run`` (so ``sheetlab --help`` stays quick). The shared
+conventions and helpers are in :mod:`sheetlab._cli_common`. This module alone
+maps exceptions to exit codes: bad input (:class:`~sheetlab.errors.UsageError`,
+``ValueError``, ``OSError``) is one line on stderr and exit 2; a simulation
+that blew up (:class:`sim.errors.SimulationBlowup`) is one line and exit 3.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from . import __version__
-from .errors import UsageError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "apply_thread_settings"]
 
 #: subcommand name -> module in sheetlab.commands
 COMMANDS = ("simulate", "extract", "compare", "plot", "render", "sweep", "demo")
@@ -24,6 +27,18 @@ COMMANDS = ("simulate", "extract", "compare", "plot", "render", "sweep", "demo")
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def apply_thread_settings(environ=os.environ) -> None:
+    """The command line's threading defaults, set before numba starts its threads.
+
+    ``OMP_WAIT_POLICY=PASSIVE`` unless the user chose: numba's OpenMP layer
+    spins its workers by default, and on a machine loaded beyond its cores each
+    fork-join then waits a scheduler tick (docs/performance.md: 15 ms against
+    1.2 ms per Stokeslet sum at N = 625 on a shared 2-core machine). Library
+    users call this themselves (before the first parallel kernel) if they want it.
+    """
+    environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,6 +57,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _blowup_advice(args, exc) -> str:
+    """Flag-level advice for a blow-up: a step for fixed-step runs, a tolerance otherwise."""
+    if not getattr(exc, "safe_dt", None) or not hasattr(args, "dt"):
+        return ""
+    if getattr(exc, "integrator", None) in ("euler", "heun"):
+        return f"; try --dt {exc.safe_dt:.3g} or smaller"
+    return "; try a smaller --tol"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -51,14 +75,30 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    apply_thread_settings()
+    from sim.errors import SimulationBlowup
+
+    from .errors import OutputExistsError, UsageError
+
+    prefix = f"sheetlab {args.command}"
     try:
         return int(args._run(args) or 0)
+    except SimulationBlowup as exc:
+        where = getattr(exc, "output", None)
+        print(f"{prefix}: error: {str(exc).splitlines()[0]}{_blowup_advice(args, exc)}"
+              + (f" (frames up to the last save are in {where})" if where else ""),
+              file=sys.stderr)
+        return 3
+    except OutputExistsError as exc:
+        print(f"{prefix}: error: {str(exc).splitlines()[0]} (pass --overwrite to replace it)",
+              file=sys.stderr)
+        return 2
     except (UsageError, ValueError, OSError) as exc:
         msg = str(exc) or type(exc).__name__
-        print(f"sheetlab {args.command}: error: {msg.splitlines()[0]}", file=sys.stderr)
+        print(f"{prefix}: error: {msg.splitlines()[0]}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"sheetlab {args.command}: interrupted", file=sys.stderr)
+        print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
 
 

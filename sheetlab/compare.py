@@ -24,17 +24,15 @@ HDF5 trajectory with the synthetic laser sheet and imaging's own fit.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .errors import UsageError
+from ._atomic import write_json_atomic  # noqa: F401  (re-exported: the old home)
+from .errors import InputError
 from .periods import Amplitude, PeriodEstimate, amplitude, estimate_period
 
 __all__ = ["Comparison", "compare", "compare_series", "kappa_series", "load_kappa_table",
@@ -116,22 +114,6 @@ def _jsonable(v):
     return v
 
 
-def write_json_atomic(path, obj) -> Path:
-    """Write *obj* as indented JSON to *path* via a temporary file in the same folder."""
-    path = Path(path)
-    text = json.dumps(obj, indent=2, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 # --------------------------------------------------------------------------- inputs
 
 def _ok_mask(col: pd.Series) -> np.ndarray:
@@ -173,16 +155,17 @@ def kappa_series(df: pd.DataFrame, *, name: str = "series") -> tuple[np.ndarray,
 
 
 def load_kappa_table(path) -> pd.DataFrame:
-    """Read a kappa table CSV; a one-line :class:`UsageError` if it cannot be read."""
+    """Read a kappa table CSV; :class:`~sheetlab.errors.InputError` if it cannot be read."""
     p = Path(path)
     if not p.is_file():
-        raise UsageError(f"{str(p)!r}: no such file")
+        raise InputError(f"{str(p)!r}: no such file")
     try:
         df = pd.read_csv(p)
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{str(p)!r}: not a readable CSV table ({str(exc).splitlines()[0]})") from None
+        raise InputError(f"{str(p)!r}: not a readable CSV table "
+                         f"({str(exc).splitlines()[0]})") from None
     if df.empty:
-        raise UsageError(f"{str(p)!r}: the table has no rows")
+        raise InputError(f"{str(p)!r}: the table has no rows")
     return df
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from sim.params import SheetParams, SimConfig
 
-from .errors import UsageError
+from .errors import InputError
 
 __all__ = ["load_run_config"]
 
@@ -38,31 +38,31 @@ def load_run_config(path) -> tuple[dict, dict]:
 
     Raises
     ------
-    UsageError
+    InputError
         Missing or unreadable file, invalid TOML, unknown table or key.
     """
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text())
     except FileNotFoundError:
-        raise UsageError(f"config file {str(p)!r} not found") from None
+        raise InputError(f"config file {str(p)!r} not found") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"cannot read config {str(p)!r}: {exc}") from None
+        raise InputError(f"cannot read config {str(p)!r}: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"config {str(p)!r} is not valid TOML: {exc}") from None
+        raise InputError(f"config {str(p)!r} is not valid TOML: {exc}") from None
     out = []
     for table in data:
         if table not in _TABLES:
-            raise UsageError(f"config {str(p)!r}: unknown table [{table}] "
+            raise InputError(f"config {str(p)!r}: unknown table [{table}] "
                              f"(expected {', '.join(_TABLES)})")
     for table, cls in _TABLES.items():
         section = data.get(table, {})
         if not isinstance(section, dict):
-            raise UsageError(f"config {str(p)!r}: {table} must be a table")
+            raise InputError(f"config {str(p)!r}: {table} must be a table")
         allowed = {f.name for f in fields(cls)}
         unknown = sorted(set(section) - allowed)
         if unknown:
-            raise UsageError(f"config {str(p)!r}: unknown key(s) in [{table}]: "
+            raise InputError(f"config {str(p)!r}: unknown key(s) in [{table}]: "
                              f"{', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
         out.append(dict(section))
     return out[0], out[1]

@@ -208,15 +208,19 @@ def plot_observables(t, observables: Mapping[str, np.ndarray], *, axes=None):
 
 
 def save_figure(fig, path_without_ext) -> list[Path]:
-    """Write *fig* as ``<path>.png`` (150 dpi) and ``<path>.pdf``; return the two paths."""
+    """Write *fig* as ``<path>.png`` (150 dpi) and ``<path>.pdf``; return the two paths.
+
+    Both are written through :func:`sheetlab._atomic.atomic_outputs` (both or neither).
+    """
     base = Path(path_without_ext)
     if base.suffix.lower() in (".png", ".pdf"):
         base = base.with_suffix("")
     if not base.parent.is_dir():
         raise OSError(f"output folder {str(base.parent)!r} does not exist")
-    out = []
-    for ext, kw in ((".png", {"dpi": 150}), (".pdf", {})):
-        path = base.with_name(base.name + ext)
-        fig.savefig(path, **kw)
-        out.append(path)
+    from ._atomic import atomic_outputs
+
+    out = [base.with_name(base.name + ext) for ext in (".png", ".pdf")]
+    with atomic_outputs(out) as tmps:
+        fig.savefig(tmps[0], format="png", dpi=150)
+        fig.savefig(tmps[1], format="pdf")
     return out

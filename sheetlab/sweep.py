@@ -44,7 +44,6 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import sys
-import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -52,6 +51,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
+
+from ._atomic import atomic_output
 
 __all__ = ["SweepCase", "run_case", "run_sweep", "save_table", "tilt_growth", "CASE_FIELDS",
            "RECORD_FIELDS", "TILT_VISIBLE", "TILT_FIT_RANGE"]
@@ -287,17 +288,11 @@ def _error_record(case: SweepCase, exc: BaseException) -> dict:
 
 
 def save_table(table: pd.DataFrame, path: str | os.PathLike) -> Path:
-    """Write *table* to CSV atomically (temporary file in the same folder, then rename)."""
+    """Write *table* to CSV atomically (:mod:`sheetlab._atomic`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            table.to_csv(fh, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as tmp:
+        table.to_csv(tmp, index=False)
     return path
 
 

@@ -36,27 +36,36 @@ from sim.mesh import Mesh
 from sim.observables import OBSERVABLES
 
 from . import __version__
-from .errors import UsageError
+from ._atomic import commit, temp_path
+from .errors import InputError, OutputExistsError
 
 __all__ = ["TrajectoryWriter", "open_trajectory", "read_trajectory", "check_writable"]
 
 
 def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
-    """Validate an output path before any work starts (nothing is created)."""
+    """Validate an output file path before any work starts (nothing is created).
+
+    Raises
+    ------
+    OutputExistsError
+        The file exists and ``overwrite`` is false.
+    InputError
+        The path is a folder, or its folder is missing or not writable.
+    """
     p = Path(path)
     if p.is_dir():
-        raise UsageError(f"output path {str(p)!r} is a directory")
+        raise InputError(f"output path {str(p)!r} is a folder")
     if p.exists() and not overwrite:
-        raise UsageError(f"output file {str(p)!r} exists (pass --overwrite to replace it)")
+        raise OutputExistsError(f"output file {str(p)!r} exists")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
-        raise UsageError(f"output directory {str(parent)!r} does not exist")
+        raise InputError(f"output folder {str(parent)!r} does not exist")
     try:  # os.access says yes to root everywhere: try a real file
-        fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".probe", dir=parent)
+        fd, probe = tempfile.mkstemp(prefix=".sheetlab-probe.", dir=parent)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise UsageError(f"cannot create files in {str(parent)!r}: "
+        raise InputError(f"cannot create files in {str(parent)!r}: "
                          f"{exc.strerror or exc}") from None
     return p
 
@@ -84,16 +93,21 @@ class TrajectoryWriter:
 
     def __init__(self, path, mesh: Mesh, attrs: dict, *, overwrite: bool = False):
         self.path = check_writable(path, overwrite=overwrite)
-        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.part")
+        self._tmp = temp_path(self.path)
         self._mesh = mesh
         self._attrs = dict(attrs)
         self._f: h5py.File | None = None
         self._n = 0
+        self._placed = False
 
     # -- writer protocol ---------------------------------------------------
     def save(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None:
         if self._f is None:
-            self._create()
+            try:
+                self._create()
+            except BaseException:
+                self.discard()
+                raise
         f = self._f
         n = self._n
         f["trajectory/t"].resize((n + 1,))
@@ -108,10 +122,18 @@ class TrajectoryWriter:
         f.attrs["n_saved"] = self._n
         f.flush()
         if n == 0:  # header + first frame on disk: move into place
-            os.replace(self._tmp, self.path)
+            commit(self._tmp, self.path)
+            self._placed = True
 
     def close(self, status: str = "complete", message: str = "", extra: dict | None = None):
-        """Record the final status (and e.g. the integrator's account) and close."""
+        """Record the final status (and e.g. the integrator's account) and close.
+
+        A file that never reached its first save is removed instead (nothing
+        half-written is left behind).
+        """
+        if not self._placed:
+            self.discard()
+            return
         if self._f is None:
             return
         f = self._f
@@ -123,13 +145,11 @@ class TrajectoryWriter:
         self._f = None
 
     def discard(self):
-        """Remove the file (used when a run fails before its first save)."""
+        """Remove the temporary file (a run that fails before its first save)."""
         if self._f is not None:
             self._f.close()
             self._f = None
-        for p in (self._tmp,):
-            if p.exists():
-                p.unlink()
+        self._tmp.unlink(missing_ok=True)
 
     # -- internals ---------------------------------------------------------
     def _create(self):
@@ -173,28 +193,28 @@ def open_trajectory(path):
 
     Raises
     ------
-    UsageError
+    InputError
         Missing file, not HDF5, not a sheetlab trajectory, or no frames.
     """
     p = Path(path)
     if not p.is_file():
-        raise UsageError(f"{str(p)!r}: no such file")
+        raise InputError(f"{str(p)!r}: no such file")
     try:
         f = h5py.File(p, "r")
     except OSError:
-        raise UsageError(f"{str(p)!r}: not a readable HDF5 file") from None
+        raise InputError(f"{str(p)!r}: not a readable HDF5 file") from None
     with f:
         for key in ("trajectory/t", "trajectory/points", "mesh/triangles"):
             if key not in f:
-                raise UsageError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
+                raise InputError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
         n_t = f["trajectory/t"].shape[0]
         pts = f["trajectory/points"]
         if pts.ndim != 3 or pts.shape[0] < n_t or pts.shape[2] != 3:
-            raise UsageError(f"{str(p)!r}: /trajectory/points has shape {pts.shape}, "
+            raise InputError(f"{str(p)!r}: /trajectory/points has shape {pts.shape}, "
                              f"expected ({n_t}, N, 3)")
         n = min(int(f.attrs.get("n_saved", n_t)), n_t)
         if n == 0:
-            raise UsageError(f"{str(p)!r}: the trajectory has no frames")
+            raise InputError(f"{str(p)!r}: the trajectory has no frames")
         yield f, n
 
 

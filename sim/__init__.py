@@ -10,20 +10,36 @@ forces (:mod:`~sim.elasticity`) -> velocities (:mod:`~sim.hydro`,
 intersections (:mod:`~sim.laser`).
 """
 
-from .elasticity import bending_energy, elastic_energy, elastic_forces, stretching_energy
-from .hydro import (StokesletEvaluator, default_epsilon, mobility_matrix, rigid_disk_drag,
-                    stokeslet_velocity, stokeslet_velocity_at)
-from .initial import initial_shape
-from .laser import LaserSheet, intersect_mesh
-from .mesh import Mesh, disk_mesh, rectangle_mesh
-from .model import SheetModel, SimpleShear
-from .observables import observables
-from .params import SheetParams, SimConfig
-from .run import MemoryWriter, SimulationBlowup, run_simulation
+import importlib
 
-__all__ = ["Mesh", "disk_mesh", "rectangle_mesh", "SheetParams", "SimConfig",
-           "stokeslet_velocity", "stokeslet_velocity_at", "mobility_matrix", "default_epsilon",
-           "rigid_disk_drag", "StokesletEvaluator", "elastic_forces", "elastic_energy",
-           "stretching_energy", "bending_energy", "initial_shape", "SheetModel", "SimpleShear",
-           "observables", "run_simulation", "MemoryWriter", "SimulationBlowup", "LaserSheet",
-           "intersect_mesh"]
+#: public name -> submodule; loaded on first use (PEP 562), so ``import sim`` and
+#: ``import sim.params`` are cheap and ``sheetlab --help`` does not start numba.
+_EXPORTS = {
+    "Mesh": "mesh", "disk_mesh": "mesh", "rectangle_mesh": "mesh",
+    "SheetParams": "params", "SimConfig": "params",
+    "stokeslet_velocity": "hydro", "stokeslet_velocity_at": "hydro",
+    "mobility_matrix": "hydro", "default_epsilon": "hydro", "StokesletEvaluator": "hydro",
+    "rigid_disk_drag": "validation",
+    "elastic_forces": "elasticity", "elastic_energy": "elasticity",
+    "stretching_energy": "elasticity", "bending_energy": "elasticity",
+    "initial_shape": "initial", "SheetModel": "model", "SimpleShear": "model",
+    "observables": "observables", "run_simulation": "run", "MemoryWriter": "run",
+    "SimError": "errors", "SimulationBlowup": "errors", "InstabilityError": "errors",
+    "LaserSheet": "laser", "intersect_mesh": "laser",
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    try:
+        mod = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'sim' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

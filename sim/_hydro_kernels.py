@@ -28,18 +28,11 @@ Kernels
 from __future__ import annotations
 
 import math
-import os
 
-# Numba's OpenMP threading layer spins its workers by default; on a machine whose
-# load exceeds its cores, each fork-join then waits a scheduler tick for a parked
-# worker: at N = 625 on the shared 2-core machine the two-thread kernel took 15 ms
-# against 1.2 ms serial. Passive waiting made it ~1.2 ms under the same load. Set
-# before the thread pool starts (at the first parallel call), and only if the user
-# has not chosen; it affects the whole process's OpenMP runtime.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-import numpy as np  # noqa: E402
-from numba import njit, prange  # noqa: E402
+# Threading settings (OMP_WAIT_POLICY=PASSIVE for the loaded shared machine) are
+# applied by the command line, not at import: sheetlab.cli.apply_thread_settings.
+import numpy as np
+from numba import njit, prange
 
 __all__ = ["stokeslet_serial", "stokeslet_parallel", "stokeslet_f32_serial",
            "stokeslet_f32_parallel", "mobility_fill", "F32_BLOCK"]

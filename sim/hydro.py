@@ -11,8 +11,8 @@ simulator's: lengths in *a*, forces in ``eta gamma_dot a**2``, velocities in
 ``gamma_dot a``.
 
 Public functions validate their inputs and call the numba kernels of
-:mod:`sim._hydro_kernels`; ``_stokeslet_velocity_reference`` and
-``_mobility_matrix_reference`` are plain-NumPy versions used by the tests.
+:mod:`sim._hydro_kernels`; plain-NumPy references used by the tests are in
+:mod:`sim._reference`, and the rigid-disk drag validation in :mod:`sim.validation`.
 
 Serial or parallel
 ------------------
@@ -26,8 +26,10 @@ paper's N = 625 0.30 ms against 0.59 ms (docs/performance.md, "Stokeslet
 kernel"). ``parallel=True/False`` forces the choice. On an oversubscribed machine
 (load above the core count) two threads gain nothing; with OpenMP's default
 spinning workers they were 13x slower than serial there, which is why
-:mod:`sim._hydro_kernels` sets ``OMP_WAIT_POLICY=PASSIVE`` unless the user has
-set it. ``numba.set_num_threads(1)`` makes the automatic choice serial.
+the command line sets ``OMP_WAIT_POLICY=PASSIVE`` (before numba starts its
+threads, unless the user has set it: :func:`sheetlab.cli.apply_thread_settings`);
+importing :mod:`sim` changes no environment variable. ``numba.set_num_threads(1)``
+makes the automatic choice serial.
 
 Precision
 ---------
@@ -45,14 +47,13 @@ import math
 
 import numba
 import numpy as np
-import scipy.linalg
 
 from . import _hydro_kernels as _k
 from .mesh import Mesh
 
 __all__ = ["stokeslet_velocity", "stokeslet_velocity_at", "free_surface_velocity_at",
            "mobility_matrix", "default_epsilon",
-           "rigid_disk_drag", "rigid_disk_forces", "drag_error_table", "StokesletEvaluator", "EPSILON_OVER_H", "PARALLEL_MIN_PAIRS",
+           "StokesletEvaluator", "EPSILON_OVER_H", "PARALLEL_MIN_PAIRS",
            "DISK_DRAG_BROADSIDE", "DISK_DRAG_EDGEWISE"]
 
 #: Default regularization as a multiple of the mesh spacing ``mesh.spacing``;
@@ -355,112 +356,3 @@ def default_epsilon(mesh: Mesh) -> float:
         epsilon in units of *a*.
     """
     return float(EPSILON_OVER_H * mesh.spacing)
-
-
-def _direction(direction) -> np.ndarray:
-    if isinstance(direction, str):
-        named = {"broadside": (0.0, 0.0, 1.0), "edgewise": (1.0, 0.0, 0.0)}
-        if direction not in named:
-            raise ValueError(f"direction must be 'broadside', 'edgewise' or a 3-vector, "
-                             f"got {direction!r}")
-        return np.array(named[direction])
-    d = np.asarray(direction, dtype=np.float64)
-    if d.shape != (3,) or not np.all(np.isfinite(d)) or not np.any(d):
-        raise ValueError(f"direction must be a finite non-zero 3-vector, got {direction!r}")
-    return d / np.linalg.norm(d)
-
-
-def _translation_forces(points: np.ndarray, eps: float, dirs: list[np.ndarray]) -> np.ndarray:
-    """Forces ``(D, N, 3)`` translating ``points`` rigidly along each unit vector; one Cholesky."""
-    m = mobility_matrix(points, eps)
-    n = points.shape[0]
-    rhs = np.stack([np.tile(u, n) for u in dirs], axis=1)        # (3N, D)
-    fac = scipy.linalg.cho_factor(m, overwrite_a=True, check_finite=False)
-    f = scipy.linalg.cho_solve(fac, rhs, check_finite=False)
-    return f.T.reshape(len(dirs), n, 3)
-
-
-def rigid_disk_forces(mesh: Mesh, epsilon: float, direction) -> np.ndarray:
-    """Node forces ``(N, 3)`` that translate the mesh rigidly at unit speed.
-
-    Solves ``M f = U`` (``U`` the same unit vector at every node) by Cholesky.
-    ``direction`` is ``"broadside"`` (+z, normal to the flat disk),
-    ``"edgewise"`` (+x) or a 3-vector (normalized here).
-    """
-    return _translation_forces(mesh.points, _as_epsilon(epsilon), [_direction(direction)])[0]
-
-
-def rigid_disk_drag(mesh: Mesh, epsilon: float, direction) -> float:
-    """Total drag on the rigidly translating (flat) mesh at unit speed, eta = 1.
-
-    Parameters
-    ----------
-    mesh : Mesh
-        Usually ``disk_mesh(n_rings)`` (radius 1).
-    epsilon : float
-        Regularization length, > 0.
-    direction : {"broadside", "edgewise"} or (3,) array_like
-        Translation direction: broadside = +z (normal), edgewise = +x (in plane).
-
-    Returns
-    -------
-    float
-        ``|sum_j f_j|`` in units of ``eta a U``. Exact for the unit disk:
-        16 broadside (:data:`DISK_DRAG_BROADSIDE`), 32/3 edgewise
-        (:data:`DISK_DRAG_EDGEWISE`).
-    """
-    return float(np.linalg.norm(rigid_disk_forces(mesh, epsilon, direction).sum(axis=0)))
-
-
-def drag_error_table(n_rings_list=(4, 6, 8, 12, 16), eps_over_h_list=(0.25, 0.5, 0.75, 1.0)
-                     ) -> list[dict]:
-    """Relative errors of the rigid-disk drag over meshes and ``epsilon / h``.
-
-    Returns
-    -------
-    list of dict
-        One row per ``(n_rings, eps_over_h)`` with keys ``n_rings``, ``n_nodes``,
-        ``h``, ``eps_over_h``, ``epsilon``, ``broadside``, ``edgewise`` (the drags)
-        and ``err_broadside``, ``err_edgewise`` (signed, ``drag / exact - 1``).
-    """
-    from .mesh import disk_mesh
-
-    rows = []
-    for nr in n_rings_list:
-        mesh = disk_mesh(nr)
-        for c in eps_over_h_list:
-            eps = c * mesh.spacing
-            f = _translation_forces(mesh.points, eps,
-                                    [_direction("broadside"), _direction("edgewise")])
-            fb, fe = (float(np.linalg.norm(fk.sum(axis=0))) for fk in f)
-            rows.append(dict(n_rings=int(nr), n_nodes=mesh.n_nodes, h=mesh.spacing,
-                             eps_over_h=float(c), epsilon=eps, broadside=fb, edgewise=fe,
-                             err_broadside=fb / DISK_DRAG_BROADSIDE - 1.0,
-                             err_edgewise=fe / DISK_DRAG_EDGEWISE - 1.0))
-    return rows
-
-
-# ----------------------------------------------------------------------------- references
-
-def _stokeslet_velocity_reference(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray,
-                                  epsilon: float) -> np.ndarray:
-    """Plain-NumPy regularized Stokeslet sum ``(T, 3)`` (O(T N) memory; tests only)."""
-    r = targets[:, None, :] - sources[None, :, :]           # (T, N, 3)
-    r2 = np.einsum("tnk,tnk->tn", r, r)
-    e2 = epsilon * epsilon
-    d3 = (r2 + e2) ** 1.5
-    fr = np.einsum("tnk,nk->tn", r, forces)
-    u = ((r2 + 2 * e2) / d3)[:, :, None] * forces[None, :, :] + (fr / d3)[:, :, None] * r
-    return u.sum(axis=1) / (8 * np.pi)
-
-
-def _mobility_matrix_reference(points: np.ndarray, epsilon: float) -> np.ndarray:
-    """Plain-NumPy mobility ``(3N, 3N)``, node-major (tests only)."""
-    n = points.shape[0]
-    r = points[:, None, :] - points[None, :, :]             # (N, N, 3)
-    r2 = np.einsum("ijk,ijk->ij", r, r)
-    e2 = epsilon * epsilon
-    d3 = (r2 + e2) ** 1.5
-    g = ((r2 + 2 * e2) / d3)[:, :, None, None] * np.eye(3) + \
-        r[:, :, :, None] * r[:, :, None, :] / d3[:, :, None, None]   # (N, N, 3, 3)
-    return g.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) / (8 * np.pi)

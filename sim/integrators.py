@@ -131,9 +131,11 @@ class Heun(_FixedStep):
 #: name -> integrator class; adaptive/stabilized methods register here too.
 INTEGRATORS: dict[str, type] = {"euler": ForwardEuler, "heun": Heun}
 
+from .params import INTEGRATOR_NAMES  # noqa: E402
 from .rkc import RKC  # noqa: E402  (rkc uses IntegratorStats from this module)
 
 INTEGRATORS["rkc"] = RKC
+assert set(INTEGRATORS) == set(INTEGRATOR_NAMES), "keep sim.params.INTEGRATOR_NAMES in step"
 
 
 def make_integrator(name: str, **options) -> Integrator:

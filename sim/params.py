@@ -16,9 +16,11 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS"]
+__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "INTEGRATOR_NAMES"]
 
 PERTURBATIONS = ("flat", "random", "c-shape")
+#: The time integrators of :data:`sim.integrators.INTEGRATORS` (checked there).
+INTEGRATOR_NAMES = ("euler", "heun", "rkc")
 
 
 def _finite_positive(name: str, value: float) -> float:
@@ -130,6 +132,9 @@ class SimConfig:
         if self.perturbation not in PERTURBATIONS:
             raise ValueError(f"perturbation must be one of {', '.join(PERTURBATIONS)}, "
                              f"got {self.perturbation!r}")
+        if self.integrator not in INTEGRATOR_NAMES:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATOR_NAMES)}, "
+                             f"got {self.integrator!r}")
         if self.precision not in ("float64", "float32"):
             raise ValueError(f"precision must be float64 or float32, got {self.precision!r}")
         if int(self.seed) != self.seed or self.seed < 0:

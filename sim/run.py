@@ -16,6 +16,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from .errors import InstabilityError, SimulationBlowup
 from .initial import initial_shape
 from .integrators import make_integrator
 from .mesh import Mesh, disk_mesh
@@ -56,15 +57,6 @@ class MemoryWriter:
     def arrays(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         return (np.asarray(self.t), np.asarray(self.points),
                 {k: np.asarray(v) for k, v in self.obs.items()})
-
-
-class SimulationBlowup(RuntimeError):
-    """The run became unphysical; ``cause``, ``t`` and ``safe_dt`` say why and what to try."""
-
-    def __init__(self, cause: str, t: float, safe_dt: float | None):
-        self.cause, self.t, self.safe_dt = cause, float(t), safe_dt
-        hint = f"; try --dt {safe_dt:.3g} or smaller" if safe_dt else ""
-        super().__init__(f"simulation blew up at strain {t:.6g}: {cause}{hint}")
 
 
 @dataclass
@@ -182,14 +174,11 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
             except (FloatingPointError, ZeroDivisionError) as exc:
                 raise SimulationBlowup(f"arithmetic failure ({exc})", t,
                                        _safe_dt(model, (y_start, y_good), dt_try)) from None
-            except RuntimeError as exc:
-                if hasattr(exc, "safe_dt"):  # an integrator's instability guard
-                    # the guard's growth rate is measured on a state already going
-                    # bad; the linearization at the last saved frame is more reliable
-                    safe = _safe_dt(model, (y_start, y_good), dt_try)
-                    raise SimulationBlowup(getattr(exc, "cause", str(exc)), t,
-                                           safe or exc.safe_dt) from None
-                raise
+            except InstabilityError as exc:  # an integrator's instability guard
+                # the guard's growth rate is measured on a state already going
+                # bad; the linearization at the last saved frame is more reliable
+                safe = _safe_dt(model, (y_start, y_good), dt_try)
+                raise SimulationBlowup(exc.cause, t, safe or exc.safe_dt) from None
             if not np.isfinite(y_new).all():
                 raise SimulationBlowup("non-finite node positions (step too large for the "
                                        "elastic stiffness, or an inverted triangle)", t,

@@ -34,6 +34,8 @@ from typing import Callable
 
 import numpy as np
 
+from .errors import InstabilityError  # re-exported: defined with the other sim errors
+
 __all__ = ["InstabilityError", "SpectralEstimate", "estimate_spectral_radius",
            "spectral_radius", "finite_difference_jacobian", "GrowthMonitor",
            "EULER_BETA", "HEUN_BETA"]
@@ -44,32 +46,6 @@ RHS = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 EULER_BETA = 2.0
 #: Real stability interval of Heun / any 2-stage RK2 (|1 + z + z^2/2| <= 1).
 HEUN_BETA = 2.0
-
-
-class InstabilityError(RuntimeError):
-    """A time integrator detected a numerical instability.
-
-    Attributes
-    ----------
-    cause : str
-        What was detected, in words.
-    safe_dt : float or None
-        A step expected to be stable (``0.9 * beta / rho``), when known.
-    t : float or None
-        Time at which the instability was detected.
-    rho : float or None
-        Spectral-radius estimate behind ``safe_dt``.
-    """
-
-    def __init__(self, cause: str, safe_dt: float | None = None, *, t: float | None = None,
-                 rho: float | None = None):
-        self.cause = cause
-        self.safe_dt = None if safe_dt is None else float(safe_dt)
-        self.t = None if t is None else float(t)
-        self.rho = None if rho is None else float(rho)
-        where = f" at t = {t:.6g}" if t is not None else ""
-        hint = f"; a stable step is dt <= {self.safe_dt:.3g}" if self.safe_dt else ""
-        super().__init__(f"numerical instability{where}: {cause}{hint}")
 
 
 @dataclass

@@ -10,7 +10,8 @@ import pytest
 from sheetlab.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-META = json.loads((ROOT / "data_samples" / "flapping_sample.json").read_text())
+DATA = ROOT / "sheetlab" / "data"
+META = json.loads((DATA / "flapping_sample.json").read_text())
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def test_demo_recovers_the_sample_ground_truth(demo):
     pe = s["comparison"]["period_exp"]
     assert pe["ok"] and pe["period"] == pytest.approx(META["period_strain"], rel=0.005)
     exp = pd.read_csv(out / "kappa_experiment.csv")
-    truth = pd.read_csv(ROOT / "data_samples" / META["truth"])
+    truth = pd.read_csv(DATA / META["truth"])
     ok = truth["ok"].to_numpy(bool)
     assert (exp["ok"].to_numpy(bool) == ok).all()
     # imaging error: against what a perfect camera reads with the same whole-line

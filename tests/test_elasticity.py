@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
+from sim import _reference as ref
 from sim import elasticity as el
 from sim.mesh import Mesh, _finish, disk_mesh, rectangle_mesh
 from sim.params import SheetParams
@@ -18,9 +19,9 @@ MESHES = {
 }
 ENERGIES = {
     "stretching": (el.stretching_energy, el.stretching_forces,
-                   el._stretching_energy_reference, el._stretching_forces_reference),
+                   ref._stretching_energy_reference, ref._stretching_forces_reference),
     "bending": (el.bending_energy, el.bending_forces,
-                el._bending_energy_reference, el._bending_forces_reference),
+                ref._bending_energy_reference, ref._bending_forces_reference),
 }
 
 
@@ -110,7 +111,7 @@ def test_dihedral_angles_match_reference_and_energy():
     p = deformed(mesh, np.random.default_rng(8))
     th = el.dihedral_angles(p, mesh)
     assert th.shape == (mesh.hinges.shape[0],)
-    np.testing.assert_allclose(th, el._dihedral_angles_reference(p, mesh), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(th, ref._dihedral_angles_reference(p, mesh), rtol=0, atol=1e-13)
     # E_b / k_b = sum (1 - cos theta)
     assert el.bending_energy(p, mesh, 1.0) == pytest.approx(np.sum(1 - np.cos(th)), rel=1e-12)
 

@@ -18,8 +18,8 @@ from imaging.line import line_window
 from sheetlab.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SAMPLE = ROOT / "data_samples" / "flapping_sample.avi"
-TRUTH = ROOT / "data_samples" / "flapping_sample_truth.csv"
+SAMPLE = ROOT / "sheetlab" / "data" / "flapping_sample.avi"
+TRUTH = ROOT / "sheetlab" / "data" / "flapping_sample_truth.csv"
 A = 11.4e-3
 PX = 50e-6
 
@@ -38,11 +38,13 @@ def _run(capsys, *argv):
 def test_sample_video_matches_its_ground_truth(tmp_path, capsys):
     assert SAMPLE.stat().st_size <= 5 * 2 ** 20
     out = tmp_path / "kappa.csv"
-    rc, _, err = _run(capsys, SAMPLE, "--um-per-px", 50, "--laser-angle", 45, "--radius-mm", 11.4,
-                      "--shear-rate", 3.0, "--no-progress", "--out", out)
+    rc, out_text, err = _run(capsys, SAMPLE, "--um-per-px", 50, "--laser-angle", 45,
+                             "--radius-mm", 11.4,
+                      "--shear-rate", 3.0, "--quiet", "--out", out)
     assert rc == 0
-    summary = err.strip().splitlines()
-    assert len(summary) == 1
+    assert err == ""
+    summary = out_text.strip().splitlines()
+    assert len(summary) == 1 and summary[0].startswith("sheetlab extract: ")
     assert "200 frames, 198 measured, 2 flagged" in summary[0]
     assert "no disk" in summary[0] and "no line" in summary[0]
     df = pd.read_csv(out, keep_default_na=False, na_values=[""])
@@ -165,7 +167,7 @@ def test_sample_video_centre_window_and_hdf5(tmp_path, capsys):
     """Same video, Gaussian estimator, HDF5 output, frames 20..40 only."""
     out = tmp_path / "kappa.h5"
     rc, _, _ = _run(capsys, SAMPLE, "--um-per-px", 50, "--tan-alpha", 1.0, "--method", "gaussian",
-                    "--start", 20, "--stop", 40, "--flip-sign", "--fps", 20, "--no-progress",
+                    "--start", 20, "--stop", 40, "--flip-sign", "--fps", 20, "--quiet",
                     "--out", out)
     assert rc == 0
     truth = pd.read_csv(TRUTH).iloc[20:40]
@@ -184,10 +186,11 @@ def test_sample_video_centre_window_and_hdf5(tmp_path, capsys):
 
 def test_progress_bar_and_jobs(tmp_path, capsys):
     out = tmp_path / "k.csv"
-    rc, _, err = _run(capsys, SAMPLE, "--um-per-px", 50, "--laser-angle", 45, "--jobs", 2,
-                      "--stop", 30, "--out", out)
+    rc, stdout, err = _run(capsys, SAMPLE, "--um-per-px", 50, "--laser-angle", 45, "--jobs", 2,
+                           "--stop", 30, "--out", out)
     assert rc == 0
-    assert "frame" in err and err.strip().splitlines()[-1].count("30 frames") == 1
+    assert "frame/s" in err  # the progress bar, on stderr
+    assert stdout.count("\n") == 1 and stdout.startswith("sheetlab extract: 30 frames")
     df = pd.read_csv(out)
     assert len(df) == 30 and df["ok"].all()
     truth = pd.read_csv(TRUTH).iloc[:30]
@@ -217,7 +220,7 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, case):
         out = tmp_path / "k.parquet"
     elif case == "start_past_end":
         extra = ["--start", "1000"]
-    rc, _, err = _run(capsys, src, "--um-per-px", 25, "--laser-angle", 45, "--no-progress",
+    rc, _, err = _run(capsys, src, "--um-per-px", 25, "--laser-angle", 45, "--quiet",
                       "--out", out, *extra)
     assert rc == 2
     lines = [ln for ln in err.splitlines() if ln.startswith("sheetlab")]

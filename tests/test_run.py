@@ -25,7 +25,8 @@ def test_blowup_advises_a_step_near_the_linear_stability_limit(factor):
     with pytest.raises(SimulationBlowup) as info:
         run_simulation(PARAMS, cfg, mesh=mesh)
     assert 0.5 * limit <= info.value.safe_dt <= limit
-    assert "--dt" in str(info.value)
+    # the library says what is stable, in its own words (the CLI adds the flag)
+    assert "dt <=" in str(info.value) and "--" not in str(info.value)
 
 
 def test_restart_from_a_saved_state_continues_the_same_trajectory():

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
+from .._cli_common import add_common_flags, finite, laser_angle, output_dir, summary
 from ..errors import UsageError
 
 HELP = "compare an experimental kappa table with a simulation (HDF5 trajectory or kappa table)"
@@ -19,19 +18,20 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("exp", metavar="EXP", help="experimental kappa table (CSV with strain, a_kappa)")
     p.add_argument("sim", metavar="SIM", help="simulation: HDF5 trajectory (measured with the "
                    "synthetic laser sheet and imaging's fit) or a kappa table CSV")
-    p.add_argument("--laser-angle", type=float, default=45.0,
+    p.add_argument("--laser-angle", type=laser_angle(), default=45.0,
                    help="laser sheet inclination for HDF5 input, degrees (default 45)")
-    p.add_argument("--laser-x0", type=float, default=0.0,
+    p.add_argument("--laser-x0", type=finite("--laser-x0"), default=0.0,
                    help="where the laser sheet meets z = 0, units of a (default 0: the centre)")
-    p.add_argument("--fit-halfwidth-frac", type=float, default=1.0,
+    p.add_argument("--fit-halfwidth-frac", type=finite("--fit-halfwidth-frac"), default=1.0,
                    help="for HDF5 input: fit the laser line within this fraction of the "
                    "usable radius (default 1: the whole line, as imaging and the paper do)")
-    p.add_argument("--rim-margin", type=float, default=0.03,
+    p.add_argument("--rim-margin", type=finite("--rim-margin"), default=0.03,
                    help="for HDF5 input: fraction of the radius dropped at the rim (default "
                    "0.03, imaging's default)")
     p.add_argument("--max-shift", type=float, default=None,
                    help="largest strain shift tried in the alignment (default 0.6 period)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_common_flags(p, writes=True)
     return p
 
 
@@ -44,25 +44,14 @@ def load_any(path: str, *, laser_angle_deg: float, x0: float, **fit):
     return load_kappa_table(path)
 
 
-def out_dir(path: str) -> Path:
-    d = Path(path)
-    if d.exists() and not d.is_dir():
-        raise UsageError(f"--out {str(d)!r} exists and is not a folder")
-    if not d.parent.is_dir():
-        raise UsageError(f"--out: parent folder {str(d.parent)!r} does not exist")
-    try:
-        d.mkdir(exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"cannot create --out folder {str(d)!r}: {exc.strerror or exc}") from None
-    return d
-
-
 def run(args) -> int:
-    from ..compare import compare, kappa_series, write_json_atomic
-    from ..plots import new_axes, plot_kappa_overlay, save_figure
-    from sim.laser import LaserSheet
+    import numpy as np
 
-    LaserSheet(args.laser_angle, args.laser_x0)  # validate before any work
+    from .._atomic import atomic_dir, write_json_atomic
+    from ..compare import compare, kappa_series
+    from ..plots import new_axes, plot_kappa_overlay, save_figure
+
+    final = output_dir(args.out, overwrite=args.overwrite, create=False)  # before any work
     if not 0.0 < args.fit_halfwidth_frac <= 1.0:
         raise UsageError(f"--fit-halfwidth-frac must be in (0, 1], got {args.fit_halfwidth_frac}")
     if not 0.0 <= args.rim_margin < 1.0:
@@ -75,16 +64,11 @@ def run(args) -> int:
             kappa_series(df, name=f"{label} {path}")
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    print(f"experiment: {args.exp}: {len(exp_df)} rows")
-    print(f"simulation: {args.sim}: {len(sim_df)} rows"
-          + (f" (laser {args.laser_angle:g} deg, x0 = {args.laser_x0:g})"
-             if Path(args.sim).suffix.lower() in _H5 else ""))
     try:
         c = compare(exp_df, sim_df, max_shift=args.max_shift)
     except ValueError as exc:
         raise UsageError(f"cannot compare {args.exp} with {args.sim}: {exc}") from None
-    out = out_dir(args.out)
-    summary = {"experiment": str(args.exp), "simulation": str(args.sim),
+    record = {"experiment": str(args.exp), "simulation": str(args.sim),
                "laser_angle_deg": args.laser_angle, "laser_x0": args.laser_x0,
                "rim_margin": args.rim_margin, "fit_halfwidth_frac": args.fit_halfwidth_frac,
                "comparison": c.to_dict()}
@@ -93,18 +77,19 @@ def run(args) -> int:
         d = (sim_df["a_kappa"] - sim_df["a_kappa_true"])[ok].to_numpy(float)
         d = d[np.isfinite(d)]
         if d.size:
-            summary["laser_vs_true"] = {"rms": float(np.sqrt(np.mean(d * d))),
+            record["laser_vs_true"] = {"rms": float(np.sqrt(np.mean(d * d))),
                                         "max_abs": float(np.max(np.abs(d))), "n": int(d.size)}
     ax = new_axes(figsize=(7.5, 4.2))
     plot_kappa_overlay(exp_df, sim_df, comparison=c, ax=ax)
-    pngs = save_figure(ax.figure, out / "report")
-    js = write_json_atomic(out / "summary.json", summary)
+    with atomic_dir(final) as out:  # the whole folder, or nothing
+        save_figure(ax.figure, out / "report")
+        write_json_atomic(out / "summary.json", record)
+    pngs, js = [final / "report.png"], final / "summary.json"
     pe, ps = c.period_exp, c.period_sim
     fmt = lambda p: f"{p.period:.3g} +- {p.period_err:.2g}" if p.ok else f"none ({p.reason})"
-    print(f"period: experiment {fmt(pe)}, simulation {fmt(ps)}; ratio sim/exp "
-          + (f"{c.period_ratio:.4f}" if np.isfinite(c.period_ratio) else "n/a"))
-    print(f"aligned by shifting the simulation {c.shift_strain:+.3f} strain (correlation "
-          f"{c.correlation:.3f}); RMS amplitude ratio {c.amplitude_ratio:.3f}; "
-          f"RMS difference {c.rms_difference:.3f} ({c.rms_difference_rel:.0%})")
-    print(f"wrote {pngs[0]}, {js}")
+    summary("compare", f"{len(exp_df)} experimental rows, {len(sim_df)} simulated; period: experiment {fmt(pe)}, simulation {fmt(ps)}; ratio sim/exp "
+            + (f"{c.period_ratio:.4f}" if np.isfinite(c.period_ratio) else "n/a")
+            + f"; aligned by shifting the simulation {c.shift_strain:+.3f} strain (correlation "
+            f"{c.correlation:.3f}); RMS amplitude ratio {c.amplitude_ratio:.3f}; RMS difference "
+            f"{c.rms_difference:.3f} ({c.rms_difference_rel:.0%}) -> {pngs[0]}, {js}")
     return 0

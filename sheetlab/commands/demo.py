@@ -14,16 +14,24 @@ import argparse
 import json
 import time
 import warnings
+from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
+from .._cli_common import (add_common_flags, info, int_at_least, nonnegative, output_dir,
+                           positive, summary)
 from ..errors import UsageError
 
 HELP = "run extract -> conditions -> simulate -> compare on the bundled sample"
 
-#: The bundled sample (next to the package in a source checkout).
-SAMPLE = Path(__file__).resolve().parents[2] / "data_samples" / "flapping_sample.json"
+#: The bundled sample: package data (sheetlab/data/, made by
+#: data_samples/make_sample_video.py), found through importlib.resources so the
+#: demo runs after a regular install from any folder.
+SAMPLE_NAME = "flapping_sample.json"
+
+
+def sample_path() -> Path:
+    """The bundled sample description (a file of the installed package)."""
+    return Path(str(resources.files("sheetlab") / "data" / SAMPLE_NAME))
 
 #: Cheapest fidelity that keeps the flapping period and amplitude within a few
 #: per cent of the finest run (docs/results.md, "Fidelity").
@@ -38,24 +46,24 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help=HELP, description=HELP)
     p.add_argument("--out", default="demo_out", metavar="DIR",
                    help="output folder (default demo_out)")
-    p.add_argument("--sample", default=str(SAMPLE), metavar="JSON",
-                   help="sample description (video, calibration, material, fluid)")
-    p.add_argument("--n-rings", type=int, default=DEMO_N_RINGS,
+    p.add_argument("--sample", default=None, metavar="JSON",
+                   help="sample description (video, calibration, material, fluid; "
+                   "default: the bundled sample)")
+    p.add_argument("--n-rings", type=int_at_least("--n-rings", 2), default=DEMO_N_RINGS,
                    help=f"simulation mesh rings (default {DEMO_N_RINGS})")
-    p.add_argument("--tol", type=float, default=DEMO_TOL,
+    p.add_argument("--tol", type=positive("--tol"), default=DEMO_TOL,
                    help=f"RKC error tolerance (default {DEMO_TOL:g})")
-    p.add_argument("--transient", type=float, default=DEMO_TRANSIENT,
+    p.add_argument("--transient", type=nonnegative("--transient"), default=DEMO_TRANSIENT,
                    help=f"strain units simulated before the comparison window "
                    f"(default {DEMO_TRANSIENT:g})")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_common_flags(p, writes=True)
     return p
 
 
 def _load_sample(path: str) -> tuple[dict, Path]:
     p = Path(path)
     if not p.is_file():
-        raise UsageError(f"sample description {str(p)!r} not found (the demo needs the "
-                         "source checkout's data_samples/, or pass --sample)")
+        raise UsageError(f"sample description {str(p)!r} not found")
     try:
         meta = json.loads(p.read_text())
     except (OSError, json.JSONDecodeError) as exc:
@@ -71,30 +79,43 @@ def _load_sample(path: str) -> tuple[dict, Path]:
     return meta, video
 
 
-def _step(i: int, text: str) -> None:
-    print(f"[{i}/4] {text}", flush=True)
+def _step(args, i: int, text: str) -> None:
+    info(args, f"[{i}/4] {text}")
 
 
 def run(args) -> int:
+    from sim.params import SimConfig
+
+    from .._atomic import atomic_dir
+
+    sample = Path(args.sample) if args.sample else sample_path()
+    meta, video = _load_sample(sample)
+    SimConfig(n_rings=args.n_rings, tol=args.tol, integrator="rkc")  # validate early
+    final = output_dir(args.out, overwrite=args.overwrite, create=False)
+    t_all = time.perf_counter()
+    with atomic_dir(final) as out:  # the whole folder, or nothing
+        result = _run_in(args, out, final, meta, video, sample, t_all)
+    summary("demo", f"done in {time.perf_counter() - t_all:.0f} s; {result} -> {final}/")
+    return 0
+
+
+def _run_in(args, out: Path, final: Path, meta: dict, video: Path, sample: Path,
+            t_all: float) -> str:
+    """The four steps, writing into ``out``; returns the comparison in a few words."""
+    import numpy as np
+
     from imaging import extract_kappa, open_frames
+    from sim.errors import SimulationBlowup
     from sim.mesh import disk_mesh
     from sim.params import SimConfig
-    from sim.run import SimulationBlowup, run_simulation
 
     from .. import __version__
+    from .._atomic import write_json_atomic
     from ..compare import compare, load_sim_kappa
     from ..conditions import Fluid, Material, ReynoldsWarning, conditions
     from ..plots import new_axes, plot_kappa_overlay, plot_observables, save_figure
     from ..runner import simulate_to_file
     from ..trajectory_file import read_trajectory
-    from .compare import out_dir
-
-    meta, video = _load_sample(args.sample)
-    if not np.isfinite(args.transient) or args.transient < 0:
-        raise UsageError(f"--transient must be >= 0, got {args.transient}")
-    SimConfig(n_rings=args.n_rings, tol=args.tol, integrator="rkc")  # validate early
-    out = out_dir(args.out)
-    t_all = time.perf_counter()
 
     # 1. extract ---------------------------------------------------------------------
     t0 = time.perf_counter()
@@ -104,14 +125,12 @@ def run(args) -> int:
                            shear_rate=float(meta["shear_rate_per_s"]),
                            radius_m=float(meta["radius_mm"]) * 1e-3, progress=not args.quiet)
     exp_csv = out / "kappa_experiment.csv"
-    tmp = exp_csv.with_name(f".{exp_csv.name}.part")
-    exp_df.to_csv(tmp, index=False)
-    tmp.replace(exp_csv)
+    exp_df.to_csv(exp_csv, index=False)
     ok = exp_df["ok"].astype(bool)
     flagged = exp_df.loc[~ok, "reason"].value_counts().to_dict()
     msg = (f"extract: {video.name}: {len(exp_df)} frames, {int(ok.sum())} measured"
            + (f", flagged {', '.join(f'{n} {r}' for r, n in flagged.items())}" if flagged else "")
-           + f" -> {exp_csv} ({time.perf_counter() - t0:.1f} s)")
+           + f" -> {final / exp_csv.name} ({time.perf_counter() - t0:.1f} s)")
     truth = video.with_name(meta.get("truth", ""))
     if meta.get("truth") and truth.is_file():
         import pandas as pd
@@ -127,7 +146,7 @@ def run(args) -> int:
                 err = (m["a_kappa"] - m[col]).to_numpy(float)
                 msg += (f"\n      a*kappa against {what}: RMS error "
                         f"{np.sqrt(np.mean(err ** 2)):.4f}, max {np.abs(err).max():.4f}")
-    _step(1, msg)
+    _step(args, 1, msg)
 
     # 2. conditions ------------------------------------------------------------------
     mat = Material(radius_m=float(meta["radius_mm"]) * 1e-3, **meta["material"])
@@ -136,7 +155,7 @@ def run(args) -> int:
         warnings.simplefilter("always", ReynoldsWarning)
         cond = conditions(mat, fluid, float(meta["shear_rate_per_s"]))
     re_note = f" ({caught[0].message})" if caught else ""
-    _step(2, f"conditions: E = {mat.young_pa / 1e3:.3g} kPa, h = {mat.thickness_m * 1e6:.3g} um, "
+    _step(args, 2, f"conditions: E = {mat.young_pa / 1e3:.3g} kPa, h = {mat.thickness_m * 1e6:.3g} um, "
              f"a = {mat.radius_m * 1e3:.3g} mm, eta = {fluid.viscosity_pa_s:g} Pa s, "
              f"shear rate {cond.shear_rate_per_s:g} 1/s -> E_V = {cond.ev:.3g}, "
              f"Ca = {cond.ca:.3g}, Re = {cond.reynolds:.2g}{re_note}")
@@ -155,11 +174,11 @@ def run(args) -> int:
                                progress=not args.quiet, extra_attrs={"source": "sheetlab demo"})
     except SimulationBlowup as exc:
         raise UsageError(f"the demo simulation failed: {exc}") from None
-    _step(3, f"simulate: E_V = {params.ev:.3g}, Ca = {params.ca:.3g}, n_rings = {cfg.n_rings} "
+    _step(args, 3, f"simulate: E_V = {params.ev:.3g}, Ca = {params.ca:.3g}, n_rings = {cfg.n_rings} "
              f"({mesh.n_nodes} nodes), RKC tol {cfg.tol:g}, C-shape start dz0 = 0.1 a, "
              f"{cfg.t_end:.1f} strain units ({args.transient:g} transient) in "
              f"{time.perf_counter() - t0:.1f} s, {res.integrator['n_rhs']} rhs evaluations "
-             f"-> {h5}")
+             f"-> {final / h5.name}")
 
     # 4. compare ---------------------------------------------------------------------
     sim_df = load_sim_kappa(h5, laser_angle_deg=float(meta["laser_angle_deg"]))
@@ -175,7 +194,7 @@ def run(args) -> int:
     keys = ["delta_z", "kappa_y", "gaussian_curvature", "area_ratio", "normal_z"]
     axes = plot_observables(traj["t"], {k: traj["observables"][k] for k in keys})
     save_figure(axes[0].figure, out / "simulation_observables")
-    summary = {"sheetlab_version": __version__, "sample": str(Path(args.sample).resolve()),
+    record = {"sheetlab_version": __version__, "sample": str(sample.resolve()),
                "conditions": cond.as_dict(),
                "simulation": {**cfg.as_dict(), "ev": params.ev, "ca": params.ca,
                               "transient_strain": args.transient, "wall_s": res.wall_s,
@@ -183,14 +202,12 @@ def run(args) -> int:
                "extract": {"frames": int(len(exp_df)), "measured": int(ok.sum()),
                            "flagged": {str(k): int(v) for k, v in flagged.items()}},
                "comparison": c.to_dict()}
-    from ..compare import write_json_atomic
-
-    js = write_json_atomic(out / "summary.json", summary)
+    js = write_json_atomic(out / "summary.json", record)
     pe, ps = c.period_exp, c.period_sim
     fmt = lambda p: f"{p.period:.3g} +- {p.period_err:.2g}" if p.ok else f"none ({p.reason})"
-    _step(4, f"compare: period (strain units) experiment {fmt(pe)}, simulation {fmt(ps)}, "
+    _step(args, 4, f"compare: period (strain units) experiment {fmt(pe)}, simulation {fmt(ps)}, "
              f"ratio sim/exp {c.period_ratio:.3f}; amplitude ratio {c.amplitude_ratio:.3f}; "
              f"phase-aligned RMS difference of a*kappa {c.rms_difference:.3f} "
-             f"-> {pngs[0]}, {js}")
-    print(f"sheetlab demo: done in {time.perf_counter() - t_all:.0f} s; outputs in {out}/")
-    return 0
+             f"-> {final / pngs[0].name}, {final / js.name}")
+    return (f"period ratio sim/exp {c.period_ratio:.3f}, amplitude ratio "
+            f"{c.amplitude_ratio:.3f}")

@@ -2,39 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
-import math
-import os
-import sys
 from pathlib import Path
 
+from .._cli_common import add_common_flags, check_outputs, int_at_least, positive, summary
 from ..errors import UsageError
 
 __all__ = ["add_parser", "run"]
-
-
-def _positive(name):
-    def conv(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (v > 0 and math.isfinite(v)):
-            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
-        return v
-    return conv
-
-
-def _int_at_least(name, lo):
-    def conv(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {lo}, got {v}")
-        return v
-    return conv
 
 
 def add_parser(subparsers):
@@ -46,23 +19,23 @@ def add_parser(subparsers):
                     "[a_kappa], height_m, height_err_m, fit_rms_px, n_points, ok, reason, ...")
     p.add_argument("source", metavar="VIDEO_OR_FOLDER",
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
-    p.add_argument("--um-per-px", type=_positive("--um-per-px"), required=True,
+    p.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
                    help="pixel size in the object plane, micrometres")
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--laser-angle", type=_positive("--laser-angle"),
+    g.add_argument("--laser-angle", type=positive("--laser-angle"),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
-    g.add_argument("--tan-alpha", type=_positive("--tan-alpha"),
+    g.add_argument("--tan-alpha", type=positive("--tan-alpha"),
                    help="tan of that angle (e.g. from a flat-target calibration)")
-    p.add_argument("--fps", type=_positive("--fps"), help="frame rate (default: from the file)")
-    p.add_argument("--radius-mm", type=_positive("--radius-mm"),
+    p.add_argument("--fps", type=positive("--fps"), help="frame rate (default: from the file)")
+    p.add_argument("--radius-mm", type=positive("--radius-mm"),
                    help="disk radius a, mm: adds the column a_kappa")
-    p.add_argument("--shear-rate", type=_positive("--shear-rate"),
+    p.add_argument("--shear-rate", type=positive("--shear-rate"),
                    help="shear rate, 1/s: adds the column strain")
     p.add_argument("--method", choices=("centroid", "gaussian", "steger"), default="centroid",
                    help="line-centre estimator (default centroid)")
     p.add_argument("--fit", dest="fit_method", choices=("irls", "ransac"), default="irls",
                    help="robust parabola fit (default irls)")
-    p.add_argument("--line-sigma", type=_positive("--line-sigma"), default=1.5,
+    p.add_argument("--line-sigma", type=positive("--line-sigma"), default=1.5,
                    help="Gaussian sigma of the line across it, px (default 1.5)")
     p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
                    help="direction the line runs in the image (default auto)")
@@ -70,58 +43,49 @@ def add_parser(subparsers):
                    default="luminance", help="colour frames: luminance or one channel")
     p.add_argument("--flip-sign", action="store_true",
                    help="mirrored set-up: flip the sign of kappa and height")
-    p.add_argument("--jobs", type=_int_at_least("--jobs", 1), default=1,
+    p.add_argument("--jobs", type=int_at_least("--jobs", 1), default=1,
                    help="worker processes (default 1)")
-    p.add_argument("--start", type=_int_at_least("--start", 0), default=0, help="first frame")
-    p.add_argument("--stop", type=_int_at_least("--stop", 1), default=None,
+    p.add_argument("--start", type=int_at_least("--start", 0), default=0, help="first frame")
+    p.add_argument("--stop", type=int_at_least("--stop", 1), default=None,
                    help="stop before this frame")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="output table: .csv, or .h5 for HDF5")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing output table")
+    add_common_flags(p, writes=True)
+    p.add_argument("--no-progress", action="store_true", dest="quiet",
+                   help="deprecated alias of --quiet")
     return p
 
 
-def _write(df, out: Path):
-    ext = out.suffix.lower()
-    if ext not in (".csv", ".h5", ".hdf5"):
-        raise UsageError(f"--out must end in .csv or .h5, got {out.name}")
-    if not out.parent.exists():
-        raise UsageError(f"output folder does not exist: {out.parent}")
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    try:
-        if ext == ".csv":
+def _write(df, out: Path) -> None:
+    """The table as CSV, or as HDF5 (group ``kappa``, one dataset per column)."""
+    from .._atomic import atomic_output
+
+    with atomic_output(out) as tmp:
+        if out.suffix.lower() == ".csv":
             df.to_csv(tmp, index=False)
-        else:
-            import h5py
-            import numpy as np
-            with h5py.File(tmp, "w") as f:
-                grp = f.create_group("kappa")
-                for col in df.columns:
-                    v = df[col].to_numpy()
-                    if v.dtype == object:
-                        v = np.asarray(v.astype(str), dtype=h5py.string_dtype())
-                    grp.create_dataset(col, data=v)
-                for k, v in df.attrs.items():
-                    if v is not None:
-                        grp.attrs[k] = v
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+            return
+        import h5py
+        import numpy as np
+
+        with h5py.File(tmp, "w") as f:
+            grp = f.create_group("kappa")
+            for col in df.columns:
+                v = df[col].to_numpy()
+                if v.dtype == object:
+                    v = np.asarray(v.astype(str), dtype=h5py.string_dtype())
+                grp.create_dataset(col, data=v)
+            for k, v in df.attrs.items():
+                if v is not None:
+                    grp.attrs[k] = v
 
 
 def run(args) -> int:
     from imaging.extract import extract_kappa
     from imaging.frames import open_frames
 
-    from ..trajectory_file import check_writable
-
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {out.name}")
-    if not out.parent.exists():
-        raise UsageError(f"output folder does not exist: {out.parent}")
-    check_writable(out, overwrite=args.overwrite)
+    check_outputs([out], overwrite=args.overwrite)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
     n = len(frames)
     if args.start >= n:
@@ -135,7 +99,7 @@ def run(args) -> int:
         shear_rate=args.shear_rate,
         radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
         start=args.start, stop=args.stop, jobs=args.jobs,
-        progress=not args.no_progress)
+        progress=not args.quiet)
     _write(df, out)
     n_ok = int(df["ok"].sum())
     bad = df.loc[~df["ok"], "reason"]
@@ -144,6 +108,5 @@ def run(args) -> int:
         counts = bad.str.replace(r"\s*\(.*\)$", "", regex=True).str.replace(r"[:].*$", "", regex=True) \
             .value_counts()
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
-    print(f"extract: {len(df)} frames, {n_ok} measured, {len(bad)} flagged{why} -> {out}",
-          file=sys.stderr)
+    summary("extract", f"{len(df)} frames, {n_ok} measured, {len(bad)} flagged{why} -> {out}")
     return 0

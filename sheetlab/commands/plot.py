@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import numpy as np
 
+from .._cli_common import add_common_flags, finite, laser_angle, output_dir, summary
 from ..errors import UsageError
 
 HELP = "plot a simulation trajectory: observables vs time and a disk snapshot with the laser line"
@@ -16,15 +16,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--frame", type=int, default=-1,
                    help="saved frame for the snapshot (default -1: the last)")
-    p.add_argument("--laser-angle", type=float, default=45.0, help="laser angle, degrees")
-    p.add_argument("--laser-x0", type=float, default=0.0, help="laser x0, units of a")
+    p.add_argument("--laser-angle", type=laser_angle(), default=45.0, help="laser angle, degrees")
+    p.add_argument("--laser-x0", type=finite("--laser-x0"), default=0.0, help="laser x0, units of a")
     p.add_argument("--observables", default="delta_z,kappa_y,kappa_x,gaussian_curvature,"
                    "area_ratio", help="comma-separated observables to plot (those present)")
+    add_common_flags(p, writes=True)
     return p
 
 
 def read_frames(path: str, frame: int):
     """``(t, points_of_frame, triangles, observables dict)`` from a trajectory file."""
+    import numpy as np
+
     from ..trajectory_file import open_trajectory
 
     with open_trajectory(path) as (f, n):
@@ -45,11 +48,11 @@ def run(args) -> int:
 
     from ..compare import load_sim_kappa
     from ..plots import new_axes, plot_disk_snapshot, plot_observables, save_figure
-    from .compare import out_dir
+    from .._atomic import atomic_dir
 
+    final = output_dir(args.out, overwrite=args.overwrite, create=False)  # before any work
     sheet = LaserSheet(args.laser_angle, args.laser_x0)
     t, pts, tri, obs = read_frames(args.sim, args.frame)
-    out = out_dir(args.out)
     wanted = [k.strip() for k in args.observables.split(",") if k.strip()]
     shown = {k: obs[k] for k in wanted if k in obs}
     laser = load_sim_kappa(args.sim, laser_angle_deg=args.laser_angle, x0=args.laser_x0)
@@ -57,14 +60,16 @@ def run(args) -> int:
     axes = plot_observables(t, shown)
     if "kappa_y" in shown:  # the laser's reading beside the true centre curvature
         axes[list(shown).index("kappa_y")].plot(t, shown["a_kappa (laser)"], ":", lw=1.0)
-    a = save_figure(axes[0].figure, out / "observables")
     ax = new_axes(figsize=(5.0, 4.2))
     frame = args.frame % t.size
     plot_disk_snapshot(pts, tri, sheet=sheet, ax=ax)
     ax.set_title(f"frame {frame}, strain {t[frame]:.2f}", fontsize=9)
-    b = save_figure(ax.figure, out / "snapshot")
+    with atomic_dir(final) as out:  # the whole folder, or nothing
+        save_figure(axes[0].figure, out / "observables")
+        save_figure(ax.figure, out / "snapshot")
+    a, b = [final / "observables.png"], [final / "snapshot.png"]
     missing = [k for k in wanted if k not in obs]
-    print(f"{args.sim}: {t.size} frames, strain {t[0]:.2f}-{t[-1]:.2f}; plotted "
-          f"{', '.join(shown)}" + (f" (not in file: {', '.join(missing)})" if missing else ""))
-    print(f"wrote {a[0]}, {b[0]} (and PDFs)")
+    summary("plot", f"{args.sim}: {t.size} frames, strain {t[0]:.2f}-{t[-1]:.2f}; plotted "
+            f"{', '.join(shown)}" + (f" (not in file: {', '.join(missing)})" if missing else "")
+            + f" -> {a[0]}, {b[0]} (and PDFs)")
     return 0

@@ -12,13 +12,11 @@ experiment) and the mesh's true centre curvature.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
-import numpy as np
-
+from .._cli_common import (add_common_flags, check_outputs, int_at_least, laser_angle,
+                           nonnegative, positive, summary)
 from ..errors import UsageError
-from .extract import _positive
 
 HELP = "render a simulated trajectory as a synthetic laser-line camera video"
 
@@ -27,43 +25,38 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("render", help=HELP, description=HELP)
     p.add_argument("sim", metavar="SIM.h5", help="HDF5 trajectory from sheetlab simulate")
     p.add_argument("--out", required=True, help="output video (.avi, MJPG)")
-    p.add_argument("--radius-mm", type=_positive("--radius-mm"), default=11.4,
+    p.add_argument("--radius-mm", type=positive("--radius-mm"), default=11.4,
                    help="disk radius a, mm (default 11.4)")
-    p.add_argument("--um-per-px", type=_positive("--um-per-px"), default=50.0,
+    p.add_argument("--um-per-px", type=positive("--um-per-px"), default=50.0,
                    help="pixel size, micrometres (default 50)")
-    p.add_argument("--laser-angle", type=_positive("--laser-angle"), default=45.0,
+    p.add_argument("--laser-angle", type=laser_angle(), default=45.0,
                    help="laser sheet angle to the disk plane, degrees (default 45)")
-    p.add_argument("--shear-rate", type=_positive("--shear-rate"), default=1.0,
+    p.add_argument("--shear-rate", type=positive("--shear-rate"), default=1.0,
                    help="shear rate, 1/s: sets the video's frame rate (default 1)")
-    p.add_argument("--size", type=int, default=512, help="square frame size, px (default 512)")
-    p.add_argument("--noise", type=float, default=3.0,
+    p.add_argument("--size", type=int_at_least("--size", 32), default=512, help="square frame size, px (default 512)")
+    p.add_argument("--noise", type=nonnegative("--noise"), default=3.0,
                    help="camera noise sigma, 8-bit grey levels (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the camera noise (default 0)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    add_common_flags(p, writes=True)
     return p
 
 
 def run(args) -> int:
+    import numpy as np
     import pandas as pd
 
     from imaging.synthetic import render_frame, write_video
     from sim.laser import LaserSheet, mesh_surface
 
+    from .._atomic import atomic_outputs
     from ..compare import laser_kappa
-    from ..trajectory_file import check_writable, open_trajectory
+    from ..trajectory_file import open_trajectory
 
-    if not 0 < args.laser_angle < 90:
-        raise UsageError(f"--laser-angle must be in (0, 90) degrees, got {args.laser_angle}")
-    if args.size < 32:
-        raise UsageError(f"--size must be at least 32 px, got {args.size}")
-    if not (args.noise >= 0 and math.isfinite(args.noise)):
-        raise UsageError(f"--noise must be >= 0, got {args.noise}")
     out = Path(args.out)
     if out.suffix.lower() != ".avi":
         raise UsageError(f"--out must be an .avi file, got {str(out)!r}")
     truth_path = out.with_name(out.stem + "_truth.csv")
-    for p in (out, truth_path):
-        check_writable(p, overwrite=args.overwrite)
+    check_outputs([out, truth_path], overwrite=args.overwrite)
     a_m = args.radius_mm * 1e-3
     r_px = a_m / (args.um_per_px * 1e-6)
     if 1.05 * r_px > args.size / 2:
@@ -100,18 +93,10 @@ def run(args) -> int:
             rows.append({"frame": i, "time_s": t[i] / args.shear_rate, "strain": t[i],
                          "a_kappa_laser": fit.kappa_per_m if fit.ok else np.nan,
                          "a_kappa_true": k_true[i], "ok": bool(fit.ok)})
-    tmp_video = out.with_name(f".{out.stem}.part{out.suffix}")
-    tmp_truth = truth_path.with_name(f".{truth_path.name}.part")
-    try:
+    with atomic_outputs([out, truth_path]) as (tmp_video, tmp_truth):
         write_video(tmp_video, frames, fps, fourcc="MJPG")
         pd.DataFrame(rows).to_csv(tmp_truth, index=False)
-        tmp_video.replace(out)
-        tmp_truth.replace(truth_path)
-    finally:
-        for p in (tmp_video, tmp_truth):
-            if p.exists():
-                p.unlink()
-    print(f"sheetlab render: {n} frames of {args.size}x{args.size} px at {fps:.3g} frames/s "
+    summary("render", f"{n} frames of {args.size}x{args.size} px at {fps:.3g} frames/s "
           f"(shear rate {args.shear_rate:g} 1/s, {args.um_per_px:g} um/px, laser "
           f"{args.laser_angle:g} deg, noise {args.noise:g}, seed {args.seed}) -> {out}, "
           f"{truth_path}")

@@ -3,17 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from sim.integrators import INTEGRATORS
-from sim.mesh import disk_mesh
-from sim.params import PERTURBATIONS, SheetParams, SimConfig
-from sim.run import SimulationBlowup
+from sim.params import INTEGRATOR_NAMES, PERTURBATIONS, SheetParams, SimConfig
 
-from ..config import load_run_config
+from .._cli_common import add_common_flags, check_outputs, summary
 from ..errors import UsageError
-from ..runner import simulate_to_file
-from ..trajectory_file import check_writable
 
 HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
 
@@ -30,7 +24,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--n-rings", type=int, help="disk mesh rings (12 = paper: 625 nodes)")
     p.add_argument("--t-end", type=float, help="final time, strain units (default 50)")
     p.add_argument("--dt", type=float, help="time step, strain units (default 6e-5)")
-    p.add_argument("--integrator", choices=sorted(INTEGRATORS), help="time integrator")
+    p.add_argument("--integrator", choices=sorted(INTEGRATOR_NAMES), help="time integrator")
     p.add_argument("--tol", type=float, help="error tolerance for adaptive integrators")
     p.add_argument("--perturbation", choices=PERTURBATIONS, help="initial shape")
     p.add_argument("--amplitude", type=float, help="perturbation size in units of a")
@@ -44,8 +38,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--precision", choices=("float64", "float32"),
                    help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
     p.add_argument("--out", required=True, help="output HDF5 file")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_common_flags(p, writes=True)
     return p
 
 
@@ -55,6 +48,8 @@ _RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitud
 
 
 def _resolve(args) -> tuple[SheetParams, SimConfig]:
+    from ..config import load_run_config
+
     sheet, run = ({}, {}) if args.config is None else load_run_config(args.config)
     for k in _SHEET:
         if getattr(args, k) is not None:
@@ -69,20 +64,25 @@ def _resolve(args) -> tuple[SheetParams, SimConfig]:
 
 
 def run(args) -> int:
+    from sim.errors import SimulationBlowup
+    from sim.mesh import disk_mesh
+
+    from ..runner import simulate_to_file
+
     params, config = _resolve(args)
     if config.integrator in ("euler", "heun") and config.tol is not None:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
-    check_writable(args.out, overwrite=args.overwrite)
+    check_outputs([args.out], overwrite=args.overwrite)
     mesh = disk_mesh(config.n_rings)
     try:
         result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
                                   progress=not args.quiet)
     except SimulationBlowup as exc:
-        print(f"sheetlab simulate: {exc} (frames up to the last save are in {args.out})",
-              file=sys.stderr)
-        return 3
+        exc.output = args.out  # for the CLI's message: where the frames are,
+        exc.integrator = config.integrator  # and which advice fits
+        raise
     o = result.final_observables
-    print(f"sheetlab simulate: E_V={params.ev:g} Ca={params.ca:g} n_rings={config.n_rings} "
+    summary("simulate", f"E_V={params.ev:g} Ca={params.ca:g} n_rings={config.n_rings} "
           f"({mesh.n_nodes} nodes), {config.integrator}: {result.t_end:g} strain units in "
           f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations); "
           f"final delta_z={o['delta_z']:.3g} a, a*kappa_y={o['kappa_y']:.3g}, "

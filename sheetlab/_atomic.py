@@ -1,0 +1,132 @@
+"""The one way sheetlab writes an output file: under a temporary name, then renamed.
+
+Every output (tables, HDF5 trajectories, videos, figures, JSON) is written to
+``temp_path(final)`` -- ``.<stem>.<pid>.part<suffix>`` in the same folder, a
+pattern ``.gitignore`` knows (``.*.part*``) -- flushed to disk, and moved into
+place with :func:`os.replace`, so a reader never sees half a file and a failure
+leaves neither the output nor the temporary file behind::
+
+    with atomic_output(path) as tmp:
+        df.to_csv(tmp, index=False)
+
+Outputs that belong together are committed together (all or none)::
+
+    with atomic_outputs([video, table]) as (tmp_video, tmp_table):
+        ...
+
+An output folder is written the same way (:func:`atomic_dir`): filled under
+its temporary name and renamed into place at the end, replacing an old one.
+
+The temporary name keeps the final suffix, so writers that pick their format
+from it (OpenCV, matplotlib) behave as for the final name.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+__all__ = ["temp_path", "commit", "atomic_output", "atomic_outputs", "write_text_atomic",
+           "write_json_atomic", "atomic_dir", "TEMP_MARK"]
+
+#: What every temporary name contains (``.gitignore``: ``.*.part*``).
+TEMP_MARK = ".part"
+
+
+def temp_path(path: str | os.PathLike) -> Path:
+    """The temporary name of ``path``: ``<folder>/.<stem>.<pid>.part<suffix>``."""
+    p = Path(path)
+    return p.with_name(f".{p.stem}.{os.getpid()}{TEMP_MARK}{p.suffix}")
+
+
+def _fsync(path: Path) -> None:
+    """Flush a written file's data to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def commit(tmp: str | os.PathLike, path: str | os.PathLike) -> Path:
+    """Flush ``tmp`` to disk and rename it to ``path`` (atomic on one file system)."""
+    tmp, path = Path(tmp), Path(path)
+    _fsync(tmp)
+    os.replace(tmp, path)
+    return path
+
+
+@contextlib.contextmanager
+def atomic_outputs(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
+    """Yield temporary paths for ``paths``; on success move all of them into place.
+
+    On any exception (in the body, or while flushing) every temporary file is
+    removed and no final path is touched. A temporary file the body did not
+    create is skipped at commit (the body may write fewer outputs than named).
+    """
+    finals = [Path(p) for p in paths]
+    tmps = [temp_path(p) for p in finals]
+    try:
+        yield tmps
+        written = [(t, f) for t, f in zip(tmps, finals) if t.exists()]
+        for t, _ in written:
+            _fsync(t)
+        for t, f in written:
+            os.replace(t, f)
+    finally:
+        for t in tmps:
+            with contextlib.suppress(FileNotFoundError):
+                t.unlink()
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
+    """:func:`atomic_outputs` for one file: ``with atomic_output(p) as tmp: write(tmp)``."""
+    with atomic_outputs([path]) as (tmp,):
+        yield tmp
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; return the path."""
+    with atomic_output(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def write_json_atomic(path: str | os.PathLike, obj) -> Path:
+    """Write ``obj`` as indented JSON (no NaN) to ``path`` atomically; return the path."""
+    import json
+
+    return write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a fresh temporary folder for ``path``; on success it becomes ``path``.
+
+    An existing ``path`` is replaced (renamed aside, then deleted) only once the
+    new folder is complete; on any exception the temporary folder is deleted and
+    ``path`` is untouched.
+    """
+    import shutil
+
+    final = Path(path)
+    tmp = temp_path(final)
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        yield tmp
+        for f in tmp.rglob("*"):
+            if f.is_file():
+                _fsync(f)
+        old = None
+        if final.exists():
+            old = final.with_name(f".{final.name}.{os.getpid()}{TEMP_MARK}-old")
+            os.replace(final, old)
+        os.replace(tmp, final)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

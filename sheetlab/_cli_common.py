@@ -1,0 +1,197 @@
+"""What every ``sheetlab`` subcommand shares: option types, output checks, the summary line.
+
+Conventions (README, "Conventions"):
+
+- every subcommand takes ``--quiet`` (no progress bars or step reports; the
+  summary line stays) and, if it writes, ``--overwrite``: without it an output
+  that exists (a file, or a non-empty output folder) is refused, exit 2;
+- exactly one summary line goes to stdout, prefixed ``sheetlab <command>: ``
+  (:func:`summary`); progress, step reports, warnings and errors go to stderr
+  (:func:`info`);
+- outputs are written through :mod:`sheetlab._atomic`.
+
+A command module uses::
+
+    p = sub.add_parser(...)
+    p.add_argument("--radius-mm", type=positive("--radius-mm"))
+    add_common_flags(p, writes=True)
+    ...
+    check_outputs([out], overwrite=args.overwrite)
+    summary("render", f"... -> {out}")
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+
+from .errors import UsageError
+
+__all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list", "int_list",
+           "add_common_flags", "check_outputs", "output_dir", "summary", "info"]
+
+
+def _number(name: str, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+    return v
+
+
+def finite(name: str):
+    """Argparse type: a finite number."""
+    return lambda text: _number(name, text)
+
+
+def positive(name: str):
+    """Argparse type: a finite number > 0."""
+    def conv(text: str) -> float:
+        v = _number(name, text)
+        if not v > 0:
+            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
+        return v
+    return conv
+
+
+def nonnegative(name: str):
+    """Argparse type: a finite number >= 0."""
+    def conv(text: str) -> float:
+        v = _number(name, text)
+        if not v >= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text!r}")
+        return v
+    return conv
+
+
+def laser_angle(name: str = "--laser-angle"):
+    """Argparse type: a laser-sheet angle to the disk plane, degrees, in (0, 90)."""
+    def conv(text: str) -> float:
+        v = _number(name, text)
+        if not 0.0 < v < 90.0:
+            raise argparse.ArgumentTypeError(f"{name} must be in (0, 90) degrees, got {text!r}")
+        return v
+    return conv
+
+
+def int_at_least(name: str, lo: int):
+    """Argparse type: an integer >= ``lo``."""
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") \
+                from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {lo}, got {v}")
+        return v
+    return conv
+
+
+def float_list(text: str) -> list[float]:
+    """Argparse type: comma-separated finite numbers (at least one)."""
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") \
+            from None
+    if not vals:
+        raise argparse.ArgumentTypeError("expected at least one number")
+    if not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return vals
+
+
+def int_list(text: str) -> list[int]:
+    """Argparse type: comma-separated integers (at least one)."""
+    try:
+        vals = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") \
+            from None
+    if not vals:
+        raise argparse.ArgumentTypeError("expected at least one integer")
+    return vals
+
+
+def add_common_flags(p: argparse.ArgumentParser, *, writes: bool = True) -> None:
+    """Add ``--quiet`` and (for a command that writes) ``--overwrite``."""
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bars or step reports (the summary line stays)")
+    if writes:
+        p.add_argument("--overwrite", action="store_true",
+                       help="replace existing outputs (default: refuse, exit 2)")
+
+
+def _probe(folder: Path) -> None:
+    try:  # os.access says yes to root everywhere: try a real file
+        fd, probe = tempfile.mkstemp(prefix=".sheetlab-probe.", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UsageError(f"cannot create files in {str(folder)!r}: "
+                         f"{exc.strerror or exc}") from None
+
+
+def check_outputs(paths: Iterable[str | os.PathLike], *, overwrite: bool) -> list[Path]:
+    """Validate output files before any work starts (nothing is created).
+
+    Refused (:class:`UsageError`): a path that is a folder, a path that exists
+    without ``overwrite``, a missing or unwritable parent folder.
+    """
+    out = []
+    for path in paths:
+        p = Path(path)
+        if p.is_dir():
+            raise UsageError(f"output path {str(p)!r} is a folder")
+        if p.exists() and not overwrite:
+            raise UsageError(f"output file {str(p)!r} exists (pass --overwrite to replace it)")
+        parent = p.parent if str(p.parent) else Path(".")
+        if not parent.is_dir():
+            raise UsageError(f"output folder {str(parent)!r} does not exist")
+        _probe(parent)
+        out.append(p)
+    return out
+
+
+def output_dir(path: str | os.PathLike, *, overwrite: bool, create: bool = True) -> Path:
+    """Validate (and create, unless ``create=False``) an output folder.
+
+    An existing non-empty folder is refused without ``overwrite``; with it,
+    the command's files in it are replaced (others are left alone).
+    """
+    d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise UsageError(f"--out {str(d)!r} exists and is not a folder")
+    if d.is_dir() and any(d.iterdir()) and not overwrite:
+        raise UsageError(f"output folder {str(d)!r} exists and is not empty "
+                         "(pass --overwrite to replace its outputs)")
+    parent = d.parent if str(d.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"--out: parent folder {str(parent)!r} does not exist")
+    if create:
+        try:
+            d.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"cannot create --out folder {str(d)!r}: "
+                             f"{exc.strerror or exc}") from None
+        _probe(d)
+    return d
+
+
+def summary(command: str, text: str) -> None:
+    """Print the command's one summary line on stdout: ``sheetlab <command>: <text>``."""
+    print(f"sheetlab {command}: {' '.join(text.split())}", flush=True)
+
+
+def info(args, text: str) -> None:
+    """A step report or note on stderr, unless ``--quiet``."""
+    if not getattr(args, "quiet", False):
+        print(text, file=sys.stderr, flush=True)
