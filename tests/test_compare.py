@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import write_trajectory
 
 from sheetlab.compare import Comparison, align_shift, compare, compare_series, kappa_series
 
@@ -131,18 +132,16 @@ def write_sim_h5(path, *, t_end=60.0, observables=True, n_rings=8):
     t = np.arange(0.0, t_end, 0.5)
     pts = np.repeat(m.points[None], t.size, axis=0).copy()
     pts[:, :, 2] = sim_kappa(t)[:, None] * pts[:, :, 1] ** 2 / 2
-    with h5py.File(path, "w") as f:
-        f.attrs["ev"] = 47.0
-        f.attrs["ca"] = 0.01
+    if observables:  # the real layout, with the exact centre curvature recorded
+        write_trajectory(path, m, t, pts, overrides={"kappa_y": sim_kappa(t)})
+        return t
+    with h5py.File(path, "w") as f:  # a bare file without observables (older layout)
         g = f.create_group("mesh")
         g["points0"] = m.points
         g["triangles"] = m.triangles
         g.attrs["centre"] = m.centre
         f["trajectory/t"] = t
         f["trajectory/points"] = pts
-        if observables:
-            f["observables/kappa_y"] = sim_kappa(t)
-            f["observables/delta_z"] = np.abs(sim_kappa(t)) / 2
     return t
 
 

@@ -7,21 +7,20 @@ from sim.hydro import StokesletEvaluator, free_surface_velocity_at, stokeslet_ve
 from sim.params import SheetParams, SimConfig
 from sim.run import MemoryWriter, run_simulation
 
-RNG = np.random.default_rng(5)
 EPS = 0.05
 
 
-def _sources(n=20, h=1.0):
-    src = RNG.normal(size=(n, 3)) * 0.3
+def _sources(rng, n=20, h=1.0):
+    src = rng.normal(size=(n, 3)) * 0.3
     src[:, 2] = h - 0.2 - np.abs(src[:, 2])
-    return src, RNG.normal(size=(n, 3))
+    return src, rng.normal(size=(n, 3))
 
 
-def test_no_penetration_and_no_shear_stress_on_the_surface():
+def test_no_penetration_and_no_shear_stress_on_the_surface(rng):
     """Mirror symmetry: w = 0 on z = h, and u_t is even in (z - h), exactly."""
     h = 1.0
-    src, f = _sources(h=h)
-    xy = RNG.uniform(-1, 1, size=(30, 2))
+    src, f = _sources(rng, h=h)
+    xy = rng.uniform(-1, 1, size=(30, 2))
     on = np.column_stack([xy, np.full(30, h)])
     u_on = free_surface_velocity_at(on, src, f, EPS, h)
     scale = np.abs(u_on).max()
@@ -34,9 +33,9 @@ def test_no_penetration_and_no_shear_stress_on_the_surface():
 
 
 @pytest.mark.parametrize("precision", ["float64", "float32"])
-def test_evaluator_with_surface_equals_the_target_form(precision):
+def test_evaluator_with_surface_equals_the_target_form(precision, rng):
     h = 0.7
-    src, f = _sources(40, h)
+    src, f = _sources(rng, 40, h)
     ev = StokesletEvaluator(len(src), EPS, precision=precision, free_surface_z=h)
     got = ev(src, f, np.empty_like(src))
     want = free_surface_velocity_at(src, src, f, EPS, h)
@@ -44,9 +43,9 @@ def test_evaluator_with_surface_equals_the_target_form(precision):
     np.testing.assert_allclose(got, want, rtol=0, atol=tol * np.abs(want).max())
 
 
-def test_image_of_a_force_free_sheet_decays_as_inverse_square_distance():
+def test_image_of_a_force_free_sheet_decays_as_inverse_square_distance(rng):
     """Net-force-free forces: the image field is a stresslet's, ~ h^-2."""
-    src, f = _sources(30, h=0.0)
+    src, f = _sources(rng, 30, h=0.0)
     src[:, 2] = 0.0
     f -= f.mean(axis=0)
     free = stokeslet_velocity(src, f, EPS)

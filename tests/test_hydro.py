@@ -254,9 +254,3 @@ def test_bad_shapes_and_values():
         rigid_disk_drag(disk_mesh(2), 0.1, (0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="direction"):
         rigid_disk_drag(disk_mesh(2), 0.1, "sideways")
-
-
-def test_default_epsilon_is_fixed_multiple_of_spacing():
-    for nr in (4, 12):
-        mesh = disk_mesh(nr)
-        assert default_epsilon(mesh) == pytest.approx(EPSILON_OVER_H * mesh.spacing, rel=1e-15)

@@ -8,6 +8,8 @@ import h5py  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
+from conftest import write_trajectory  # noqa: E402
+from conftest import write_trajectory  # noqa: E402
 
 from sheetlab.cli import main
 from sheetlab.compare import compare
@@ -97,14 +99,14 @@ def _h5(path, observables=True):
     t = np.arange(0.0, 20.0, 0.5)
     pts = np.repeat(m.points[None], t.size, axis=0).copy()
     pts[:, :, 2] = kt(t)[:, None] * pts[:, :, 1] ** 2 / 2
-    with h5py.File(path, "w") as f:
+    if observables:  # the real layout, with the exact centre curvature recorded
+        write_trajectory(path, m, t, pts, overrides={"kappa_y": kt(t)})
+        return
+    with h5py.File(path, "w") as f:  # a bare file without observables (older layout)
         f["mesh/triangles"] = m.triangles
         f["mesh"].attrs["centre"] = m.centre
         f["trajectory/t"] = t
         f["trajectory/points"] = pts
-        if observables:
-            f["observables/kappa_y"] = kt(t)
-            f["observables/delta_z"] = np.abs(kt(t)) / 2
 
 
 @pytest.mark.parametrize("observables", [True, False])

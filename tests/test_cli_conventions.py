@@ -1,0 +1,112 @@
+"""The conventions every subcommand follows (README, "Conventions").
+
+For each subcommand, on tiny inputs: ``--quiet`` leaves stderr empty and stdout
+one summary line ``sheetlab <command>: ...``; a second run without
+``--overwrite`` exits 2 and leaves the first outputs byte-identical; a failure
+while the outputs are being written (the flush before the rename fails, as on
+a full disk) leaves no output and no temporary file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from test_compare import write_exp_csv, write_sim_h5
+
+from sheetlab import _atomic
+from sheetlab.cli import main
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sheetlab" / "data" / "flapping_sample.avi"
+
+
+def _case(name, tmp: Path, short_trajectory: Path):
+    """``(argv, outputs)`` of a tiny, fast run of subcommand ``name`` writing under ``tmp``."""
+    if name == "simulate":
+        out = tmp / "run.h5"
+        return (["simulate", "--ev", "20", "--n-rings", "3", "--t-end", "0.2", "--dt", "1e-3",
+                 "--integrator", "rkc", "--tol", "1e-2", "--save-every", "0.1",
+                 "--out", str(out)], [out])
+    if name == "extract":
+        out = tmp / "kappa.csv"
+        return (["extract", str(SAMPLE), "--um-per-px", "50", "--laser-angle", "45",
+                 "--stop", "4", "--out", str(out)], [out])
+    if name == "compare":
+        write_sim_h5(tmp / "sim.h5", t_end=40.0, n_rings=4)
+        write_exp_csv(tmp / "exp.csv", n=160)
+        out = tmp / "report"
+        return (["compare", str(tmp / "exp.csv"), str(tmp / "sim.h5"), "--out", str(out)], [out])
+    if name == "plot":
+        out = tmp / "figs"
+        return (["plot", str(short_trajectory), "--out", str(out)], [out])
+    if name == "render":
+        out = tmp / "cam.avi"
+        return (["render", str(short_trajectory), "--out", str(out), "--size", "64",
+                 "--um-per-px", "400"], [out, tmp / "cam_truth.csv"])
+    if name == "sweep":
+        out = tmp / "sweep.csv"
+        return (["sweep", "--ev", "20", "--n-rings", "3", "--t-end", "0.5", "--save-every",
+                 "0.25", "--tol", "1e-2", "--jobs", "1", "--out", str(out)], [out])
+    if name == "demo":
+        out = tmp / "demo"
+        return (["demo", "--out", str(out), "--n-rings", "3", "--tol", "1e-2",
+                 "--transient", "0.5"], [out])
+    raise AssertionError(name)
+
+
+COMMANDS = ["simulate", "extract", "compare", "plot", "render", "sweep", "demo"]
+
+
+def _snapshot(paths) -> dict:
+    """Every output file's bytes (files inside output folders included)."""
+    snap = {}
+    for p in paths:
+        files = sorted(f for f in p.rglob("*") if f.is_file()) if p.is_dir() else [p]
+        for f in files:
+            snap[str(f)] = f.read_bytes()
+    return snap
+
+
+def _leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.rglob("*") if _atomic.TEMP_MARK in p.name)
+
+
+def test_every_command_follows_the_conventions():
+    from sheetlab.cli import COMMANDS as ALL
+
+    assert sorted(ALL) == sorted(COMMANDS)
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_quiet_summary_and_refusal_to_overwrite(name, tmp_path, short_trajectory, capsys):
+    argv, outputs = _case(name, tmp_path, short_trajectory)
+    assert main([*argv, "--quiet"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err == ""
+    assert cap.out.count("\n") == 1 and cap.out.startswith(f"sheetlab {name}: ")
+    assert all(p.exists() for p in outputs)
+    first = _snapshot(outputs)
+    assert first
+    assert main([*argv, "--quiet"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and cap.err.count("\n") == 1 and "--overwrite" in cap.err
+    assert _snapshot(outputs) == first
+    assert main([*argv, "--quiet", "--overwrite"]) == 0  # and --overwrite replaces them
+    assert capsys.readouterr().err == ""
+    assert _leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_failure_while_writing_leaves_nothing(name, tmp_path, short_trajectory, capsys,
+                                              monkeypatch):
+    argv, outputs = _case(name, tmp_path, short_trajectory)
+
+    def disk_full(path):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(_atomic, "_fsync", disk_full)
+    assert main([*argv, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left" in err
+    assert not any(p.exists() for p in outputs)
+    assert _leftovers(tmp_path) == []
