@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
+from ._cv import cv2
 import numpy as np
 
 __all__ = ["Disk", "find_disk", "to_uint8"]

@@ -14,7 +14,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 import multiprocessing as mp
 
-import cv2
+from ._cv import cv2
 import numpy as np
 import pandas as pd
 

@@ -21,7 +21,7 @@ import re
 from pathlib import Path
 from typing import Iterator, Protocol, runtime_checkable
 
-import cv2
+from ._cv import cv2
 import numpy as np
 
 __all__ = ["FrameSource", "ArrayFrames", "VideoFrames", "ImageFolderFrames",

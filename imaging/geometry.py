@@ -101,7 +101,7 @@ def undistort_points(cols: np.ndarray, rows: np.ndarray, camera_matrix: np.ndarr
     cols, rows : ndarray, shape (n,)
         Undistorted positions in the same pixel frame (``P = camera_matrix``).
     """
-    import cv2
+    from ._cv import cv2
     cols = np.asarray(cols, dtype=np.float64)
     rows = np.asarray(rows, dtype=np.float64)
     if cols.size == 0:

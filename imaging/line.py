@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 
-import cv2
+from ._cv import cv2
 import numpy as np
 from numba import njit
 

@@ -27,7 +27,7 @@ import os
 from dataclasses import dataclass
 from typing import Callable
 
-import cv2
+from ._cv import cv2
 import numpy as np
 from scipy.special import erf
 
