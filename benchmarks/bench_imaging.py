@@ -29,11 +29,12 @@ from pathlib import Path
 import cv2
 import matplotlib
 import matplotlib.ticker
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
 from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+
 from imaging import synthetic as S  # noqa: E402
 from imaging.extract import ExtractOptions, measure_frame  # noqa: E402
 from imaging.geometry import Geometry  # noqa: E402

@@ -36,25 +36,23 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import os as _os
 import pickle
 import platform
 import sys
 import time
 from pathlib import Path
 
-import os as _os
-
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before numba)
 
+import matplotlib
 import numba
 import numpy as np
 
-import matplotlib
-
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-
 from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+
 from sim.initial import initial_shape  # noqa: E402
 from sim.mesh import disk_mesh  # noqa: E402
 from sim.model import SheetModel  # noqa: E402

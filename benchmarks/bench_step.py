@@ -34,9 +34,9 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before 
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
-
 from _docs import replace_section  # noqa: E402
 from bench_stokeslet import time_call  # noqa: E402
+
 from sim.elasticity import elastic_forces  # noqa: E402
 from sim.hydro import StokesletEvaluator  # noqa: E402
 from sim.initial import initial_shape  # noqa: E402

@@ -34,10 +34,9 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before 
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
-
-from sim.hydro import (PARALLEL_MIN_PAIRS, StokesletEvaluator, default_epsilon,  # noqa: E402
-                       stokeslet_velocity)
 from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+
+from sim.hydro import PARALLEL_MIN_PAIRS, StokesletEvaluator, default_epsilon, stokeslet_velocity  # noqa: E402
 from sim.mesh import disk_mesh  # noqa: E402
 
 TITLE = "## Stokeslet kernel"
@@ -195,7 +194,7 @@ Kernel notes (measured while building it; `sim/_hydro_kernels.py`):
   default, and when the load exceeds the cores each fork–join waits a scheduler tick
   for a parked worker: at N = 625 the two-thread kernel took 15 ms against 1.2 ms
   serial (load ≈ 4). With passive waiting it took ≈ 1.2 ms under the same load, so
-  the command line (`sheetlab.cli.apply_thread_settings`) and these benchmarks set
+  the command line (`sim.threads.apply_thread_settings`) and these benchmarks set
   `OMP_WAIT_POLICY=PASSIVE` unless the user has set it (it applies to the whole
   process's OpenMP runtime; importing `sim` sets nothing). On a busy shared machine
   `numba.set_num_threads(1)` is still the better choice: two threads gain nothing there.

@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
 from _docs import replace_section  # benchmarks/ is the script's folder
+
 from sheetlab.sweep import SweepCase, run_sweep
 from sim.mesh import disk_mesh
 

@@ -28,12 +28,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run as a script from anywhere, without relying on the install
 
 import numpy as np  # noqa: E402
-
-from sim.hydro import (DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, EPSILON_OVER_H,  # noqa: E402
-                       mobility_matrix)
-from sim.validation import drag_error_table  # noqa: E402
 from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+
+from sim.hydro import DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, EPSILON_OVER_H, mobility_matrix  # noqa: E402
 from sim.mesh import disk_mesh  # noqa: E402
+from sim.validation import drag_error_table  # noqa: E402
 
 TITLE = "## Hydrodynamics: rigid-disk drag and the choice of ε"
 RINGS = (4, 6, 8, 12, 16)

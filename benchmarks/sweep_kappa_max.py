@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _docs import replace_section  # noqa: E402
 from fidelity_flapping import RESULTS, RESULTS_HEADER, ROOT, machine  # noqa: E402
 
-from sheetlab.plots import plot_kappa_max_vs_ev, new_axes  # noqa: E402
+from sheetlab.plots import new_axes, plot_kappa_max_vs_ev  # noqa: E402
 from sheetlab.sweep import TILT_VISIBLE, SweepCase, run_sweep  # noqa: E402
 
 SECTION = "## Flapping range: κ_max against E_V"

@@ -13,8 +13,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._cv import cv2
 import numpy as np
+
+from ._cv import cv2
 
 __all__ = ["Disk", "find_disk", "to_uint8"]
 

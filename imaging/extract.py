@@ -9,20 +9,20 @@ with ``ok = False`` and a ``reason``, never silently fitted.
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
-import multiprocessing as mp
 
-from ._cv import cv2
 import numpy as np
 import pandas as pd
 
+from ._cv import cv2
 from .disk import Disk, find_disk, to_uint8
 from .fit import FIT_METHODS, LineFit, fit_laser_line
 from .frames import FrameSource, to_grey
 from .geometry import Geometry, tan_alpha_from_deg, undistort_points
-from .line import METHODS, line_window, row_line_points, steger_line_points, detect_orientation
+from .line import METHODS, detect_orientation, line_window, row_line_points, steger_line_points
 
 __all__ = ["ExtractOptions", "FrameMeasurement", "measure_frame", "extract_kappa", "COLUMNS"]
 

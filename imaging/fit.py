@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ._parabola import solve_normal3
+
 __all__ = ["LineFit", "fit_laser_line", "FIT_METHODS"]
 
 FIT_METHODS = ("irls", "ransac")
@@ -74,21 +76,6 @@ class LineFit:
 
 
 # ----------------------------------------------------------------------------- kernels
-@njit(cache=True)
-def _solve3(s00, s01, s02, s03, s04, t0, t1, t2):
-    det = (s00 * (s02 * s04 - s03 * s03) - s01 * (s01 * s04 - s03 * s02)
-           + s02 * (s01 * s03 - s02 * s02))
-    if det == 0.0 or not np.isfinite(det):
-        return np.nan, np.nan, np.nan
-    b0 = (t0 * (s02 * s04 - s03 * s03) - s01 * (t1 * s04 - s03 * t2)
-          + s02 * (t1 * s03 - s02 * t2)) / det
-    b1 = (s00 * (t1 * s04 - t2 * s03) - t0 * (s01 * s04 - s03 * s02)
-          + s02 * (s01 * t2 - t1 * s02)) / det
-    b2 = (s00 * (s02 * t2 - s03 * t1) - s01 * (s01 * t2 - t1 * s02)
-          + t0 * (s01 * s03 - s02 * s02)) / det
-    return b0, b1, b2
-
-
 @njit(cache=True, fastmath=True, error_model="numpy")
 def _wls(u, y, w):
     s00 = 0.0; s01 = 0.0; s02 = 0.0; s03 = 0.0; s04 = 0.0
@@ -101,7 +88,7 @@ def _wls(u, y, w):
         u2 = ui * ui
         s00 += wi; s01 += wi * ui; s02 += wi * u2; s03 += wi * u2 * ui; s04 += wi * u2 * u2
         t0 += wi * y[i]; t1 += wi * y[i] * ui; t2 += wi * y[i] * u2
-    return _solve3(s00, s01, s02, s03, s04, t0, t1, t2)
+    return solve_normal3(s00, s01, s02, s03, s04, t0, t1, t2)
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")

@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
+
+import numpy as np
 
 from ._cv import cv2
-import numpy as np
 
 __all__ = ["FrameSource", "ArrayFrames", "VideoFrames", "ImageFolderFrames",
            "TiffStackFrames", "open_frames", "to_grey", "CHANNELS", "VIDEO_EXTENSIONS",

@@ -73,7 +73,7 @@ class Geometry:
 
     @classmethod
     def from_degrees(cls, um_per_px: float, laser_angle_deg: float, *, flip_sign: bool = False,
-                     camera_matrix=None, dist_coeffs=None) -> "Geometry":
+                     camera_matrix=None, dist_coeffs=None) -> Geometry:
         """Build from the sheet angle in degrees."""
         return cls(um_per_px, tan_alpha_from_deg(laser_angle_deg), -1 if flip_sign else 1,
                    None if camera_matrix is None else np.asarray(camera_matrix, float),
@@ -209,8 +209,8 @@ def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = 
     Calibration
         ``across0_m`` in full-frame coordinates (``col * px`` or ``row * px``).
     """
-    from .line import detect_orientation, row_line_points
     from .disk import to_uint8
+    from .line import detect_orientation, row_line_points
     if not um_per_px > 0:
         raise ValueError(f"um_per_px must be positive, got {um_per_px}")
     z = np.asarray(heights_m, dtype=np.float64).ravel()

@@ -39,9 +39,11 @@ from __future__ import annotations
 
 import math
 
-from ._cv import cv2
 import numpy as np
 from numba import njit
+
+from ._cv import cv2
+from ._parabola import solve_normal3
 
 __all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points", "detect_orientation",
            "line_window"]
@@ -174,18 +176,10 @@ def _one_row(img, r, a, b, sa, sb, k, bgw, sat, method, thr_frac):
         if cnt < 3:
             good = False
             break
-        # solve the symmetric 3x3 system by Cramer's rule
-        det = (s00 * (s02 * s04 - s03 * s03) - s01 * (s01 * s04 - s03 * s02)
-               + s02 * (s01 * s03 - s02 * s02))
-        if det == 0.0:
+        c0, c1, c2 = solve_normal3(s00, s01, s02, s03, s04, t0, t1, t2)
+        if not np.isfinite(c0):  # singular normal equations
             good = False
             break
-        c0 = (t0 * (s02 * s04 - s03 * s03) - s01 * (t1 * s04 - s03 * t2)
-              + s02 * (t1 * s03 - s02 * t2)) / det
-        c1 = (s00 * (t1 * s04 - t2 * s03) - t0 * (s01 * s04 - s03 * s02)
-              + s02 * (s01 * t2 - t1 * s02)) / det
-        c2 = (s00 * (s02 * t2 - s03 * t1) - s01 * (s01 * t2 - t1 * s02)
-              + t0 * (s01 * s03 - s02 * s02)) / det
         if c2 >= 0.0:
             good = False
             break

@@ -24,12 +24,13 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
-from ._cv import cv2
 import numpy as np
 from scipy.special import erf
+
+from ._cv import cv2
 
 __all__ = ["c_shape", "s_shape", "saddle", "flat", "line_truth", "true_kappa",
            "SyntheticTruth", "render_frame", "write_video"]

@@ -6,7 +6,8 @@ the command line, physical conditions <-> dimensionless numbers, the
 experiment-vs-simulation comparison, and the plots.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 try:
     __version__ = _version("sheetlab")

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 
 from . import __version__
 
-__all__ = ["main", "build_parser", "apply_thread_settings"]
+__all__ = ["main", "build_parser"]
 
 #: subcommand name -> module in sheetlab.commands
 COMMANDS = ("simulate", "extract", "compare", "plot", "render", "sweep", "demo")
@@ -27,18 +26,6 @@ COMMANDS = ("simulate", "extract", "compare", "plot", "render", "sweep", "demo")
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
         self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def apply_thread_settings(environ=os.environ) -> None:
-    """The command line's threading defaults, set before numba starts its threads.
-
-    ``OMP_WAIT_POLICY=PASSIVE`` unless the user chose: numba's OpenMP layer
-    spins its workers by default, and on a machine loaded beyond its cores each
-    fork-join then waits a scheduler tick (docs/performance.md: 15 ms against
-    1.2 ms per Stokeslet sum at N = 625 on a shared 2-core machine). Library
-    users call this themselves (before the first parallel kernel) if they want it.
-    """
-    environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,8 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
-    apply_thread_settings()
     from sim.errors import SimulationBlowup
+    from sim.threads import apply_thread_settings
+
+    apply_thread_settings()  # OMP_WAIT_POLICY=PASSIVE unless set (sim.threads explains why)
 
     from .errors import OutputExistsError, UsageError
 

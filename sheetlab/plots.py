@@ -8,8 +8,8 @@ or a new :class:`matplotlib.figure.Figure` (no pyplot, no global state, no
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 import pandas as pd

@@ -158,7 +158,7 @@ class TrajectoryWriter:
         for k, v in self._attrs.items():
             f.attrs[k] = _attr(v)
         f.attrs["sheetlab_version"] = __version__
-        f.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        f.attrs["created_utc"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         f.attrs["status"] = "running"
         f.attrs["status_message"] = ""
         f.attrs["n_saved"] = 0

@@ -31,6 +31,34 @@ from numba import njit
 _JIT = dict(cache=True, fastmath=True, error_model="numpy")
 
 
+@njit(cache=True, inline="always")
+def _hinge_geometry(points, i, j, k, l):
+    """Edge vectors and unnormalised normals of the hinge ``(i, j, k, l)``.
+
+    ``a = j - i`` (the shared edge), ``b = k - i``, ``c = l - j``;
+    ``N1 = a x b`` (triangle ``(i, j, k)``) and ``N2 = (i - j) x (l - j) = -a x c``
+    (triangle ``(j, i, l)``). Returns the 15 components
+    ``(ax, ay, az, bx, by, bz, cx, cy, cz, n1x, n1y, n1z, n2x, n2y, n2z)``;
+    inlined into each hinge kernel, so it costs nothing over writing it out.
+    """
+    ax = points[j, 0] - points[i, 0]
+    ay = points[j, 1] - points[i, 1]
+    az = points[j, 2] - points[i, 2]
+    bx = points[k, 0] - points[i, 0]
+    by = points[k, 1] - points[i, 1]
+    bz = points[k, 2] - points[i, 2]
+    cx = points[l, 0] - points[j, 0]
+    cy = points[l, 1] - points[j, 1]
+    cz = points[l, 2] - points[j, 2]
+    n1x = ay * bz - az * by
+    n1y = az * bx - ax * bz
+    n1z = ax * by - ay * bx
+    n2x = -(ay * cz - az * cy)
+    n2y = -(az * cx - ax * cz)
+    n2z = -(ax * cy - ay * cx)
+    return ax, ay, az, bx, by, bz, cx, cy, cz, n1x, n1y, n1z, n2x, n2y, n2z
+
+
 @njit(**_JIT)
 def stretching_energy_kernel(points, triangles, ref_inv, ref_area, coeff):
     """Neo-Hookean membrane energy (float)."""
@@ -127,22 +155,8 @@ def bending_energy_kernel(points, hinges, coeff):
         j = hinges[e, 1]
         k = hinges[e, 2]
         l = hinges[e, 3]
-        ax = points[j, 0] - points[i, 0]
-        ay = points[j, 1] - points[i, 1]
-        az = points[j, 2] - points[i, 2]
-        bx = points[k, 0] - points[i, 0]
-        by = points[k, 1] - points[i, 1]
-        bz = points[k, 2] - points[i, 2]
-        cx = points[l, 0] - points[j, 0]
-        cy = points[l, 1] - points[j, 1]
-        cz = points[l, 2] - points[j, 2]
-        # N1 = (j-i) x (k-i), N2 = (i-j) x (l-j) = -a x c
-        n1x = ay * bz - az * by
-        n1y = az * bx - ax * bz
-        n1z = ax * by - ay * bx
-        n2x = -(ay * cz - az * cy)
-        n2y = -(az * cx - ax * cz)
-        n2z = -(ax * cy - ay * cx)
+        (ax, ay, az, bx, by, bz, cx, cy, cz,
+         n1x, n1y, n1z, n2x, n2y, n2z) = _hinge_geometry(points, i, j, k, l)
         l1 = np.sqrt(n1x * n1x + n1y * n1y + n1z * n1z)
         l2 = np.sqrt(n2x * n2x + n2y * n2y + n2z * n2z)
         total += 1.0 - (n1x * n2x + n1y * n2y + n1z * n2z) / (l1 * l2)
@@ -157,26 +171,13 @@ def bending_forces_kernel(points, hinges, coeff, out):
         j = hinges[e, 1]
         k = hinges[e, 2]
         l = hinges[e, 3]
-        # triangle 1 = (i, j, k): a1 = j - i, b1 = k - i
-        a1x = points[j, 0] - points[i, 0]
-        a1y = points[j, 1] - points[i, 1]
-        a1z = points[j, 2] - points[i, 2]
-        b1x = points[k, 0] - points[i, 0]
-        b1y = points[k, 1] - points[i, 1]
-        b1z = points[k, 2] - points[i, 2]
-        # triangle 2 = (j, i, l): a2 = i - j = -a1, b2 = l - j
+        # triangle 1 = (i, j, k): a1 = j - i, b1 = k - i; triangle 2 = (j, i, l):
+        # a2 = i - j = -a1, b2 = l - j
+        (a1x, a1y, a1z, b1x, b1y, b1z, b2x, b2y, b2z,
+         n1x, n1y, n1z, n2x, n2y, n2z) = _hinge_geometry(points, i, j, k, l)
         a2x = -a1x
         a2y = -a1y
         a2z = -a1z
-        b2x = points[l, 0] - points[j, 0]
-        b2y = points[l, 1] - points[j, 1]
-        b2z = points[l, 2] - points[j, 2]
-        n1x = a1y * b1z - a1z * b1y
-        n1y = a1z * b1x - a1x * b1z
-        n1z = a1x * b1y - a1y * b1x
-        n2x = a2y * b2z - a2z * b2y
-        n2y = a2z * b2x - a2x * b2z
-        n2z = a2x * b2y - a2y * b2x
         r1 = 1.0 / np.sqrt(n1x * n1x + n1y * n1y + n1z * n1z)
         r2 = 1.0 / np.sqrt(n2x * n2x + n2y * n2y + n2z * n2z)
         n1x *= r1
@@ -242,21 +243,8 @@ def dihedral_angles_kernel(points, hinges, out):
         j = hinges[e, 1]
         k = hinges[e, 2]
         l = hinges[e, 3]
-        ax = points[j, 0] - points[i, 0]
-        ay = points[j, 1] - points[i, 1]
-        az = points[j, 2] - points[i, 2]
-        bx = points[k, 0] - points[i, 0]
-        by = points[k, 1] - points[i, 1]
-        bz = points[k, 2] - points[i, 2]
-        cx = points[l, 0] - points[j, 0]
-        cy = points[l, 1] - points[j, 1]
-        cz = points[l, 2] - points[j, 2]
-        n1x = ay * bz - az * by
-        n1y = az * bx - ax * bz
-        n1z = ax * by - ay * bx
-        n2x = -(ay * cz - az * cy)
-        n2y = -(az * cx - ax * cz)
-        n2z = -(ax * cy - ay * cx)
+        (ax, ay, az, bx, by, bz, cx, cy, cz,
+         n1x, n1y, n1z, n2x, n2y, n2z) = _hinge_geometry(points, i, j, k, l)
         r1 = 1.0 / np.sqrt(n1x * n1x + n1y * n1y + n1z * n1z)
         r2 = 1.0 / np.sqrt(n2x * n2x + n2y * n2y + n2z * n2z)
         ra = 1.0 / np.sqrt(ax * ax + ay * ay + az * az)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 
 # Threading settings (OMP_WAIT_POLICY=PASSIVE for the loaded shared machine) are
-# applied by the command line, not at import: sheetlab.cli.apply_thread_settings.
+# applied by the command line, not at import: sim.threads.apply_thread_settings.
 import numpy as np
 from numba import njit, prange
 

@@ -27,7 +27,7 @@ kernel"). ``parallel=True/False`` forces the choice. On an oversubscribed machin
 (load above the core count) two threads gain nothing; with OpenMP's default
 spinning workers they were 13x slower than serial there, which is why
 the command line sets ``OMP_WAIT_POLICY=PASSIVE`` (before numba starts its
-threads, unless the user has set it: :func:`sheetlab.cli.apply_thread_settings`);
+threads, unless the user has set it: :func:`sim.threads.apply_thread_settings`);
 importing :mod:`sim` changes no environment variable. ``numba.set_num_threads(1)``
 makes the automatic choice serial.
 

@@ -1,13 +1,31 @@
-"""The sheet's equation of motion: dX/dt = u_inf(X) + M(X) F(X).
+"""The sheet's equation of motion, composed of parts: dX/dt = sum of velocity parts.
 
-No-slip material nodes move with the fluid: the background flow plus the
-regularized-Stokeslet velocity of the elastic forces the sheet exerts on the
-fluid. Nondimensional (a, 1/gamma_dot, eta = 1).
+No-slip material nodes move with the fluid. The default model is
+
+    dX/dt = u_inf(X) + M(X) F(X)
+
+with two parts: :class:`BackgroundFlow` (the imposed shear ``u_inf``) and
+:class:`StokesletForces` (the regularized-Stokeslet velocity of the forces the
+sheet exerts on the fluid; with a free surface, its image system is part of the
+Stokeslet kernel, :class:`sim.hydro.StokesletEvaluator`). The forces are a list
+of force terms (:class:`ElasticForces` by default). A new physical term is a new
+object, not an edit of the core:
+
+- a new *velocity* (e.g. a wall's image flow, a prescribed swirl): an object
+  with ``add_velocity(t, y, out)`` in ``SheetModel(..., parts=[...])``;
+- a new *force* on the fluid (e.g. gravity, an external torque): an object with
+  ``add_forces(t, y, out)`` in ``SheetModel(..., forces=[...])``; it moves the
+  sheet through the same Stokeslets.
+
+Parts and force terms *add* into preallocated arrays: ``rhs(t, y, out)``
+allocates nothing. Nondimensional (a, 1/gamma_dot, eta = 1).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -16,7 +34,20 @@ from .hydro import StokesletEvaluator, default_epsilon
 from .mesh import Mesh
 from .params import SheetParams
 
-__all__ = ["SimpleShear", "SheetModel"]
+__all__ = ["SimpleShear", "SheetModel", "VelocityPart", "ForceTerm", "BackgroundFlow",
+           "StokesletForces", "ElasticForces"]
+
+
+class VelocityPart(Protocol):
+    """A term of the node velocity: adds its velocity at ``y`` (N, 3) into ``out`` (N, 3)."""
+
+    def add_velocity(self, t: float, y: np.ndarray, out: np.ndarray) -> None: ...
+
+
+class ForceTerm(Protocol):
+    """A force the sheet exerts on the fluid: adds it at ``y`` (N, 3) into ``out`` (N, 3)."""
+
+    def add_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -37,8 +68,75 @@ class SimpleShear:
         return self.add_velocity(points, np.zeros_like(points))
 
 
+class BackgroundFlow:
+    """The imposed flow as a velocity part (``flow.add_velocity(points, out)``)."""
+
+    def __init__(self, flow=None):
+        self.flow = SimpleShear() if flow is None else flow
+
+    def add_velocity(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
+        self.flow.add_velocity(y, out)
+
+
+class ElasticForces:
+    """Stretching and bending forces of the sheet (:func:`sim.elasticity.elastic_forces`)."""
+
+    def __init__(self, mesh: Mesh, params: SheetParams):
+        self.mesh, self.params = mesh, params
+        self._buf = np.zeros((mesh.n_nodes, 3))
+
+    def write_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
+        """Write (not add) the forces into ``out``: the first term of a sum uses this."""
+        elastic_forces(y, self.mesh, self.params, out=out)
+
+    def add_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
+        elastic_forces(y, self.mesh, self.params, out=self._buf)
+        out += self._buf
+
+
+class StokesletForces:
+    """Velocity of the force terms' sum through the regularized Stokeslets (with images).
+
+    Parameters
+    ----------
+    evaluator : StokesletEvaluator
+        The Stokeslet sum (precision, free-surface images) for the mesh's nodes.
+    forces : sequence of ForceTerm
+        Summed into one force array per call. A first term with a
+        ``write_forces`` method writes instead of adding (no zeroing pass).
+    """
+
+    def __init__(self, evaluator: StokesletEvaluator, forces: Sequence[ForceTerm]):
+        self.evaluator = evaluator
+        self.forces = tuple(forces)
+        n = evaluator.n_nodes
+        self._f = np.zeros((n, 3))
+        self._u = np.zeros((n, 3))
+        self._write_first = bool(self.forces) and hasattr(self.forces[0], "write_forces")
+
+    def total_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The summed force terms at ``y`` into ``out``."""
+        terms = self.forces
+        if self._write_first:
+            terms[0].write_forces(t, y, out)
+            terms = terms[1:]
+        else:
+            out.fill(0.0)
+        for term in terms:
+            term.add_forces(t, y, out)
+        return out
+
+    def write_velocity(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
+        """Write (not add) the velocity into ``out``: the first part of a sum uses this."""
+        self.evaluator(y, self.total_forces(t, y, self._f), out)
+
+    def add_velocity(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
+        self.evaluator(y, self.total_forces(t, y, self._f), self._u)
+        out += self._u
+
+
 class SheetModel:
-    """Right-hand side of the sheet dynamics, with its work arrays.
+    """Right-hand side of the sheet dynamics: the sum of its velocity parts.
 
     Parameters
     ----------
@@ -55,38 +153,48 @@ class SheetModel:
     free_surface_z : float, optional
         Height of a flat free surface above the sheet (image Stokeslets,
         :func:`sim.hydro.free_surface_velocity_at`); ``None`` for free space.
+    forces : sequence of ForceTerm, optional
+        Extra forces on the fluid, added to the elastic forces.
+    parts : sequence of VelocityPart, optional
+        Extra velocity terms, added after the Stokeslet and background parts.
 
     Notes
     -----
-    ``rhs(t, y, out)`` is the hot path: elastic forces into a preallocated
-    buffer, then the Stokeslet sum into ``out``, then the background flow; no
-    allocation per call.
+    ``rhs(t, y, out)`` is the hot path: the first part writes ``out`` (the
+    Stokeslet velocity of the elastic forces, written into a preallocated
+    buffer), the others add into it; no allocation per call.
     """
 
     def __init__(self, mesh: Mesh, params: SheetParams, *, epsilon: float | None = None,
                  flow: SimpleShear | None = None, precision: str = "float64",
-                 free_surface_z: float | None = None):
+                 free_surface_z: float | None = None, forces: Sequence[ForceTerm] = (),
+                 parts: Sequence[VelocityPart] = ()):
         self.mesh = mesh
         self.params = params
         self.epsilon = float(default_epsilon(mesh) if epsilon is None else epsilon)
         if not np.isfinite(self.epsilon) or self.epsilon <= 0:
             raise ValueError(f"epsilon must be finite and > 0, got {epsilon}")
-        self.flow = SimpleShear() if flow is None else flow
-        self._forces = np.zeros((mesh.n_nodes, 3))
         self.free_surface_z = free_surface_z
-        self._stokeslet = StokesletEvaluator(mesh.n_nodes, self.epsilon, precision=precision,
-                                             free_surface_z=free_surface_z)
+        self.elastic = ElasticForces(mesh, params)
+        self.stokeslets = StokesletForces(
+            StokesletEvaluator(mesh.n_nodes, self.epsilon, precision=precision,
+                               free_surface_z=free_surface_z),
+            [self.elastic, *forces])
+        self.background = BackgroundFlow(flow)
+        self.flow = self.background.flow
+        self.parts: tuple = (self.stokeslets, self.background, *parts)
+        self._rest = self.parts[1:]
         self.n_rhs = 0
 
     def forces(self, y: np.ndarray) -> np.ndarray:
-        """Elastic forces on the fluid at configuration ``y`` (a fresh array)."""
-        return elastic_forces(y, self.mesh, self.params).copy()
+        """All forces on the fluid at configuration ``y`` (a fresh array)."""
+        return self.stokeslets.total_forces(0.0, y, np.empty_like(y))
 
     def rhs(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Node velocities at configuration ``y`` (N, 3), written into ``out``."""
-        elastic_forces(y, self.mesh, self.params, out=self._forces)
-        self._stokeslet(y, self._forces, out)
-        self.flow.add_velocity(y, out)
+        self.stokeslets.write_velocity(t, y, out)
+        for part in self._rest:
+            part.add_velocity(t, y, out)
         self.n_rhs += 1
         return out
 

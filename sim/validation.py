@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from .hydro import (DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, _as_epsilon,
-                    mobility_matrix)
+from .hydro import DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, _as_epsilon, mobility_matrix
 from .mesh import Mesh
 
 __all__ = ["rigid_disk_forces", "rigid_disk_drag", "drag_error_table"]

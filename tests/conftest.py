@@ -13,6 +13,12 @@ import pytest
 from sheetlab.trajectory_file import TrajectoryWriter
 from sim.mesh import disk_mesh
 from sim.observables import observables as _observables
+from sim.threads import apply_thread_settings
+
+
+def pytest_configure(config):
+    """The test run is an entry point, like the command line: passive OpenMP waiting."""
+    apply_thread_settings()
 
 
 @pytest.fixture

@@ -17,8 +17,15 @@ import warnings
 
 import pytest
 
-from sheetlab.conditions import (PAPER_FLUID, PAPER_MATERIAL, Fluid, Material,
-                                 ReynoldsWarning, conditions, shear_rate_for_ev)
+from sheetlab.conditions import (
+    PAPER_FLUID,
+    PAPER_MATERIAL,
+    Fluid,
+    Material,
+    ReynoldsWarning,
+    conditions,
+    shear_rate_for_ev,
+)
 
 
 def test_paper_material_hand_values():

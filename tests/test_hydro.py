@@ -8,11 +8,18 @@ import pytest
 
 from sim import _hydro_kernels as hk
 from sim._reference import _mobility_matrix_reference, _stokeslet_velocity_reference
-from sim.hydro import (DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, EPSILON_OVER_H,
-                       StokesletEvaluator, default_epsilon, mobility_matrix, stokeslet_velocity,
-                       stokeslet_velocity_at)
-from sim.validation import drag_error_table, rigid_disk_drag, rigid_disk_forces
+from sim.hydro import (
+    DISK_DRAG_BROADSIDE,
+    DISK_DRAG_EDGEWISE,
+    EPSILON_OVER_H,
+    StokesletEvaluator,
+    default_epsilon,
+    mobility_matrix,
+    stokeslet_velocity,
+    stokeslet_velocity_at,
+)
 from sim.mesh import disk_mesh
+from sim.validation import drag_error_table, rigid_disk_drag, rigid_disk_forces
 
 F32_EPS = float(np.finfo(np.float32).eps)
 

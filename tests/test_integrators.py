@@ -15,10 +15,23 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sim.integrators import INTEGRATORS, make_integrator
-from sim.rkc import (RKC, error_norms, error_norms_numpy, rkc_beta, rkc_beta_table,
-                     rkc_coefficients, stage_update, stage_update_numpy)
-from sim.stability import (GrowthMonitor, InstabilityError, estimate_spectral_radius,
-                           finite_difference_jacobian, spectral_radius)
+from sim.rkc import (
+    RKC,
+    error_norms,
+    error_norms_numpy,
+    rkc_beta,
+    rkc_beta_table,
+    rkc_coefficients,
+    stage_update,
+    stage_update_numpy,
+)
+from sim.stability import (
+    GrowthMonitor,
+    InstabilityError,
+    estimate_spectral_radius,
+    finite_difference_jacobian,
+    spectral_radius,
+)
 
 N = 60
 HX = 1.0 / (N + 1)

@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 from scipy.signal import sawtooth
 
-from sheetlab.periods import (METHODS, amplitude, estimate_period, period_fft,
-                              periodicity_problem)
+from sheetlab.periods import METHODS, amplitude, estimate_period, period_fft, periodicity_problem
 
 P = 15.1
 ALL = METHODS + ("auto",)

@@ -9,12 +9,16 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from conftest import write_trajectory  # noqa: E402
-from conftest import write_trajectory  # noqa: E402
 
 from sheetlab.cli import main
 from sheetlab.compare import compare
-from sheetlab.plots import (plot_disk_snapshot, plot_kappa_max_vs_ev, plot_kappa_overlay,
-                            plot_observables, save_figure)
+from sheetlab.plots import (
+    plot_disk_snapshot,
+    plot_kappa_max_vs_ev,
+    plot_kappa_overlay,
+    plot_observables,
+    save_figure,
+)
 from sim import disk_mesh
 from sim.laser import LaserSheet, intersect_mesh
 

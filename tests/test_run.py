@@ -55,3 +55,28 @@ def test_float32_stokeslets_give_the_same_trajectory():
     for k in ("delta_z", "kappa_y"):
         a, b = runs["float64"][2][k], runs["float32"][2][k]
         assert np.abs(a - b).max() < 1e-5 * np.ptp(a)
+
+
+def test_a_new_force_is_a_new_object_moving_the_sheet_through_the_stokeslets(tiny_mesh):
+    """A uniform force F per node on a flat disk: the velocity it adds is M F, exactly."""
+    from sim.hydro import mobility_matrix
+    from sim.model import SheetModel
+
+    class Uniform:
+        def __init__(self, f):
+            self.f = np.asarray(f, dtype=float)
+
+        def add_forces(self, t, y, out):
+            out += self.f
+
+    y = tiny_mesh.points.copy()  # flat, unstressed: the elastic forces vanish
+    base = SheetModel(tiny_mesh, PARAMS)
+    pushed = SheetModel(tiny_mesh, PARAMS, forces=[Uniform((0.0, 0.0, 1.0))])
+    du = pushed.velocity(y) - base.velocity(y)
+    m = mobility_matrix(y, base.epsilon)
+    expect = (m @ np.tile([0.0, 0.0, 1.0], tiny_mesh.n_nodes)).reshape(-1, 3)
+    np.testing.assert_allclose(du, expect, rtol=1e-10, atol=1e-13)
+    # a new velocity part adds as it is: a uniform drift moves every node alike
+    drift = type("Drift", (), {"add_velocity": lambda self, t, y, out: out.__iadd__(0.25)})()
+    moved = SheetModel(tiny_mesh, PARAMS, parts=[drift])
+    np.testing.assert_allclose(moved.velocity(y) - base.velocity(y), 0.25, rtol=0, atol=1e-15)

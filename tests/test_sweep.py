@@ -46,8 +46,8 @@ def test_spawn_pool_matches_serial_bitwise(serial_table):
 
 def test_record_reduces_the_saved_frames():
     """The reduced record equals the same reductions done by hand on the full trajectory."""
-    from sim.run import MemoryWriter, run_simulation
     from sheetlab.periods import estimate_period
+    from sim.run import MemoryWriter, run_simulation
 
     case = CASES[0]
     w = MemoryWriter()

@@ -17,8 +17,15 @@ import warnings
 from importlib import resources
 from pathlib import Path
 
-from .._cli_common import (add_common_flags, info, int_at_least, nonnegative, output_dir,
-                           positive, summary)
+from .._cli_common import (
+    add_common_flags,
+    info,
+    int_at_least,
+    nonnegative,
+    output_dir,
+    positive,
+    summary,
+)
 from ..errors import UsageError
 
 HELP = "run extract -> conditions -> simulate -> compare on the bundled sample"

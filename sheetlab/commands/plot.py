@@ -46,9 +46,9 @@ def read_frames(path: str, frame: int):
 def run(args) -> int:
     from sim.laser import LaserSheet
 
+    from .._atomic import atomic_dir
     from ..compare import load_sim_kappa
     from ..plots import new_axes, plot_disk_snapshot, plot_observables, save_figure
-    from .._atomic import atomic_dir
 
     final = output_dir(args.out, overwrite=args.overwrite, create=False)  # before any work
     sheet = LaserSheet(args.laser_angle, args.laser_x0)

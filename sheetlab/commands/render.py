@@ -14,8 +14,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._cli_common import (add_common_flags, check_outputs, int_at_least, laser_angle,
-                           nonnegative, positive, summary)
+from .._cli_common import (
+    add_common_flags,
+    check_outputs,
+    int_at_least,
+    laser_angle,
+    nonnegative,
+    positive,
+    summary,
+)
 from ..errors import UsageError
 
 HELP = "render a simulated trajectory as a synthetic laser-line camera video"

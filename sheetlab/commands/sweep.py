@@ -12,8 +12,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._cli_common import (add_common_flags, check_outputs, float_list, int_at_least, int_list,
-                           positive, summary)
+from .._cli_common import (
+    add_common_flags,
+    check_outputs,
+    float_list,
+    int_at_least,
+    int_list,
+    positive,
+    summary,
+)
 from ..errors import UsageError
 
 HELP = "run a sweep over E_V (and perturbation amplitudes/seeds) and tabulate the regimes"
