@@ -31,13 +31,13 @@ import matplotlib
 import matplotlib.ticker
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+import matplotlib.pyplot as plt
+import numpy as np
+from _docs import replace_section
 
-from imaging import synthetic as S  # noqa: E402
-from imaging.extract import ExtractOptions, measure_frame  # noqa: E402
-from imaging.geometry import Geometry  # noqa: E402
+from imaging import synthetic as S
+from imaging.extract import ExtractOptions, measure_frame
+from imaging.geometry import Geometry
 
 ROOT = Path(__file__).resolve().parents[1]
 A = 11.4e-3
@@ -192,7 +192,7 @@ than it bends κ.
     # ------------------------------------------------------------------ chart
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     ax = axes[0]
-    for sw, noise, w, m, c_rms, c_out, rms, worst, bad, fps in rows:
+    for sw, _noise, _w, m, c_rms, _c_out, rms, _worst, _bad, fps in rows:
         if sw == "method":
             ax.scatter(1e3 / fps, c_rms, s=40)
             ax.annotate(f"{m}\n(a·κ RMS {rms:.1e})", (1e3 / fps, c_rms), textcoords="offset points",

@@ -50,15 +50,15 @@ import numba
 import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+import matplotlib.pyplot as plt
+from _docs import replace_section
 
-from sim.initial import initial_shape  # noqa: E402
-from sim.mesh import disk_mesh  # noqa: E402
-from sim.model import SheetModel  # noqa: E402
-from sim.params import SheetParams, SimConfig  # noqa: E402
-from sim.run import MemoryWriter, SimulationBlowup, run_simulation  # noqa: E402
-from sim.stability import estimate_spectral_radius  # noqa: E402
+from sim.initial import initial_shape
+from sim.mesh import disk_mesh
+from sim.model import SheetModel
+from sim.params import SheetParams, SimConfig
+from sim.run import MemoryWriter, SimulationBlowup, run_simulation
+from sim.stability import estimate_spectral_radius
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "performance.md"

@@ -25,11 +25,11 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _docs import replace_section  # noqa: E402
-from fidelity_flapping import RESULTS, RESULTS_HEADER, ROOT, machine  # noqa: E402
+from _docs import replace_section
+from fidelity_flapping import RESULTS, RESULTS_HEADER, ROOT, machine
 
-from sheetlab.plots import new_axes, plot_kappa_max_vs_ev  # noqa: E402
-from sheetlab.sweep import TILT_VISIBLE, SweepCase, run_sweep  # noqa: E402
+from sheetlab.plots import new_axes, plot_kappa_max_vs_ev
+from sheetlab.sweep import TILT_VISIBLE, SweepCase, run_sweep
 
 SECTION = "## Flapping range: κ_max against E_V"
 #: E_V range where the paper's simulations flap (C-shape start), dashed in the plot

@@ -97,7 +97,8 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     dark_mean = cv2.mean(sub, mask=dark)[0]
     bright_mean = cv2.mean(sub, mask=255 - dark)[0]
     if bright_mean - dark_mean < min_contrast:
-        return Disk(False, f"no disk: contrast {bright_mean - dark_mean:.0f} below {min_contrast:.0f} grey levels")
+        return Disk(False, f"no disk: contrast {bright_mean - dark_mean:.0f} below "
+                           f"{min_contrast:.0f} grey levels")
     ksz = max(3, int(round(close_px / step)) | 1)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ksz, ksz))
     closed = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)

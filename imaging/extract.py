@@ -100,7 +100,8 @@ class ExtractOptions:
         if self.fit_method not in FIT_METHODS:
             raise ValueError(f"fit method must be one of {FIT_METHODS}, got {self.fit_method!r}")
         if self.orientation not in ("auto", "vertical", "horizontal"):
-            raise ValueError(f"orientation must be auto, vertical or horizontal, got {self.orientation!r}")
+            raise ValueError("orientation must be auto, vertical or horizontal, "
+                             f"got {self.orientation!r}")
         line_window(self.line_sigma_px)
         if not 0.0 < self.fit_halfwidth_frac <= 1.0:
             raise ValueError(f"fit_halfwidth_frac must be in (0, 1], got {self.fit_halfwidth_frac}")
@@ -110,7 +111,8 @@ class ExtractOptions:
         if self.roi is not None:
             r0, r1, c0, c1 = (int(v) for v in self.roi)
             if not (0 <= r0 < r1 and 0 <= c0 < c1):
-                raise ValueError(f"roi must be (row0, row1, col0, col1) with row0 < row1, col0 < col1, got {self.roi}")
+                raise ValueError("roi must be (row0, row1, col0, col1) with row0 < row1, "
+                                 f"col0 < col1, got {self.roi}")
 
 
 @dataclass(frozen=True)
@@ -250,13 +252,16 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
 
     n = along.size
     if n < opts.min_points:
-        return _fail(f"no line on the disk ({n} points)", disk, orient, along + off_al, across + off_ac, n)
+        return _fail(f"no line on the disk ({n} points)", disk, orient, along + off_al,
+                     across + off_ac, n)
     srt = along if opts.method != "steger" else np.sort(along)
     gap = float(np.max(np.diff(srt))) if n > 1 else 0.0
     if gap > opts.max_gap_frac * R:
-        return _fail(f"broken line: gap of {gap:.0f} px", disk, orient, along + off_al, across + off_ac, n)
+        return _fail(f"broken line: gap of {gap:.0f} px", disk, orient, along + off_al,
+                     across + off_ac, n)
     if srt[0] > ca - opts.min_span_frac * Rm or srt[-1] < ca + opts.min_span_frac * Rm:
-        return _fail("line does not span the disk", disk, orient, along + off_al, across + off_ac, n)
+        return _fail("line does not span the disk", disk, orient, along + off_al,
+                     across + off_ac, n)
 
     if opts.fit_halfwidth_frac < 1.0:
         sel = np.abs(along - ca) <= opts.fit_halfwidth_frac * Rm

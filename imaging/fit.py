@@ -312,4 +312,5 @@ def fit_laser_line(along_m, across_m, *, tan_alpha: float, centre_along_m: float
     herr = ta * float(np.sqrt(max(cov[0, 0], 0.0)))
     return LineFit(True, "", kappa_per_m=float(kappa), kappa_err_per_m=kerr,
                    height_m=float(height), height_err_m=herr, slope=float(sign * T),
-                   rms_m=float(rms), n_points=int(n_kept), n_total=n, coeffs=(float(c0), float(c1), float(c2)))
+                   rms_m=float(rms), n_points=int(n_kept), n_total=n,
+                   coeffs=(float(c0), float(c1), float(c2)))

@@ -158,7 +158,8 @@ class VideoFrames(_Base):
             cap.set(cv2.CAP_PROP_POS_FRAMES, 1)
         self._n = n
         file_fps = cap.get(cv2.CAP_PROP_FPS)
-        self.fps = _check_fps(fps) if fps is not None else (float(file_fps) if file_fps and file_fps > 0 else None)
+        self.fps = (_check_fps(fps) if fps is not None
+                    else (float(file_fps) if file_fps and file_fps > 0 else None))
 
     def _open(self):
         if self._cap is None:

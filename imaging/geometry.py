@@ -177,7 +177,8 @@ def calibrate_tan_alpha(across_m, heights_m, *, sign: int = 1) -> Calibration:
         raise ValueError("the line does not move towards +across with height: check the sign")
     ta = 1.0 / slope
     ta_err = math.sqrt(max(cov[1, 1], 0.0)) / slope ** 2
-    return Calibration(float(ta), float(ta_err), float(coef[0]), float(math.sqrt(float(r @ r) / c.size)))
+    return Calibration(float(ta), float(ta_err), float(coef[0]),
+                       float(math.sqrt(float(r @ r) / c.size)))
 
 
 def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = "centroid",

@@ -45,7 +45,8 @@ from numba import njit
 from ._cv import cv2
 from ._parabola import solve_normal3
 
-__all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points", "detect_orientation",
+__all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points",
+           "detect_orientation",
            "line_window"]
 
 #: estimator name -> kernel code
@@ -481,7 +482,9 @@ def steger_line_points(img: np.ndarray, *, sigma: float, mask: np.ndarray | None
     if r.size == 0:
         e = np.empty(0)
         return e, e, e
-    Rxx, Ryy, Rxy = rxx[r, c].astype(np.float64), ryy[r, c].astype(np.float64), rxy[r, c].astype(np.float64)
+    Rxx = rxx[r, c].astype(np.float64)
+    Ryy = ryy[r, c].astype(np.float64)
+    Rxy = rxy[r, c].astype(np.float64)
     L = lam[r, c].astype(np.float64)
     # eigenvector of lam: (rxy, lam - rxx) or (lam - ryy, rxy)
     nx1, ny1 = Rxy, L - Rxx
@@ -507,7 +510,7 @@ def steger_line_points(img: np.ndarray, *, sigma: float, mask: np.ndarray | None
         x0 = np.floor(xq).astype(np.intp)
         fy, fx = yq - y0, xq - x0
 
-        def bil(a):
+        def bil(a, fy=fy, fx=fx, y0=y0, x0=x0):  # bound: called in this iteration only
             return ((1 - fy) * ((1 - fx) * a[y0, x0] + fx * a[y0, x0 + 1])
                     + fy * ((1 - fx) * a[y0 + 1, x0] + fx * a[y0 + 1, x0 + 1]))
         d1 = bil(rx) * nx + bil(ry) * ny

@@ -227,7 +227,8 @@ def render_frame(height: HeightFn, *, shape: tuple[int, int] = (1024, 1024),
     if um_per_px <= 0 or line_sigma_px <= 0:
         raise ValueError("um_per_px and line_sigma_px must be positive")
     px = um_per_px * 1e-6
-    cx, cy = ((W - 1) / 2.0, (H - 1) / 2.0) if disk_centre_px is None else map(float, disk_centre_px)
+    cx, cy = (((W - 1) / 2.0, (H - 1) / 2.0) if disk_centre_px is None
+              else map(float, disk_centre_px))
     ta = math.tan(math.radians(laser_angle_deg))
     x = ((np.arange(W) - cx) * px)[None, :]
     y = ((np.arange(H) - cy) * px)[:, None]

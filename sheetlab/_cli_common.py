@@ -32,7 +32,8 @@ from pathlib import Path
 
 from .errors import UsageError
 
-__all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list", "int_list",
+__all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list",
+           "int_list",
            "add_common_flags", "check_outputs", "output_dir", "summary", "info"]
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ._atomic import write_json_atomic  # noqa: F401  (re-exported: the old home)
+from ._atomic import write_json_atomic
 from .errors import InputError
 from .periods import Amplitude, PeriodEstimate, amplitude, estimate_period
 

@@ -246,8 +246,9 @@ def periodicity_problem(t, y, period: float) -> str:
     samples per cycle; then splits the record into whole cycles (each
     interpolated onto 64 even times) and fits a straight line to the cycle
     amplitudes (RMS about the cycle mean, times sqrt 2) and to the cycle
-    means against time. A change of either over the record larger than :data:`MAX_TREND` times the mean cycle amplitude means
-    decay/growth (amplitude) or drift (mean). Last, a periodic model at
+    means against time. A change of either over the record larger than
+    :data:`MAX_TREND` times the mean cycle amplitude means decay/growth
+    (amplitude) or drift (mean). Last, a periodic model at
     *period* (fundamental, up to 5 harmonics, linear trend) must explain at
     least :data:`MIN_EXPLAINED` of the variance (this rejects noise).
     """

@@ -117,7 +117,8 @@ def plot_kappa_max_vs_ev(table, *, band=EXPERIMENT_FLAPPING_BAND, ax=None):
     if "flapping" in df.columns:
         fl = df["flapping"].astype(bool).to_numpy()
         ax.plot(ev[fl], km[fl], "o", color="tab:red", label="simulation, flapping")
-        ax.plot(ev[~fl], km[~fl], "o", mfc="none", color="tab:red", label="simulation, not flapping")
+        ax.plot(ev[~fl], km[~fl], "o", mfc="none", color="tab:red",
+                label="simulation, not flapping")
     else:
         ax.plot(ev, km, "o-", color="tab:red", label="simulation")
     ax.set_xlabel(r"$E_V$")

@@ -41,6 +41,7 @@ does not lose a long sweep.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import logging
 import multiprocessing
 import os
 import sys
@@ -53,6 +54,8 @@ import numpy as np
 import pandas as pd
 
 from ._atomic import atomic_output
+
+log = logging.getLogger(__name__)
 
 __all__ = ["SweepCase", "run_case", "run_sweep", "save_table", "tilt_growth", "CASE_FIELDS",
            "RECORD_FIELDS", "TILT_VISIBLE", "TILT_FIT_RANGE"]
@@ -110,7 +113,7 @@ class SweepCase:
     kb_ratio: float = 1.09
 
     def __post_init__(self):
-        from sim.integrators import INTEGRATORS  # noqa: PLC0415
+        from sim.integrators import INTEGRATORS
 
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, "
@@ -128,13 +131,13 @@ class SweepCase:
 
     def sheet_params(self):
         """The :class:`sim.params.SheetParams` of this case."""
-        from sim.params import SheetParams  # noqa: PLC0415
+        from sim.params import SheetParams
 
         return SheetParams(self.ev, self.ca, kb_ratio=self.kb_ratio)
 
     def sim_config(self):
         """The :class:`sim.params.SimConfig` of this case."""
-        from sim.params import SimConfig  # noqa: PLC0415
+        from sim.params import SimConfig
 
         return SimConfig(n_rings=self.n_rings, t_end=self.t_end, dt=self.dt,
                          integrator=self.integrator, perturbation=self.perturbation,
@@ -207,7 +210,7 @@ def _reduce(t: np.ndarray, obs: dict[str, np.ndarray]) -> dict:
         t_tilt=float(t[np.argmax(tilt > TILT_VISIBLE)]) if np.any(tilt > TILT_VISIBLE) else nan,
         area_ratio_min=float(np.min(ar)), area_ratio_max=float(np.max(ar)),
     )
-    from .periods import estimate_period  # noqa: PLC0415
+    from .periods import estimate_period
 
     try:
         est = estimate_period(t[late], ky[late])
@@ -255,9 +258,9 @@ def run_case(case: SweepCase) -> dict:
         - ``int_*``: the integrator's summary (``int_n_rhs`` right-hand sides,
           ``int_n_steps`` accepted steps, ...).
     """
-    import numba  # noqa: PLC0415
+    import numba
 
-    from sim.run import MemoryWriter, SimulationBlowup, run_simulation  # noqa: PLC0415
+    from sim.run import MemoryWriter, SimulationBlowup, run_simulation
 
     prev_threads = numba.get_num_threads()
     numba.set_num_threads(1)
@@ -328,7 +331,7 @@ def run_sweep(cases: Iterable[SweepCase], *, executor: cf.Executor | None = None
     ValueError
         A case that is not a :class:`SweepCase`, or ``max_workers < 1``.
     """
-    from tqdm import tqdm  # noqa: PLC0415
+    from tqdm import tqdm
 
     cases = list(cases)
     for i, c in enumerate(cases):
@@ -352,6 +355,7 @@ def run_sweep(cases: Iterable[SweepCase], *, executor: cf.Executor | None = None
                     try:
                         records[i] = fut.result()
                     except Exception as exc:  # a bug or a dead worker: keep the sweep
+                        log.warning("sweep case %d (%s) failed: %s", i, cases[i], exc)
                         records[i] = _error_record(cases[i], exc)
                     bar.update(1)
     finally:

@@ -160,7 +160,8 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
     Returns
     -------
     (N, 3) float64 ndarray
-        ``u_i`` (units of ``gamma_dot a``), equal to ``mobility_matrix(points, eps) @ forces.ravel()``.
+        ``u_i`` (units of ``gamma_dot a``), equal to
+        ``mobility_matrix(points, eps) @ forces.ravel()``.
     """
     p = _as_points("points", points)
     f = _as_points("forces", forces, p.shape[0])

@@ -12,8 +12,9 @@ right-hand-side evaluations, accepted and rejected steps; ``integrator.summary()
 returns what the run records in its output attributes.
 
 Integrators hold their own work arrays (nothing is allocated per stage; each
-step returns one fresh array, the new state, so callers may keep it) and their state (e.g. a spectral-radius estimate); they are cheap to create, so
-a run makes a fresh one with :func:`make_integrator`.
+step returns one fresh array, the new state, so callers may keep it) and their
+state (e.g. a spectral-radius estimate); they are cheap to create, so a run
+makes a fresh one with :func:`make_integrator`.
 
 Registered: ``euler`` (forward Euler), ``heun`` (RK2), ``rkc`` (second-order
 Runge–Kutta–Chebyshev, :mod:`sim.rkc`; adaptive under ``rtol``/``atol``, fixed
@@ -64,7 +65,7 @@ class _FixedStep:
 
     def __init__(self, *, guard: bool = True, guard_window: int = 10):
         """Fixed-step method; ``guard`` enables the :class:`sim.stability.GrowthMonitor`."""
-        from .stability import GrowthMonitor  # noqa: PLC0415
+        from .stability import GrowthMonitor
 
         self.stats = IntegratorStats()
         self._k: list[np.ndarray] = []

@@ -53,7 +53,8 @@ from numba import njit
 
 from .stability import InstabilityError, estimate_spectral_radius
 
-__all__ = ["RKC", "rkc_coefficients", "rkc_beta", "rkc_beta_table", "stage_update", "stage_update_numpy",
+__all__ = ["RKC", "rkc_coefficients", "rkc_beta", "rkc_beta_table", "stage_update",
+           "stage_update_numpy",
            "error_norms", "error_norms_numpy"]
 
 
@@ -225,7 +226,7 @@ class RKC:
                  damping: float = 10.0, rho_every: int = 25, rho_safety: float = 1.2,
                  max_stages: int = 400, min_stages: int = 2, error_per: str = "unit_time",
                  seed: int = 0):
-        from .integrators import IntegratorStats  # noqa: PLC0415 (avoid import cycle)
+        from .integrators import IntegratorStats
 
         if (rtol is None) != (atol is None):
             if rtol is None:

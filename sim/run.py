@@ -9,6 +9,7 @@ run with a :class:`SimulationBlowup` that names the cause and a safer step.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -24,6 +25,8 @@ from .mesh import Mesh, disk_mesh
 from .model import SheetModel
 from .observables import OBSERVABLES, observables
 from .params import SheetParams, SimConfig
+
+log = logging.getLogger(__name__)
 
 __all__ = ["Writer", "MemoryWriter", "RunResult", "SimulationBlowup", "run_simulation",
            "MAX_DELTA_Z", "MAX_SPAN"]
@@ -83,15 +86,14 @@ def _safe_dt(model: SheetModel, states: tuple[np.ndarray, ...], dt: float) -> fl
     frame already wrecked by the instability reports a meaningless, huge rho.
     Falls back to a tenth of the failed step.
     """
-    try:
-        from .stability import spectral_radius
-    except ImportError:  # stability module not available
-        return dt / 10
+    from .stability import spectral_radius
+
     rhos = []
     for y in states:
         try:
             rhos.append(spectral_radius(model.rhs, 0.0, y))
-        except Exception:  # noqa: BLE001 - a broken state cannot be linearized around
+        except Exception as exc:  # a broken state cannot be linearized around
+            log.debug("no spectral radius at a saved state (%s); skipped", exc)
             continue
     rho = min((r for r in rhos if np.isfinite(r) and r > 0), default=0.0)
     return min(dt / 2, 0.9 * 2.0 / rho) if rho > 0 else dt / 10
@@ -145,7 +147,8 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         if y.shape != mesh.points.shape or not np.isfinite(y).all():
             raise ValueError(f"y0 must be a finite {mesh.points.shape} array")
     if config.free_surface is not None and y[:, 2].max() >= config.free_surface:
-        raise ValueError(f"the initial sheet reaches the free surface at z = {config.free_surface:g}")
+        raise ValueError("the initial sheet reaches the free surface at "
+                         f"z = {config.free_surface:g}")
 
     t, dt = float(t0), config.dt
     n_saves = 0

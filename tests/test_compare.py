@@ -44,7 +44,8 @@ def test_recovers_shift_amplitude_and_rms(shift):
     # aligned difference = noise (+) the amplitude mismatch (1 - r) f
     assert c.rms_difference == pytest.approx(np.hypot(sigma, (1 - r) * RMS_F), rel=3e-2)
     assert c.correlation > 0.99
-    assert c.overlap_strain == pytest.approx((max(0.0, c.shift_strain), min(119.5, 139.7 + c.shift_strain)))
+    assert c.overlap_strain == pytest.approx((max(0.0, c.shift_strain),
+                                              min(119.5, 139.7 + c.shift_strain)))
 
 
 @pytest.mark.parametrize("q", [0.95, 1.03, 1.1])

@@ -245,7 +245,7 @@ def test_uniaxial_tension_with_free_transverse_stretch():
     right = np.isclose(x, 1.0)
     interior = ~(np.isclose(np.abs(x), 1.0) | np.isclose(np.abs(y), 0.5))
     for l1 in (0.85, 1.2, 1.6):
-        def energy(l2):
+        def energy(l2, l1=l1):
             return el.stretching_energy(mesh.points * np.array([l1, l2, 0.0]), mesh, G)
 
         l2 = minimize_scalar(energy, bracket=(0.7, 1.0), tol=1e-12).x

@@ -142,7 +142,8 @@ def test_mobility_matches_reference_and_velocity():
 def test_mobility_symmetric_positive_definite(n_rings):
     mesh = disk_mesh(n_rings)
     rng = np.random.default_rng(n_rings)
-    for pts in (mesh.points, mesh.points + 0.1 * mesh.spacing * rng.standard_normal((mesh.n_nodes, 3))):
+    jiggled = mesh.points + 0.1 * mesh.spacing * rng.standard_normal((mesh.n_nodes, 3))
+    for pts in (mesh.points, jiggled):
         m = mobility_matrix(pts, default_epsilon(mesh))
         np.testing.assert_allclose(m, m.T, rtol=1e-14, atol=1e-15)
         w = np.linalg.eigvalsh(m)

@@ -92,8 +92,10 @@ def test_standard_error_matches_scatter():
     for _ in range(300):
         y, x = _line(0.5 / A, noise_m=0.05 * px, rng=rng, n=400)
         f = F.fit_laser_line(y, x, tan_alpha=TA)
-        ks.append(f.kappa_per_m); hs.append(f.height_m)
-        ke.append(f.kappa_err_per_m); he.append(f.height_err_m)
+        ks.append(f.kappa_per_m)
+        hs.append(f.height_m)
+        ke.append(f.kappa_err_per_m)
+        he.append(f.height_err_m)
     assert np.std(ks) == pytest.approx(np.mean(ke), rel=0.15)
     assert np.std(hs) == pytest.approx(np.mean(he), rel=0.15)
     assert abs(np.mean(ks) - 0.5 / A) < 4 * np.std(ks) / math.sqrt(300)

@@ -103,7 +103,7 @@ def test_rkc_textbook_damping_also_second_order(reference):
 
 def test_rkc_second_order_on_nonautonomous_scalar():
     # y' = -y + cos(t) (non-stiff, exact solution): stage times enter through c_j
-    exact = lambda t: 0.5 * (np.cos(t) + np.sin(t)) + 0.5 * np.exp(-t)  # noqa: E731
+    exact = lambda t: 0.5 * (np.cos(t) + np.sin(t)) + 0.5 * np.exp(-t)
 
     def rhs(t, y, out):
         out[...] = -y + np.cos(t)

@@ -65,8 +65,9 @@ def test_wheel_installed_in_a_fresh_venv_runs_the_demo_from_an_empty_folder(tmp_
 
     The wheel is built in an isolated environment (PyPI for setuptools); the venv
     sees the system site-packages for the dependencies (numpy, numba, ...), and
-    the wheel is installed into it with ``--no-deps``; the test checks that ``sheetlab`` is imported from the
-    venv's own site-packages, not from the checkout or an editable install.
+    the wheel is installed into it with ``--no-deps``; the test checks that
+    ``sheetlab`` is imported from the venv's own site-packages, not from the checkout or
+    an editable install.
     """
     wheels = tmp_path / "wheels"
     # an isolated build (setuptools and wheel from PyPI), as `pip install .` does
@@ -81,9 +82,9 @@ def test_wheel_installed_in_a_fresh_venv_runs_the_demo_from_an_empty_folder(tmp_
     clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     empty = tmp_path / "empty"
     empty.mkdir()
-    where = subprocess.run([str(py), "-c", "import sheetlab, sim, imaging; print(sheetlab.__file__,"
-                            " sim.__file__, imaging.__file__)"], capture_output=True, text=True,
-                           env=clean, cwd=empty, check=True).stdout.split()
+    code = "import sheetlab, sim, imaging; print(sheetlab.__file__, sim.__file__, imaging.__file__)"
+    where = subprocess.run([str(py), "-c", code], capture_output=True, text=True, env=clean,
+                           cwd=empty, check=True).stdout.split()
     assert all(Path(w).is_relative_to(env_dir) for w in where), where
     res = subprocess.run([str(env_dir / "bin" / "sheetlab"), "demo", "--quiet", "--n-rings", "3",
                           "--tol", "1e-2", "--transient", "0.5"], capture_output=True, text=True,

@@ -4,11 +4,11 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import h5py  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
-from conftest import write_trajectory  # noqa: E402
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import write_trajectory
 
 from sheetlab.cli import main
 from sheetlab.compare import compare

@@ -1,4 +1,5 @@
-"""Sweeps: a spawn pool gives the serial records bit for bit, blow-ups are rows, bad cases fail early."""
+"""Sweeps: a spawn pool gives the serial records bit for bit, blow-ups are rows, bad cases
+fail early."""
 
 from __future__ import annotations
 
@@ -68,7 +69,8 @@ def test_record_reduces_the_saved_frames():
     assert not rec["period_ok"] and rec["period_reason"]
     assert rec["int_n_rhs"] == res.integrator["n_rhs"] > 0
     assert rec["epsilon"] == res.epsilon
-    # the C shape z = 0.1 y^2 starts with a kappa_y = 0.2 and stays bent (E_V 47 does not flatten it)
+    # the C shape z = 0.1 y^2 starts with a kappa_y = 0.2 and stays bent (E_V 47 does not
+    # flatten it)
     assert 0.05 < rec["a_kappa_max_late"] < 1.0
     assert set(CASE_FIELDS) | set(RECORD_FIELDS) <= set(rec)
 

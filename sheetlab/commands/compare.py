@@ -87,7 +87,8 @@ def run(args) -> int:
     pngs, js = [final / "report.png"], final / "summary.json"
     pe, ps = c.period_exp, c.period_sim
     fmt = lambda p: f"{p.period:.3g} +- {p.period_err:.2g}" if p.ok else f"none ({p.reason})"
-    summary("compare", f"{len(exp_df)} experimental rows, {len(sim_df)} simulated; period: experiment {fmt(pe)}, simulation {fmt(ps)}; ratio sim/exp "
+    summary("compare", f"{len(exp_df)} experimental rows, {len(sim_df)} simulated; period: "
+            f"experiment {fmt(pe)}, simulation {fmt(ps)}; ratio sim/exp "
             + (f"{c.period_ratio:.4f}" if np.isfinite(c.period_ratio) else "n/a")
             + f"; aligned by shifting the simulation {c.shift_strain:+.3f} strain (correlation "
             f"{c.correlation:.3f}); RMS amplitude ratio {c.amplitude_ratio:.3f}; RMS difference "

@@ -162,7 +162,8 @@ def _run_in(args, out: Path, final: Path, meta: dict, video: Path, sample: Path,
         warnings.simplefilter("always", ReynoldsWarning)
         cond = conditions(mat, fluid, float(meta["shear_rate_per_s"]))
     re_note = f" ({caught[0].message})" if caught else ""
-    _step(args, 2, f"conditions: E = {mat.young_pa / 1e3:.3g} kPa, h = {mat.thickness_m * 1e6:.3g} um, "
+    _step(args, 2, f"conditions: E = {mat.young_pa / 1e3:.3g} kPa, "
+             f"h = {mat.thickness_m * 1e6:.3g} um, "
              f"a = {mat.radius_m * 1e3:.3g} mm, eta = {fluid.viscosity_pa_s:g} Pa s, "
              f"shear rate {cond.shear_rate_per_s:g} 1/s -> E_V = {cond.ev:.3g}, "
              f"Ca = {cond.ca:.3g}, Re = {cond.reynolds:.2g}{re_note}")
@@ -181,7 +182,8 @@ def _run_in(args, out: Path, final: Path, meta: dict, video: Path, sample: Path,
                                progress=not args.quiet, extra_attrs={"source": "sheetlab demo"})
     except SimulationBlowup as exc:
         raise UsageError(f"the demo simulation failed: {exc}") from None
-    _step(args, 3, f"simulate: E_V = {params.ev:.3g}, Ca = {params.ca:.3g}, n_rings = {cfg.n_rings} "
+    _step(args, 3, f"simulate: E_V = {params.ev:.3g}, Ca = {params.ca:.3g}, "
+             f"n_rings = {cfg.n_rings} "
              f"({mesh.n_nodes} nodes), RKC tol {cfg.tol:g}, C-shape start dz0 = 0.1 a, "
              f"{cfg.t_end:.1f} strain units ({args.transient:g} transient) in "
              f"{time.perf_counter() - t0:.1f} s, {res.integrator['n_rhs']} rhs evaluations "

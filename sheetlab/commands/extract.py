@@ -105,8 +105,8 @@ def run(args) -> int:
     bad = df.loc[~df["ok"], "reason"]
     why = ""
     if len(bad):
-        counts = bad.str.replace(r"\s*\(.*\)$", "", regex=True).str.replace(r"[:].*$", "", regex=True) \
-            .value_counts()
+        counts = (bad.str.replace(r"\s*\(.*\)$", "", regex=True)
+                  .str.replace(r"[:].*$", "", regex=True).value_counts())
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
     summary("extract", f"{len(df)} frames, {n_ok} measured, {len(bad)} flagged{why} -> {out}")
     return 0

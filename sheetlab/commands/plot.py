@@ -17,7 +17,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--frame", type=int, default=-1,
                    help="saved frame for the snapshot (default -1: the last)")
     p.add_argument("--laser-angle", type=laser_angle(), default=45.0, help="laser angle, degrees")
-    p.add_argument("--laser-x0", type=finite("--laser-x0"), default=0.0, help="laser x0, units of a")
+    p.add_argument("--laser-x0", type=finite("--laser-x0"), default=0.0,
+                   help="laser x0, units of a")
     p.add_argument("--observables", default="delta_z,kappa_y,kappa_x,gaussian_curvature,"
                    "area_ratio", help="comma-separated observables to plot (those present)")
     add_common_flags(p, writes=True)

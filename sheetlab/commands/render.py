@@ -40,7 +40,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="laser sheet angle to the disk plane, degrees (default 45)")
     p.add_argument("--shear-rate", type=positive("--shear-rate"), default=1.0,
                    help="shear rate, 1/s: sets the video's frame rate (default 1)")
-    p.add_argument("--size", type=int_at_least("--size", 32), default=512, help="square frame size, px (default 512)")
+    p.add_argument("--size", type=int_at_least("--size", 32), default=512,
+                   help="square frame size, px (default 512)")
     p.add_argument("--noise", type=nonnegative("--noise"), default=3.0,
                    help="camera noise sigma, 8-bit grey levels (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the camera noise (default 0)")

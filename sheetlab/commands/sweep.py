@@ -29,16 +29,20 @@ HELP = "run a sweep over E_V (and perturbation amplitudes/seeds) and tabulate th
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help=HELP, description=HELP)
     p.add_argument("--ev", type=float_list, required=True, help="E_V values, e.g. 5,14,24,47")
-    p.add_argument("--ca", type=positive("--ca"), default=0.01, help="capillary number (default 0.01)")
+    p.add_argument("--ca", type=positive("--ca"), default=0.01,
+                   help="capillary number (default 0.01)")
     p.add_argument("--perturbation", choices=("c-shape", "random", "flat"), default="c-shape")
     p.add_argument("--amplitude", type=float_list, default=[0.1],
                    help="perturbation amplitudes (comma-separated, default 0.1)")
     p.add_argument("--seed", type=int_list, default=[0], help="seeds (comma-separated, default 0)")
-    p.add_argument("--n-rings", type=int_at_least("--n-rings", 2), default=8, help="mesh rings (default 8)")
+    p.add_argument("--n-rings", type=int_at_least("--n-rings", 2), default=8,
+                   help="mesh rings (default 8)")
     p.add_argument("--t-end", type=positive("--t-end"), default=800.0,
                    help="strain units per case (default 800, as in the paper)")
-    p.add_argument("--tol", type=positive("--tol"), default=1e-3, help="RKC tolerance (default 1e-3)")
-    p.add_argument("--save-every", type=positive("--save-every"), default=0.5, help="strain units between frames")
+    p.add_argument("--tol", type=positive("--tol"), default=1e-3,
+                   help="RKC tolerance (default 1e-3)")
+    p.add_argument("--save-every", type=positive("--save-every"), default=0.5,
+                   help="strain units between frames")
     p.add_argument("--jobs", type=int_at_least("--jobs", 1), default=None,
                    help="worker processes (default: one per core, at most one per case)")
     p.add_argument("--out", required=True, help="output table (.csv)")
