@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from ._cv import cv2
+from ._validate import finite_positive
 from .disk import Disk, find_disk, to_uint8
 from .fit import FIT_METHODS, LineFit, fit_laser_line
 from .frames import FrameSource, to_grey
@@ -424,8 +425,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
     if fps_ is not None and not (float(fps_) > 0):
         raise ValueError(f"fps must be positive, got {fps_}")
     for name, v in (("shear_rate", shear_rate), ("radius_m", radius_m)):
-        if v is not None and not (float(v) > 0 and math.isfinite(float(v))):
-            raise ValueError(f"{name} must be positive, got {v}")
+        if v is not None:
+            finite_positive(name, v)
 
     from tqdm import tqdm
     bar = tqdm(total=stop - start, file=sys.stderr, disable=not progress, unit="frame",

@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit
 
 from ._parabola import solve_normal3
+from ._validate import finite_positive
 
 __all__ = ["LineFit", "fit_laser_line", "FIT_METHODS"]
 
@@ -250,8 +251,7 @@ def fit_laser_line(along_m, across_m, *, tan_alpha: float, centre_along_m: float
     LineFit
         ``ok=False`` with a ``reason`` instead of raising for unfit data.
     """
-    if not (tan_alpha > 0 and math.isfinite(tan_alpha)):
-        raise ValueError(f"tan_alpha must be positive and finite, got {tan_alpha}")
+    finite_positive("tan_alpha", tan_alpha)
     if sign not in (1, -1):
         raise ValueError(f"sign must be +1 or -1, got {sign}")
     if method not in FIT_METHODS:

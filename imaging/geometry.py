@@ -24,16 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import finite_positive, laser_angle
+
 __all__ = ["Geometry", "Calibration", "calibrate_tan_alpha", "calibrate_from_frames",
            "undistort_points", "tan_alpha_from_deg"]
 
 
 def tan_alpha_from_deg(laser_angle_deg: float) -> float:
     """``tan(alpha)`` of a sheet angle in degrees, checked to lie in (0, 90)."""
-    a = float(laser_angle_deg)
-    if not (0.0 < a < 90.0):
-        raise ValueError(f"laser angle must be in (0, 90) degrees, got {laser_angle_deg}")
-    return math.tan(math.radians(a))
+    return math.tan(math.radians(laser_angle(laser_angle_deg)))
 
 
 @dataclass(frozen=True)
@@ -60,10 +59,8 @@ class Geometry:
     dist_coeffs: np.ndarray | None = None
 
     def __post_init__(self):
-        if not (self.um_per_px > 0 and math.isfinite(self.um_per_px)):
-            raise ValueError(f"um_per_px must be positive, got {self.um_per_px}")
-        if not (self.tan_alpha > 0 and math.isfinite(self.tan_alpha)):
-            raise ValueError(f"tan_alpha must be positive, got {self.tan_alpha}")
+        finite_positive("um_per_px", self.um_per_px)
+        finite_positive("tan_alpha", self.tan_alpha)
         if self.sign not in (1, -1):
             raise ValueError(f"sign must be +1 or -1, got {self.sign}")
         if (self.camera_matrix is None) != (self.dist_coeffs is None):
@@ -212,8 +209,7 @@ def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = 
     """
     from .disk import to_uint8
     from .line import detect_orientation, row_line_points
-    if not um_per_px > 0:
-        raise ValueError(f"um_per_px must be positive, got {um_per_px}")
+    finite_positive("um_per_px", um_per_px)
     z = np.asarray(heights_m, dtype=np.float64).ravel()
     n = len(frames)
     if n != z.size:

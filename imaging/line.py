@@ -44,6 +44,7 @@ from numba import njit
 
 from ._cv import cv2
 from ._parabola import solve_normal3
+from ._validate import finite_positive
 
 __all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points",
            "detect_orientation",
@@ -70,8 +71,7 @@ def line_window(line_sigma_px: float) -> tuple[int, int]:
         The window is ``argmax ± k`` (``k = ceil(3 sigma)``, at least 2); the
         background is the mean of ``bg_width`` pixels on each side.
     """
-    if not (line_sigma_px > 0 and math.isfinite(line_sigma_px)):
-        raise ValueError(f"line_sigma_px must be positive, got {line_sigma_px}")
+    finite_positive("line_sigma_px", line_sigma_px)
     k = max(2, int(math.ceil(3.0 * line_sigma_px)))
     return k, max(2, int(math.ceil(line_sigma_px)))
 

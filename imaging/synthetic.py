@@ -31,6 +31,7 @@ import numpy as np
 from scipy.special import erf
 
 from ._cv import cv2
+from ._validate import laser_angle
 
 __all__ = ["c_shape", "s_shape", "saddle", "flat", "line_truth", "true_kappa",
            "SyntheticTruth", "render_frame", "write_video"]
@@ -218,8 +219,7 @@ def render_frame(height: HeightFn, *, shape: tuple[int, int] = (1024, 1024),
         raise ValueError(f"shape too small: {shape}")
     if orientation not in ("vertical", "horizontal"):
         raise ValueError(f"orientation must be 'vertical' or 'horizontal', got {orientation!r}")
-    if not 0.0 < laser_angle_deg < 90.0:
-        raise ValueError(f"laser_angle_deg must be in (0, 90), got {laser_angle_deg}")
+    laser_angle(laser_angle_deg)
     if bit_depth not in (8, 16):
         raise ValueError(f"bit_depth must be 8 or 16, got {bit_depth}")
     if noise_sigma > 0 and rng is None:

@@ -49,6 +49,7 @@ import numba
 import numpy as np
 
 from . import _hydro_kernels as _k
+from ._validate import finite_positive
 from .mesh import Mesh
 
 __all__ = ["stokeslet_velocity", "stokeslet_velocity_at", "free_surface_velocity_at",
@@ -86,13 +87,7 @@ def _as_points(name: str, a, n: int | None = None) -> np.ndarray:
 
 
 def _as_epsilon(epsilon) -> float:
-    try:
-        eps = float(epsilon)
-    except (TypeError, ValueError):
-        raise ValueError(f"epsilon must be a number, got {epsilon!r}") from None
-    if not math.isfinite(eps) or eps <= 0:
-        raise ValueError(f"epsilon must be finite and > 0, got {epsilon!r}")
-    return eps
+    return finite_positive("epsilon", epsilon)
 
 
 def _check_precision(precision: str) -> str:

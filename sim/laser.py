@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import finite_positive
+
 __all__ = ["LaserSheet", "intersect_mesh", "intersect_mesh_pieces", "plane_offset",
            "mesh_surface"]
 
@@ -239,9 +241,7 @@ def mesh_surface(points, triangles, *, scale: float = 1.0, centre=(0.0, 0.0)):
     from matplotlib.tri import LinearTriInterpolator, Triangulation
 
     p, tri = _validate(points, triangles)
-    scale = float(scale)
-    if not (scale > 0 and math.isfinite(scale)):
-        raise ValueError(f"scale must be finite and > 0, got {scale!r}")
+    scale = finite_positive("scale", scale)
     cx, cy = (float(c) for c in centre)
     triang = Triangulation(p[:, 0] - cx, p[:, 1] - cy, tri)
     interp = LinearTriInterpolator(triang, p[:, 2])

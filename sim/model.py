@@ -29,6 +29,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ._validate import finite_positive
 from .elasticity import elastic_forces
 from .hydro import StokesletEvaluator, default_epsilon
 from .mesh import Mesh
@@ -171,9 +172,8 @@ class SheetModel:
                  parts: Sequence[VelocityPart] = ()):
         self.mesh = mesh
         self.params = params
-        self.epsilon = float(default_epsilon(mesh) if epsilon is None else epsilon)
-        if not np.isfinite(self.epsilon) or self.epsilon <= 0:
-            raise ValueError(f"epsilon must be finite and > 0, got {epsilon}")
+        self.epsilon = finite_positive("epsilon",
+                                       default_epsilon(mesh) if epsilon is None else epsilon)
         self.free_surface_z = free_surface_z
         self.elastic = ElasticForces(mesh, params)
         self.stokeslets = StokesletForces(

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from ._validate import finite_positive
+
 __all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "INTEGRATOR_NAMES"]
 
 PERTURBATIONS = ("flat", "random", "c-shape")
@@ -23,16 +25,6 @@ PERTURBATIONS = ("flat", "random", "c-shape")
 INTEGRATOR_NAMES = ("euler", "heun", "rkc")
 
 
-def _finite_positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if v <= 0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -55,7 +47,7 @@ class SheetParams:
 
     def __post_init__(self):
         for f in fields(self):
-            object.__setattr__(self, f.name, _finite_positive(f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, finite_positive(f.name, getattr(self, f.name)))
 
     @property
     def stretch_coeff(self) -> float:
@@ -121,10 +113,10 @@ class SimConfig:
             raise ValueError(f"n_rings must be an integer >= 2, got {self.n_rings!r}")
         object.__setattr__(self, "n_rings", int(self.n_rings))
         for name in ("t_end", "dt", "save_every"):
-            object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
+            object.__setattr__(self, name, finite_positive(name, getattr(self, name)))
         for name in ("epsilon", "tol", "free_surface"):
             if getattr(self, name) is not None:
-                object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
+                object.__setattr__(self, name, finite_positive(name, getattr(self, name)))
         amp = float(self.amplitude)
         if not math.isfinite(amp) or amp < 0:
             raise ValueError(f"amplitude must be finite and >= 0, got {self.amplitude!r}")

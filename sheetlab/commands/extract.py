@@ -4,7 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._cli_common import add_common_flags, check_outputs, int_at_least, positive, summary
+from .._cli_common import (
+    add_common_flags,
+    check_outputs,
+    int_at_least,
+    laser_angle,
+    positive,
+    summary,
+)
 from ..errors import UsageError
 
 __all__ = ["add_parser", "run"]
@@ -22,7 +29,7 @@ def add_parser(subparsers):
     p.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
                    help="pixel size in the object plane, micrometres")
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--laser-angle", type=positive("--laser-angle"),
+    g.add_argument("--laser-angle", type=laser_angle(),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
     g.add_argument("--tan-alpha", type=positive("--tan-alpha"),
                    help="tan of that angle (e.g. from a flat-target calibration)")
