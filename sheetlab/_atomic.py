@@ -25,14 +25,45 @@ from __future__ import annotations
 
 import contextlib
 import os
+import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-__all__ = ["temp_path", "commit", "atomic_output", "atomic_outputs", "write_text_atomic",
-           "write_json_atomic", "atomic_dir", "TEMP_MARK"]
+from .errors import InputError, OutputExistsError
+
+__all__ = ["check_writable", "temp_path", "commit", "atomic_output", "atomic_outputs",
+           "write_text_atomic", "write_json_atomic", "atomic_dir", "TEMP_MARK"]
 
 #: What every temporary name contains (``.gitignore``: ``.*.part*``).
 TEMP_MARK = ".part"
+
+
+def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
+    """Validate an output file path before any work starts (nothing is created).
+
+    Raises
+    ------
+    OutputExistsError
+        The file exists and ``overwrite`` is false.
+    InputError
+        The path is a folder, or its folder is missing or not writable.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"output path {str(p)!r} is a folder")
+    if p.exists() and not overwrite:
+        raise OutputExistsError(f"output file {str(p)!r} exists")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"output folder {str(parent)!r} does not exist")
+    try:  # os.access says yes to root everywhere: try a real file
+        fd, probe = tempfile.mkstemp(prefix=".sheetlab-probe.", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError(f"cannot create files in {str(parent)!r}: "
+                         f"{exc.strerror or exc}") from None
+    return p
 
 
 def temp_path(path: str | os.PathLike) -> Path:

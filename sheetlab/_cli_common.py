@@ -144,22 +144,13 @@ def _probe(folder: Path) -> None:
 def check_outputs(paths: Iterable[str | os.PathLike], *, overwrite: bool) -> list[Path]:
     """Validate output files before any work starts (nothing is created).
 
-    Refused (:class:`UsageError`): a path that is a folder, a path that exists
-    without ``overwrite``, a missing or unwritable parent folder.
+    :func:`sheetlab._atomic.check_writable` on each: a path that is a folder, a
+    missing or unwritable folder (``InputError``), or an existing file without
+    ``overwrite`` (``OutputExistsError``; the command line adds "pass --overwrite").
     """
-    out = []
-    for path in paths:
-        p = Path(path)
-        if p.is_dir():
-            raise UsageError(f"output path {str(p)!r} is a folder")
-        if p.exists() and not overwrite:
-            raise UsageError(f"output file {str(p)!r} exists (pass --overwrite to replace it)")
-        parent = p.parent if str(p.parent) else Path(".")
-        if not parent.is_dir():
-            raise UsageError(f"output folder {str(parent)!r} does not exist")
-        _probe(parent)
-        out.append(p)
-    return out
+    from ._atomic import check_writable
+
+    return [check_writable(p, overwrite=overwrite) for p in paths]
 
 
 def output_dir(path: str | os.PathLike, *, overwrite: bool, create: bool = True) -> Path:

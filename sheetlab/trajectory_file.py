@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
-import os
-import tempfile
 from pathlib import Path
 
 import h5py
@@ -36,38 +34,10 @@ from sim.mesh import Mesh
 from sim.observables import OBSERVABLES
 
 from . import __version__
-from ._atomic import commit, temp_path
-from .errors import InputError, OutputExistsError
+from ._atomic import check_writable, commit, temp_path
+from .errors import InputError
 
 __all__ = ["TrajectoryWriter", "open_trajectory", "read_trajectory", "check_writable"]
-
-
-def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
-    """Validate an output file path before any work starts (nothing is created).
-
-    Raises
-    ------
-    OutputExistsError
-        The file exists and ``overwrite`` is false.
-    InputError
-        The path is a folder, or its folder is missing or not writable.
-    """
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(f"output path {str(p)!r} is a folder")
-    if p.exists() and not overwrite:
-        raise OutputExistsError(f"output file {str(p)!r} exists")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(f"output folder {str(parent)!r} does not exist")
-    try:  # os.access says yes to root everywhere: try a real file
-        fd, probe = tempfile.mkstemp(prefix=".sheetlab-probe.", dir=parent)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise InputError(f"cannot create files in {str(parent)!r}: "
-                         f"{exc.strerror or exc}") from None
-    return p
 
 
 def _attr(v):
