@@ -15,7 +15,8 @@ Outputs that belong together are committed together (all or none)::
         ...
 
 An output folder is written the same way (:func:`atomic_dir`): filled under
-its temporary name and renamed into place at the end, replacing an old one.
+its temporary name and renamed into place at the end (into an existing folder,
+its files are moved in one by one, replacing their namesakes only).
 
 The temporary name keeps the final suffix, so writers that pick their format
 from it (OpenCV, matplotlib) behave as for the final name.
@@ -135,11 +136,12 @@ def write_json_atomic(path: str | os.PathLike, obj) -> Path:
 
 @contextlib.contextmanager
 def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a fresh temporary folder for ``path``; on success it becomes ``path``.
+    """Yield a fresh temporary folder for ``path``; on success its files land in ``path``.
 
-    An existing ``path`` is replaced (renamed aside, then deleted) only once the
-    new folder is complete; on any exception the temporary folder is deleted and
-    ``path`` is untouched.
+    A new ``path`` is the temporary folder renamed. Into an existing ``path``
+    (a command run with ``--overwrite``) the new files are moved one by one,
+    each replacing its namesake, and every other file there is left alone. On
+    any exception the temporary folder is deleted and ``path`` is untouched.
     """
     import shutil
 
@@ -149,15 +151,15 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     tmp.mkdir()
     try:
         yield tmp
-        for f in tmp.rglob("*"):
-            if f.is_file():
-                _fsync(f)
-        old = None
-        if final.exists():
-            old = final.with_name(f".{final.name}.{os.getpid()}{TEMP_MARK}-old")
-            os.replace(final, old)
-        os.replace(tmp, final)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        files = [f for f in tmp.rglob("*") if f.is_file()]
+        for f in files:
+            _fsync(f)
+        if not final.exists():
+            os.replace(tmp, final)
+        else:
+            for f in files:
+                dest = final / f.relative_to(tmp)
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(f, dest)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -110,3 +110,20 @@ def test_failure_while_writing_leaves_nothing(name, tmp_path, short_trajectory, 
     assert err.count("\n") == 1 and "No space left" in err
     assert not any(p.exists() for p in outputs)
     assert _leftovers(tmp_path) == []
+
+
+def test_overwrite_into_a_folder_replaces_only_the_commands_files(tmp_path, short_trajectory,
+                                                                   capsys):
+    """An input kept in the output folder survives ``plot --overwrite`` into that folder."""
+    import shutil
+
+    out = tmp_path / "figs"
+    out.mkdir()
+    traj = shutil.copy(short_trajectory, out / "mine.h5")
+    before = (out / "mine.h5").read_bytes()
+    (out / "snapshot.png").write_bytes(b"old")
+    assert main(["plot", str(traj), "--out", str(out), "--quiet"]) == 2  # not empty
+    assert main(["plot", str(traj), "--out", str(out), "--quiet", "--overwrite"]) == 0
+    assert (out / "mine.h5").read_bytes() == before
+    assert (out / "snapshot.png").read_bytes()[:4] == b"\x89PNG"
+    assert _leftovers(tmp_path) == []
