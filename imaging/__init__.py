@@ -16,12 +16,12 @@ from .disk import Disk, find_disk
 from .extract import ExtractOptions, FrameMeasurement, extract_kappa, measure_frame
 from .fit import LineFit, fit_laser_line
 from .frames import (
-                     ArrayFrames,
-                     FrameSource,
-                     ImageFolderFrames,
-                     TiffStackFrames,
-                     VideoFrames,
-                     open_frames,
+    ArrayFrames,
+    FrameSource,
+    ImageFolderFrames,
+    TiffStackFrames,
+    VideoFrames,
+    open_frames,
 )
 from .geometry import Calibration, Geometry, calibrate_from_frames, calibrate_tan_alpha
 from .line import detect_orientation, row_line_points, steger_line_points
