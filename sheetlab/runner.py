@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from sim.hydro import default_epsilon
-from sim.mesh import Mesh, disk_mesh
+from sim.mesh import Mesh, sheet_mesh
 from sim.params import SheetParams, SimConfig
 from sim.run import RunResult, SimulationBlowup, run_simulation
 
@@ -32,7 +32,8 @@ def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh 
     re-raised after the file is closed, valid up to its last save),
     "interrupted" or "failed".
     """
-    mesh = disk_mesh(config.n_rings) if mesh is None else mesh
+    if mesh is None:
+        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
     writer = TrajectoryWriter(out, mesh, run_attrs(params, config, mesh, **(extra_attrs or {})),
                               overwrite=overwrite)
     bar = None

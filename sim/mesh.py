@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Mesh", "disk_mesh", "rectangle_mesh"]
+__all__ = ["Mesh", "disk_mesh", "rectangle_mesh", "sheet_mesh"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,3 +223,26 @@ def rectangle_mesh(length: float = 2.0, width: float = 1.0, nx: int = 21, ny: in
     marker = idx(nx - 1, ny // 2)
     return _finish(pts, np.array(tris), centre=centre, marker=marker, kind="rectangle",
                    shape={"length": float(length), "width": float(width), "nx": nx, "ny": ny})
+
+
+def sheet_mesh(shape: str = "disk", n_rings: int = 12, aspect_ratio: float = 2.0) -> Mesh:
+    """The mesh a :class:`sim.params.SimConfig` asks for (``shape``, ``n_rings``, ``aspect_ratio``).
+
+    ``"disk"``: :func:`disk_mesh` ``(n_rings)``. ``"rectangle"``: length 2 (the
+    half-length is the unit *a*), width ``2 / aspect_ratio``, on a grid of
+    ``2 n_rings + 1`` nodes along the length and ``2 round(n_rings / aspect_ratio) + 1``
+    (at least 3) across, so the node spacing is about ``1 / n_rings`` like the
+    disk's rings and there is a centre line of nodes along the length.
+    """
+    if shape == "disk":
+        return disk_mesh(n_rings)
+    if shape != "rectangle":
+        raise ValueError(f"shape must be 'disk' or 'rectangle', got {shape!r}")
+    n_rings = int(n_rings)
+    if n_rings < 2:
+        raise ValueError(f"n_rings must be >= 2, got {n_rings}")
+    ar = float(aspect_ratio)
+    if not np.isfinite(ar) or ar < 1:
+        raise ValueError(f"aspect_ratio must be finite and >= 1, got {aspect_ratio!r}")
+    ny = 2 * max(1, round(n_rings / ar)) + 1
+    return rectangle_mesh(2.0, 2.0 / ar, 2 * n_rings + 1, ny)

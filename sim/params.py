@@ -16,9 +16,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS"]
+__all__ = ["PERTURBATIONS", "SHAPES", "SheetParams", "SimConfig"]
 
 PERTURBATIONS = ("flat", "random", "c-shape")
+SHAPES = ("disk", "rectangle")
 
 
 def _finite_positive(name: str, value: float) -> float:
@@ -99,6 +100,17 @@ class SimConfig:
     free_surface : float or None
         Height (units of a, > 0) of a flat free surface above the initial sheet
         plane z = 0, modelled by image Stokeslets; ``None`` for free space.
+    shape : {"disk", "rectangle"}
+        The sheet: the unit disk, or a rectangle of length 2 (so *a* is its
+        half-length, as in the paper's tumbling validation) and width
+        ``2 / aspect_ratio`` (:func:`sim.mesh.sheet_mesh`; ``n_rings`` sets the
+        resolution, node spacing ``1 / n_rings`` in both cases).
+    aspect_ratio : float
+        Length over width of the rectangle (>= 1; ignored for the disk).
+    orientation : (3,) tuple of float or None
+        Rigid rotation of the initial sheet, angles in degrees ``(rx, ry, rz)``
+        about the lab x, then y, then z axes (:mod:`sim.orientation`);
+        ``None`` keeps it in the flow-gradient plane.
     """
 
     n_rings: int = 12
@@ -113,6 +125,9 @@ class SimConfig:
     tol: float | None = None
     precision: str = "float64"
     free_surface: float | None = None
+    shape: str = "disk"
+    aspect_ratio: float = 2.0
+    orientation: tuple | None = None
 
     def __post_init__(self):
         if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
@@ -135,6 +150,16 @@ class SimConfig:
         if int(self.seed) != self.seed or self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
         object.__setattr__(self, "seed", int(self.seed))
+        if self.shape not in SHAPES:
+            raise ValueError(f"shape must be one of {', '.join(SHAPES)}, got {self.shape!r}")
+        ar = _finite_positive("aspect_ratio", self.aspect_ratio)
+        if ar < 1:
+            raise ValueError(f"aspect_ratio (length / width) must be >= 1, got {self.aspect_ratio!r}")
+        object.__setattr__(self, "aspect_ratio", ar)
+        if self.orientation is not None:
+            from .orientation import check_orientation
+
+            object.__setattr__(self, "orientation", check_orientation(self.orientation))
 
     def as_dict(self) -> dict:
         return asdict(self)

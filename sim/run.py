@@ -18,9 +18,10 @@ import numpy as np
 
 from .initial import initial_shape
 from .integrators import make_integrator
-from .mesh import Mesh, disk_mesh
+from .mesh import Mesh, sheet_mesh
 from .model import SheetModel
 from .observables import OBSERVABLES, observables
+from .orientation import orient
 from .params import SheetParams, SimConfig
 
 __all__ = ["Writer", "MemoryWriter", "RunResult", "SimulationBlowup", "run_simulation",
@@ -120,7 +121,7 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         Receives ``save(t, points, observables)`` at t = 0 and every
         ``config.save_every`` strain units (and at ``t_end``).
     mesh : Mesh, optional
-        Overrides ``disk_mesh(config.n_rings)`` (e.g. a rectangle).
+        Overrides the mesh ``config`` asks for (:func:`sim.mesh.sheet_mesh`).
     progress : callable, optional
         Called with the strain advanced since the previous call.
     integrator_options : dict, optional
@@ -137,7 +138,8 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         Non-finite positions or velocities, ``delta_z > MAX_DELTA_Z``, or an
         integrator's own instability guard. Frames saved before stay saved.
     """
-    mesh = disk_mesh(config.n_rings) if mesh is None else mesh
+    if mesh is None:
+        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
     model = SheetModel(mesh, params, epsilon=config.epsilon, precision=config.precision,
                        free_surface_z=config.free_surface)
     opts = dict(integrator_options or {})
@@ -147,6 +149,7 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
     integ = make_integrator(config.integrator, **opts)
     if y0 is None:
         y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)
+        y = orient(y, config.orientation)
     else:
         y = np.array(y0, dtype=np.float64, copy=True)
         if y.shape != mesh.points.shape or not np.isfinite(y).all():

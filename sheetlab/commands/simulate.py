@@ -6,8 +6,8 @@ import argparse
 import sys
 
 from sim.integrators import INTEGRATORS
-from sim.mesh import disk_mesh
-from sim.params import PERTURBATIONS, SheetParams, SimConfig
+from sim.mesh import sheet_mesh
+from sim.params import PERTURBATIONS, SHAPES, SheetParams, SimConfig
 from sim.run import SimulationBlowup
 
 from ..config import load_run_config
@@ -41,6 +41,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--free-surface", type=float, metavar="H",
                    help="a flat free surface at height H (units of a) above the disk "
                    "plane, by image Stokeslets (default: free space)")
+    p.add_argument("--shape", choices=SHAPES, help="the sheet: the unit disk (default) or a "
+                   "rectangle of length 2a (a = half-length) and width 2a/aspect-ratio")
+    p.add_argument("--aspect-ratio", type=float, help="rectangle length over width, >= 1 "
+                   "(default 2)")
+    p.add_argument("--orientation", type=_angles, metavar="RX,RY,RZ",
+                   help="rotate the initial sheet about the lab x, then y, then z axes by "
+                   "these angles in degrees (x flow, y gradient, z vorticity; e.g. 90,0,-10 "
+                   "for the paper's tumbling rectangle; default: in the flow-gradient plane)")
     p.add_argument("--precision", choices=("float64", "float32"),
                    help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
     p.add_argument("--out", required=True, help="output HDF5 file")
@@ -49,9 +57,20 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _angles(text: str) -> tuple[float, float, float]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 3:
+        raise argparse.ArgumentTypeError(f"expected three angles RX,RY,RZ in degrees, got {text!r}")
+    return vals
+
+
 _SHEET = ("ev", "ca", "kb_ratio")
 _RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
-        "save_every", "epsilon", "precision", "free_surface")
+        "save_every", "epsilon", "precision", "free_surface", "shape", "aspect_ratio",
+        "orientation")
 
 
 def _resolve(args) -> tuple[SheetParams, SimConfig]:
@@ -73,7 +92,7 @@ def run(args) -> int:
     if config.integrator in ("euler", "heun") and config.tol is not None:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
     check_writable(args.out, overwrite=args.overwrite)
-    mesh = disk_mesh(config.n_rings)
+    mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
     try:
         result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
                                   progress=not args.quiet)
@@ -82,8 +101,9 @@ def run(args) -> int:
               file=sys.stderr)
         return 3
     o = result.final_observables
-    print(f"sheetlab simulate: E_V={params.ev:g} Ca={params.ca:g} n_rings={config.n_rings} "
-          f"({mesh.n_nodes} nodes), {config.integrator}: {result.t_end:g} strain units in "
+    print(f"sheetlab simulate: E_V={params.ev:g} Ca={params.ca:g} {config.shape} "
+          f"n_rings={config.n_rings} ({mesh.n_nodes} nodes), {config.integrator}: "
+          f"{result.t_end:g} strain units in "
           f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations); "
           f"final delta_z={o['delta_z']:.3g} a, a*kappa_y={o['kappa_y']:.3g}, "
           f"area change {100 * (o['area_ratio'] - 1):+.3f}%; {result.n_saves} frames -> {args.out}")
