@@ -18,12 +18,13 @@ def initial_shape(mesh: Mesh, perturbation: str = "flat", amplitude: float = 0.0
     ----------
     mesh : Mesh
         Flat reference mesh (z = 0).
-    perturbation : {"flat", "random", "c-shape"}
+    perturbation : {"flat", "random", "c-shape", "c-shape-x"}
         ``"random"``: every node moves out of plane by ``amplitude * U(-1, 1)``
         (the paper's random perturbation, magnitude ``1e-4``);
         ``"c-shape"``: ``z = amplitude * y**2`` (the paper's Δz0/a, with y the
         in-plane gradient direction; centre below the rim, so the centre
-        curvature is ``+2 amplitude``).
+        curvature is ``+2 amplitude``); ``"c-shape-x"``: ``z = amplitude * x**2``
+        (the same C bent along the reference x axis, a rectangle's length).
     amplitude : float
         Perturbation size in units of *a*.
     rng : numpy Generator or int seed
@@ -46,4 +47,6 @@ def initial_shape(mesh: Mesh, perturbation: str = "flat", amplitude: float = 0.0
         x[:, 2] += amplitude * rng.uniform(-1.0, 1.0, size=x.shape[0])
     elif perturbation == "c-shape":
         x[:, 2] += amplitude * x[:, 1] ** 2
+    elif perturbation == "c-shape-x":
+        x[:, 2] += amplitude * x[:, 0] ** 2
     return x

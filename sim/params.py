@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, fields
 
 __all__ = ["PERTURBATIONS", "SHAPES", "SheetParams", "SimConfig"]
 
-PERTURBATIONS = ("flat", "random", "c-shape")
+PERTURBATIONS = ("flat", "random", "c-shape", "c-shape-x")
 SHAPES = ("disk", "rectangle")
 
 
@@ -83,7 +83,9 @@ class SimConfig:
         Name of a registered integrator (see :data:`sim.integrators.INTEGRATORS`).
     perturbation : str
         ``"flat"``, ``"random"`` (random out-of-plane node displacements of size
-        ``amplitude``) or ``"c-shape"`` (``z = amplitude * y**2``).
+        ``amplitude``), ``"c-shape"`` (``z = amplitude * y**2``) or
+        ``"c-shape-x"`` (``z = amplitude * x**2``: bent along the rectangle's length),
+        in the reference frame (before ``orientation``).
     amplitude : float
         Size of the perturbation in units of *a* (>= 0).
     seed : int
