@@ -35,15 +35,21 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _docs import replace_section  # noqa: E402
-from fidelity_flapping import RESULTS, RESULTS_HEADER, ROOT, machine  # noqa: E402
+from _docs import replace_section
+from fidelity_flapping import RESULTS, RESULTS_HEADER, ROOT, machine
 
-from sim.elasticity import bending_energy  # noqa: E402
-from sim.mesh import sheet_mesh  # noqa: E402
-from sim.params import SheetParams, SimConfig  # noqa: E402
-from sim.run import MemoryWriter, run_simulation  # noqa: E402
-from sim.tumbling import (centreline_curvature, equivalent_aspect_ratio,  # noqa: E402
-                          half_turn_time, jeffery_period, long_axis_angle, rate_at)
+from sim.elasticity import bending_energy
+from sim.mesh import sheet_mesh
+from sim.params import SheetParams, SimConfig
+from sim.run import MemoryWriter, run_simulation
+from sim.tumbling import (
+    centreline_curvature,
+    equivalent_aspect_ratio,
+    half_turn_time,
+    jeffery_period,
+    long_axis_angle,
+    rate_at,
+)
 
 SECTION = "## Tumbling rectangle: buckling threshold"
 CSV = ROOT / "docs" / "results" / "tumbling.csv"
@@ -109,10 +115,10 @@ def jeffery_checks(rings) -> list[dict]:
         w0, w90 = rate_at(t2, phi2, 0.0), rate_at(t2, phi2, -math.pi / 2)
         r_e = equivalent_aspect_ratio(w0, w90)
         meas = 2 * half_turn_time(t2, phi2, 0.0)
-        rows.append(dict(n_rings=nr, cot_err_max=cot_err, half_turn_thin=float(
-            np.interp(math.radians(170), -phi, t)), rate_0=w0, rate_90=w90, r_e=r_e,
-            period_jeffery=jeffery_period(r_e), period_measured=meas,
-            rel_err=meas / jeffery_period(r_e) - 1, wall_s=wall + wall2))
+        rows.append({"n_rings": nr, "cot_err_max": cot_err, "half_turn_thin": float(
+            np.interp(math.radians(170), -phi, t)), "rate_0": w0, "rate_90": w90, "r_e": r_e,
+            "period_jeffery": jeffery_period(r_e), "period_measured": meas,
+            "rel_err": meas / jeffery_period(r_e) - 1, "wall_s": wall + wall2})
     return rows
 
 
@@ -149,11 +155,11 @@ def main(argv=None) -> int:
         for ev in evs:
             mesh, t, phi, kappa, wall, n_rhs, status = run_one(ev, n_rings=nr, amplitude=amp)
             k = int(np.argmax(kappa))
-            rows.append(dict(ev=ev, kappa_max=float(kappa[k]), n_rings=nr, n_nodes=mesh.n_nodes,
-                             amplitude=amp, kappa0=2 * amp, t_end=float(t[-1]),
-                             t_at_kappa_max=float(t[k]), phi_at_kappa_max_deg=float(
-                                 np.degrees(phi[k])), kappa_end=float(kappa[-1]), ca=CA,
-                             tol=TOL, n_rhs=n_rhs, wall_s=round(wall, 2), status=status))
+            rows.append({"ev": ev, "kappa_max": float(kappa[k]), "n_rings": nr, "n_nodes": mesh.n_nodes,
+                             "amplitude": amp, "kappa0": 2 * amp, "t_end": float(t[-1]),
+                             "t_at_kappa_max": float(t[k]), "phi_at_kappa_max_deg": float(
+                                 np.degrees(phi[k])), "kappa_end": float(kappa[-1]), "ca": CA,
+                             "tol": TOL, "n_rhs": n_rhs, "wall_s": round(wall, 2), "status": status})
             print(f"n_rings {nr} a*kappa0 {2 * amp:g} E_V {ev:g}: kappa_max {kappa[k]:.3g} "
                   f"at t {t[k]:.1f} (phi {np.degrees(phi[k]):.0f} deg), {wall:.1f} s", flush=True)
     df = pd.DataFrame(rows)
@@ -184,9 +190,9 @@ def main(argv=None) -> int:
             r = df[(df.ev == ev) & (df.n_rings == nr) & (df.amplitude == amp)].iloc[0]
             cells.append(f"{r.kappa_max:.3g}")
         kt.append(f"| {ev:g} | " + " | ".join(cells) + " |")
-    jt = ["| n_rings | thin orbit: max abs(cot φ − cot φ0 − t) | half turn −10° → −170° (Jeffery: "
+    jt = [("| n_rings | thin orbit: max abs(cot φ − cot φ0 − t) | half turn −10° → −170° (Jeffery: "
           f"2 cot 10° = {2 / math.tan(math.radians(10)):.3f}) | in-plane rates φ = 0, −90° | r_e "
-          "| Jeffery 2π(r_e + 1/r_e) | measured period | error |", "|---|---|---|---|---|---|---|---|"]
+          "| Jeffery 2π(r_e + 1/r_e) | measured period | error |"), "|---|---|---|---|---|---|---|---|"]
     for j in jeff:
         jt.append(f"| {j['n_rings']} | {j['cot_err_max']:.1e} | {j['half_turn_thin']:.3f} | "
                   f"{j['rate_0']:.4f}, {j['rate_90']:.4f} | {j['r_e']:.4f} | "
