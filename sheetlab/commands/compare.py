@@ -44,6 +44,29 @@ def load_any(path: str, *, laser_angle_deg: float, x0: float, **fit):
     return load_kappa_table(path)
 
 
+def sim_setup(path: str) -> dict:
+    """The run parameters of an HDF5 trajectory that change what is compared (E_V, the
+    free surface, the sheet's shape and orientation); empty for a CSV table."""
+    if Path(path).suffix.lower() not in _H5:
+        return {}
+    from ..trajectory_file import open_trajectory
+
+    with open_trajectory(path) as (f, _):
+        a = f.attrs
+        out = {k: (a[k].tolist() if hasattr(a[k], "tolist") else a[k])
+               for k in ("ev", "ca", "free_surface", "shape", "orientation") if k in a}
+    # "none" is how the trajectory file stores a missing value (free space, no rotation)
+    return {k: (None if isinstance(v, str) and v == "none" else v) for k, v in out.items()}
+
+
+def _describe(setup: dict) -> str:
+    h = setup.get("free_surface")
+    parts = [f"free surface at H = {float(h):g} a" if h is not None else "free space"]
+    if setup.get("shape") not in (None, "disk"):
+        parts.append(str(setup["shape"]))
+    return ", ".join(parts) if setup else ""
+
+
 def out_dir(path: str) -> Path:
     d = Path(path)
     if d.exists() and not d.is_dir():
@@ -58,9 +81,10 @@ def out_dir(path: str) -> Path:
 
 
 def run(args) -> int:
+    from sim.laser import LaserSheet
+
     from ..compare import compare, kappa_series, write_json_atomic
     from ..plots import new_axes, plot_kappa_overlay, save_figure
-    from sim.laser import LaserSheet
 
     LaserSheet(args.laser_angle, args.laser_x0)  # validate before any work
     if not 0.0 < args.fit_halfwidth_frac <= 1.0:
@@ -76,8 +100,9 @@ def run(args) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     print(f"experiment: {args.exp}: {len(exp_df)} rows")
+    setup = sim_setup(args.sim)
     print(f"simulation: {args.sim}: {len(sim_df)} rows"
-          + (f" (laser {args.laser_angle:g} deg, x0 = {args.laser_x0:g})"
+          + (f" (laser {args.laser_angle:g} deg, x0 = {args.laser_x0:g}; {_describe(setup)})"
              if Path(args.sim).suffix.lower() in _H5 else ""))
     try:
         c = compare(exp_df, sim_df, max_shift=args.max_shift)
@@ -88,6 +113,8 @@ def run(args) -> int:
                "laser_angle_deg": args.laser_angle, "laser_x0": args.laser_x0,
                "rim_margin": args.rim_margin, "fit_halfwidth_frac": args.fit_halfwidth_frac,
                "comparison": c.to_dict()}
+    if setup:
+        summary["simulation_setup"] = setup
     if "a_kappa_true" in sim_df.columns:
         ok = sim_df["ok"].astype(bool) if "ok" in sim_df.columns else True
         d = (sim_df["a_kappa"] - sim_df["a_kappa_true"])[ok].to_numpy(float)

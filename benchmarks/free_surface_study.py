@@ -1,0 +1,221 @@
+"""Flapping below a free surface: the paper's explanation of the experiments' asymmetry.
+
+The disk (E_V 47, Ca 0.01) flaps with a flat free surface at height H above its
+plane (image Stokeslets, ``SimConfig.free_surface``), H from 0.3 a to free space,
+from a flat start and from a C-shape start (z = 0.1 y**2, a kappa0 = 0.2); and,
+across the flapping range, E_V 24-55 from the C-shape at H = 0.5 a and in free
+space. Every saved frame is measured like the experiment: the 45-degree laser
+sheet through the centre, fitted by imaging's own fit
+(:func:`sheetlab.compare.laser_kappa`). Over the window t >= T_LATE: mean,
+min and max a kappa, the share of time with kappa < 0, the period
+(:func:`sheetlab.periods.estimate_period`) and amplitude (half peak-to-peak).
+
+Compute is kept small (n_rings 8, RKC tol 1e-3, float32 Stokeslets, t_end 80):
+see the section it writes for the cost. Writes docs/results/free_surface.csv,
+docs/results_free_surface.png and the "## Free surface: asymmetric flapping"
+section of docs/results.md.
+
+Usage::
+
+    nice -n 5 python benchmarks/free_surface_study.py          # ~5 CPU-minutes
+    python benchmarks/free_surface_study.py --quick             # two short runs
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _docs import replace_section
+from fidelity_flapping import RESULTS, RESULTS_HEADER, ROOT, machine
+
+from sheetlab.compare import laser_kappa
+from sheetlab.periods import estimate_period
+from sim.laser import LaserSheet
+from sim.mesh import disk_mesh
+from sim.params import SheetParams, SimConfig
+from sim.run import MemoryWriter, SimulationBlowup, run_simulation
+
+SECTION = "## Free surface: asymmetric flapping"
+CSV = ROOT / "docs" / "results" / "free_surface.csv"
+PNG = ROOT / "docs" / "results_free_surface.png"
+HS = (0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0, math.inf)
+RANGE_EVS = (24.0, 30.0, 38.0, 55.0)
+N_RINGS, TOL, T_END, T_LATE, SAVE = 8, 1e-3, 80.0, 20.0, 0.25
+C_AMPLITUDE = 0.1
+#: max |a kappa| over the late window below this: the disk stayed (or went back) flat
+FLAT = 0.05
+
+
+def run_case(ev, h, start, *, t_end=T_END):
+    mesh = disk_mesh(N_RINGS)
+    cfg = SimConfig(n_rings=N_RINGS, t_end=t_end, dt=1e-3, integrator="rkc", tol=TOL,
+                    perturbation=start, amplitude=C_AMPLITUDE if start == "c-shape" else 0.0,
+                    save_every=SAVE, free_surface=None if math.isinf(h) else h,
+                    precision="float32")
+    w = MemoryWriter()
+    t0 = time.perf_counter()
+    status = "complete"
+    try:
+        run_simulation(SheetParams(ev=ev, ca=0.01), cfg, writer=w)
+    except SimulationBlowup as exc:
+        status = f"stopped at t = {exc.t:.1f}: {exc.cause}"
+    wall = time.perf_counter() - t0
+    t, pts, obs = w.arrays()
+    sheet = LaserSheet(45.0, 0.0)
+    k = np.full(len(t), np.nan)
+    for i, p in enumerate(pts):
+        fit = laser_kappa(p, mesh.triangles, sheet, centre_xy=(p[mesh.centre, 0],
+                                                                p[mesh.centre, 1]))
+        if fit.ok:
+            k[i] = fit.kappa_per_m
+    return t, k, obs, wall, status
+
+
+def summarize(ev, h, start, t, k, obs, wall, status) -> dict:
+    late = (t >= T_LATE) & np.isfinite(k)
+    row = dict(ev=ev, H=h, start=start, n_rings=N_RINGS, tol=TOL, t_end=float(t[-1]),
+               t_late=T_LATE, wall_s=round(wall, 1), status=status)
+    if late.sum() < 8:
+        row.update(regime="stopped early" if status != "complete" else "no data")
+        return row
+    kl, tl = k[late], t[late]
+    per = estimate_period(tl, kl)
+    kmax_abs = float(np.abs(kl).max())
+    mean = float(kl.mean())
+    if kmax_abs < FLAT:
+        regime = "flat"
+    elif per.ok and kl.min() < 0 < kl.max() and abs(mean) < 0.5 * kmax_abs:
+        regime = "flapping"
+    elif abs(mean) >= 0.5 * kmax_abs:
+        regime = "one-signed C"
+    else:
+        regime = "irregular"
+    if obs["normal_z"][late].min() < 0.9:
+        regime += " (tilted)"
+    row.update(kappa_mean=mean, kappa_min=float(kl.min()), kappa_max=float(kl.max()),
+               frac_negative=float(np.mean(kl < 0)), period=per.period if per.ok else np.nan,
+               period_err=per.period_err if per.ok else np.nan,
+               amplitude=0.5 * float(np.ptp(kl)), delta_z_max=float(obs["delta_z"][late].max()),
+               normal_z_min=float(obs["normal_z"][late].min()), regime=regime)
+    return row
+
+
+def plot(df, axes=None):
+    if axes is None:
+        axes = Figure(figsize=(10, 3.6), layout="constrained").subplots(1, 3)
+    d = df[df.ev == 47.0].copy()
+    far = 8.0  # free space drawn at H = 8 on the log axis
+    d["Hp"] = np.where(np.isinf(d.H), far, d.H)
+    for start, mk in (("c-shape", "o"), ("flat", "s")):
+        g = d[d.start == start].sort_values("Hp")
+        a0 = axes[0]
+        a0.plot(g.Hp, g.kappa_mean, mk + "-", label=f"mean, {start} start")
+        a0.fill_between(g.Hp, g.kappa_min, g.kappa_max, alpha=0.15)
+        axes[1].plot(g.Hp, g.frac_negative, mk + "-", label=f"{start} start")
+        axes[2].plot(g.Hp, g.period, mk + "-", label=f"period, {start}")
+        axes[2].plot(g.Hp, g.amplitude * 10, mk + ":", label=f"10 x amplitude, {start}")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("free surface height H / a (free space at 8)")
+        ax.axvline(far, color="0.7", lw=0.8)
+        ax.legend(fontsize=7)
+    axes[0].axhline(0, color="k", lw=0.6)
+    axes[0].set_ylabel("laser-line a$\\kappa$ (t ≥ 20): mean, min-max band")
+    axes[1].axhline(0.5, color="k", lw=0.6)
+    axes[1].set_ylabel("share of time with $\\kappa$ < 0")
+    axes[2].set_ylabel("strain units")
+    axes[0].figure.suptitle("E_V 47, n_rings 8: a free surface above the disk", fontsize=9)
+    return axes
+
+
+def _fmt(v, f=".3f"):
+    return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, f)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    if args.quick:
+        cases = [(47.0, 0.5, "flat"), (47.0, math.inf, "c-shape")]
+    else:
+        cases = [(47.0, h, s) for s in ("c-shape", "flat") for h in HS]
+        cases += [(ev, h, "c-shape") for ev in RANGE_EVS for h in (0.5, math.inf)]
+    t_start = time.perf_counter()
+    rows = []
+    for ev, h, start in cases:
+        t, k, obs, wall, status = run_case(ev, h, start, t_end=30.0 if args.quick else T_END)
+        r = summarize(ev, h, start, t, k, obs, wall, status)
+        rows.append(r)
+        print(f"E_V {ev:g} H {h:g} {start}: {r.get('regime')} mean {_fmt(r.get('kappa_mean'))} "
+              f"[{_fmt(r.get('kappa_min'))}, {_fmt(r.get('kappa_max'))}] frac<0 "
+              f"{_fmt(r.get('frac_negative'), '.2f')} period {_fmt(r.get('period'), '.2f')} "
+              f"({wall:.1f} s) {status}", flush=True)
+    total = time.perf_counter() - t_start
+    df = pd.DataFrame(rows)
+    if args.quick:
+        print(df.to_string())
+        return 0
+    CSV.parent.mkdir(exist_ok=True)
+    df.to_csv(CSV, index=False, float_format="%.5g")
+    axes = plot(df)
+    axes[0].figure.savefig(PNG, dpi=150)
+
+    def table(sub):
+        lines = ["| E_V | H / a | start | regime | mean aκ | min aκ | max aκ | share κ<0 | "
+                 "period | amplitude | max Δz |", "|---" * 11 + "|"]
+        for r in sub.itertuples():
+            lines.append(f"| {r.ev:g} | {'∞' if np.isinf(r.H) else f'{r.H:g}'} | {r.start} | "
+                         f"{r.regime} | {_fmt(r.kappa_mean)} | {_fmt(r.kappa_min)} | "
+                         f"{_fmt(r.kappa_max)} | {_fmt(r.frac_negative, '.2f')} | "
+                         f"{_fmt(r.period, '.2f')} | {_fmt(r.amplitude)} | "
+                         f"{_fmt(r.delta_z_max)} |")
+        return "\n".join(lines)
+
+    main_tab = table(df[df.ev == 47.0])
+    range_tab = table(df[df.ev != 47.0].sort_values(["ev", "H"]))
+    stopped = df[df.status != "complete"]
+    body = f"""Written by `benchmarks/free_surface_study.py` (`nice -n 5 python
+benchmarks/free_surface_study.py`, {len(df)} runs in {total:.0f} s on {machine()}).
+Raw table: `docs/results/free_surface.csv`.
+
+**Case**: disk, Ca 0.01, n_rings {N_RINGS} (257 nodes), RKC tol {TOL:g}, float32 Stokeslets,
+t_end {T_END:g}, a flat free surface at height H above the disk plane
+(`simulate --free-surface H`: image Stokeslets, no penetration and no shear stress
+exactly). Starts: flat (exactly), or the C-shape z = {C_AMPLITUDE} y² (aκ0 = +0.2, centre
+below the rim). Measured as the experiment: the 45° laser sheet through the centre and
+imaging's fit, over t ≥ {T_LATE:g}. Regimes: flat (max |aκ| < {FLAT}), flapping
+(periodic, changes sign, |mean| < half the max), one-signed C (|mean| ≥ half the max);
+"(tilted)": the best-fit normal tilted more than 26° from the vorticity. The
+compute is cut to this size (the 2 cores were shared with ~5 other engineers):
+one mesh, one tolerance, t_end 80 (about 6 flapping periods), 8 heights; the
+numbers are the coarse model's (docs/results.md "Fidelity"), not converged ones.
+
+![free surface](results_free_surface.png)
+
+E_V 47:
+
+{main_tab}
+
+Across the flapping range (C-shape start; H = 0.5 a and free space):
+
+{range_tab}
+
+{'Runs stopped early (the sheet reached the surface; the model has no contact): ' + '; '.join(f'E_V {r.ev:g} H {r.H:g} {r.start}: {r.status}' for r in stopped.itertuples()) if len(stopped) else 'No run touched the surface.'}
+"""
+    replace_section(RESULTS, SECTION, body, header=RESULTS_HEADER)
+    print(f"wrote {CSV}, {PNG}, {RESULTS} in {total:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
