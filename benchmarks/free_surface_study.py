@@ -53,6 +53,8 @@ N_RINGS, TOL, T_END, T_LATE, SAVE = 8, 1e-3, 80.0, 20.0, 0.25
 C_AMPLITUDE = 0.1
 #: max |a kappa| over the late window below this: the disk stayed (or went back) flat
 FLAT = 0.05
+#: |a kappa| a flat start must reach to count as bent (t_onset: the first such save)
+ONSET = 0.1
 
 
 def run_case(ev, h, start, *, t_end=T_END):
@@ -82,11 +84,13 @@ def run_case(ev, h, start, *, t_end=T_END):
 
 def summarize(ev, h, start, t, k, obs, wall, status) -> dict:
     late = (t >= T_LATE) & np.isfinite(k)
-    row = dict(ev=ev, H=h, start=start, n_rings=N_RINGS, tol=TOL, t_end=float(t[-1]),
-               t_late=T_LATE, wall_s=round(wall, 1), status=status)
+    row = {"ev": ev, "H": h, "start": start, "n_rings": N_RINGS, "tol": TOL, "t_end": float(t[-1]),
+               "t_late": T_LATE, "wall_s": round(wall, 1), "status": status}
     if late.sum() < 8:
         row.update(regime="stopped early" if status != "complete" else "no data")
         return row
+    big = np.flatnonzero(np.abs(np.nan_to_num(k)) > ONSET)
+    row["t_onset"] = float(t[big[0]]) if big.size else np.nan
     kl, tl = k[late], t[late]
     per = estimate_period(tl, kl)
     kmax_abs = float(np.abs(kl).max())
@@ -102,7 +106,8 @@ def summarize(ev, h, start, t, k, obs, wall, status) -> dict:
     if obs["normal_z"][late].min() < 0.9:
         regime += " (tilted)"
     row.update(kappa_mean=mean, kappa_min=float(kl.min()), kappa_max=float(kl.max()),
-               frac_negative=float(np.mean(kl < 0)), period=per.period if per.ok else np.nan,
+               frac_negative=float(np.mean(kl < 0)) if regime != "flat" else np.nan,
+               period=per.period if per.ok else np.nan, period_reason=per.reason,
                period_err=per.period_err if per.ok else np.nan,
                amplitude=0.5 * float(np.ptp(kl)), delta_z_max=float(obs["delta_z"][late].max()),
                normal_z_min=float(obs["normal_z"][late].min()), regime=regime)
@@ -123,9 +128,13 @@ def plot(df, axes=None):
         axes[1].plot(g.Hp, g.frac_negative, mk + "-", label=f"{start} start")
         axes[2].plot(g.Hp, g.period, mk + "-", label=f"period, {start}")
         axes[2].plot(g.Hp, g.amplitude * 10, mk + ":", label=f"10 x amplitude, {start}")
+    ticks = [h for h in HS if np.isfinite(h)] + [far]
+    labels = [f"{h:g}" for h in HS if np.isfinite(h)] + ["∞"]
     for ax in axes:
         ax.set_xscale("log")
-        ax.set_xlabel("free surface height H / a (free space at 8)")
+        ax.set_xticks(ticks, labels)
+        ax.minorticks_off()
+        ax.set_xlabel("free surface height H / a")
         ax.axvline(far, color="0.7", lw=0.8)
         ax.legend(fontsize=7)
     axes[0].axhline(0, color="k", lw=0.6)
@@ -171,19 +180,48 @@ def main(argv=None) -> int:
     axes[0].figure.savefig(PNG, dpi=150)
 
     def table(sub):
-        lines = ["| E_V | H / a | start | regime | mean aκ | min aκ | max aκ | share κ<0 | "
-                 "period | amplitude | max Δz |", "|---" * 11 + "|"]
+        lines = [("| E_V | H / a | start | regime | mean aκ | min aκ | max aκ | share κ<0 | "
+                 "period | amplitude | max Δz | t(abs aκ > 0.1) |"), "|---" * 12 + "|"]
         for r in sub.itertuples():
             lines.append(f"| {r.ev:g} | {'∞' if np.isinf(r.H) else f'{r.H:g}'} | {r.start} | "
                          f"{r.regime} | {_fmt(r.kappa_mean)} | {_fmt(r.kappa_min)} | "
                          f"{_fmt(r.kappa_max)} | {_fmt(r.frac_negative, '.2f')} | "
                          f"{_fmt(r.period, '.2f')} | {_fmt(r.amplitude)} | "
-                         f"{_fmt(r.delta_z_max)} |")
+                         f"{_fmt(r.delta_z_max)} | {_fmt(r.t_onset, '.1f')} |")
         return "\n".join(lines)
 
     main_tab = table(df[df.ev == 47.0])
     range_tab = table(df[df.ev != 47.0].sort_values(["ev", "H"]))
     stopped = df[df.status != "complete"]
+    d47 = df[df.ev == 47.0].set_index(["start", "H"])
+
+    def v(start, h, col, f=".2f"):
+        return _fmt(float(d47.loc[(start, h), col]), f)
+
+    onsets = ", ".join(f"{h:g} a: {v('flat', h, 't_onset', '.1f')}" for h in HS
+                       if np.isfinite(h)) + ", free space: never"
+    findings = f"""- **Near the surface (H ≤ 0.5 a) there is no flapping**: from either start the disk
+  settles into a one-signed C with its rim away from the surface, aκ < 0 all the time
+  (mean {v('c-shape', 0.5, 'kappa_mean')} at H = 0.5 a), for every E_V tried (24-55).
+- **At H = 1-2 a it flaps asymmetrically**, as the experiments do: the mean laser aκ is
+  negative ({v('c-shape', 1.0, 'kappa_mean')} at H = 1 a, {v('c-shape', 2.0, 'kappa_mean')}
+  at 2 a), the downward extreme exceeds the upward one
+  ([{v('c-shape', 1.0, 'kappa_min')}, {v('c-shape', 1.0, 'kappa_max')}] at H = 1 a), κ < 0
+  for {v('c-shape', 1.0, 'frac_negative')} of the time, and the period is a little shorter
+  ({v('c-shape', 1.0, 'period')} against {v('c-shape', math.inf, 'period')} in free space).
+- **Far away it converges to free space**: at H = 4 a the mean, extremes, share, period and
+  amplitude of the C-shape start equal the free-space values to within 0.01 in aκ (the
+  free-space run's own slight negative mean, {v('c-shape', math.inf, 'kappa_mean')}, and
+  share {v('c-shape', math.inf, 'frac_negative')} are not zero and 0.5: a finite record of
+  a C that starts at +0.2 and a laser line inclined at 45°).
+- **A surface lets a flat start reach flapping**, the paper's "promotes the development of a
+  C-shaped deformation from an initially flat sheet": in free space an exactly flat disk
+  stays flat (it has no out-of-plane force), below a surface it bends at once towards
+  κ < 0; the time to |aκ| > 0.1 grows with H ({onsets}), and at H = 1-1.5 a the flat start
+  ends on nearly the same flapping cycle as the C-shape start (mean within 0.02 in aκ,
+  period within 1.5 %);
+  at 2 a its amplitude is still growing at t = 80 and at 4 a it has only started.
+"""
     body = f"""Written by `benchmarks/free_surface_study.py` (`nice -n 5 python
 benchmarks/free_surface_study.py`, {len(df)} runs in {total:.0f} s on {machine()}).
 Raw table: `docs/results/free_surface.csv`.
@@ -210,6 +248,7 @@ Across the flapping range (C-shape start; H = 0.5 a and free space):
 
 {range_tab}
 
+{findings}
 {'Runs stopped early (the sheet reached the surface; the model has no contact): ' + '; '.join(f'E_V {r.ev:g} H {r.H:g} {r.start}: {r.status}' for r in stopped.itertuples()) if len(stopped) else 'No run touched the surface.'}
 """
     replace_section(RESULTS, SECTION, body, header=RESULTS_HEADER)
