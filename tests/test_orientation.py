@@ -121,3 +121,16 @@ def test_cli_bad_orientation_one_line_exit_2(tmp_path, capsys, bad):
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "orientation" in err
     assert not out.exists()
+
+
+def test_toml_config_takes_shape_and_orientation(tmp_path):
+    from sheetlab.config import load_run_config
+
+    p = tmp_path / "run.toml"
+    p.write_text('[sheet]\nev = 3.0\n[run]\nshape = "rectangle"\naspect_ratio = 3.0\n'
+                 'orientation = [90, 0, -10]\nperturbation = "c-shape-x"\n')
+    _, run = load_run_config(p)
+    cfg = SimConfig(**run)
+    assert cfg.orientation == (90.0, 0.0, -10.0) and cfg.shape == "rectangle"
+    m = sheet_mesh(cfg.shape, cfg.n_rings, cfg.aspect_ratio)
+    assert np.ptp(m.points, axis=0)[:2] == pytest.approx([2.0, 2.0 / 3.0])
