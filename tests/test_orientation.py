@@ -104,7 +104,8 @@ def test_cli_records_shape_and_orientation(tmp_path, capsys):
                  "--integrator", "rkc", "--tol", "1e-3", "--dt", "1e-3", "--save-every",
                  "0.01", "--perturbation", "flat", "--quiet", "--out", str(out)])
     assert code == 0
-    assert capsys.readouterr().out.startswith("sheetlab simulate: ")
+    out_line = capsys.readouterr().out
+    assert out_line.startswith("sheetlab simulate: ") and "centre-line max |a*kappa|=" in out_line
     with h5py.File(out) as f:
         assert f.attrs["shape"] == "rectangle" and f.attrs["aspect_ratio"] == 2.0
         np.testing.assert_array_equal(f.attrs["orientation"], [90.0, 0.0, -10.0])

@@ -104,3 +104,14 @@ def test_rectangle_buckles_well_above_the_threshold():
     k = int(np.argmax(kappa))
     assert kappa[k] > 10 * RESOLUTION
     assert math.radians(-135) < phi[k] < math.radians(-45)
+
+
+def test_below_the_threshold_the_response_is_linear_in_the_imperfection():
+    """At E_V = 1 the compressional passage amplifies the initial C linearly: ten times
+    the imperfection gives ten times kappa_max (the reason a threshold read at a fixed
+    resolution depends on the sheet's imperfection)."""
+    k_small = _tumble(1.0, (90, 0, -10), t_end=7.0, amplitude=1e-4)[2].max()
+    k_big = _tumble(1.0, (90, 0, -10), t_end=7.0, amplitude=1e-3)[2].max()
+    assert k_big / k_small == pytest.approx(10.0, rel=0.01)
+    assert k_big > 1.5 * 2e-3          # it does grow (from a kappa0 = 0.002), but stays
+    assert k_big < RESOLUTION          # below the resolution

@@ -87,6 +87,15 @@ def _resolve(args) -> tuple[SheetParams, SimConfig]:
     return SheetParams(**sheet), SimConfig(**run)
 
 
+def _final_curvature(mesh, points, obs) -> str:
+    """The disk's centre a*kappa_y; a rectangle's largest centre-line |a*kappa| (tumbling)."""
+    if mesh.kind == "rectangle":
+        from sim.tumbling import centreline_curvature
+
+        return f"centre-line max |a*kappa|={abs(centreline_curvature(points, mesh)).max():.3g}"
+    return f"a*kappa_y={obs['kappa_y']:.3g}"
+
+
 def run(args) -> int:
     params, config = _resolve(args)
     if config.integrator in ("euler", "heun") and config.tol is not None:
@@ -105,6 +114,6 @@ def run(args) -> int:
           f"n_rings={config.n_rings} ({mesh.n_nodes} nodes), {config.integrator}: "
           f"{result.t_end:g} strain units in "
           f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations); "
-          f"final delta_z={o['delta_z']:.3g} a, a*kappa_y={o['kappa_y']:.3g}, "
+          f"final delta_z={o['delta_z']:.3g} a, {_final_curvature(mesh, result.points, o)}, "
           f"area change {100 * (o['area_ratio'] - 1):+.3f}%; {result.n_saves} frames -> {args.out}")
     return 0
