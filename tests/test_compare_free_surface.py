@@ -50,3 +50,39 @@ def test_cli_compare_takes_a_free_surface_run_and_records_it(fs_run, tmp_path, c
     assert s["simulation_setup"]["ev"] == 47.0
     c = s["comparison"]
     assert c["rms_difference"] < 1e-12 and c["correlation"] == pytest.approx(1.0)
+
+
+def _laser_series(h, t_end=60.0):
+    from sheetlab.compare import laser_kappa
+    from sim.laser import LaserSheet
+    from sim.mesh import disk_mesh
+    from sim.params import SheetParams, SimConfig
+    from sim.run import MemoryWriter, run_simulation
+
+    cfg = SimConfig(n_rings=8, t_end=t_end, dt=1e-3, integrator="rkc", tol=1e-3,
+                    perturbation="c-shape", amplitude=0.1, save_every=0.25, free_surface=h,
+                    precision="float32")
+    w = MemoryWriter()
+    run_simulation(SheetParams(ev=47.0, ca=0.01), cfg, writer=w)
+    t, pts, _ = w.arrays()
+    mesh, sheet = disk_mesh(8), LaserSheet(45.0, 0.0)
+    k = np.array([laser_kappa(p, mesh.triangles, sheet,
+                              centre_xy=(p[mesh.centre, 0], p[mesh.centre, 1])).kappa_per_m
+                  for p in pts])
+    late = t >= 20.0
+    return k[late]
+
+
+@pytest.mark.slow
+def test_flapping_is_biased_towards_negative_kappa_below_a_surface():
+    """The paper's hypothesis for the experiments' asymmetry (E_V 47, C-shape start):
+    with a surface 1 a above the disk it still flaps (kappa changes sign) but spends
+    more time, and reaches further, at kappa < 0; 4 a away it is within 0.02 of the
+    free-space flapping (benchmarks/free_surface_study.py has the full table)."""
+    near, far, free = _laser_series(1.0), _laser_series(4.0), _laser_series(None)
+    assert near.max() > 0.2 and near.min() < -0.2               # flapping, not a fixed C
+    assert near.mean() < -0.1 and np.mean(near < 0) > 0.55
+    assert abs(near.min()) > 1.5 * near.max()
+    assert abs(free.mean()) < 0.1 and abs(free.min()) < 1.1 * free.max()
+    assert abs(far.mean() - free.mean()) < 0.02
+    assert abs(far.min() - free.min()) < 0.02 and abs(far.max() - free.max()) < 0.02
