@@ -218,8 +218,8 @@ compressional quadrant (`--shape rectangle --orientation 90,0,-10`), one half tu
 - **Threshold**: with the experiments' resolution aκ = 0.02 and an initial C of one tenth
   of it (aκ0 = 0.002), E_V^c ≈ {thresholds[(6, 1e-3)]:.1f} (n_rings 6) and
   {thresholds[(10, 1e-3)]:.1f} (n_rings 10): the paper's E_V^c ~ 1 is reproduced. Up to
-  E_V ≈ 1 the compressional passage grows the initial C by at most 1.6× (and the extensional
-  one flattens it again); above, the C is amplified tens to hundreds of times, κ_max
+  E_V = 0.7 the compressional passage grows the initial C by at most 1.5× (1.6-2.4× at
+  E_V = 1, and the extensional passage flattens it again); above, the C is amplified tens to hundreds of times, κ_max
   peaking near φ ≈ −80° (t ≈ 5.5), late in the compressional quadrant.
 - The threshold read at a fixed resolution depends on the imperfection: κ_max is
   linear in κ0 below the threshold (aκ0 = 0.0002 gives E_V^c ≈
