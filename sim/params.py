@@ -18,9 +18,10 @@ from dataclasses import asdict, dataclass, fields
 
 from ._validate import finite_positive
 
-__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "INTEGRATOR_NAMES"]
+__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "SHAPES", "INTEGRATOR_NAMES"]
 
-PERTURBATIONS = ("flat", "random", "c-shape")
+PERTURBATIONS = ("flat", "random", "c-shape", "c-shape-x")
+SHAPES = ("disk", "rectangle")
 #: The time integrators of :data:`sim.integrators.INTEGRATORS` (checked there).
 INTEGRATOR_NAMES = ("euler", "heun", "rkc")
 
@@ -76,7 +77,9 @@ class SimConfig:
         Name of a registered integrator (see :data:`sim.integrators.INTEGRATORS`).
     perturbation : str
         ``"flat"``, ``"random"`` (random out-of-plane node displacements of size
-        ``amplitude``) or ``"c-shape"`` (``z = amplitude * y**2``).
+        ``amplitude``), ``"c-shape"`` (``z = amplitude * y**2``) or
+        ``"c-shape-x"`` (``z = amplitude * x**2``: bent along the rectangle's length),
+        in the reference frame (before ``orientation``).
     amplitude : float
         Size of the perturbation in units of *a* (>= 0).
     seed : int
@@ -93,6 +96,17 @@ class SimConfig:
     free_surface : float or None
         Height (units of a, > 0) of a flat free surface above the initial sheet
         plane z = 0, modelled by image Stokeslets; ``None`` for free space.
+    shape : {"disk", "rectangle"}
+        The sheet: the unit disk, or a rectangle of length 2 (so *a* is its
+        half-length, as in the paper's tumbling validation) and width
+        ``2 / aspect_ratio`` (:func:`sim.mesh.sheet_mesh`; ``n_rings`` sets the
+        resolution, node spacing ``1 / n_rings`` in both cases).
+    aspect_ratio : float
+        Length over width of the rectangle (>= 1; ignored for the disk).
+    orientation : (3,) tuple of float or None
+        Rigid rotation of the initial sheet, angles in degrees ``(rx, ry, rz)``
+        about the lab x, then y, then z axes (:mod:`sim.orientation`);
+        ``None`` keeps it in the flow-gradient plane.
     """
 
     n_rings: int = 12
@@ -107,6 +121,9 @@ class SimConfig:
     tol: float | None = None
     precision: str = "float64"
     free_surface: float | None = None
+    shape: str = "disk"
+    aspect_ratio: float = 2.0
+    orientation: tuple | None = None
 
     def __post_init__(self):
         if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
@@ -132,6 +149,17 @@ class SimConfig:
         if int(self.seed) != self.seed or self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
         object.__setattr__(self, "seed", int(self.seed))
+        if self.shape not in SHAPES:
+            raise ValueError(f"shape must be one of {', '.join(SHAPES)}, got {self.shape!r}")
+        ar = finite_positive("aspect_ratio", self.aspect_ratio)
+        if ar < 1:
+            raise ValueError("aspect_ratio (length / width) must be >= 1, "
+                             f"got {self.aspect_ratio!r}")
+        object.__setattr__(self, "aspect_ratio", ar)
+        if self.orientation is not None:
+            from .orientation import check_orientation
+
+            object.__setattr__(self, "orientation", check_orientation(self.orientation))
 
     def as_dict(self) -> dict:
         return asdict(self)

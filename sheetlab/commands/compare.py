@@ -44,6 +44,29 @@ def load_any(path: str, *, laser_angle_deg: float, x0: float, **fit):
     return load_kappa_table(path)
 
 
+def sim_setup(path: str) -> dict:
+    """The run parameters of an HDF5 trajectory that change what is compared (E_V, the
+    free surface, the sheet's shape and orientation); empty for a CSV table."""
+    if Path(path).suffix.lower() not in _H5:
+        return {}
+    from ..trajectory_file import open_trajectory
+
+    with open_trajectory(path) as (f, _):
+        a = f.attrs
+        out = {k: (a[k].tolist() if hasattr(a[k], "tolist") else a[k])
+               for k in ("ev", "ca", "free_surface", "shape", "orientation") if k in a}
+    # "none" is how the trajectory file stores a missing value (free space, no rotation)
+    return {k: (None if isinstance(v, str) and v == "none" else v) for k, v in out.items()}
+
+
+def _describe(setup: dict) -> str:
+    h = setup.get("free_surface")
+    parts = [f"free surface at H = {float(h):g} a" if h is not None else "free space"]
+    if setup.get("shape") not in (None, "disk"):
+        parts.append(str(setup["shape"]))
+    return ", ".join(parts) if setup else ""
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -64,6 +87,7 @@ def run(args) -> int:
             kappa_series(df, name=f"{label} {path}")
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+    setup = sim_setup(args.sim)
     try:
         c = compare(exp_df, sim_df, max_shift=args.max_shift)
     except ValueError as exc:
@@ -72,6 +96,8 @@ def run(args) -> int:
                "laser_angle_deg": args.laser_angle, "laser_x0": args.laser_x0,
                "rim_margin": args.rim_margin, "fit_halfwidth_frac": args.fit_halfwidth_frac,
                "comparison": c.to_dict()}
+    if setup:
+        record["simulation_setup"] = setup
     if "a_kappa_true" in sim_df.columns:
         ok = sim_df["ok"].astype(bool) if "ok" in sim_df.columns else True
         d = (sim_df["a_kappa"] - sim_df["a_kappa_true"])[ok].to_numpy(float)
@@ -87,7 +113,9 @@ def run(args) -> int:
     pngs, js = [final / "report.png"], final / "summary.json"
     pe, ps = c.period_exp, c.period_sim
     fmt = lambda p: f"{p.period:.3g} +- {p.period_err:.2g}" if p.ok else f"none ({p.reason})"
-    summary("compare", f"{len(exp_df)} experimental rows, {len(sim_df)} simulated; period: "
+    described = f" ({_describe(setup)})" if setup else ""
+    summary("compare", f"{len(exp_df)} experimental rows, {len(sim_df)} simulated{described}; "
+            f"period: "
             f"experiment {fmt(pe)}, simulation {fmt(ps)}; ratio sim/exp "
             + (f"{c.period_ratio:.4f}" if np.isfinite(c.period_ratio) else "n/a")
             + f"; aligned by shifting the simulation {c.shift_strain:+.3f} strain (correlation "

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from sim.params import INTEGRATOR_NAMES, PERTURBATIONS, SheetParams, SimConfig
+from sim.params import INTEGRATOR_NAMES, PERTURBATIONS, SHAPES, SheetParams, SimConfig
 
-from .._cli_common import add_common_flags, check_outputs, summary
+from .._cli_common import add_common_flags, check_outputs, positive, summary
 from ..errors import UsageError
 
 HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
@@ -38,13 +38,32 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--precision", choices=("float64", "float32"),
                    help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
     p.add_argument("--out", required=True, help="output HDF5 file")
+    p.add_argument("--shape", choices=SHAPES, help="the sheet: the unit disk (default) or a "
+                   "rectangle of length 2a (a = half-length) and width 2a/aspect-ratio")
+    p.add_argument("--aspect-ratio", type=positive("--aspect-ratio"),
+                   help="rectangle length over width, >= 1 (default 2)")
+    p.add_argument("--orientation", type=_angles, metavar="RX,RY,RZ",
+                   help="rotate the initial sheet about the lab x, then y, then z axes by "
+                   "these angles in degrees (x flow, y gradient, z vorticity; e.g. 90,0,-10 "
+                   "for the paper's tumbling rectangle; default: in the flow-gradient plane)")
     add_common_flags(p, writes=True)
     return p
 
 
 _SHEET = ("ev", "ca", "kb_ratio")
 _RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
-        "save_every", "epsilon", "precision", "free_surface")
+        "save_every", "epsilon", "precision", "free_surface", "shape", "aspect_ratio",
+        "orientation")
+
+
+def _angles(text: str) -> tuple[float, float, float]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 3:
+        raise argparse.ArgumentTypeError(f"expected three angles RX,RY,RZ in degrees, got {text!r}")
+    return vals
 
 
 def _resolve(args) -> tuple[SheetParams, SimConfig]:
@@ -63,9 +82,18 @@ def _resolve(args) -> tuple[SheetParams, SimConfig]:
     return SheetParams(**sheet), SimConfig(**run)
 
 
+def _final_curvature(mesh, points, obs) -> str:
+    """The disk's centre a*kappa_y; a rectangle's largest centre-line |a*kappa| (tumbling)."""
+    if mesh.kind == "rectangle":
+        from sim.tumbling import centreline_curvature
+
+        return f"centre-line max |a*kappa|={abs(centreline_curvature(points, mesh)).max():.3g}"
+    return f"a*kappa_y={obs['kappa_y']:.3g}"
+
+
 def run(args) -> int:
     from sim.errors import SimulationBlowup
-    from sim.mesh import disk_mesh
+    from sim.mesh import sheet_mesh
 
     from ..runner import simulate_to_file
 
@@ -73,7 +101,7 @@ def run(args) -> int:
     if config.integrator in ("euler", "heun") and config.tol is not None:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
     check_outputs([args.out], overwrite=args.overwrite)
-    mesh = disk_mesh(config.n_rings)
+    mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
     try:
         result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
                                   progress=not args.quiet)
@@ -82,9 +110,10 @@ def run(args) -> int:
         exc.integrator = config.integrator  # and which advice fits
         raise
     o = result.final_observables
-    summary("simulate", f"E_V={params.ev:g} Ca={params.ca:g} n_rings={config.n_rings} "
-          f"({mesh.n_nodes} nodes), {config.integrator}: {result.t_end:g} strain units in "
+    summary("simulate", f"E_V={params.ev:g} Ca={params.ca:g} {config.shape} "
+            f"n_rings={config.n_rings} ({mesh.n_nodes} nodes), {config.integrator}: "
+            f"{result.t_end:g} strain units in "
           f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations); "
-          f"final delta_z={o['delta_z']:.3g} a, a*kappa_y={o['kappa_y']:.3g}, "
+          f"final delta_z={o['delta_z']:.3g} a, {_final_curvature(mesh, result.points, o)}, "
           f"area change {100 * (o['area_ratio'] - 1):+.3f}%; {result.n_saves} frames -> {args.out}")
     return 0
