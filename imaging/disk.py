@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .bitdepth import to_uint8
+
 __all__ = ["Disk", "find_disk", "to_uint8"]
 
 
@@ -43,20 +45,10 @@ class Disk:
     bright_level: float = math.nan
 
 
-def to_uint8(img: np.ndarray) -> np.ndarray:
-    """Scale a uint8/uint16/float(0..1) grey image to uint8 (view if already uint8)."""
-    if img.dtype == np.uint8:
-        return img
-    if img.dtype == np.uint16:
-        return (img >> 8).astype(np.uint8)
-    if img.dtype.kind == "f":
-        return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
-    raise ValueError(f"unsupported image dtype {img.dtype}")
-
-
 def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
               min_radius_px: float = 8.0, max_area_frac: float = 0.9,
-              min_roundness: float = 0.6, close_px: int = 16) -> Disk:
+              min_roundness: float = 0.6, close_px: int = 16,
+              bit_depth: int | None = None) -> Disk:
     """Segment the dark disk.
 
     Parameters
@@ -77,6 +69,10 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     close_px : int
         Size (full-resolution px) of the morphological closing that bridges the
         laser line across the disk.
+    bit_depth : int, optional
+        Effective bit depth of integer frames (default the dtype's); the
+        frame is scaled to 8 bit with it, so ``min_contrast`` holds for any
+        depth (see :mod:`imaging.bitdepth`).
 
     Returns
     -------
@@ -86,7 +82,7 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
         raise ValueError(f"frame must be 2-D, got shape {frame.shape}")
     if step < 1:
         raise ValueError(f"step must be >= 1, got {step}")
-    sub = np.ascontiguousarray(to_uint8(frame)[::step, ::step])
+    sub = np.ascontiguousarray(to_uint8(frame[::step, ::step], bit_depth))
     if sub.size < 16:
         return Disk(False, "no disk: frame too small")
     thr, dark = cv2.threshold(sub, 0, 255, cv2.THRESH_BINARY_INV | cv2.THRESH_OTSU)

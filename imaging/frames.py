@@ -25,10 +25,17 @@ import cv2
 import numpy as np
 
 __all__ = ["FrameSource", "ArrayFrames", "VideoFrames", "ImageFolderFrames",
-           "TiffStackFrames", "open_frames", "to_grey", "CHANNELS", "VIDEO_EXTENSIONS",
-           "IMAGE_EXTENSIONS"]
+           "TiffStackFrames", "open_frames", "to_grey", "check_channel", "CHANNELS",
+           "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS", "UnreadableFrame"]
 
-CHANNELS = ("luminance", "red", "green", "blue")
+#: grey reductions of a colour frame; ``*-excess`` is that channel minus the
+#: mean of the other two, clipped at 0 (a red line on a white target)
+CHANNELS = ("luminance", "red", "green", "blue", "red-excess", "green-excess", "blue-excess")
+_BGR = {"blue": 0, "green": 1, "red": 2}
+
+
+class UnreadableFrame(ValueError):
+    """One frame of a source cannot be read or decoded (the others may be fine)."""
 VIDEO_EXTENSIONS = (".avi", ".mp4", ".mov", ".mkv", ".m4v", ".wmv", ".mpg", ".mpeg", ".webm")
 IMAGE_EXTENSIONS = (".png", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg", ".pgm", ".ppm")
 TIFF_EXTENSIONS = (".tif", ".tiff")
@@ -52,25 +59,57 @@ def to_grey(img: np.ndarray, channel: str = "luminance") -> np.ndarray:
     ----------
     img : ndarray, shape (H, W) or (H, W, C)
         As OpenCV returns it (colour channels in B, G, R order).
-    channel : {"luminance", "red", "green", "blue"}
-        Luminance (ITU-R 601 weights, dtype kept) or one channel (e.g. the
-        laser's colour).
+    channel : str
+        One of :data:`CHANNELS`: luminance (ITU-R 601 weights, dtype kept),
+        one channel (e.g. the laser's colour), or a channel's excess over
+        the mean of the other two, ``R - (G + B)/2`` clipped at 0 (dtype kept).
 
     Returns
     -------
     ndarray, shape (H, W)
+
+    Raises
+    ------
+    ValueError
+        A colour channel asked of a grey image.
     """
     if channel not in CHANNELS:
         raise ValueError(f"channel must be one of {CHANNELS}, got {channel!r}")
-    if img.ndim == 2:
-        return img
-    if img.ndim != 3 or img.shape[2] not in (1, 3, 4):
+    if img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 1):
+        if channel != "luminance":
+            raise ValueError(f"channel {channel!r} asked of grey frames (they have no colour); "
+                             "use luminance")
+        return img if img.ndim == 2 else img[:, :, 0]
+    if img.ndim != 3 or img.shape[2] not in (3, 4):
         raise ValueError(f"unsupported image shape {img.shape}")
-    if img.shape[2] == 1:
-        return img[:, :, 0]
     if channel == "luminance":
         return cv2.cvtColor(img[:, :, :3], cv2.COLOR_BGR2GRAY)
-    return np.ascontiguousarray(img[:, :, {"blue": 0, "green": 1, "red": 2}[channel]])
+    if channel.endswith("-excess"):
+        c = _BGR[channel[:-7]]
+        o1, o2 = [j for j in range(3) if j != c]
+        ex = img[:, :, c].astype(np.float32) - 0.5 * (img[:, :, o1].astype(np.float32)
+                                                      + img[:, :, o2].astype(np.float32))
+        np.maximum(ex, 0.0, out=ex)
+        if img.dtype.kind in "ui":
+            return np.rint(ex).astype(img.dtype)
+        return ex.astype(img.dtype)
+    return np.ascontiguousarray(img[:, :, _BGR[channel]])
+
+
+def check_channel(img: np.ndarray, channel: str) -> None:
+    """Refuse a colour channel on a grey image, or on a colour image whose three
+    channels are equal (a grey video decoded to BGR).
+
+    Raises
+    ------
+    ValueError
+    """
+    to_grey(img, channel)
+    if channel != "luminance" and img.ndim == 3 and img.shape[2] >= 3:
+        b, g, r = img[:, :, 0], img[:, :, 1], img[:, :, 2]
+        if np.array_equal(b, g) and np.array_equal(g, r):
+            raise ValueError(f"channel {channel!r} asked of grey frames (their colour "
+                             "channels are equal); use luminance")
 
 
 class _Base:
@@ -100,7 +139,7 @@ class ArrayFrames(_Base):
         self._a = a
         self.fps = _check_fps(fps)
         self.channel = channel
-        to_grey(a[0], channel)
+        check_channel(a[0], channel)
 
     def __len__(self) -> int:
         return self._a.shape[0]
@@ -149,6 +188,12 @@ class VideoFrames(_Base):
             raise ValueError(f"cannot decode a frame of {self.path}")
         self._next = 1
         self._first = first
+        try:
+            check_channel(first, channel)
+        except ValueError:
+            cap.release()
+            self._cap = None
+            raise
         if n <= 0:  # count unknown: count by decoding (once)
             n = 1
             while cap.grab():
@@ -186,7 +231,8 @@ class VideoFrames(_Base):
             cap.set(cv2.CAP_PROP_POS_FRAMES, i)
         ok, img = cap.read()
         if not ok or img is None:
-            raise ValueError(f"cannot decode frame {i} of {self.path}")
+            self.close()  # reopen (and seek) on the next call
+            raise UnreadableFrame(f"cannot decode frame {i} of {self.path}")
         self._next = i + 1
         return to_grey(img, self.channel)
 
@@ -208,14 +254,25 @@ def _natural_key(p: Path):
 
 
 def _imread(path: str) -> np.ndarray:
-    img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise ValueError(f"cannot read image {path}")
+    try:
+        img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        img = None
+    if img is None or img.size == 0:
+        size = os.path.getsize(path) if os.path.exists(path) else -1
+        what = "empty file" if size == 0 else "unreadable or truncated image"
+        raise UnreadableFrame(f"{what}: {os.path.basename(path)}")
     return img
 
 
 class ImageFolderFrames(_Base):
-    """Frames from the image files of a folder, in natural name order."""
+    """Frames from the image files of a folder, in natural name order.
+
+    Every file is a frame; one that cannot be read raises
+    :class:`UnreadableFrame` from ``get_frame`` (the extractor flags that row
+    and goes on). All frames must have the size of the first readable one
+    (else ``ValueError``).
+    """
 
     def __init__(self, folder: str | os.PathLike, fps: float | None = None,
                  channel: str = "luminance", extensions=IMAGE_EXTENSIONS):
@@ -229,13 +286,29 @@ class ImageFolderFrames(_Base):
         self.files = [str(p) for p in files]
         self.fps = _check_fps(fps)
         self.channel = channel
-        to_grey(_imread(self.files[0]), channel)
+        first = None
+        for f in self.files:
+            try:
+                first = _imread(f)
+                break
+            except UnreadableFrame:
+                continue
+        if first is None:
+            raise ValueError(f"none of the {len(self.files)} images in {d} can be read")
+        check_channel(first, channel)
+        self.shape = first.shape[:2]
 
     def __len__(self) -> int:
         return len(self.files)
 
     def get_frame(self, i: int) -> np.ndarray:
-        return to_grey(_imread(self.files[self._check(i)]), self.channel)
+        path = self.files[self._check(i)]
+        img = _imread(path)
+        if img.shape[:2] != self.shape:
+            raise ValueError(f"frames differ in size: {os.path.basename(path)} is "
+                             f"{img.shape[1]}x{img.shape[0]} px, the first is "
+                             f"{self.shape[1]}x{self.shape[0]} px")
+        return to_grey(img, self.channel)
 
 
 class TiffStackFrames(_Base):
@@ -255,16 +328,22 @@ class TiffStackFrames(_Base):
         self._n = n
         self.fps = _check_fps(fps)
         self.channel = channel
-        self.get_frame(0)
+        ok, pages = cv2.imreadmulti(self.path, start=0, count=1, flags=cv2.IMREAD_UNCHANGED)
+        if not ok or not pages:
+            raise ValueError(f"cannot read TIFF {self.path}")
+        check_channel(pages[0], channel)
 
     def __len__(self) -> int:
         return self._n
 
     def get_frame(self, i: int) -> np.ndarray:
         i = self._check(i)
-        ok, pages = cv2.imreadmulti(self.path, start=i, count=1, flags=cv2.IMREAD_UNCHANGED)
+        try:
+            ok, pages = cv2.imreadmulti(self.path, start=i, count=1, flags=cv2.IMREAD_UNCHANGED)
+        except cv2.error:
+            ok, pages = False, []
         if not ok or not pages:
-            raise ValueError(f"cannot read page {i} of {self.path}")
+            raise UnreadableFrame(f"cannot read page {i} of {self.path}")
         return to_grey(pages[0], self.channel)
 
 
@@ -278,7 +357,8 @@ def open_frames(path: str | os.PathLike, *, fps: float | None = None,
     fps : float, optional
         Overrides the file's frame rate (needed for image folders and TIFFs to
         get times).
-    channel : {"luminance", "red", "green", "blue"}
+    channel : str
+        One of :data:`CHANNELS`.
 
     Returns
     -------
@@ -314,7 +394,12 @@ class _SingleImage(_Base):
         self.path = os.fspath(path)
         self.fps = _check_fps(fps)
         self.channel = channel
-        self._img = to_grey(_imread(self.path), channel)
+        try:
+            img = _imread(self.path)
+        except UnreadableFrame as exc:
+            raise ValueError(str(exc)) from None
+        check_channel(img, channel)
+        self._img = to_grey(img, channel)
 
     def __len__(self):
         return 1

@@ -201,8 +201,9 @@ def render_frame(height: HeightFn, *, shape: tuple[int, int] = (1024, 1024),
         Gaussian optical blur, px (0: none).
     noise_sigma : float
         Additive Gaussian noise, 8-bit grey levels (needs ``rng``).
-    bit_depth : {8, 16}
-        Output dtype uint8 or uint16.
+    bit_depth : {8, 10, 12, 14, 16}
+        Effective depth: uint8 for 8, else uint16 with full scale
+        ``2**bit_depth - 1`` (a 12-bit camera's 16-bit files).
     rng : numpy.random.Generator, optional
     clip : bool
         Clip to full scale (saturation) before quantizing (always clipped at 0).
@@ -219,8 +220,8 @@ def render_frame(height: HeightFn, *, shape: tuple[int, int] = (1024, 1024),
         raise ValueError(f"orientation must be 'vertical' or 'horizontal', got {orientation!r}")
     if not 0.0 < laser_angle_deg < 90.0:
         raise ValueError(f"laser_angle_deg must be in (0, 90), got {laser_angle_deg}")
-    if bit_depth not in (8, 16):
-        raise ValueError(f"bit_depth must be 8 or 16, got {bit_depth}")
+    if bit_depth not in (8, 10, 12, 14, 16):
+        raise ValueError(f"bit_depth must be 8, 10, 12, 14 or 16, got {bit_depth}")
     if noise_sigma > 0 and rng is None:
         raise ValueError("noise_sigma > 0 needs an rng (numpy.random.Generator)")
     if um_per_px <= 0 or line_sigma_px <= 0:

@@ -1,0 +1,148 @@
+"""Effective bit depth of integer camera frames, and grey levels scaled to it.
+
+Scientific cameras store 10-, 12- or 14-bit samples in 16-bit containers, so a
+uint16 frame's dtype says nothing about its full scale. Every grey-level
+threshold of the pipeline is given in 8-bit grey levels and multiplied by
+:func:`grey_scale` of the frame's *effective* depth; the saturation level is
+:func:`full_scale`. The depth is found from the data (:func:`detect_bit_depth`:
+the largest value over a few frames, rounded up to a standard depth) or set
+by the user.
+
+Float frames are taken to be in [0, 1] (depth ``None``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+__all__ = ["STANDARD_DEPTHS", "depth_of_value", "check_bit_depth", "detect_bit_depth",
+           "full_scale", "grey_scale", "to_uint8"]
+
+#: the depths a frame can have
+STANDARD_DEPTHS = (8, 10, 12, 14, 16)
+
+
+def check_bit_depth(bit_depth: int | None, dtype=None) -> int | None:
+    """Validate a bit depth (``None`` passes) against an optional dtype.
+
+    Raises
+    ------
+    ValueError
+        Not one of :data:`STANDARD_DEPTHS`, or deeper than the dtype holds.
+    """
+    if bit_depth is None:
+        return None
+    b = int(bit_depth)
+    if b != bit_depth or b not in STANDARD_DEPTHS:
+        raise ValueError(f"bit depth must be one of {STANDARD_DEPTHS}, got {bit_depth}")
+    if dtype is not None:
+        dt = np.dtype(dtype)
+        if dt.kind in "ui" and b > 8 * dt.itemsize:
+            raise ValueError(f"bit depth {b} does not fit {dt.name} frames")
+    return b
+
+
+def depth_of_value(max_value: float, dtype) -> int | None:
+    """Smallest standard depth whose full scale holds ``max_value`` (None for floats).
+
+    uint8 frames are always 8 bit; a uint16 frame with maximum 4000 is 12 bit.
+    """
+    dt = np.dtype(dtype)
+    if dt.kind == "f":
+        return None
+    if dt.kind not in "ui":
+        raise ValueError(f"unsupported frame dtype {dt}")
+    if dt.itemsize == 1:
+        return 8
+    m = float(max_value)
+    for b in STANDARD_DEPTHS:
+        if m <= 2 ** b - 1:
+            return b
+    return 16
+
+
+def detect_bit_depth(frames, *, n_frames: int = 8, start: int = 0,
+                     stop: int | None = None) -> int | None:
+    """Effective bit depth of a frame source from its data.
+
+    Parameters
+    ----------
+    frames : FrameSource
+        Anything with ``len`` and ``get_frame(i)``.
+    n_frames : int
+        How many frames, spread evenly over ``[start, stop)``, are looked at.
+    start, stop : int
+        Frame range (default all).
+
+    Returns
+    -------
+    int or None
+        8, 10, 12, 14 or 16 (``None`` for float frames). Frames that cannot be
+        read are skipped.
+
+    Raises
+    ------
+    ValueError
+        None of the sampled frames can be read.
+    """
+    n = len(frames)
+    stop = n if stop is None else min(int(stop), n)
+    idx = np.unique(np.linspace(start, max(stop - 1, start), max(int(n_frames), 1)).astype(int))
+    hi = -math.inf
+    dtype = None
+    last_exc = None
+    for i in idx:
+        try:
+            f = frames.get_frame(int(i))
+        except ValueError as exc:  # UnreadableFrame; a size mismatch shows up later
+            last_exc = exc
+            continue
+        dtype = f.dtype
+        if f.dtype.kind == "f":
+            return None
+        hi = max(hi, float(f.max()))
+        if f.dtype.itemsize == 1:
+            return 8
+    if dtype is None:
+        raise ValueError(f"no frame can be read ({last_exc})")
+    return depth_of_value(hi, dtype)
+
+
+def full_scale(bit_depth: int | None) -> float:
+    """Saturation level: ``2**bit_depth - 1`` (1.0 for float frames, depth None)."""
+    return 1.0 if bit_depth is None else float(2 ** int(bit_depth) - 1)
+
+
+def grey_scale(bit_depth: int | None) -> float:
+    """Grey levels of this depth per 8-bit grey level (``full_scale / 255``)."""
+    return full_scale(bit_depth) / 255.0
+
+
+def to_uint8(img: np.ndarray, bit_depth: int | None = None) -> np.ndarray:
+    """Scale a grey frame of the given effective depth to uint8 (a view if already 8 bit).
+
+    Parameters
+    ----------
+    img : ndarray
+        uint8, uint16 or float (0..1) frame.
+    bit_depth : int, optional
+        Effective depth; default the dtype's (8, 16; None for floats).
+
+    Returns
+    -------
+    ndarray of uint8, same shape
+    """
+    if img.dtype == np.uint8 and bit_depth in (None, 8):
+        return img
+    if img.dtype.kind == "f":
+        return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+    if img.dtype.kind not in "ui":
+        raise ValueError(f"unsupported image dtype {img.dtype}")
+    b = 8 * img.dtype.itemsize if bit_depth is None else int(bit_depth)
+    a = np.ascontiguousarray(img)
+    if a.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
+        a = a.astype(np.float32)
+    return cv2.convertScaleAbs(a, alpha=255.0 / (2 ** b - 1))
