@@ -513,7 +513,8 @@ def _measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOpti
                     -1 if m.bit_depth is None else int(m.bit_depth)))
         if overlay is not None and (not f.ok or i % overlay[1] == 0):
             from .overlay import write_overlay
-            write_overlay(os.path.join(overlay[0], f"frame_{i:06d}.png"), frame, m)
+            write_overlay(os.path.join(overlay[0], f"frame_{i:06d}.png"), frame, m,
+                          px_m=opts.geometry.px_m)
     return out
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Geometry", "Calibration", "calibrate_tan_alpha", "calibrate_from_frames",
-           "undistort_points", "tan_alpha_from_deg"]
+           "undistort_points", "tan_alpha_from_deg", "line_positions_px"]
 
 
 def tan_alpha_from_deg(laser_angle_deg: float) -> float:
@@ -108,7 +108,9 @@ def undistort_points(cols: np.ndarray, rows: np.ndarray, camera_matrix: np.ndarr
         return cols, rows
     pts = np.stack([cols, rows], axis=-1).reshape(-1, 1, 2)
     K = np.asarray(camera_matrix, dtype=np.float64)
-    out = cv2.undistortPoints(pts, K, np.asarray(dist_coeffs, dtype=np.float64), P=K)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
+    out = cv2.undistortPoints(pts, K, np.asarray(dist_coeffs, dtype=np.float64), P=K,
+                              criteria=crit)
     out = out.reshape(-1, 2)
     return out[:, 0].reshape(cols.shape), out[:, 1].reshape(rows.shape)
 
@@ -209,31 +211,72 @@ def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = 
     Calibration
         ``across0_m`` in full-frame coordinates (``col * px`` or ``row * px``).
     """
-    from .line import detect_orientation, row_line_points
-    from .disk import to_uint8
     if not um_per_px > 0:
         raise ValueError(f"um_per_px must be positive, got {um_per_px}")
     z = np.asarray(heights_m, dtype=np.float64).ravel()
     n = len(frames)
     if n != z.size:
         raise ValueError(f"{n} frames but {z.size} heights")
+    pos_px, _ = line_positions_px(frames, method=method, line_sigma_px=line_sigma_px,
+                                  orientation=orientation, roi=roi)
+    pos = pos_px * um_per_px * 1e-6
+    return calibrate_tan_alpha(pos, z, sign=sign)
+
+
+def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float = 1.5,
+                      orientation: str = "auto", roi: tuple[int, int, int, int] | None = None,
+                      bit_depth: int | None = None) -> tuple[np.ndarray, str]:
+    """Median across position of a laser line on a flat target, per frame.
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of ndarray, shape (H, W)
+    method : {"centroid", "gaussian", "parabola3"}
+    line_sigma_px : float
+    orientation : {"auto", "vertical", "horizontal"}
+        ``"auto"``: detected on the first frame and kept.
+    roi : (row0, row1, col0, col1), optional
+        Measure only there (default: the whole frame).
+    bit_depth : int, optional
+        Effective depth of integer frames (saturation level; default the data's).
+
+    Returns
+    -------
+    across_px : ndarray, shape (n,)
+        Full-frame column (vertical line) or row (horizontal line) of the line.
+    orientation : str
+
+    Raises
+    ------
+    ValueError
+        A frame cannot be read or shows no line.
+    """
+    from .bitdepth import depth_of_value, full_scale, to_uint8
+    from .line import detect_orientation, row_line_points
+    n = len(frames)
     pos = np.empty(n)
+    o = orientation
     for i in range(n):
         f = frames.get_frame(i) if hasattr(frames, "get_frame") else np.asarray(frames[i])
         r0, c0 = 0, 0
         if roi is not None:
-            r0, r1, c0, c1 = roi
+            r0, r1, c0, c1 = (int(v) for v in roi)
+            if not (0 <= r0 < r1 <= f.shape[0] and 0 <= c0 < c1 <= f.shape[1]):
+                raise ValueError(f"region of interest {roi} is not inside the "
+                                 f"{f.shape[1]}x{f.shape[0]} px frame")
             f = f[r0:r1, c0:c1]
-        o = orientation
+        d = bit_depth if bit_depth is not None or f.dtype.kind == "f" else \
+            depth_of_value(f.max(), f.dtype)
         if o == "auto":
-            o = detect_orientation(to_uint8(f)[::4, ::4]) or "vertical"
+            o = detect_orientation(to_uint8(f[::4, ::4], d)) or "vertical"
         g = f if o == "vertical" else f.T
         off = c0 if o == "vertical" else r0
         lo = np.zeros(g.shape[0], dtype=np.int64)
         hi = np.full(g.shape[0], g.shape[1], dtype=np.int64)
+        sat = None if d is None else full_scale(d)
         p, _ = row_line_points(np.ascontiguousarray(g), 0, lo, hi, method=method,
-                               line_sigma_px=line_sigma_px)
+                               line_sigma_px=line_sigma_px, saturation=sat)
         if not np.isfinite(p).any():
             raise ValueError(f"calibration frame {i}: no laser line found")
-        pos[i] = (np.nanmedian(p) + off) * um_per_px * 1e-6
-    return calibrate_tan_alpha(pos, z, sign=sign)
+        pos[i] = np.nanmedian(p) + off
+    return pos, o

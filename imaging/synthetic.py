@@ -32,7 +32,8 @@ import numpy as np
 from scipy.special import erf
 
 __all__ = ["c_shape", "s_shape", "saddle", "flat", "line_truth", "true_kappa",
-           "SyntheticTruth", "render_frame", "write_video"]
+           "SyntheticTruth", "render_frame", "write_video", "render_checkerboard",
+           "render_line_through_lens"]
 
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -329,3 +330,135 @@ def write_video(path: str | os.PathLike, frames, fps: float, *, fourcc: str = "M
     finally:
         if writer is not None:
             writer.release()
+
+
+# --------------------------------------------------------------------------- through a lens
+_RAYS: dict = {}
+
+
+def _pixel_rays(shape: tuple[int, int], camera_matrix, dist_coeffs, supersample: int):
+    """Normalized ideal ray coordinates (x, y) of ``supersample^2`` points per pixel.
+
+    Returns arrays of shape (H, W, s*s): the distorted pixel grid undistorted
+    with OpenCV's model (iterated to 1e-12). The last camera's rays are kept
+    (they do not depend on the pose), so rendering many views is cheap.
+    """
+    key = (tuple(shape), np.asarray(camera_matrix, np.float64).tobytes(),
+           np.asarray(dist_coeffs, np.float64).tobytes(), int(supersample))
+    if key not in _RAYS:
+        _RAYS.clear()
+        _RAYS[key] = _pixel_rays_uncached(shape, camera_matrix, dist_coeffs, supersample)
+    return _RAYS[key]
+
+
+def _pixel_rays_uncached(shape, camera_matrix, dist_coeffs, supersample):
+    H, W = int(shape[0]), int(shape[1])
+    s = int(supersample)
+    o = (np.arange(s) + 0.5) / s - 0.5
+    oy, ox = np.meshgrid(o, o, indexing="ij")
+    yy = np.arange(H, dtype=np.float64)[:, None, None] + oy.ravel()[None, None, :]
+    xx = np.arange(W, dtype=np.float64)[None, :, None] + ox.ravel()[None, None, :]
+    yy, xx = np.broadcast_arrays(yy, xx)
+    pts = np.stack([xx.ravel(), yy.ravel()], axis=-1).reshape(-1, 1, 2)
+    K = np.asarray(camera_matrix, np.float64)
+    D = np.asarray(dist_coeffs, np.float64).ravel()
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+    und = cv2.undistortPoints(pts, K, D, criteria=crit).reshape(H, W, s * s, 2)
+    return und[..., 0], und[..., 1]
+
+
+def render_checkerboard(pattern: tuple[int, int], square_mm: float, camera_matrix,
+                        dist_coeffs, rvec, tvec, *, shape: tuple[int, int] = (480, 640),
+                        supersample: int = 3, dark: float = 30.0, light: float = 220.0,
+                        background: float = 110.0, border_squares: float = 1.0,
+                        noise_sigma: float = 0.0, rng: np.random.Generator | None = None,
+                        ) -> np.ndarray:
+    """A checkerboard seen through a camera with lens distortion (8-bit grey).
+
+    Every pixel is inverse-mapped: its ``supersample^2`` sub-pixel points are
+    undistorted to rays, the rays are cut with the board plane and take the
+    colour of the square they hit (average: anti-aliasing). The board's inner
+    corners are at ``(i * square, j * square, 0)`` mm (i < cols, j < rows, as
+    :func:`imaging.calibration.board_points`), so ``cv2.projectPoints`` of them
+    with the same camera gives the true corner positions.
+
+    Parameters
+    ----------
+    pattern : (cols, rows)
+        Inner corners.
+    square_mm : float
+    camera_matrix : ndarray, shape (3, 3)
+    dist_coeffs : ndarray, shape (k,)
+    rvec, tvec : array_like, shape (3,)
+        Board pose (board -> camera), as OpenCV's; ``tvec`` in mm.
+    shape : (H, W)
+    supersample : int
+    dark, light, background : float
+        Grey levels of the dark squares, the light squares and white border
+        (``border_squares`` wide), and of the scene behind the board.
+    noise_sigma : float
+        Gaussian noise, grey levels (needs ``rng``).
+
+    Returns
+    -------
+    ndarray, shape (H, W), uint8
+    """
+    if noise_sigma > 0 and rng is None:
+        raise ValueError("noise_sigma > 0 needs an rng (numpy.random.Generator)")
+    cols, rows = (int(v) for v in pattern)
+    s = float(square_mm)
+    x, y = _pixel_rays(shape, camera_matrix, dist_coeffs, supersample)
+    R, _ = cv2.Rodrigues(np.asarray(rvec, np.float64).reshape(3, 1))
+    t = np.asarray(tvec, np.float64).ravel()
+    nrm = R[:, 2]
+    den = nrm[0] * x + nrm[1] * y + nrm[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = float(nrm @ t) / den
+    Xc = np.stack([lam * x - t[0], lam * y - t[1], lam - t[2]], axis=-1)
+    ub = Xc @ R  # R^T (X - t), row-vector form
+    u, v = ub[..., 0], ub[..., 1]
+    iu, iv = np.floor(u / s), np.floor(v / s)
+    on_squares = (iu >= -1) & (iu <= cols - 1) & (iv >= -1) & (iv <= rows - 1)
+    b = border_squares * s
+    on_board = (u >= -s - b) & (u <= cols * s + b) & (v >= -s - b) & (v <= rows * s + b)
+    val = np.where(((iu + iv) % 2) == 0, dark, light)
+    val = np.where(on_squares, val, light)
+    val = np.where(on_board & (lam > 0), val, background)
+    img = val.mean(axis=-1)
+    if noise_sigma > 0:
+        img = img + rng.normal(0.0, noise_sigma, img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+def render_line_through_lens(camera_matrix, dist_coeffs, *, shape: tuple[int, int] = (480, 640),
+                             point_px: tuple[float, float] = (400.0, 240.0),
+                             direction: tuple[float, float] = (0.0, 1.0),
+                             line_sigma_px: float = 1.5, line_peak: float = 150.0,
+                             background: float = 60.0, supersample: int = 3,
+                             noise_sigma: float = 0.0,
+                             rng: np.random.Generator | None = None) -> np.ndarray:
+    """A straight laser line on a flat target, seen through a distorting lens (8-bit grey).
+
+    The line is straight in the *ideal* (undistorted) image, through
+    ``point_px = (col, row)`` along ``direction``; each pixel's sub-pixel
+    points are undistorted (``P = camera_matrix``) and take a Gaussian profile
+    of their distance to it. Undistorting the measured line points therefore
+    gives a straight line; without undistortion the lens bends it.
+
+    Returns
+    -------
+    ndarray, shape (H, W), uint8
+    """
+    if noise_sigma > 0 and rng is None:
+        raise ValueError("noise_sigma > 0 needs an rng (numpy.random.Generator)")
+    K = np.asarray(camera_matrix, np.float64)
+    x, y = _pixel_rays(shape, K, dist_coeffs, supersample)
+    col = K[0, 0] * x + K[0, 1] * y + K[0, 2]
+    row = K[1, 1] * y + K[1, 2]
+    d = np.asarray(direction, float)
+    d = d / np.linalg.norm(d)
+    dist = (col - point_px[0]) * d[1] - (row - point_px[1]) * d[0]
+    img = background + line_peak * np.exp(-0.5 * (dist / line_sigma_px) ** 2).mean(axis=-1)
+    if noise_sigma > 0:
+        img = img + rng.normal(0.0, noise_sigma, img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)

@@ -8,7 +8,10 @@ import os
 import sys
 from pathlib import Path
 
+from imaging.frames import CHANNELS
+
 from ..errors import UsageError
+from ._footage import DISK_FLAGS_HINT, add_footage_options, footage_kwargs
 
 __all__ = ["add_parser", "run"]
 
@@ -53,6 +56,8 @@ def add_parser(subparsers):
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
     g.add_argument("--tan-alpha", type=_positive("--tan-alpha"),
                    help="tan of that angle (e.g. from a flat-target calibration)")
+    g.add_argument("--laser", metavar="LASER_JSON",
+                   help="laser calibration (sheetlab calibrate laser): its tan(alpha)")
     p.add_argument("--fps", type=_positive("--fps"), help="frame rate (default: from the file)")
     p.add_argument("--radius-mm", type=_positive("--radius-mm"),
                    help="disk radius a, mm: adds the column a_kappa")
@@ -66,10 +71,17 @@ def add_parser(subparsers):
                    help="Gaussian sigma of the line across it, px (default 1.5)")
     p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
                    help="direction the line runs in the image (default auto)")
-    p.add_argument("--channel", choices=("luminance", "red", "green", "blue"),
-                   default="luminance", help="colour frames: luminance or one channel")
+    p.add_argument("--channel", choices=CHANNELS, default="luminance",
+                   help="colour frames: luminance, one channel, or a channel's excess over the "
+                        "other two (red-excess = R - (G+B)/2: a red line on a white target)")
     p.add_argument("--flip-sign", action="store_true",
                    help="mirrored set-up: flip the sign of kappa and height")
+    add_footage_options(p)
+    p.add_argument("--overlay", metavar="DIR",
+                   help="write PNG overlays (region, disk, line points, fitted parabola) of "
+                        "every --overlay-every-th frame and of every flagged one into DIR")
+    p.add_argument("--overlay-every", type=_int_at_least("--overlay-every", 1), default=10,
+                   help="overlay every N-th frame (default 10)")
     p.add_argument("--jobs", type=_int_at_least("--jobs", 1), default=1,
                    help="worker processes (default 1)")
     p.add_argument("--start", type=_int_at_least("--start", 0), default=0, help="first frame")
@@ -123,6 +135,9 @@ def run(args) -> int:
         raise UsageError(f"output folder does not exist: {out.parent}")
     check_writable(out, overwrite=args.overwrite)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
+    footage = footage_kwargs(args, frames)
+    if args.overlay is not None and not Path(args.overlay).is_dir():
+        raise UsageError(f"--overlay folder does not exist: {args.overlay}")
     n = len(frames)
     if args.start >= n:
         raise UsageError(f"--start {args.start} is past the last frame ({n} frames)")
@@ -135,7 +150,9 @@ def run(args) -> int:
         shear_rate=args.shear_rate,
         radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
         start=args.start, stop=args.stop, jobs=args.jobs,
-        progress=not args.no_progress)
+        progress=not args.no_progress, overlay_dir=args.overlay,
+        overlay_every=args.overlay_every, **footage)
+    df.attrs.update(camera_file=args.camera or "", laser_file=args.laser or "")
     _write(df, out)
     n_ok = int(df["ok"].sum())
     bad = df.loc[~df["ok"], "reason"]
@@ -144,6 +161,9 @@ def run(args) -> int:
         counts = bad.str.replace(r"\s*\(.*\)$", "", regex=True).str.replace(r"[:].*$", "", regex=True) \
             .value_counts()
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
-    print(f"extract: {len(df)} frames, {n_ok} measured, {len(bad)} flagged{why} -> {out}",
-          file=sys.stderr)
+    if bad.str.startswith("no disk").any():
+        why += f" [no disk: {DISK_FLAGS_HINT}]"
+    cal = "".join(f", {k} {v}" for k, v in (("camera", args.camera), ("laser", args.laser)) if v)
+    print(f"extract: {len(df)} frames, {n_ok} measured, {len(bad)} flagged{why}"
+          f" (bit depth {df.attrs.get('bit_depth')}{cal}) -> {out}", file=sys.stderr)
     return 0

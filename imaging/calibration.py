@@ -1,0 +1,400 @@
+"""Camera (checkerboard) and laser-sheet (flat target at known heights) calibration.
+
+Camera
+------
+:func:`find_board` finds a checkerboard's inner corners (OpenCV's
+``patternSize = (cols, rows)`` convention) with ``findChessboardCorners``,
+falling back to ``findChessboardCornersSB``, refined by ``cornerSubPix``.
+:func:`calibrate_camera` runs ``calibrateCamera`` on the views that show the
+board. The distortion model is chosen so that it does not extrapolate wildly
+outside the area the board covered: by default only the radial terms k1, k2
+are fitted (``CALIB_FIX_K3 | CALIB_ZERO_TANGENT_DIST``: p1 = p2 = k3 = 0). A
+k3 term fitted to views that cover the middle of the frame grows like r^6 and
+can move points at the frame's corners by many pixels; tangential terms are
+rarely resolved by a handful of views. ``model="full"`` frees p1, p2, k3 (for
+many views that cover the whole frame). The result is written and read as an
+OpenCV FileStorage YAML (:func:`write_camera_file`, :func:`read_camera_file`)
+with the keys of OpenCV's calibration sample.
+
+Laser sheet
+-----------
+:func:`calibrate_laser` measures the line's across position on a flat target
+at each known height (:func:`imaging.geometry.line_positions_px`) and fits
+``across = across0 + sign * z / tan(alpha)`` (:func:`imaging.geometry.calibrate_tan_alpha`),
+giving tan(alpha) with its standard error and the residuals.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .bitdepth import to_uint8
+
+__all__ = ["find_board", "board_points", "CameraCalibration", "calibrate_camera",
+           "write_camera_file", "read_camera_file", "LaserCalibration", "calibrate_laser",
+           "write_laser_file", "read_laser_file", "DISTORTION_MODELS"]
+
+DISTORTION_MODELS = ("k1k2", "full")
+_SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
+
+
+def board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
+    """Inner-corner positions on the board plane, mm: shape (cols*rows, 3), z = 0,
+    in OpenCV's order (along a row first)."""
+    cols, rows = (int(v) for v in pattern)
+    g = np.zeros((rows * cols, 3), np.float32)
+    g[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * float(square_mm)
+    return g
+
+
+def find_board(img: np.ndarray, pattern: tuple[int, int], *,
+               bit_depth: int | None = None) -> np.ndarray | None:
+    """Sub-pixel inner corners of a checkerboard, or None.
+
+    Parameters
+    ----------
+    img : ndarray, shape (H, W) or (H, W, 3)
+        Grey or BGR frame (any integer depth or float 0..1).
+    pattern : (cols, rows)
+        Inner corners per row and per column (OpenCV ``patternSize``).
+    bit_depth : int, optional
+        Effective depth of integer frames.
+
+    Returns
+    -------
+    ndarray, shape (cols*rows, 1, 2), float32, or None
+    """
+    if img.ndim == 3:
+        img = cv2.cvtColor(img[:, :, :3], cv2.COLOR_BGR2GRAY)
+    g = to_uint8(img, bit_depth)
+    pat = (int(pattern[0]), int(pattern[1]))
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    ok, corners = cv2.findChessboardCorners(g, pat, flags=flags)
+    if not ok:
+        ok, corners = cv2.findChessboardCornersSB(g, pat, flags=cv2.CALIB_CB_EXHAUSTIVE
+                                                  | cv2.CALIB_CB_ACCURACY)
+        if not ok:
+            return None
+        return corners.astype(np.float32)
+    # search window: a third of the smallest corner spacing, at least 2 px
+    c = corners.reshape(-1, 2)
+    d = np.linalg.norm(np.diff(c.reshape(pat[1], pat[0], 2), axis=1), axis=-1).min()
+    w = int(max(2, min(11, d / 3)))
+    return cv2.cornerSubPix(g, corners, (w, w), (-1, -1), _SUBPIX)
+
+
+@dataclass(frozen=True)
+class CameraCalibration:
+    """A camera model from checkerboard views.
+
+    Attributes
+    ----------
+    camera_matrix : ndarray, shape (3, 3)
+    dist_coeffs : ndarray, shape (5,)
+        k1, k2, p1, p2, k3.
+    image_size : (width, height), px
+    rms_px : float
+        RMS reprojection error over all corners, px (``calibrateCamera``'s).
+    per_view_errors_px : tuple of float
+        RMS reprojection error of each used view, px.
+    used, rejected : tuple of str
+        Names of the views used and of those without the board.
+    model : str
+        ``"k1k2"`` or ``"full"``.
+    covered_px : (x0, y0, x1, y1)
+        Bounding box of all detected corners (where the model is trusted).
+    source : str
+        The file read (empty when freshly computed).
+    """
+    camera_matrix: np.ndarray
+    dist_coeffs: np.ndarray
+    image_size: tuple[int, int]
+    rms_px: float = math.nan
+    per_view_errors_px: tuple[float, ...] = ()
+    used: tuple[str, ...] = ()
+    rejected: tuple[str, ...] = ()
+    model: str = "k1k2"
+    covered_px: tuple[float, float, float, float] = (math.nan,) * 4
+    pattern: tuple[int, int] = (0, 0)
+    square_mm: float = math.nan
+    source: str = field(default="", compare=False)
+
+
+def calibrate_camera(frames, pattern: tuple[int, int], square_mm: float, *,
+                     names=None, model: str = "k1k2", min_views: int = 3,
+                     bit_depth: int | None = None) -> CameraCalibration:
+    """Calibrate a camera from checkerboard views.
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of ndarray
+        The views (grey or colour).
+    pattern : (cols, rows)
+        Inner corners (OpenCV ``patternSize``).
+    square_mm : float
+        Side of a square, mm (sets the extrinsics' scale only).
+    names : sequence of str, optional
+        A name per view for the report (default ``view <i>``).
+    model : {"k1k2", "full"}
+        Distortion terms fitted (see the module docstring).
+    min_views : int
+        Fewer views showing the board -> ValueError.
+    bit_depth : int, optional
+
+    Returns
+    -------
+    CameraCalibration
+
+    Raises
+    ------
+    ValueError
+        Bad pattern or square, too few views with the board, views of different sizes.
+    """
+    cols, rows = (int(v) for v in pattern)
+    if cols < 2 or rows < 2:
+        raise ValueError(f"pattern must have at least 2x2 inner corners, got {pattern}")
+    if not (square_mm > 0 and math.isfinite(square_mm)):
+        raise ValueError(f"square size must be positive, got {square_mm}")
+    if model not in DISTORTION_MODELS:
+        raise ValueError(f"distortion model must be one of {DISTORTION_MODELS}, got {model!r}")
+    n = len(frames)
+    names = [f"view {i}" for i in range(n)] if names is None else [str(s) for s in names]
+    obj = board_points((cols, rows), square_mm)
+    objp, imgp, used, rejected = [], [], [], []
+    size = None
+    for i in range(n):
+        try:
+            f = frames.get_frame(i) if hasattr(frames, "get_frame") else np.asarray(frames[i])
+        except ValueError:  # an unreadable view is a rejected view
+            rejected.append(names[i])
+            continue
+        s = (f.shape[1], f.shape[0])
+        if size is None:
+            size = s
+        elif s != size:
+            raise ValueError(f"views differ in size: {names[i]} is {s[0]}x{s[1]} px, "
+                             f"the first is {size[0]}x{size[1]} px")
+        c = find_board(f, (cols, rows), bit_depth=bit_depth)
+        if c is None:
+            rejected.append(names[i])
+            continue
+        objp.append(obj)
+        imgp.append(c.astype(np.float32))
+        used.append(names[i])
+    if len(used) < min_views:
+        raise ValueError(f"only {len(used)} of {n} views show a {cols}x{rows} checkerboard; "
+                         f"calibration needs at least {min_views}")
+    flags = 0 if model == "full" else (cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-12)
+    rms, K, D, rvecs, tvecs = cv2.calibrateCamera(objp, imgp, size, None, None, flags=flags,
+                                                  criteria=crit)
+    D = np.zeros(5) if D is None else np.asarray(D, float).ravel()
+    D = np.concatenate([D, np.zeros(max(0, 5 - D.size))])[:5]
+    errs = []
+    for o, p, rv, tv in zip(objp, imgp, rvecs, tvecs):
+        proj, _ = cv2.projectPoints(o, rv, tv, K, D)
+        errs.append(float(np.sqrt(np.mean(np.sum((proj - p) ** 2, axis=-1)))))
+    allc = np.concatenate([p.reshape(-1, 2) for p in imgp])
+    cov = (float(allc[:, 0].min()), float(allc[:, 1].min()), float(allc[:, 0].max()),
+           float(allc[:, 1].max()))
+    return CameraCalibration(np.asarray(K, float), D, (int(size[0]), int(size[1])), float(rms),
+                             tuple(errs), tuple(used), tuple(rejected), model, cov,
+                             (cols, rows), float(square_mm))
+
+
+def write_camera_file(path: str | os.PathLike, cal: CameraCalibration) -> None:
+    """OpenCV FileStorage YAML with OpenCV's sample keys (and a few more)."""
+    fs = cv2.FileStorage(os.fspath(path), cv2.FILE_STORAGE_WRITE)
+    if not fs.isOpened():
+        raise OSError(f"cannot write {path}")
+    try:
+        fs.write("image_width", int(cal.image_size[0]))
+        fs.write("image_height", int(cal.image_size[1]))
+        fs.write("board_width", int(cal.pattern[0]))
+        fs.write("board_height", int(cal.pattern[1]))
+        fs.write("square_size", float(cal.square_mm))
+        fs.write("distortion_model", cal.model)
+        fs.write("camera_matrix", np.asarray(cal.camera_matrix, float))
+        fs.write("distortion_coefficients", np.asarray(cal.dist_coeffs, float).reshape(1, -1))
+        fs.write("avg_reprojection_error", float(cal.rms_px))
+        fs.write("per_view_reprojection_errors",
+                 np.asarray(cal.per_view_errors_px, float).reshape(-1, 1))
+        fs.write("nr_of_frames", len(cal.used))
+        fs.write("used_images", "; ".join(cal.used))
+        fs.write("rejected_images", "; ".join(cal.rejected))
+        fs.write("board_coverage_px", np.asarray(cal.covered_px, float).reshape(1, 4))
+    finally:
+        fs.release()
+
+
+def read_camera_file(path: str | os.PathLike) -> CameraCalibration:
+    """Read a camera YAML/XML (ours or OpenCV's sample format).
+
+    Raises
+    ------
+    ValueError
+        Missing file, not a FileStorage file, missing or malformed keys.
+    """
+    p = os.fspath(path)
+    if not os.path.isfile(p):
+        raise ValueError(f"no such camera file: {p}")
+    try:
+        fs = cv2.FileStorage(p, cv2.FILE_STORAGE_READ)
+        ok = fs.isOpened()
+    except cv2.error:
+        ok = False
+    if not ok:
+        raise ValueError(f"camera file {p} is not an OpenCV FileStorage YAML/XML file")
+    try:
+        K = fs.getNode("camera_matrix").mat()
+        D = fs.getNode("distortion_coefficients").mat()
+        w = fs.getNode("image_width").real()
+        h = fs.getNode("image_height").real()
+        rms = fs.getNode("avg_reprojection_error").real()
+        model = fs.getNode("distortion_model").string() or "unknown"
+    except cv2.error as exc:
+        raise ValueError(f"camera file {p} is malformed ({str(exc).strip().splitlines()[-1]})") \
+            from None
+    finally:
+        fs.release()
+    if K is None or np.shape(K) != (3, 3) or not np.all(np.isfinite(K)):
+        raise ValueError(f"camera file {p}: camera_matrix missing or not a finite 3x3 matrix")
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ValueError(f"camera file {p}: focal lengths must be positive")
+    D = np.zeros(5) if D is None else np.asarray(D, float).ravel()
+    if D.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(D)):
+        raise ValueError(f"camera file {p}: distortion_coefficients must hold 4, 5, 8, 12 or 14 "
+                         f"finite numbers, got {D.size}")
+    return CameraCalibration(np.asarray(K, float), D, (int(w), int(h)), float(rms),
+                             model=model, source=p)
+
+
+# ----------------------------------------------------------------------------- laser
+@dataclass(frozen=True)
+class LaserCalibration:
+    """tan(alpha) from a flat target at known heights.
+
+    Attributes
+    ----------
+    tan_alpha, tan_alpha_err : float
+        Fitted tan of the sheet angle (in the fluid) and its standard error.
+    alpha_deg : float
+    across0_px : float
+        Line position on the plane z = 0, full-frame px (across axis).
+    orientation : str
+        Direction the line runs ("vertical": across is the column).
+    heights_mm, across_px, residuals_px : tuple of float
+        Per frame: target height, measured line position, residual of the
+        straight-line fit.
+    rms_px : float
+    um_per_px : float
+    sign : int
+    """
+    tan_alpha: float
+    tan_alpha_err: float
+    alpha_deg: float
+    across0_px: float
+    orientation: str
+    heights_mm: tuple[float, ...]
+    across_px: tuple[float, ...]
+    residuals_px: tuple[float, ...]
+    rms_px: float
+    um_per_px: float
+    sign: int = 1
+    source: str = field(default="", compare=False)
+
+
+def calibrate_laser(frames, heights_mm, *, um_per_px: float, method: str = "centroid",
+                    line_sigma_px: float = 1.5, orientation: str = "auto",
+                    roi: tuple[int, int, int, int] | None = None, sign: int = 1,
+                    bit_depth: int | None = None) -> LaserCalibration:
+    """tan(alpha) from frames of a flat target at known heights (one frame per height).
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of ndarray
+    heights_mm : sequence of float
+        Target height of each frame, mm (at least two different ones).
+    um_per_px : float
+        Pixel size, micrometres.
+    method, line_sigma_px, orientation, roi, sign, bit_depth
+        As for :func:`imaging.geometry.line_positions_px`.
+
+    Returns
+    -------
+    LaserCalibration
+
+    Raises
+    ------
+    ValueError
+        Counts differ, fewer than two heights, no line in a frame, the line
+        does not move with height.
+    """
+    from .geometry import calibrate_tan_alpha, line_positions_px
+    z = np.asarray(heights_mm, dtype=np.float64).ravel()
+    if len(frames) != z.size:
+        raise ValueError(f"{len(frames)} frames but {z.size} heights")
+    pos, orient = line_positions_px(frames, method=method, line_sigma_px=line_sigma_px,
+                                    orientation=orientation, roi=roi, bit_depth=bit_depth)
+    px = float(um_per_px) * 1e-6
+    cal = calibrate_tan_alpha(pos * px, z * 1e-3, sign=sign)
+    res = pos - (cal.across0_m / px + sign * z * 1e-3 / cal.tan_alpha / px)
+    return LaserCalibration(cal.tan_alpha, cal.tan_alpha_err, cal.alpha_deg, cal.across0_m / px,
+                            orient, tuple(map(float, z)), tuple(map(float, pos)),
+                            tuple(map(float, res)), float(np.sqrt(np.mean(res ** 2))),
+                            float(um_per_px), int(sign))
+
+
+def write_laser_file(path: str | os.PathLike, cal: LaserCalibration) -> None:
+    """The calibration as JSON (keys as the dataclass fields)."""
+    d = {k: getattr(cal, k) for k in LaserCalibration.__dataclass_fields__ if k != "source"}
+    d = {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+    with open(path, "w") as f:
+        json.dump(d, f, indent=2)
+        f.write("\n")
+
+
+def read_laser_file(path: str | os.PathLike) -> LaserCalibration:
+    """Read :func:`write_laser_file`'s JSON.
+
+    Raises
+    ------
+    ValueError
+        Missing file, not JSON, missing or bad ``tan_alpha``.
+    """
+    p = os.fspath(path)
+    if not os.path.isfile(p):
+        raise ValueError(f"no such laser calibration file: {p}")
+    try:
+        with open(p) as f:
+            d = json.load(f)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"laser calibration file {p} is not JSON ({exc})") from None
+    if not isinstance(d, dict):
+        raise ValueError(f"laser calibration file {p} is not a JSON object")
+    try:
+        ta = float(d["tan_alpha"])
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"laser calibration file {p} has no numeric tan_alpha") from None
+    if not (ta > 0 and math.isfinite(ta)):
+        raise ValueError(f"laser calibration file {p}: tan_alpha must be positive, got {ta}")
+    f = {k: d.get(k) for k in LaserCalibration.__dataclass_fields__ if k != "source"}
+    num = {"tan_alpha_err": math.nan, "alpha_deg": math.degrees(math.atan(ta)),
+           "across0_px": math.nan, "rms_px": math.nan, "um_per_px": math.nan}
+    for k, v in num.items():
+        try:
+            f[k] = float(f[k]) if f[k] is not None else v
+        except (TypeError, ValueError):
+            f[k] = v
+    for k in ("heights_mm", "across_px", "residuals_px"):
+        f[k] = tuple(f[k] or ())
+    f["tan_alpha"] = ta
+    f["orientation"] = str(f["orientation"] or "")
+    f["sign"] = int(f["sign"] or 1)
+    return LaserCalibration(**f, source=p)

@@ -1,0 +1,112 @@
+"""Overlays: what the extractor measured, drawn on the frame.
+
+:func:`draw_overlay` returns a BGR uint8 image with the region of interest
+(yellow rectangle), the disk (blue circle), the candidate line points that
+did not reach the fit (red), the fitted points (green; orange where the robust
+fit's residual is large) and the fitted parabola (magenta), plus the
+measurement or the reason in the top-left corner. With a camera model the
+fitted points and the parabola are in undistorted coordinates (they sit next
+to the line by the lens' distortion); the candidates are where the line is in
+the frame. :func:`write_overlay` writes it as PNG.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import cv2
+import numpy as np
+
+from .bitdepth import to_uint8
+
+__all__ = ["draw_overlay", "write_overlay"]
+
+_YELLOW, _BLUE, _RED, _GREEN, _ORANGE, _MAGENTA, _WHITE = (
+    (0, 255, 255), (255, 128, 0), (0, 0, 255), (0, 220, 0), (0, 140, 255), (255, 0, 255),
+    (255, 255, 255))
+
+
+def _xy(along, across, orientation):
+    """Image (x=col, y=row) from (along, across)."""
+    if orientation == "horizontal":
+        return np.asarray(along, float), np.asarray(across, float)
+    return np.asarray(across, float), np.asarray(along, float)
+
+
+def _dots(img, x, y, colour):
+    xi = np.rint(x).astype(np.int64)
+    yi = np.rint(y).astype(np.int64)
+    ok = (xi >= 0) & (xi < img.shape[1]) & (yi >= 0) & (yi < img.shape[0])
+    img[yi[ok], xi[ok]] = colour
+
+
+def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
+    """Draw one frame's measurement.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (H, W) or (H, W, 3)
+        The frame measured (grey of any depth, or BGR).
+    m : FrameMeasurement
+    px_m : float
+        Pixel size, m (the fit's coefficients are in metres).
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8
+    """
+    g = frame if frame.ndim == 2 else cv2.cvtColor(frame[:, :, :3], cv2.COLOR_BGR2GRAY)
+    img = cv2.cvtColor(np.ascontiguousarray(to_uint8(g, m.bit_depth)), cv2.COLOR_GRAY2BGR)
+    if m.roi is not None:
+        r0, r1, c0, c1 = (int(v) for v in m.roi)
+        cv2.rectangle(img, (c0, r0), (c1 - 1, r1 - 1), _YELLOW, 1)
+    d = m.disk
+    if d.ok and math.isfinite(d.r_px):
+        cv2.circle(img, (int(round(d.cx_px * 16)), int(round(d.cy_px * 16))),
+                   int(round(d.r_px * 16)), _BLUE, 1, cv2.LINE_AA, 4)
+    o = m.orientation or "vertical"
+    _dots(img, *_xy(m.image_along_px, m.image_across_px, o), _RED)
+    f = m.fit
+    al, ac = np.asarray(m.along_px, float), np.asarray(m.across_px, float)
+    if al.size:
+        c0_, c1_, c2_ = f.coeffs
+        if all(math.isfinite(c) for c in f.coeffs) and math.isfinite(m.centre_along_px):
+            s = (al - m.centre_along_px) * px_m
+            res = (ac * px_m - (c0_ + c1_ * s + c2_ * s * s)) / px_m
+            rms = float(np.sqrt(np.median(res ** 2))) if res.size else 0.0
+            far = np.abs(res) > max(4.0 * rms, 1.0)
+            _dots(img, *_xy(al[~far], ac[~far], o), _GREEN)
+            _dots(img, *_xy(al[far], ac[far], o), _ORANGE)
+            a = np.linspace(al.min(), al.max(), 200)
+            sa = (a - m.centre_along_px) * px_m
+            b = (c0_ + c1_ * sa + c2_ * sa * sa) / px_m
+            x, y = _xy(a, b, o)
+            pts = np.rint(np.stack([x, y], -1) * 16).astype(np.int32).reshape(-1, 1, 2)
+            cv2.polylines(img, [pts], False, _MAGENTA, 1, cv2.LINE_AA, 4)
+        else:
+            _dots(img, *_xy(al, ac, o), _GREEN)
+    if f.ok:
+        text = f"kappa {f.kappa_per_m:.4g} 1/m  {m.kappa_per_px:.3g} 1/px  rms {f.rms_m / px_m:.2f} px"
+    else:
+        text = f.reason
+    scale = max(0.45, img.shape[1] / 1600)
+    org = (5, int(20 * scale / 0.5))
+    (tw, th), base = cv2.getTextSize(text[:120], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    cv2.rectangle(img, (0, 0), (min(tw + 10, img.shape[1] - 1), org[1] + base + 2), (0, 0, 0), -1)
+    cv2.putText(img, text[:120], org, cv2.FONT_HERSHEY_SIMPLEX, scale, _WHITE, 1, cv2.LINE_AA)
+    return img
+
+
+def write_overlay(path: str | os.PathLike, frame: np.ndarray, m, *, px_m: float) -> None:
+    """:func:`draw_overlay` written as a PNG (atomically: a temporary file, then renamed)."""
+    p = os.fspath(path)
+    img = draw_overlay(frame, m, px_m=px_m)
+    tmp = os.path.join(os.path.dirname(p) or ".", f".{os.path.basename(p)}.{os.getpid()}.tmp.png")
+    try:
+        if not cv2.imwrite(tmp, img):
+            raise OSError(f"cannot write overlay {p}")
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

@@ -1,0 +1,199 @@
+"""Options shared by the commands that measure real footage (extract, inspect, calibrate).
+
+``--roi x,y,w,h`` (OpenCV's rectangle: left, top, width, height, px),
+``--disk cx,cy,r`` (px), ``--no-disk``, ``--bit-depth N``, ``--channel``,
+``--camera FILE`` (from ``sheetlab calibrate camera``) and ``--laser FILE``
+(from ``sheetlab calibrate laser``): option types, adders and the translation
+to :func:`imaging.extract.extract_kappa`'s keywords.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import UsageError
+
+__all__ = ["roi_type", "disk_type", "positive", "int_at_least", "add_footage_options",
+           "add_measure_options", "footage_kwargs", "check_output", "replace_atomically",
+           "DISK_FLAGS_HINT"]
+
+#: what the command line adds to a failed disk detection
+DISK_FLAGS_HINT = "try --roi x,y,w,h, --disk cx,cy,r or --no-disk"
+
+
+def positive(name):
+    """Argparse type: a finite number > 0."""
+    def conv(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (v > 0 and math.isfinite(v)):
+            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
+        return v
+    return conv
+
+
+def int_at_least(name, lo):
+    """Argparse type: an integer >= ``lo``."""
+    def conv(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {lo}, got {v}")
+        return v
+    return conv
+
+
+def _numbers(name, text, n, kind):
+    parts = [t.strip() for t in text.split(",")]
+    if len(parts) != n or not all(parts):
+        raise argparse.ArgumentTypeError(f"{name} takes {n} comma-separated numbers, got {text!r}")
+    try:
+        vals = [kind(t) for t in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{name} takes {n} comma-separated {'integers' if kind is int else 'numbers'}, "
+            f"got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"{name} takes finite numbers, got {text!r}")
+    return vals
+
+
+def roi_type(text: str) -> tuple[int, int, int, int]:
+    """``x,y,w,h`` (px, OpenCV rectangle) -> ``(row0, row1, col0, col1)``."""
+    x, y, w, h = _numbers("--roi", text, 4, int)
+    if x < 0 or y < 0 or w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(
+            f"--roi x,y,w,h needs x, y >= 0 and w, h >= 1, got {text!r}")
+    return (y, y + h, x, x + w)
+
+
+def disk_type(text: str) -> tuple[float, float, float]:
+    """``cx,cy,r`` (px) with r > 0."""
+    cx, cy, r = _numbers("--disk", text, 3, float)
+    if not r > 0:
+        raise argparse.ArgumentTypeError(f"--disk cx,cy,r needs r > 0, got {text!r}")
+    return (cx, cy, r)
+
+
+def add_footage_options(p: argparse.ArgumentParser, *, disk: bool = True) -> None:
+    """``--roi``, ``--disk``/``--no-disk``, ``--bit-depth``, ``--camera``."""
+    p.add_argument("--roi", type=roi_type, metavar="X,Y,W,H",
+                   help="region of interest, px (left, top, width, height): disk detection "
+                        "and measurement only there")
+    if disk:
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--disk", type=disk_type, metavar="CX,CY,R",
+                       help="fixed disk (centre and radius, px) instead of detecting it")
+        g.add_argument("--no-disk", action="store_true",
+                       help="measure the line over the region of interest without a disk "
+                            "(flat targets, a disk filling the view)")
+    p.add_argument("--bit-depth", type=int, choices=(8, 10, 12, 14, 16),
+                   help="effective bit depth of integer frames (default: from the data, "
+                        "e.g. 12 for a 12-bit camera's 16-bit files)")
+    p.add_argument("--camera", metavar="CAMERA_YML",
+                   help="camera calibration (sheetlab calibrate camera): the line points are "
+                        "undistorted before the fit")
+
+
+def add_measure_options(p: argparse.ArgumentParser) -> None:
+    """All of extract's measurement options (for ``inspect``)."""
+    from imaging.frames import CHANNELS
+    p.add_argument("source", metavar="VIDEO_OR_FOLDER",
+                   help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
+    p.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
+                   help="pixel size in the object plane, micrometres")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--laser-angle", type=positive("--laser-angle"),
+                   help="angle of the laser sheet to the disk plane in the fluid, degrees")
+    g.add_argument("--tan-alpha", type=positive("--tan-alpha"),
+                   help="tan of that angle")
+    g.add_argument("--laser", metavar="LASER_JSON",
+                   help="laser calibration (sheetlab calibrate laser): its tan(alpha)")
+    p.add_argument("--method", choices=("centroid", "gaussian", "steger"), default="centroid",
+                   help="line-centre estimator (default centroid)")
+    p.add_argument("--fit", dest="fit_method", choices=("irls", "ransac"), default="irls",
+                   help="robust parabola fit (default irls)")
+    p.add_argument("--line-sigma", type=positive("--line-sigma"), default=1.5,
+                   help="Gaussian sigma of the line across it, px (default 1.5)")
+    p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
+                   help="direction the line runs in the image (default auto)")
+    p.add_argument("--channel", choices=CHANNELS, default="luminance",
+                   help="colour frames: luminance, one channel, or a channel's excess over "
+                        "the other two (red-excess = R - (G+B)/2, for a red line on a white "
+                        "target)")
+    p.add_argument("--flip-sign", action="store_true",
+                   help="mirrored set-up: flip the sign of kappa and height")
+    add_footage_options(p)
+
+
+def footage_kwargs(args, frames) -> dict:
+    """Keywords for :func:`imaging.extract.extract_kappa` from the footage options.
+
+    Reads ``--camera`` and ``--laser`` (ValueError, one line, for a missing or
+    malformed file) and checks the camera's image size against the frames.
+    Sets ``args.tan_alpha`` from ``--laser``.
+    """
+    kw = {"roi": getattr(args, "roi", None), "disk_px": getattr(args, "disk", None),
+          "no_disk": bool(getattr(args, "no_disk", False)),
+          "bit_depth": getattr(args, "bit_depth", None)}
+    cam = getattr(args, "camera", None)
+    if cam:
+        from imaging.calibration import read_camera_file
+        cal = read_camera_file(cam)
+        shape = _first_shape(frames)
+        if shape is not None and cal.image_size[0] > 0 and (cal.image_size[0], cal.image_size[1]) \
+                != (shape[1], shape[0]):
+            raise UsageError(f"camera file {cam} is for {cal.image_size[0]}x{cal.image_size[1]} "
+                             f"px frames, these are {shape[1]}x{shape[0]} px")
+        kw.update(camera_matrix=cal.camera_matrix, dist_coeffs=cal.dist_coeffs)
+    laser = getattr(args, "laser", None)
+    if laser:
+        from imaging.calibration import read_laser_file
+        args.tan_alpha = read_laser_file(laser).tan_alpha
+    return kw
+
+
+def _first_shape(frames):
+    from imaging.frames import UnreadableFrame
+    for i in range(min(len(frames), 16)):
+        try:
+            return frames.get_frame(i).shape
+        except UnreadableFrame:
+            continue
+    return None
+
+
+def check_output(path: str | os.PathLike, *, overwrite: bool, suffixes: tuple[str, ...]) -> Path:
+    """Validate an output file before any work (nothing is created)."""
+    from ..trajectory_file import check_writable
+    out = Path(path)
+    if out.suffix.lower() not in suffixes:
+        raise UsageError(f"--out must end in {' or '.join(suffixes)}, got {out.name}")
+    return check_writable(out, overwrite=overwrite)
+
+
+def replace_atomically(out: Path, write) -> None:
+    """Call ``write(tmp_path)`` and move the result onto ``out`` (nothing half-written)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix, dir=out.parent or ".")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def info(msg: str, quiet: bool = False) -> None:
+    """Progress and reports on stderr (silent with --quiet)."""
+    if not quiet:
+        print(msg, file=sys.stderr)

@@ -1,0 +1,160 @@
+"""``sheetlab calibrate camera|laser``: a camera model from checkerboard views, or the
+laser sheet's tan(alpha) from a flat target at known heights."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from ..errors import UsageError
+from ._footage import add_footage_options, check_output, info, positive, replace_atomically
+
+__all__ = ["add_parser", "run"]
+
+
+def _pattern(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    try:
+        cols, rows = (int(v) for v in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--pattern must be COLSxROWS inner corners, e.g. 9x6, got {text!r}") from None
+    if cols < 2 or rows < 2:
+        raise argparse.ArgumentTypeError(f"--pattern needs at least 2x2 inner corners, got {text!r}")
+    return cols, rows
+
+
+def _heights(text: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--heights-mm takes comma-separated numbers, got {text!r}") from None
+    if len(vals) < 2:
+        raise argparse.ArgumentTypeError("--heights-mm needs at least two heights")
+    return vals
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser(
+        "calibrate", help="camera (checkerboard) or laser-sheet (flat target) calibration",
+        description="Calibrate the camera from checkerboard views (sheetlab calibrate camera) "
+                    "or the laser sheet's angle from a flat target at known heights "
+                    "(sheetlab calibrate laser); use the results with extract --camera / "
+                    "--laser.")
+    sub = p.add_subparsers(dest="target", metavar="{camera,laser}", parser_class=type(p))
+    sub.required = True
+    c = sub.add_parser(
+        "camera", help="camera matrix and lens distortion from checkerboard views",
+        description="Find a checkerboard's inner corners in each view, run OpenCV's "
+                    "calibrateCamera and write an OpenCV FileStorage YAML (camera_matrix, "
+                    "distortion_coefficients, image_width, image_height, "
+                    "avg_reprojection_error, per-view errors, used and rejected views). "
+                    "Distortion model: radial k1, k2 only by default (p1 = p2 = k3 = 0), "
+                    "which does not extrapolate wildly outside the area the board covered.")
+    c.add_argument("frames", metavar="FRAMES", help="folder of images, video or TIFF stack")
+    c.add_argument("--pattern", type=_pattern, required=True, metavar="COLSxROWS",
+                   help="inner corners per row and per column (OpenCV patternSize), e.g. 9x6")
+    c.add_argument("--square-mm", type=positive("--square-mm"), required=True,
+                   help="side of one square, mm")
+    c.add_argument("--model", choices=("k1k2", "full"), default="k1k2",
+                   help="distortion terms: k1k2 (default) or full (k1, k2, p1, p2, k3; only "
+                        "for many views covering the whole frame)")
+    c.add_argument("--bit-depth", type=int, choices=(8, 10, 12, 14, 16),
+                   help="effective bit depth of integer frames (default: the dtype's)")
+    c.add_argument("--out", required=True, help="camera file, .yml/.yaml (or .xml)")
+    c.add_argument("--quiet", action="store_true", help="no per-view report on stderr")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    c.set_defaults(_calibrate=_camera)
+
+    la = sub.add_parser(
+        "laser", help="tan(alpha) of the laser sheet from a flat target at known heights",
+        description="One frame per height of a flat target: the line's across position per "
+                    "height, fitted by a straight line, gives tan(alpha) = dz/d(across) with "
+                    "its standard error and the residuals; written as JSON for extract --laser.")
+    la.add_argument("frames", metavar="FRAMES",
+                    help="folder of images (natural name order), video or TIFF stack: one "
+                         "frame per height")
+    la.add_argument("--heights-mm", type=_heights, required=True, metavar="H1,H2,...",
+                    help="target height of each frame, mm")
+    la.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
+                    help="pixel size in the object plane, micrometres")
+    la.add_argument("--method", choices=("centroid", "gaussian"), default="centroid",
+                    help="line-centre estimator (default centroid)")
+    la.add_argument("--line-sigma", type=positive("--line-sigma"), default=1.5,
+                    help="Gaussian sigma of the line across it, px (default 1.5)")
+    la.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto")
+    from imaging.frames import CHANNELS
+    la.add_argument("--channel", choices=CHANNELS, default="luminance",
+                    help="colour frames: luminance, a channel, or its excess (red-excess)")
+    la.add_argument("--flip-sign", action="store_true",
+                    help="mirrored set-up: the line moves towards -across as the target rises")
+    add_footage_options(la, disk=False)
+    la.add_argument("--out", required=True, help="laser calibration file, .json")
+    la.add_argument("--quiet", action="store_true", help="no per-frame report on stderr")
+    la.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    la.set_defaults(_calibrate=_laser)
+    return p
+
+
+def _names(frames):
+    files = getattr(frames, "files", None)
+    if files:
+        return [os.path.basename(f) for f in files]
+    return [f"frame {i}" for i in range(len(frames))]
+
+
+def _camera(args) -> int:
+    from imaging.calibration import calibrate_camera, write_camera_file
+    from imaging.frames import open_frames
+
+    out = check_output(args.out, overwrite=args.overwrite, suffixes=(".yml", ".yaml", ".xml"))
+    frames = open_frames(args.frames)
+    cal = calibrate_camera(frames, args.pattern, args.square_mm, names=_names(frames),
+                           model=args.model, bit_depth=args.bit_depth)
+    for name, e in zip(cal.used, cal.per_view_errors_px):
+        info(f"  {name}: reprojection error {e:.3f} px", args.quiet)
+    for name in cal.rejected:
+        info(f"  {name}: no {args.pattern[0]}x{args.pattern[1]} board found (rejected)",
+             args.quiet)
+    replace_atomically(out, lambda tmp: write_camera_file(tmp, cal))
+    K, D = cal.camera_matrix, cal.dist_coeffs
+    print(f"sheetlab calibrate: camera: RMS reprojection error {cal.rms_px:.3f} px over "
+          f"{len(cal.used)} of {len(cal.used) + len(cal.rejected)} views; fx {K[0, 0]:.2f}, "
+          f"fy {K[1, 1]:.2f}, cx {K[0, 2]:.2f}, cy {K[1, 2]:.2f} px; k1 {D[0]:.4g}, k2 {D[1]:.4g}"
+          f" ({cal.model}) -> {out}")
+    return 0
+
+
+def _laser(args) -> int:
+    from imaging.calibration import calibrate_laser, write_laser_file
+    from imaging.frames import open_frames
+
+    out = check_output(args.out, overwrite=args.overwrite, suffixes=(".json",))
+    if args.camera:
+        raise UsageError("calibrate laser does not take --camera (measure the flat target "
+                         "in the frame's pixels)")
+    frames = open_frames(args.frames, channel=args.channel)
+    if len(frames) != len(args.heights_mm):
+        raise UsageError(f"{len(frames)} frames but {len(args.heights_mm)} heights in "
+                         "--heights-mm")
+    cal = calibrate_laser(frames, args.heights_mm, um_per_px=args.um_per_px, method=args.method,
+                          line_sigma_px=args.line_sigma, orientation=args.orientation,
+                          roi=args.roi, sign=-1 if args.flip_sign else 1,
+                          bit_depth=args.bit_depth)
+    for name, h, a, r in zip(_names(frames), cal.heights_mm, cal.across_px, cal.residuals_px):
+        info(f"  {name}: height {h:g} mm, line at {a:.3f} px, residual {r:+.3f} px", args.quiet)
+    replace_atomically(out, lambda tmp: write_laser_file(tmp, cal))
+    print(f"sheetlab calibrate: laser: tan(alpha) = {cal.tan_alpha:.5f} +- "
+          f"{cal.tan_alpha_err:.5f} (alpha = {cal.alpha_deg:.3f} deg), rms residual "
+          f"{cal.rms_px:.3f} px over {len(cal.heights_mm)} heights -> {out}")
+    return 0
+
+
+def run(args) -> int:
+    if not getattr(args, "_calibrate", None):
+        print("sheetlab calibrate: error: say what to calibrate: camera or laser",
+              file=sys.stderr)
+        return 2
+    return args._calibrate(args)
