@@ -247,7 +247,7 @@ def read_camera_file(path: str | os.PathLike) -> CameraCalibration:
     try:
         fs = cv2.FileStorage(p, cv2.FILE_STORAGE_READ)
         ok = fs.isOpened()
-    except cv2.error:
+    except (cv2.error, SystemError):  # OpenCV raises on files it cannot parse
         ok = False
     if not ok:
         raise ValueError(f"camera file {p} is not an OpenCV FileStorage YAML/XML file")
