@@ -264,7 +264,7 @@ def test_real_looking_scenes(scene):
     if scene == "bright-background":
         kw = dict(background_level=235, disk_level=70, background_line_peak=20)
     elif scene == "uneven-light":
-        kw = dict(gradient=(0.35, -0.25))
+        kw = dict(gradient=(0.35, -0.25))  # 5x brighter in one corner than the opposite one
     elif scene == "noisy":
         kw = dict(noise_sigma=12)
     f, tr = _small(1.0, **kw)
@@ -273,7 +273,7 @@ def test_real_looking_scenes(scene):
         f = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
     m = measure_frame(f, ExtractOptions(GEO))
     assert m.ok, m.reason
-    assert abs(m.fit.kappa_per_m - tr.kappa_per_m) <= 2 * _tol(tr.kappa_per_m)
+    assert abs(m.fit.kappa_per_m - tr.kappa_per_m) <= _tol(tr.kappa_per_m)
 
 
 def test_kappa_per_px_is_the_image_curvature():
@@ -283,3 +283,30 @@ def test_kappa_per_px_is_the_image_curvature():
     m2 = measure_frame(f, ExtractOptions(Geometry.from_degrees(37.0, 30.0)))
     assert m.kappa_per_px == pytest.approx(m2.kappa_per_px, rel=1e-9)
     assert m.kappa_per_px == pytest.approx(tr.kappa_per_m * UM * 1e-6, rel=0.03)
+
+
+def test_red_line_across_a_checkerboard_target():
+    """The public structured-light case: a red line across a flat black-and-white
+    checkerboard. In luminance the squares' edges compete with the line; in
+    red-excess the board vanishes and the straight line measures straight."""
+    K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    board = S.render_checkerboard((9, 6), 25.0, K, np.zeros(5), [0.05, -0.08, 0.02],
+                                  [-110, -70, 420], shape=(480, 640), supersample=2)
+    img = np.dstack([board] * 3).astype(np.float64)
+    rr, cc = np.mgrid[0:480, 0:640].astype(float)
+    centre = 300.2 + 0.08 * (rr - 240)
+    stripe = np.exp(-0.5 * ((cc - centre) / 1.8) ** 2)
+    img[..., 2] += 120 * stripe
+    img[..., 1] -= 15 * stripe
+    img[..., 0] -= 15 * stripe
+    img += np.random.default_rng(0).normal(0, 2, img.shape)
+    img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    img = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    ex = to_grey(img, "red-excess")
+    roi = (60, 420, 200, 420)
+    m = measure_frame(ex, ExtractOptions(GEO, no_disk=True, roi=roi))
+    assert m.ok, m.reason
+    assert m.orientation == "vertical"
+    assert abs(m.kappa_per_px) * 360 ** 2 / 8 < 0.1  # straight: sagitta under 0.1 px
+    assert m.fit.slope == pytest.approx(0.08, abs=0.005)

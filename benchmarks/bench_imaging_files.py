@@ -1,0 +1,153 @@
+"""Imaging end to end on files: frames/s including decoding, --jobs 1 and 2, vs decode only.
+
+Three 1024 x 1024 (1 MP) files of synthetic C-shape frames (as in
+bench_imaging.py): an 8-bit MJPG AVI, an MP4 and a 12-bit TIFF stack (uint16
+pages, full scale 4095). opencv-python-headless has no H.264 encoder (fourcc
+'avc1'/'H264'/'X264' do not open a writer), so the MP4 is MPEG-4 Part 2
+('mp4v'); OpenCV decodes H.264 with the same FFmpeg backend. For each file:
+decode-only rate (``get_frame`` over all frames, one thread), the pipeline on
+frames already in memory (``measure_frame``, one core), and ``extract_kappa``
+end to end with ``jobs=1`` (decoding overlapped with measuring by the reader
+thread) and ``jobs=2`` (spawn process pool, pool start-up included). Best of
+``--rounds`` rounds.
+
+Writes the "## Imaging: end to end on files" section of docs/performance.md.
+
+Run: ``python benchmarks/bench_imaging_files.py`` (about 2-4 minutes on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+from imaging import synthetic as S  # noqa: E402
+from imaging.extract import ExtractOptions, extract_kappa, measure_frame  # noqa: E402
+from imaging.frames import open_frames  # noqa: E402
+from imaging.geometry import Geometry  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+A = 11.4e-3
+UM = 25.0
+SECTION = "## Imaging: end to end on files"
+
+
+def base_frames(n_base, bits, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for ak in np.linspace(-1.2, 1.2, n_base):
+        f, _ = S.render_frame(S.c_shape(ak / A, z0_m=2e-4), shape=(1024, 1024), um_per_px=UM,
+                              disk_radius_px=A / (UM * 1e-6), noise_sigma=5.0, rng=rng,
+                              gradient=(0.1, -0.05), blur_sigma_px=0.6, line_offset_m=-1.5e-3,
+                              bit_depth=bits)
+        out.append(f)
+    return out
+
+
+def write_files(folder: Path, n: int):
+    f8 = base_frames(6, 8)
+    f12 = base_frames(6, 12, seed=1)
+    files = {}
+    avi = folder / "mjpg.avi"
+    S.write_video(avi, (f8[i % len(f8)] for i in range(n)), 100.0, fourcc="MJPG")
+    files["8-bit MJPG AVI"] = avi
+    mp4 = folder / "mp4v.mp4"
+    w = cv2.VideoWriter(str(mp4), cv2.VideoWriter_fourcc(*"mp4v"), 100.0, (1024, 1024), False)
+    if not w.isOpened():
+        raise SystemExit("no mp4v writer")
+    for i in range(n):
+        w.write(f8[i % len(f8)])
+    w.release()
+    files["MPEG-4 (mp4v) MP4"] = mp4
+    tif = folder / "stack12.tif"
+    n_tif = min(n, 120)  # 2 MB a page
+    cv2.imwritemulti(str(tif), [f12[i % len(f12)] for i in range(n_tif)])
+    files["12-bit TIFF stack"] = tif
+    return files
+
+
+def best(fn, rounds):
+    t = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        fn()
+        t.append(time.perf_counter() - t0)
+    return min(t)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=300, help="frames per video (default 300)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--no-docs", action="store_true")
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+    load0 = os.getloadavg()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        files = write_files(Path(tmp), args.frames)
+        for name, path in files.items():
+            fr = open_frames(path)
+            n = len(fr)
+
+            def decode(fr=fr, n=n):
+                for i in range(n):
+                    fr.get_frame(i)
+            t_dec = best(decode, args.rounds)
+            mem = [fr.get_frame(i) for i in range(min(n, 30))]
+            opts = ExtractOptions(Geometry.from_degrees(UM, 45.0), orientation="vertical")
+
+            def measure(mem=mem, opts=opts):
+                for f in mem:
+                    measure_frame(f, opts)
+            t_meas = best(measure, args.rounds) / len(mem) * n
+            ts = {}
+            for jobs in (1, 2):
+                def run(fr=fr, jobs=jobs):
+                    df = extract_kappa(fr, um_per_px=UM, laser_angle_deg=45.0, jobs=jobs)
+                    assert df["ok"].mean() > 0.95, df["reason"].value_counts()
+                ts[jobs] = best(run, args.rounds)
+            rows.append((name, n, os.path.getsize(path) / 2 ** 20, n / t_dec, n / t_meas,
+                         n / ts[1], n / ts[2], ts[1] / ts[2]))
+            print(f"{name}: {n} frames, decode {n / t_dec:.0f}/s, measure {n / t_meas:.0f}/s, "
+                  f"jobs 1 {n / ts[1]:.0f}/s, jobs 2 {n / ts[2]:.0f}/s ({ts[1] / ts[2]:.2f}x)",
+                  flush=True)
+    load1 = os.getloadavg()
+    table = ["| file | frames | size (MB) | decode only (frames/s) | measure only, 1 core "
+             "(frames/s) | extract --jobs 1 (frames/s) | extract --jobs 2 (frames/s) | "
+             "jobs 2 / jobs 1 |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        table.append(f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:.0f} | {r[4]:.0f} | {r[5]:.0f} | "
+                     f"{r[6]:.0f} | {r[7]:.2f}x |")
+    text = f"""Machine: 2 cores, 24 GB, no GPU ({platform.machine()}); **shared**: other
+engineers' jobs ran at the same time (load average {load0[0]:.1f} at the start,
+{load1[0]:.1f} at the end), so every rate is the best of {args.rounds} rounds and the
+--jobs 2 speed-up is a lower bound of what two free cores give. Produced by
+`python benchmarks/bench_imaging_files.py` (1024 x 1024 frames, C-shapes as in the
+section above, orientation auto-detected, pool start-up included for --jobs 2).
+opencv-python-headless cannot encode H.264 (fourcc `avc1`, `H264`, `X264` open no
+writer), so the MP4 row is MPEG-4 Part 2 (`mp4v`); its decoder is the same FFmpeg
+backend that reads H.264 files.
+
+{chr(10).join(table)}
+
+`extract --jobs 1` decodes frame i + 1 in a reader thread while frame i is measured
+(OpenCV's decoders release the GIL), so end to end it runs near the slower of decoding
+and measuring instead of their sum."""
+    print(text)
+    if not args.no_docs:
+        replace_section(ROOT / "docs" / "performance.md", SECTION, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
