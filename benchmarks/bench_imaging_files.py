@@ -75,6 +75,26 @@ def write_files(folder: Path, n: int):
     return files
 
 
+def _touch(_i=0):
+    import imaging.extract  # noqa: F401  (what a worker imports)
+    time.sleep(0.05)  # so that both workers get a task
+    return os.getpid()
+
+
+def pool_startup(rounds):
+    """Seconds to start a 2-worker spawn pool that has imported the pipeline."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from imaging.extract import _worker_init
+
+    def once():
+        with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"),
+                                 initializer=_worker_init) as ex:
+            list(ex.map(_touch, range(2)))
+    return best(once, rounds)
+
+
 def best(fn, rounds):
     t = []
     for _ in range(rounds):
@@ -92,6 +112,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     load0 = os.getloadavg()
+    t_pool = pool_startup(args.rounds)
+    print(f"pool start-up {t_pool:.2f} s", flush=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         files = write_files(Path(tmp), args.frames)
@@ -117,17 +139,19 @@ def main(argv=None) -> int:
                     assert df["ok"].mean() > 0.95, df["reason"].value_counts()
                 ts[jobs] = best(run, args.rounds)
             rows.append((name, n, os.path.getsize(path) / 2 ** 20, n / t_dec, n / t_meas,
-                         n / ts[1], n / ts[2], ts[1] / ts[2]))
+                         n / ts[1], n / ts[2], ts[1] / ts[2],
+                         ts[1] / max(ts[2] - t_pool, 1e-9)))
             print(f"{name}: {n} frames, decode {n / t_dec:.0f}/s, measure {n / t_meas:.0f}/s, "
                   f"jobs 1 {n / ts[1]:.0f}/s, jobs 2 {n / ts[2]:.0f}/s ({ts[1] / ts[2]:.2f}x)",
                   flush=True)
     load1 = os.getloadavg()
     table = ["| file | frames | size (MB) | decode only (frames/s) | measure only, 1 core "
              "(frames/s) | extract --jobs 1 (frames/s) | extract --jobs 2 (frames/s) | "
-             "jobs 2 / jobs 1 |", "|---|---|---|---|---|---|---|---|"]
+             "jobs 2 / jobs 1 | same, pool start-up taken out |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         table.append(f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:.0f} | {r[4]:.0f} | {r[5]:.0f} | "
-                     f"{r[6]:.0f} | {r[7]:.2f}x |")
+                     f"{r[6]:.0f} | {r[7]:.2f}x | {r[8]:.2f}x |")
     text = f"""Machine: 2 cores, 24 GB, no GPU ({platform.machine()}); **shared**: other
 engineers' jobs ran at the same time (load average {load0[0]:.1f} at the start,
 {load1[0]:.1f} at the end), so every rate is the best of {args.rounds} rounds and the
@@ -139,6 +163,10 @@ writer), so the MP4 row is MPEG-4 Part 2 (`mp4v`); its decoder is the same FFmpe
 backend that reads H.264 files.
 
 {chr(10).join(table)}
+
+Starting the 2-worker spawn pool (each worker imports numpy, pandas, OpenCV, numba and
+loads the cached kernels) took {t_pool:.1f} s; it is paid once per run, so `--jobs 2`
+pays off for long videos; the last column is the speed-up once the pool runs.
 
 `extract --jobs 1` decodes frame i + 1 in a reader thread while frame i is measured
 (OpenCV's decoders release the GIL), so end to end it runs near the slower of decoding

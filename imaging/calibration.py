@@ -197,7 +197,7 @@ def calibrate_camera(frames, pattern: tuple[int, int], square_mm: float, *,
     D = np.zeros(5) if D is None else np.asarray(D, float).ravel()
     D = np.concatenate([D, np.zeros(max(0, 5 - D.size))])[:5]
     errs = []
-    for o, p, rv, tv in zip(objp, imgp, rvecs, tvecs):
+    for o, p, rv, tv in zip(objp, imgp, rvecs, tvecs, strict=True):
         proj, _ = cv2.projectPoints(o, rv, tv, K, D)
         errs.append(float(np.sqrt(np.mean(np.sum((proj - p) ** 2, axis=-1)))))
     allc = np.concatenate([p.reshape(-1, 2) for p in imgp])

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ._rim_kernels import rim_points
 from .bitdepth import to_uint8
 
 __all__ = ["Disk", "find_disk", "refine_rim", "to_uint8"]
@@ -124,24 +125,23 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     # the contour runs through the outermost dark pixel centres: add half a subsampled pixel
     r = r + 0.5 * step
     if refine:
-        ref = refine_rim(frame, cx, cy, r, bit_depth=bit_depth)
+        ref = refine_rim(frame, cx, cy, r)
         if ref is not None:
             cx, cy, r = ref
     return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r),
                 dark_level=float(dark_mean), bright_level=float(bright_mean))
 
 
-def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int = 180,
-               bit_depth: int | None = None) -> tuple[float, float, float] | None:
+def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int = 72,
+               ) -> tuple[float, float, float] | None:
     """Circle through the disk's rim found along radial rays (robust to uneven light).
 
-    Along ``n_rays`` rays from ``(cx, cy)`` the profile between 0.7 r and 1.3 r
-    is sampled (bilinear, 0.5 px steps), smoothed, and its steepest dark-to-bright
-    rise taken as the rim (sub-pixel: parabola through the derivative's peak).
-    A circle is fitted to these points (algebraic fit, then points off by more
-    than 3 robust sigmas - rays crossing the laser line, reflections - dropped
-    and refitted). A global threshold is biased by an illumination gradient; the
-    local rise is not.
+    Along ``n_rays`` rays from ``(cx, cy)`` the profile within ``0.15 r + 4`` px
+    of the radius ``r`` is sampled and its steepest dark-to-bright rise taken
+    as the rim (:func:`imaging._rim_kernels.rim_points`). A circle is fitted
+    to these points (algebraic fit, then points off by more than 3 robust
+    sigmas - rays crossing the laser line, reflections - dropped and refitted). A global threshold is biased by
+    an illumination gradient; the local rise is not.
 
     Returns
     -------
@@ -149,52 +149,37 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
         None when too few rays give a clear rim or the circle moves implausibly
         (then the caller keeps its estimate).
     """
-    H, W = frame.shape
-    g = to_uint8(frame, bit_depth).astype(np.float32) if frame.dtype != np.float32 else frame
-    th = np.linspace(0.0, 2 * np.pi, n_rays, endpoint=False)
-    rad = np.arange(0.7 * r, 1.3 * r, 0.5, dtype=np.float64)
-    X = (cx + np.cos(th)[:, None] * rad[None, :]).astype(np.float32)
-    Y = (cy + np.sin(th)[:, None] * rad[None, :]).astype(np.float32)
-    inside = (X >= 0) & (X <= W - 1) & (Y >= 0) & (Y <= H - 1)
-    P = cv2.remap(g, X, Y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    P = cv2.GaussianBlur(P, (0, 0), sigmaX=3.0, sigmaY=0.01)  # along each ray only (1.5 px)
-    dP = np.diff(P, axis=1)
-    # a rise counts only well inside the frame (the blur reaches 3 samples)
-    ins = inside[:, 1:] & inside[:, :-1]
-    ins = cv2.erode(ins.astype(np.uint8), np.ones((1, 7), np.uint8)).astype(bool)
-    dP = np.where(ins, dP, -np.inf)
-    j = np.argmax(dP, axis=1)
-    peak = dP[np.arange(n_rays), j]
-    ok_ray = np.isfinite(peak) & (j > 0) & (j < dP.shape[1] - 1)
-    if ok_ray.sum() < 0.2 * n_rays:
+    half = 0.15 * r + 4.0
+    r0 = max(r - half, 0.0)
+    m = int(2 * half) + 1
+    rr, peak = rim_points(frame, cx, cy, r0, m, n_rays)
+    ok = np.isfinite(rr)
+    if ok.sum() < max(12, 0.25 * n_rays):
         return None
-    if ok_ray.sum() < 0.2 * n_rays:
-        return None
-    ok_ray &= peak > 0.3 * np.median(peak[ok_ray])
-    jj = np.clip(j, 1, dP.shape[1] - 2)
-    a, b, c = dP[np.arange(n_rays), jj - 1], dP[np.arange(n_rays), jj], dP[np.arange(n_rays), jj + 1]
-    a, c = np.where(np.isfinite(a), a, b), np.where(np.isfinite(c), c, b)
-    den = a - 2 * b + c
-    frac = np.where(den < 0, 0.5 * (a - c) / np.where(den < 0, den, -1.0), 0.0)
-    rr = rad[0] + 0.5 * (jj + 0.5 + np.clip(frac, -0.5, 0.5))  # the diff sits between samples
-    px = cx + np.cos(th) * rr
-    py = cy + np.sin(th) * rr
-    sel = ok_ray.copy()
+    ok &= peak > 0.3 * float(np.median(peak[ok]))
+    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    px = cx + np.cos(th) * np.where(ok, rr, 0.0)
+    py = cy + np.sin(th) * np.where(ok, rr, 0.0)
+    sel = ok
     fit = None
     for _ in range(3):
-        if sel.sum() < max(12, 0.2 * n_rays):
+        if sel.sum() < max(12, 0.25 * n_rays):
             return None
-        x, y = px[sel], py[sel]
+        # algebraic (Kasa) circle fit in coordinates relative to the start centre
+        x, y = px[sel] - cx, py[sel] - cy
         M = np.stack([x, y, np.ones_like(x)], 1)
-        sol, *_ = np.linalg.lstsq(M, x * x + y * y, rcond=None)
+        try:
+            sol = np.linalg.solve(M.T @ M, M.T @ (x * x + y * y))
+        except np.linalg.LinAlgError:
+            return None
         fcx, fcy = 0.5 * sol[0], 0.5 * sol[1]
         fr2 = sol[2] + fcx ** 2 + fcy ** 2
         if not fr2 > 0:
             return None
-        fit = (float(fcx), float(fcy), float(math.sqrt(fr2)))
-        res = np.hypot(px - fcx, py - fcy) - fit[2]
-        mad = 1.4826 * np.median(np.abs(res[sel]))
-        sel = ok_ray & (np.abs(res) <= max(3 * mad, 0.5))
-    if fit is None or abs(fit[2] - r) > 0.3 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.3 * r:
+        fit = (float(fcx + cx), float(fcy + cy), float(math.sqrt(fr2)))
+        res = np.hypot(px - fit[0], py - fit[1]) - fit[2]
+        mad = 1.4826 * float(np.median(np.abs(res[sel])))
+        sel = ok & (np.abs(res) <= max(3 * mad, 0.5))
+    if fit is None or abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
         return None
     return fit

@@ -251,7 +251,7 @@ def _saturated_frac(g, rows, lo, hi, full) -> float:
     if not math.isfinite(full) or rows.size == 0:
         return 0.0
     n_sat = 0
-    for r, a, b in zip(rows, lo, hi):
+    for r, a, b in zip(rows, lo, hi, strict=True):
         if b > a and g[r, a:b].max() >= full:
             n_sat += 1
     return n_sat / rows.size

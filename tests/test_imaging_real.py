@@ -168,7 +168,7 @@ def test_deep_frames_in_16_bit_containers_meet_the_8_bit_budget(bits):
     df8 = extract_kappa(ArrayFrames(np.stack(stack8)), um_per_px=UM, laser_angle_deg=45)
     assert df["ok"].all() and df8["ok"].all(), list(df["reason"])
     assert (df["bit_depth"] == bits).all() and (df8["bit_depth"] == 8).all()
-    for t, k, k8 in zip(truth, df["kappa_per_m"], df8["kappa_per_m"]):
+    for t, k, k8 in zip(truth, df["kappa_per_m"], df8["kappa_per_m"], strict=True):
         assert abs(k - t) <= _tol(t) and abs(k8 - t) <= _tol(t)
     # read as if 65535 were full scale, the disk's contrast is lost (the old behaviour)
     if bits <= 12:
@@ -310,3 +310,27 @@ def test_red_line_across_a_checkerboard_target():
     assert m.orientation == "vertical"
     assert abs(m.kappa_per_px) * 360 ** 2 / 8 < 0.1  # straight: sagitta under 0.1 px
     assert m.fit.slope == pytest.approx(0.08, abs=0.005)
+
+
+def test_rim_kernel_agrees_with_numpy_reference():
+    from imaging._rim_kernels import rim_points, rim_points_numpy
+    f, _ = _small(0.5, gradient=(0.3, 0.2))
+    for img in (f, f.astype(np.uint16) * 16, f.astype(np.float32) / 255):
+        for cx, cy in ((127.5, 127.5), (110.0, 140.0)):  # rays leaving the frame too
+            a = rim_points(img, cx, cy, 90.0, 50, 64)
+            b = rim_points_numpy(img, cx, cy, 90.0, 50, 64)
+            np.testing.assert_array_equal(np.isnan(a[0]), np.isnan(b[0]))
+            np.testing.assert_allclose(a[0], b[0], atol=1e-6, equal_nan=True)
+            np.testing.assert_allclose(a[1], b[1], rtol=1e-6, atol=1e-6)
+
+
+def test_disk_under_strong_uneven_light():
+    """Otsu's global threshold is biased by an illumination gradient (one corner five
+    times brighter than the opposite one); the rim refinement is not."""
+    from imaging.disk import find_disk
+    f, tr = _small(1.0, gradient=(0.35, -0.25), disk_centre_px=(130.2, 125.6))
+    raw = find_disk(f, refine=False)
+    d = find_disk(f)
+    assert math.hypot(raw.cx_px - 130.2, raw.cy_px - 125.6) > 3  # the threshold's bias
+    assert math.hypot(d.cx_px - 130.2, d.cy_px - 125.6) < 0.3
+    assert d.r_px == pytest.approx(114, abs=0.3)

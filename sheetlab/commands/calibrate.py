@@ -113,7 +113,7 @@ def _camera(args) -> int:
     frames = open_frames(args.frames)
     cal = calibrate_camera(frames, args.pattern, args.square_mm, names=_names(frames),
                            model=args.model, bit_depth=args.bit_depth)
-    for name, e in zip(cal.used, cal.per_view_errors_px):
+    for name, e in zip(cal.used, cal.per_view_errors_px, strict=True):
         info(f"  {name}: reprojection error {e:.3f} px", args.quiet)
     for name in cal.rejected:
         info(f"  {name}: no {args.pattern[0]}x{args.pattern[1]} board found (rejected)",
@@ -143,7 +143,8 @@ def _laser(args) -> int:
                           line_sigma_px=args.line_sigma, orientation=args.orientation,
                           roi=args.roi, sign=-1 if args.flip_sign else 1,
                           bit_depth=args.bit_depth)
-    for name, h, a, r in zip(_names(frames), cal.heights_mm, cal.across_px, cal.residuals_px):
+    for name, h, a, r in zip(_names(frames), cal.heights_mm, cal.across_px, cal.residuals_px,
+                             strict=True):
         info(f"  {name}: height {h:g} mm, line at {a:.3f} px, residual {r:+.3f} px", args.quiet)
     replace_atomically(out, lambda tmp: write_laser_file(tmp, cal))
     print(f"sheetlab calibrate: laser: tan(alpha) = {cal.tan_alpha:.5f} +- "

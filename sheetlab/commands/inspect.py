@@ -6,7 +6,6 @@ import math
 import os
 import shutil
 import tempfile
-from pathlib import Path
 
 from ..errors import UsageError
 from ._footage import DISK_FLAGS_HINT, add_measure_options, check_output, footage_kwargs, int_at_least
