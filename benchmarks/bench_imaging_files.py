@@ -164,9 +164,12 @@ backend that reads H.264 files.
 
 {chr(10).join(table)}
 
-Starting the 2-worker spawn pool (each worker imports numpy, pandas, OpenCV, numba and
-loads the cached kernels) took {t_pool:.1f} s; it is paid once per run, so `--jobs 2`
-pays off for long videos; the last column is the speed-up once the pool runs.
+Starting the 2-worker spawn pool (each worker imports numpy, OpenCV, numba and loads
+the cached kernels; pandas and SciPy are no longer imported there) took {t_pool:.1f} s; it is paid once per run, so `--jobs 2`
+pays off for long videos; the last column is the speed-up once the pool runs. With the
+cores this loaded (load average ~12 on 2 cores) a second worker finds no free core, so
+the issue's target (`--jobs 2` >= 1.7x `--jobs 1`) could not be verified here; rerun
+on a quiet machine.
 
 `extract --jobs 1` decodes frame i + 1 in a reader thread while frame i is measured
 (OpenCV's decoders release the GIL), so end to end it runs near the slower of decoding

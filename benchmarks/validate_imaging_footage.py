@@ -180,6 +180,12 @@ bows it).
 |---|---|
 {sc_tab}
 
+Under the uneven light (one corner five times brighter than the opposite one) Otsu's
+global threshold alone puts the disk centre more than 3 px off (13 px here, a·κ then off
+by ~1e-2 through the slope at the wrong centre); the rim refinement
+(`imaging.disk.refine_rim`: steepest rise along 72 radial rays, robust circle fit) puts
+it within 0.3 px (tested), and costs about 0.2 ms a 1 MP frame.
+
 **Bad frames.** A folder with a truncated and an empty image among good frames gives a
 row per file; those two are `ok = False` with `unreadable frame: …` / `empty file: …`,
 the others are measured (also with `--jobs 2`); frames of different sizes are an

@@ -13,11 +13,14 @@ import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 import multiprocessing as mp
 
 import cv2
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas
 
 from .bitdepth import check_bit_depth, depth_of_value, detect_bit_depth, full_scale, grey_scale, to_uint8
 from .disk import Disk, find_disk
@@ -534,7 +537,7 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
                   jobs: int = 1, chunk: int | None = None, progress: bool = False,
                   no_disk: bool = False, bit_depth: int | None = None,
                   overlay_dir: str | os.PathLike | None = None, overlay_every: int = 1,
-                  **options) -> pd.DataFrame:
+                  **options) -> pandas.DataFrame:
     """Curvature and height of the disk along the laser line, per frame.
 
     Parameters
@@ -693,6 +696,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
     rows.sort(key=lambda r: r[0])
     if rows and all(r[9].startswith("unreadable frame") for r in rows):
         raise ValueError(f"no frame can be read ({rows[0][9]})")
+    import pandas as pd  # here: worker processes that only measure need not import it
+
     df = pd.DataFrame(rows, columns=["frame", "kappa_per_m", "kappa_err_per_m", "kappa_per_px",
                                      "height_m", "height_err_m", "fit_rms_px", "n_points", "ok",
                                      "reason", "orientation", "disk_cx_px", "disk_cy_px",
