@@ -91,6 +91,10 @@ def to_grey(img: np.ndarray, channel: str = "luminance") -> np.ndarray:
                                                       + img[:, :, o2].astype(np.float32))
         np.maximum(ex, 0.0, out=ex)
         if img.dtype.kind in "ui":
+            # a clipped laser core turns white (all channels at full scale), where
+            # the excess would vanish: a channel at full scale counts as full scale
+            full = np.iinfo(img.dtype).max
+            ex[img[:, :, c] >= full] = full
             return np.rint(ex).astype(img.dtype)
         return ex.astype(img.dtype)
     return np.ascontiguousarray(img[:, :, _BGR[channel]])

@@ -334,3 +334,30 @@ def test_disk_under_strong_uneven_light():
     assert math.hypot(raw.cx_px - 130.2, raw.cy_px - 125.6) > 3  # the threshold's bias
     assert math.hypot(d.cx_px - 130.2, d.cy_px - 125.6) < 0.3
     assert d.r_px == pytest.approx(114, abs=0.3)
+
+
+def test_red_excess_keeps_a_clipped_white_core():
+    """An overexposed red line: its core clips white (R = G = B = 255), where
+    R - (G+B)/2 would vanish and split the line in two; the clipped core counts
+    as full scale, so the line centre stays right."""
+    H, W = 200, 240
+    rr, cc = np.mgrid[0:H, 0:W].astype(float)
+    centre = 120.3 + 0.05 * (rr - H / 2)
+    u = (cc - centre) / 2.0
+    img = np.empty((H, W, 3))
+    img[..., 2] = 150 + 400 * np.exp(-0.5 * u ** 2)  # red: clips over a wide core
+    img[..., 1] = 140 + 250 * np.exp(-0.5 * (u / 0.7) ** 2)  # green and blue clip at the centre
+    img[..., 0] = 140 + 250 * np.exp(-0.5 * (u / 0.7) ** 2)
+    img = np.clip(np.rint(img + np.random.default_rng(1).normal(0, 2, img.shape)), 0, 255)
+    img = img.astype(np.uint8)
+    assert (img[100, 119:122] == 255).all()  # white core
+    ex = to_grey(img, "red-excess")
+    assert ex[100, 120] == 255  # not a dip
+    # the naive excess has a hole where the core clipped: the line splits in two
+    f = img.astype(float)
+    naive = np.clip(np.rint(f[..., 2] - (f[..., 1] + f[..., 0]) / 2), 0, 255).astype(np.uint8)
+    assert naive[100, 120] < 10 and naive[100, 117] > 60
+    m = measure_frame(ex, ExtractOptions(GEO, no_disk=True, orientation="vertical"))
+    assert m.ok, m.reason
+    truth = 120.3 + 0.05 * (m.along_px - H / 2)
+    assert np.abs(m.across_px - truth).max() < 0.3
