@@ -361,3 +361,21 @@ def test_red_excess_keeps_a_clipped_white_core():
     assert m.ok, m.reason
     truth = 120.3 + 0.05 * (m.along_px - H / 2)
     assert np.abs(m.across_px - truth).max() < 0.3
+
+
+def test_truncated_video_gives_a_row_per_frame(tmp_path):
+    """A video cut short (the container still counts every frame): the frames that
+    cannot be decoded are flagged rows, the others are measured, with or without a pool."""
+    stack = [_small(ak, seed=i)[0] for i, ak in enumerate(np.linspace(-1, 1, 12))]
+    S.write_video(tmp_path / "v.avi", stack, 50.0)
+    data = (tmp_path / "v.avi").read_bytes()
+    (tmp_path / "cut.avi").write_bytes(data[: int(len(data) * 0.6)])
+    frames = open_frames(tmp_path / "cut.avi")
+    assert len(frames) == 12
+    for jobs in (1, 2):
+        df = extract_kappa(frames, um_per_px=UM, laser_angle_deg=45, jobs=jobs, chunk=4)
+        assert list(df["frame"]) == list(range(12))
+        ok = df["ok"].to_numpy()
+        assert ok[:5].all() and not ok[-3:].any()
+        assert df.loc[~df["ok"], "reason"].str.startswith("unreadable frame").all()
+        assert df.loc[~df["ok"], "kappa_per_m"].isna().all()
