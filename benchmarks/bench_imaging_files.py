@@ -28,12 +28,12 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from _docs import replace_section
 
-from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
-from imaging import synthetic as S  # noqa: E402
-from imaging.extract import ExtractOptions, extract_kappa, measure_frame  # noqa: E402
-from imaging.frames import open_frames  # noqa: E402
-from imaging.geometry import Geometry  # noqa: E402
+from imaging import synthetic as S
+from imaging.extract import ExtractOptions, extract_kappa, measure_frame
+from imaging.frames import open_frames
+from imaging.geometry import Geometry
 
 ROOT = Path(__file__).resolve().parents[1]
 A = 11.4e-3
@@ -145,9 +145,9 @@ def main(argv=None) -> int:
                   f"jobs 1 {n / ts[1]:.0f}/s, jobs 2 {n / ts[2]:.0f}/s ({ts[1] / ts[2]:.2f}x)",
                   flush=True)
     load1 = os.getloadavg()
-    table = ["| file | frames | size (MB) | decode only (frames/s) | measure only, 1 core "
+    table = [("| file | frames | size (MB) | decode only (frames/s) | measure only, 1 core "
              "(frames/s) | extract --jobs 1 (frames/s) | extract --jobs 2 (frames/s) | "
-             "jobs 2 / jobs 1 | same, pool start-up taken out |",
+             "jobs 2 / jobs 1 | same, pool start-up taken out |"),
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         table.append(f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:.0f} | {r[4]:.0f} | {r[5]:.0f} | "

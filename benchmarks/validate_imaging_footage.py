@@ -21,12 +21,12 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from _docs import replace_section
 
-from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
-from imaging import synthetic as S  # noqa: E402
-from imaging.calibration import board_points, calibrate_camera, calibrate_laser  # noqa: E402
-from imaging.extract import ExtractOptions, measure_frame  # noqa: E402
-from imaging.geometry import Geometry  # noqa: E402
+from imaging import synthetic as S
+from imaging.calibration import board_points, calibrate_camera, calibrate_laser
+from imaging.extract import ExtractOptions, measure_frame
+from imaging.geometry import Geometry
 
 ROOT = Path(__file__).resolve().parents[1]
 A = 11.4e-3
@@ -38,7 +38,7 @@ SHAPE = (480, 640)
 
 
 def _small(ak, rng, **kw):
-    args = dict(shape=(256, 256), um_per_px=UM, disk_radius_px=114, noise_sigma=3, rng=rng)
+    args = {"shape": (256, 256), "um_per_px": UM, "disk_radius_px": 114, "noise_sigma": 3, "rng": rng}
     args.update(kw)
     return S.render_frame(S.c_shape(ak / A), **args)
 
@@ -89,10 +89,10 @@ def camera_figures():
         m = measure_frame(img, ExtractOptions(g, no_disk=True, roi=(40, 440, 440, 600)))
         assert m.ok, m.reason
         sag[name] = abs(m.kappa_per_px) * 400 ** 2 / 8
-    return dict(fx=K[0, 0] / K_TRUE[0, 0] - 1, fy=K[1, 1] / K_TRUE[1, 1] - 1,
-                cx=K[0, 2] - K_TRUE[0, 2], cy=K[1, 2] - K_TRUE[1, 2], k1=D[0], k2=D[1],
-                rms=cal.rms_px, und=und_err, shift=float(np.abs(st).max()), sag=sag,
-                n=len(cal.used))
+    return {"fx": K[0, 0] / K_TRUE[0, 0] - 1, "fy": K[1, 1] / K_TRUE[1, 1] - 1,
+                "cx": K[0, 2] - K_TRUE[0, 2], "cy": K[1, 2] - K_TRUE[1, 2], "k1": D[0], "k2": D[1],
+                "rms": cal.rms_px, "und": und_err, "shift": float(np.abs(st).max()), "sag": sag,
+                "n": len(cal.used)}
 
 
 def laser_figures():
@@ -104,16 +104,16 @@ def laser_figures():
                              line_offset_m=-3e-3, line_peak=150, disk_level=60, noise_sigma=2.0,
                              rng=rng, background_line_peak=0)[0] for h in heights]
     cal = calibrate_laser(frames, heights, um_per_px=25.0)
-    return dict(rel=cal.tan_alpha / ta - 1, err=cal.tan_alpha_err / ta, rms=cal.rms_px)
+    return {"rel": cal.tan_alpha / ta - 1, "err": cal.tan_alpha_err / ta, "rms": cal.rms_px}
 
 
 def scene_rows():
     rows = []
     for scene, kw in (("bright background (235), grey disk (70)",
-                       dict(background_level=235, disk_level=70, background_line_peak=20)),
+                       {"background_level": 235, "disk_level": 70, "background_line_peak": 20}),
                       ("uneven light (gradient 0.35, -0.25 per radius)",
-                       dict(gradient=(0.35, -0.25))),
-                      ("noise sigma 12 grey levels", dict(noise_sigma=12)),
+                       {"gradient": (0.35, -0.25)}),
+                      ("noise sigma 12 grey levels", {"noise_sigma": 12}),
                       ("JPEG quality 75", {})):
         worst = 0.0
         for i, ak in enumerate((0.0, 1.0, -1.0)):

@@ -18,8 +18,15 @@ import math
 import cv2
 import numpy as np
 
-__all__ = ["STANDARD_DEPTHS", "depth_of_value", "check_bit_depth", "detect_bit_depth",
-           "full_scale", "grey_scale", "to_uint8"]
+__all__ = [
+    "STANDARD_DEPTHS",
+    "check_bit_depth",
+    "depth_of_value",
+    "detect_bit_depth",
+    "full_scale",
+    "grey_scale",
+    "to_uint8",
+]
 
 #: the depths a frame can have
 STANDARD_DEPTHS = (8, 10, 12, 14, 16)

@@ -36,9 +36,19 @@ import numpy as np
 
 from .bitdepth import to_uint8
 
-__all__ = ["find_board", "board_points", "CameraCalibration", "calibrate_camera",
-           "write_camera_file", "read_camera_file", "LaserCalibration", "calibrate_laser",
-           "write_laser_file", "read_laser_file", "DISTORTION_MODELS"]
+__all__ = [
+    "DISTORTION_MODELS",
+    "CameraCalibration",
+    "LaserCalibration",
+    "board_points",
+    "calibrate_camera",
+    "calibrate_laser",
+    "find_board",
+    "read_camera_file",
+    "read_laser_file",
+    "write_camera_file",
+    "write_laser_file",
+]
 
 DISTORTION_MODELS = ("k1k2", "full")
 _SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)

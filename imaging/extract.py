@@ -69,7 +69,8 @@ class ExtractOptions:
         Points closer than this to the rim are not used (default
         ``max(3 k, 0.03 r)``, ``k`` the window half-width).
     min_contrast : float
-        Smallest line peak above background, 8-bit grey levels.
+        Smallest line peak above background, 8-bit grey levels (scaled to
+        the frame's effective bit depth).
     min_amp_frac : float
         Rows whose peak is below this fraction of the median peak are dropped.
     max_gap_frac : float

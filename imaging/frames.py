@@ -92,9 +92,9 @@ def to_grey(img: np.ndarray, channel: str = "luminance") -> np.ndarray:
         np.maximum(ex, 0.0, out=ex)
         if img.dtype.kind in "ui":
             # a clipped laser core turns white (all channels at full scale), where
-            # the excess would vanish: a channel at full scale counts as full scale
+            # the excess would vanish: white clipped pixels count as full scale
             full = np.iinfo(img.dtype).max
-            ex[img[:, :, c] >= full] = full
+            ex[(img[:, :, 0] >= full) & (img[:, :, 1] >= full) & (img[:, :, 2] >= full)] = full
             return np.rint(ex).astype(img.dtype)
         return ex.astype(img.dtype)
     return np.ascontiguousarray(img[:, :, _BGR[channel]])

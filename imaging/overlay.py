@@ -63,8 +63,8 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
         cv2.rectangle(img, (c0, r0), (c1 - 1, r1 - 1), _YELLOW, 1)
     d = m.disk
     if d.ok and math.isfinite(d.r_px):
-        cv2.circle(img, (int(round(d.cx_px * 16)), int(round(d.cy_px * 16))),
-                   int(round(d.r_px * 16)), _BLUE, 1, cv2.LINE_AA, 4)
+        cv2.circle(img, (round(d.cx_px * 16), round(d.cy_px * 16)),
+                   round(d.r_px * 16), _BLUE, 1, cv2.LINE_AA, 4)
     o = m.orientation or "vertical"
     _dots(img, *_xy(m.image_along_px, m.image_across_px, o), _RED)
     f = m.fit
@@ -92,7 +92,7 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
         text = f.reason
     scale = max(0.45, img.shape[1] / 1600)
     org = (5, int(20 * scale / 0.5))
-    (tw, th), base = cv2.getTextSize(text[:120], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    (tw, _th), base = cv2.getTextSize(text[:120], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
     cv2.rectangle(img, (0, 0), (min(tw + 10, img.shape[1] - 1), org[1] + base + 2), (0, 0, 0), -1)
     cv2.putText(img, text[:120], org, cv2.FONT_HERSHEY_SIMPLEX, scale, _WHITE, 1, cv2.LINE_AA)
     return img

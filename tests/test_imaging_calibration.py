@@ -11,8 +11,13 @@ import pandas as pd
 import pytest
 
 from imaging import synthetic as S
-from imaging.calibration import (board_points, calibrate_camera, find_board, read_camera_file,
-                                 read_laser_file)
+from imaging.calibration import (
+    board_points,
+    calibrate_camera,
+    find_board,
+    read_camera_file,
+    read_laser_file,
+)
 from sheetlab.cli import main
 
 K_TRUE = np.array([[620.0, 0.0, 322.5], [0.0, 615.0, 236.8], [0.0, 0.0, 1.0]])

@@ -28,8 +28,8 @@ def _tol(kappa):
 
 def _small(ak=0.8, seed=1, **kw):
     height = kw.pop("height", None) or S.c_shape(ak / A)
-    args = dict(shape=(256, 256), um_per_px=UM, disk_radius_px=114, noise_sigma=3,
-                rng=np.random.default_rng(seed))
+    args = {"shape": (256, 256), "um_per_px": UM, "disk_radius_px": 114, "noise_sigma": 3,
+                "rng": np.random.default_rng(seed)}
     args.update(kw)
     return S.render_frame(height, **args)
 
@@ -239,7 +239,7 @@ def test_red_excess_finds_a_red_line_on_a_white_target():
     """A red line on a white target: nearly invisible in luminance, clear in red-excess."""
     grey = _flat_target(bright=200, line=0)
     img = np.dstack([grey, grey, grey]).astype(np.float64)
-    rr, cc = np.mgrid[0:240, 0:320].astype(float)
+    _rr, cc = np.mgrid[0:240, 0:320].astype(float)
     stripe = np.exp(-0.5 * ((cc - 160.4) / 1.5) ** 2)
     img[..., 2] = np.minimum(img[..., 2] + 55 * stripe, 255)  # red up
     img[..., 1] -= 25 * stripe  # green and blue down: luminance about unchanged
@@ -262,14 +262,14 @@ def test_red_excess_finds_a_red_line_on_a_white_target():
 def test_real_looking_scenes(scene):
     kw = {}
     if scene == "bright-background":
-        kw = dict(background_level=235, disk_level=70, background_line_peak=20)
+        kw = {"background_level": 235, "disk_level": 70, "background_line_peak": 20}
     elif scene == "uneven-light":
-        kw = dict(gradient=(0.35, -0.25))  # 5x brighter in one corner than the opposite one
+        kw = {"gradient": (0.35, -0.25)}  # 5x brighter in one corner than the opposite one
     elif scene == "noisy":
-        kw = dict(noise_sigma=12)
+        kw = {"noise_sigma": 12}
     f, tr = _small(1.0, **kw)
     if scene == "jpeg":
-        ok, buf = cv2.imencode(".jpg", f, [cv2.IMWRITE_JPEG_QUALITY, 75])
+        _ok, buf = cv2.imencode(".jpg", f, [cv2.IMWRITE_JPEG_QUALITY, 75])
         f = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
     m = measure_frame(f, ExtractOptions(GEO))
     assert m.ok, m.reason
@@ -301,7 +301,7 @@ def test_red_line_across_a_checkerboard_target():
     img[..., 0] -= 15 * stripe
     img += np.random.default_rng(0).normal(0, 2, img.shape)
     img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    _ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
     img = cv2.imdecode(buf, cv2.IMREAD_COLOR)
     ex = to_grey(img, "red-excess")
     roi = (60, 420, 200, 420)
@@ -328,7 +328,7 @@ def test_disk_under_strong_uneven_light():
     """Otsu's global threshold is biased by an illumination gradient (one corner five
     times brighter than the opposite one); the rim refinement is not."""
     from imaging.disk import find_disk
-    f, tr = _small(1.0, gradient=(0.35, -0.25), disk_centre_px=(130.2, 125.6))
+    f, _tr = _small(1.0, gradient=(0.35, -0.25), disk_centre_px=(130.2, 125.6))
     raw = find_disk(f, refine=False)
     d = find_disk(f)
     assert math.hypot(raw.cx_px - 130.2, raw.cy_px - 125.6) > 3  # the threshold's bias

@@ -18,9 +18,18 @@ from pathlib import Path
 
 from ..errors import UsageError
 
-__all__ = ["roi_type", "disk_type", "positive", "int_at_least", "add_footage_options",
-           "add_measure_options", "footage_kwargs", "check_output", "replace_atomically",
-           "DISK_FLAGS_HINT"]
+__all__ = [
+    "DISK_FLAGS_HINT",
+    "add_footage_options",
+    "add_measure_options",
+    "check_output",
+    "disk_type",
+    "footage_kwargs",
+    "int_at_least",
+    "positive",
+    "replace_atomically",
+    "roi_type",
+]
 
 #: what the command line adds to a failed disk detection
 DISK_FLAGS_HINT = "try --roi x,y,w,h, --disk cx,cy,r or --no-disk"

@@ -8,7 +8,13 @@ import os
 import sys
 
 from ..errors import UsageError
-from ._footage import add_footage_options, check_output, info, positive, replace_atomically
+from ._footage import (
+    add_footage_options,
+    check_output,
+    info,
+    positive,
+    replace_atomically,
+)
 
 __all__ = ["add_parser", "run"]
 

@@ -8,7 +8,13 @@ import shutil
 import tempfile
 
 from ..errors import UsageError
-from ._footage import DISK_FLAGS_HINT, add_measure_options, check_output, footage_kwargs, int_at_least
+from ._footage import (
+    DISK_FLAGS_HINT,
+    add_measure_options,
+    check_output,
+    footage_kwargs,
+    int_at_least,
+)
 
 __all__ = ["add_parser", "run"]
 
