@@ -122,3 +122,26 @@ def test_inspect_prints_one_frame(folder, tmp_path, capsys):
     rc = main(["inspect", str(folder), "--frame", "9", "--um-per-px", "100", "--laser-angle",
                "45", "--out", str(tmp_path / "k.png")])
     assert rc == 2 and "past the last frame" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["camera", "{d}", "--pattern", "9by6", "--square-mm", "20", "--out", "{o}.yml"],
+     "COLSxROWS"),
+    (["camera", "{d}", "--pattern", "9x6", "--square-mm", "-1", "--out", "{o}.yml"],
+     "positive"),
+    (["camera", "{d}", "--pattern", "9x6", "--square-mm", "20", "--out", "{o}.txt"],
+     ".yml"),
+    (["camera", "{d}", "--pattern", "9x6", "--square-mm", "20", "--out", "{o}.yml"],
+     "only 0 of 5 views"),
+    (["laser", "{d}", "--heights-mm", "0,1", "--um-per-px", "25", "--out", "{o}.json"],
+     "5 frames but 2 heights"),
+    (["laser", "{d}", "--heights-mm", "1", "--um-per-px", "25", "--out", "{o}.json"],
+     "at least two"),
+    (["laser", "{d}", "--heights-mm", "0,1,2,3,4", "--um-per-px", "25", "--out", "{o}.json",
+      "--roi", "0,0,9999,10"], "not inside"),
+])
+def test_calibrate_bad_input_is_one_line_exit_2(folder, tmp_path, capsys, argv, msg):
+    argv = [a.format(d=folder, o=tmp_path / "cal") for a in argv]
+    rc, err = _err(capsys, ["calibrate", *argv])
+    assert rc == 2 and len(err) == 1 and msg in err[0], err
+    assert not any(tmp_path.iterdir())
