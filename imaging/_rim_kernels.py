@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["rim_points", "rim_points_numpy"]
+__all__ = ["rim_points", "rim_points_numpy", "circle_fit", "circle_fit_numpy"]
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
@@ -134,3 +134,99 @@ def rim_points(img: np.ndarray, cx: float, cy: float, r0: float, m: int, n_rays:
     _rim_points(np.ascontiguousarray(img), float(cx), float(cy), float(r0), int(m), int(n_rays),
                 out_r, out_p)
     return out_r, out_p
+
+
+@njit(cache=True, error_model="numpy")
+def _circle_fit(px, py, ok, cx, cy, n_iter, min_pts, out):
+    """Kasa circle fit with robust rejection; writes (cx, cy, r) to ``out`` (NaN: failed)."""
+    n = px.shape[0]
+    sel = ok.copy()
+    out[0] = np.nan
+    out[1] = np.nan
+    out[2] = np.nan
+    res = np.empty(n)
+    for _ in range(n_iter):
+        cnt = 0
+        M = np.zeros((3, 3))
+        v = np.zeros(3)
+        for i in range(n):
+            if sel[i]:
+                x = px[i] - cx
+                y = py[i] - cy
+                z = x * x + y * y
+                M[0, 0] += x * x
+                M[0, 1] += x * y
+                M[0, 2] += x
+                M[1, 1] += y * y
+                M[1, 2] += y
+                M[2, 2] += 1.0
+                v[0] += x * z
+                v[1] += y * z
+                v[2] += z
+                cnt += 1
+        if cnt < min_pts:
+            out[0] = np.nan
+            return
+        M[1, 0] = M[0, 1]
+        M[2, 0] = M[0, 2]
+        M[2, 1] = M[1, 2]
+        if abs(np.linalg.det(M)) < 1e-12:
+            out[0] = np.nan
+            return
+        sol = np.linalg.solve(M, v)
+        fcx = 0.5 * sol[0]
+        fcy = 0.5 * sol[1]
+        r2 = sol[2] + fcx * fcx + fcy * fcy
+        if not r2 > 0.0:
+            out[0] = np.nan
+            return
+        out[0] = fcx + cx
+        out[1] = fcy + cy
+        out[2] = math.sqrt(r2)
+        absr = np.empty(cnt)
+        j = 0
+        for i in range(n):
+            res[i] = abs(math.hypot(px[i] - out[0], py[i] - out[1]) - out[2])
+            if sel[i]:
+                absr[j] = res[i]
+                j += 1
+        lim = max(3.0 * 1.4826 * np.median(absr), 0.5)
+        for i in range(n):
+            sel[i] = ok[i] and res[i] <= lim
+
+
+def circle_fit_numpy(px, py, ok, cx, cy, n_iter=3, min_pts=12):
+    """Plain NumPy reference of :func:`circle_fit`."""
+    sel = ok.copy()
+    fit = (np.nan, np.nan, np.nan)
+    for _ in range(n_iter):
+        if sel.sum() < min_pts:
+            return (np.nan, np.nan, np.nan)
+        x, y = px[sel] - cx, py[sel] - cy
+        A = np.stack([x, y, np.ones_like(x)], 1)
+        sol = np.linalg.solve(A.T @ A, A.T @ (x * x + y * y))
+        fcx, fcy = 0.5 * sol[0], 0.5 * sol[1]
+        r2 = sol[2] + fcx ** 2 + fcy ** 2
+        if not r2 > 0:
+            return (np.nan, np.nan, np.nan)
+        fit = (fcx + cx, fcy + cy, math.sqrt(r2))
+        res = np.abs(np.hypot(px - fit[0], py - fit[1]) - fit[2])
+        lim = max(3.0 * 1.4826 * np.median(res[sel]), 0.5)
+        sel = ok & (res <= lim)
+    return fit
+
+
+def circle_fit(px, py, ok, cx, cy, *, n_iter: int = 3, min_pts: int = 12):
+    """Circle through points ``(px, py)[ok]``: algebraic (Kasa) fit, then points off by
+    more than 3 robust sigmas (at least 0.5 px) dropped and refitted, ``n_iter`` times.
+
+    Returns
+    -------
+    (cx, cy, r) : tuple of float
+        NaNs when fewer than ``min_pts`` points remain or the fit is degenerate.
+    """
+    out = np.empty(3)
+    _circle_fit(np.ascontiguousarray(px, np.float64), np.ascontiguousarray(py, np.float64),
+                np.ascontiguousarray(ok, np.bool_), float(cx), float(cy), int(n_iter),
+                int(min_pts), out)
+    return float(out[0]), float(out[1]), float(out[2])

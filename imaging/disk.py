@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ._rim_kernels import rim_points
+from ._rim_kernels import circle_fit, rim_points
 from .bitdepth import to_uint8
 
 __all__ = ["Disk", "find_disk", "refine_rim", "to_uint8"]
@@ -160,26 +160,9 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     th = 2.0 * np.pi * np.arange(n_rays) / n_rays
     px = cx + np.cos(th) * np.where(ok, rr, 0.0)
     py = cy + np.sin(th) * np.where(ok, rr, 0.0)
-    sel = ok
-    fit = None
-    for _ in range(3):
-        if sel.sum() < max(12, 0.25 * n_rays):
-            return None
-        # algebraic (Kasa) circle fit in coordinates relative to the start centre
-        x, y = px[sel] - cx, py[sel] - cy
-        M = np.stack([x, y, np.ones_like(x)], 1)
-        try:
-            sol = np.linalg.solve(M.T @ M, M.T @ (x * x + y * y))
-        except np.linalg.LinAlgError:
-            return None
-        fcx, fcy = 0.5 * sol[0], 0.5 * sol[1]
-        fr2 = sol[2] + fcx ** 2 + fcy ** 2
-        if not fr2 > 0:
-            return None
-        fit = (float(fcx + cx), float(fcy + cy), float(math.sqrt(fr2)))
-        res = np.hypot(px - fit[0], py - fit[1]) - fit[2]
-        mad = 1.4826 * float(np.median(np.abs(res[sel])))
-        sel = ok & (np.abs(res) <= max(3 * mad, 0.5))
-    if fit is None or abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
+    fit = circle_fit(px, py, ok, cx, cy, n_iter=3, min_pts=max(12, int(0.25 * n_rays)))
+    if not math.isfinite(fit[0]):
+        return None
+    if abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
         return None
     return fit

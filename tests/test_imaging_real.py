@@ -379,3 +379,20 @@ def test_truncated_video_gives_a_row_per_frame(tmp_path):
         assert ok[:5].all() and not ok[-3:].any()
         assert df.loc[~df["ok"], "reason"].str.startswith("unreadable frame").all()
         assert df.loc[~df["ok"], "kappa_per_m"].isna().all()
+
+
+def test_circle_fit_kernel_agrees_with_numpy_reference_and_drops_outliers():
+    from imaging._rim_kernels import circle_fit, circle_fit_numpy
+    rng = np.random.default_rng(3)
+    th = np.linspace(0, 2 * np.pi, 72, endpoint=False)
+    r = 100.0 + rng.normal(0, 0.1, th.size)
+    r[5:9] += 15.0  # rays that hit the laser line instead of the rim
+    px, py = 40.0 + r * np.cos(th), -7.0 + r * np.sin(th)
+    ok = np.ones(th.size, bool)
+    ok[20] = False
+    a = circle_fit(px, py, ok, 38.0, -5.0)
+    b = circle_fit_numpy(px, py, ok, 38.0, -5.0)
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+    assert a[0] == pytest.approx(40.0, abs=0.05) and a[1] == pytest.approx(-7.0, abs=0.05)
+    assert a[2] == pytest.approx(100.0, abs=0.05)
+    assert math.isnan(circle_fit(px[:5], py[:5], ok[:5], 0.0, 0.0)[0])
