@@ -4,30 +4,48 @@ Pipeline (one module per job): :mod:`~imaging.frames` (lazy frame sources) ->
 :mod:`~imaging.disk` (dark-disk segmentation) -> :mod:`~imaging.line`
 (sub-pixel line centres: centroid, Gaussian fit, Steger) -> :mod:`~imaging.fit`
 (robust parabola -> curvature and height at the centre) with
+:mod:`~imaging.bitdepth` (effective bit depth), :mod:`~imaging.calibration`
+(camera and laser-sheet calibration), :mod:`~imaging.overlay` (what was measured) and
 :mod:`~imaging.geometry` (pixel size, sheet angle, sign, calibration,
 undistortion); :mod:`~imaging.extract` runs it over a video. The ground truth
 for all of it is :mod:`~imaging.synthetic`.
 
-``imaging`` never imports ``sheetlab``.
+``imaging`` never imports ``sheetlab``. Its modules are imported on first use, so
+worker processes that only measure start faster and the command line starts quickly.
 """
 
-from . import synthetic
-from .disk import Disk, find_disk
-from .extract import ExtractOptions, FrameMeasurement, extract_kappa, measure_frame
-from .fit import LineFit, fit_laser_line
-from .frames import (
-    ArrayFrames,
-    FrameSource,
-    ImageFolderFrames,
-    TiffStackFrames,
-    VideoFrames,
-    open_frames,
-)
-from .geometry import Calibration, Geometry, calibrate_from_frames, calibrate_tan_alpha
-from .line import detect_orientation, row_line_points, steger_line_points
+import importlib
 
-__all__ = ["synthetic", "Disk", "find_disk", "ExtractOptions", "FrameMeasurement", "extract_kappa",
-           "measure_frame", "LineFit", "fit_laser_line", "ArrayFrames", "FrameSource",
-           "ImageFolderFrames", "TiffStackFrames", "VideoFrames", "open_frames", "Calibration",
-           "Geometry", "calibrate_from_frames", "calibrate_tan_alpha", "detect_orientation",
-           "row_line_points", "steger_line_points"]
+#: public name -> submodule; loaded on first use (PEP 562), so ``import imaging`` is
+#: cheap and ``sheetlab --help`` starts neither numba nor OpenCV.
+_EXPORTS = {
+    "detect_bit_depth": "bitdepth", "calibrate_camera": "calibration",
+    "calibrate_laser": "calibration", "Disk": "disk", "find_disk": "disk",
+    "ExtractOptions": "extract", "FrameMeasurement": "extract", "extract_kappa": "extract",
+    "measure_frame": "extract", "LineFit": "fit", "fit_laser_line": "fit",
+    "ArrayFrames": "frames", "FrameSource": "frames", "ImageFolderFrames": "frames",
+    "TiffStackFrames": "frames", "UnreadableFrame": "frames", "VideoFrames": "frames",
+    "open_frames": "frames", "CHANNELS": "frames", "Calibration": "geometry",
+    "Geometry": "geometry", "calibrate_from_frames": "geometry",
+    "calibrate_tan_alpha": "geometry", "detect_orientation": "line",
+    "row_line_points": "line", "steger_line_points": "line",
+}
+_SUBMODULES = ("synthetic",)
+
+__all__ = [*_SUBMODULES, *_EXPORTS]
+
+
+def __getattr__(name: str):
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    try:
+        mod = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -16,8 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._cv import cv2
+from ._rim_kernels import circle_fit, rim_points
+from .bitdepth import to_uint8
 
-__all__ = ["Disk", "find_disk", "to_uint8"]
+__all__ = ["Disk", "find_disk", "refine_rim", "to_uint8"]
 
 
 @dataclass(frozen=True)
@@ -44,20 +46,10 @@ class Disk:
     bright_level: float = math.nan
 
 
-def to_uint8(img: np.ndarray) -> np.ndarray:
-    """Scale a uint8/uint16/float(0..1) grey image to uint8 (view if already uint8)."""
-    if img.dtype == np.uint8:
-        return img
-    if img.dtype == np.uint16:
-        return (img >> 8).astype(np.uint8)
-    if img.dtype.kind == "f":
-        return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
-    raise ValueError(f"unsupported image dtype {img.dtype}")
-
-
 def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
               min_radius_px: float = 8.0, max_area_frac: float = 0.9,
-              min_roundness: float = 0.6, close_px: int = 16) -> Disk:
+              min_roundness: float = 0.6, close_px: int = 16,
+              bit_depth: int | None = None, refine: bool = True) -> Disk:
     """Segment the dark disk.
 
     Parameters
@@ -78,6 +70,14 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     close_px : int
         Size (full-resolution px) of the morphological closing that bridges the
         laser line across the disk.
+    bit_depth : int, optional
+        Effective bit depth of integer frames (default the dtype's); the
+        frame is scaled to 8 bit with it, so ``min_contrast`` holds for any
+        depth (see :mod:`imaging.bitdepth`).
+    refine : bool
+        Refine the threshold's circle with the rim's steepest rise along
+        radial rays (:func:`refine_rim`), which an illumination gradient does
+        not bias.
 
     Returns
     -------
@@ -87,7 +87,7 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
         raise ValueError(f"frame must be 2-D, got shape {frame.shape}")
     if step < 1:
         raise ValueError(f"step must be >= 1, got {step}")
-    sub = np.ascontiguousarray(to_uint8(frame)[::step, ::step])
+    sub = np.ascontiguousarray(to_uint8(frame[::step, ::step], bit_depth))
     if sub.size < 16:
         return Disk(False, "no disk: frame too small")
     thr, dark = cv2.threshold(sub, 0, 255, cv2.THRESH_BINARY_INV | cv2.THRESH_OTSU)
@@ -125,5 +125,45 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     cy = m["m01"] / m["m00"] * step
     # the contour runs through the outermost dark pixel centres: add half a subsampled pixel
     r = r + 0.5 * step
+    if refine:
+        ref = refine_rim(frame, cx, cy, r)
+        if ref is not None:
+            cx, cy, r = ref
     return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r),
                 dark_level=float(dark_mean), bright_level=float(bright_mean))
+
+
+def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int = 72,
+               ) -> tuple[float, float, float] | None:
+    """Circle through the disk's rim found along radial rays (robust to uneven light).
+
+    Along ``n_rays`` rays from ``(cx, cy)`` the profile within ``0.15 r + 4`` px
+    of the radius ``r`` is sampled and its steepest dark-to-bright rise taken
+    as the rim (:func:`imaging._rim_kernels.rim_points`). A circle is fitted
+    to these points (algebraic fit, then points off by more than 3 robust
+    sigmas - rays crossing the laser line, reflections - dropped and refitted). A
+    global threshold is biased by an illumination gradient; the local rise is not.
+
+    Returns
+    -------
+    (cx, cy, r) or None
+        None when too few rays give a clear rim or the circle moves implausibly
+        (then the caller keeps its estimate).
+    """
+    half = 0.15 * r + 4.0
+    r0 = max(r - half, 0.0)
+    m = int(2 * half) + 1
+    rr, peak = rim_points(frame, cx, cy, r0, m, n_rays)
+    ok = np.isfinite(rr)
+    if ok.sum() < max(12, 0.25 * n_rays):
+        return None
+    ok &= peak > 0.3 * float(np.median(peak[ok]))
+    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    px = cx + np.cos(th) * np.where(ok, rr, 0.0)
+    py = cy + np.sin(th) * np.where(ok, rr, 0.0)
+    fit = circle_fit(px, py, ok, cx, cy, n_iter=3, min_pts=max(12, int(0.25 * n_rays)))
+    if not math.isfinite(fit[0]):
+        return None
+    if abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
+        return None
+    return fit

@@ -141,15 +141,21 @@ def _probe(folder: Path) -> None:
                          f"{exc.strerror or exc}") from None
 
 
-def check_outputs(paths: Iterable[str | os.PathLike], *, overwrite: bool) -> list[Path]:
+def check_outputs(paths: Iterable[str | os.PathLike], *, overwrite: bool,
+                  suffixes: tuple[str, ...] | None = None) -> list[Path]:
     """Validate output files before any work starts (nothing is created).
 
     :func:`sheetlab._atomic.check_writable` on each: a path that is a folder, a
     missing or unwritable folder (``InputError``), or an existing file without
     ``overwrite`` (``OutputExistsError``; the command line adds "pass --overwrite").
+    With ``suffixes``, a file name ending otherwise is a ``UsageError``.
     """
     from ._atomic import check_writable
 
+    paths = [Path(p) for p in paths]
+    for p in paths:
+        if suffixes is not None and p.suffix.lower() not in suffixes:
+            raise UsageError(f"--out must end in {' or '.join(suffixes)}, got {p.name}")
     return [check_writable(p, overwrite=overwrite) for p in paths]
 
 

@@ -47,6 +47,22 @@ def _case(name, tmp: Path, short_trajectory: Path):
         out = tmp / "sweep.csv"
         return (["sweep", "--ev", "20", "--n-rings", "3", "--t-end", "0.5", "--save-every",
                  "0.25", "--tol", "1e-2", "--jobs", "1", "--out", str(out)], [out])
+    if name == "calibrate":
+        import cv2
+        from test_imaging_calibration import _flat_target_frames
+
+        heights = [0.0, 1.0, 2.0]
+        d = tmp / "flat"
+        d.mkdir()
+        for i, f in enumerate(_flat_target_frames(heights, 0.78, 25.0, shape=(80, 120))):
+            cv2.imwrite(str(d / f"h{i}.png"), f)
+        out = tmp / "laser.json"
+        return (["calibrate", "laser", str(d), "--heights-mm", "0,1,2", "--um-per-px", "25",
+                 "--out", str(out)], [out])
+    if name == "inspect":
+        out = tmp / "frame.png"
+        return (["inspect", str(SAMPLE), "--um-per-px", "50", "--laser-angle", "45",
+                 "--frame", "1", "--out", str(out)], [out])
     if name == "demo":
         out = tmp / "demo"
         return (["demo", "--out", str(out), "--n-rings", "3", "--tol", "1e-2",
@@ -54,7 +70,8 @@ def _case(name, tmp: Path, short_trajectory: Path):
     raise AssertionError(name)
 
 
-COMMANDS = ["simulate", "extract", "compare", "plot", "render", "sweep", "demo"]
+COMMANDS = ["simulate", "extract", "compare", "plot", "render", "sweep", "demo", "calibrate",
+            "inspect"]
 
 
 def _snapshot(paths) -> dict:

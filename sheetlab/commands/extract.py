@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from imaging._channels import CHANNELS
+
 from .._cli_common import (
     add_common_flags,
     check_outputs,
@@ -13,6 +15,7 @@ from .._cli_common import (
     summary,
 )
 from ..errors import UsageError
+from ._footage import DISK_FLAGS_HINT, add_footage_options, footage_kwargs
 
 __all__ = ["add_parser", "run"]
 
@@ -23,7 +26,10 @@ def add_parser(subparsers):
         description="Measure the curvature kappa (1/m) and height of a dark disk along a "
                     "laser line, frame by frame, and write a CSV (or HDF5) table with "
                     "columns frame, time_s, [strain], kappa_per_m, kappa_err_per_m, "
-                    "[a_kappa], height_m, height_err_m, fit_rms_px, n_points, ok, reason, ...")
+                    "[a_kappa], kappa_per_px, height_m, height_err_m, fit_rms_px, n_points, ok, "
+                    "reason, ..., bit_depth. For real footage: --roi, --disk or --no-disk "
+                    "say where to look; --camera and --laser take the files of sheetlab "
+                    "calibrate; sheetlab inspect tunes the options on one frame.")
     p.add_argument("source", metavar="VIDEO_OR_FOLDER",
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
     p.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
@@ -33,6 +39,8 @@ def add_parser(subparsers):
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
     g.add_argument("--tan-alpha", type=positive("--tan-alpha"),
                    help="tan of that angle (e.g. from a flat-target calibration)")
+    g.add_argument("--laser", metavar="LASER_JSON",
+                   help="laser calibration (sheetlab calibrate laser): its tan(alpha)")
     p.add_argument("--fps", type=positive("--fps"), help="frame rate (default: from the file)")
     p.add_argument("--radius-mm", type=positive("--radius-mm"),
                    help="disk radius a, mm: adds the column a_kappa")
@@ -46,10 +54,17 @@ def add_parser(subparsers):
                    help="Gaussian sigma of the line across it, px (default 1.5)")
     p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
                    help="direction the line runs in the image (default auto)")
-    p.add_argument("--channel", choices=("luminance", "red", "green", "blue"),
-                   default="luminance", help="colour frames: luminance or one channel")
+    p.add_argument("--channel", choices=CHANNELS, default="luminance",
+                   help="colour frames: luminance, one channel, or a channel's excess over the "
+                        "other two (red-excess = R - (G+B)/2: a red line on a white target)")
     p.add_argument("--flip-sign", action="store_true",
                    help="mirrored set-up: flip the sign of kappa and height")
+    add_footage_options(p)
+    p.add_argument("--overlay", metavar="DIR",
+                   help="write PNG overlays (region, disk, line points, fitted parabola) of "
+                        "every --overlay-every-th frame and of every flagged one into DIR")
+    p.add_argument("--overlay-every", type=int_at_least("--overlay-every", 1), default=10,
+                   help="overlay every N-th frame (default 10)")
     p.add_argument("--jobs", type=int_at_least("--jobs", 1), default=1,
                    help="worker processes (default 1)")
     p.add_argument("--start", type=int_at_least("--start", 0), default=0, help="first frame")
@@ -94,6 +109,9 @@ def run(args) -> int:
         raise UsageError(f"--out must end in .csv or .h5, got {out.name}")
     check_outputs([out], overwrite=args.overwrite)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
+    footage = footage_kwargs(args, frames)
+    if args.overlay is not None and not Path(args.overlay).is_dir():
+        raise UsageError(f"--overlay folder does not exist: {args.overlay}")
     n = len(frames)
     if args.start >= n:
         raise UsageError(f"--start {args.start} is past the last frame ({n} frames)")
@@ -106,7 +124,9 @@ def run(args) -> int:
         shear_rate=args.shear_rate,
         radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
         start=args.start, stop=args.stop, jobs=args.jobs,
-        progress=not args.quiet)
+        progress=not args.quiet, overlay_dir=args.overlay,
+        overlay_every=args.overlay_every, **footage)
+    df.attrs.update(camera_file=args.camera or "", laser_file=args.laser or "")
     _write(df, out)
     n_ok = int(df["ok"].sum())
     bad = df.loc[~df["ok"], "reason"]
@@ -115,5 +135,9 @@ def run(args) -> int:
         counts = (bad.str.replace(r"\s*\(.*\)$", "", regex=True)
                   .str.replace(r"[:].*$", "", regex=True).value_counts())
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
-    summary("extract", f"{len(df)} frames, {n_ok} measured, {len(bad)} flagged{why} -> {out}")
+    if bad.str.startswith("no disk").any():
+        why += f" [no disk: {DISK_FLAGS_HINT}]"
+    cal = "".join(f", {k} {v}" for k, v in (("camera", args.camera), ("laser", args.laser)) if v)
+    summary("extract", f"{len(df)} frames, {n_ok} measured, {len(bad)} flagged{why}"
+            f" (bit depth {df.attrs.get('bit_depth')}{cal}) -> {out}")
     return 0
