@@ -22,6 +22,15 @@ Kernels
   float32 over blocks of ``F32_BLOCK`` and the block sums added in float64.
   (Widening every term to float64 inside the loop halves the SIMD width and
   measured only 1.4x faster than float64, against 2-3x for this blocking.)
+- ``stokeslet_sym_serial`` / ``stokeslet_sym_parallel``: float64, targets = sources
+  (the sheet's own velocities). The Stokeslet tensor is even in ``r``, so each pair
+  ``i < j`` is evaluated once and used for both nodes: the inner loop over
+  ``j > i`` reduces into node ``i`` and adds into the struct-of-arrays
+  accumulators of node ``j`` (unit stride, so it still vectorizes; an ``(N, 3)``
+  scatter did not and measured 1.8x slower than the one-sided kernel). Half the
+  divisions and square roots: ~1.9x faster than ``stokeslet_serial`` at N = 625.
+  The parallel form splits the triangular row range into chunks of equal pair
+  counts, one private accumulator per chunk, summed at the end.
 - ``mobility_fill``: the dense ``(3N, 3N)`` node-major mobility matrix.
 """
 
@@ -42,7 +51,8 @@ import numpy as np  # noqa: E402
 from numba import njit, prange  # noqa: E402
 
 __all__ = ["stokeslet_serial", "stokeslet_parallel", "stokeslet_f32_serial",
-           "stokeslet_f32_parallel", "mobility_fill", "F32_BLOCK"]
+           "stokeslet_f32_parallel", "stokeslet_sym_serial", "stokeslet_sym_parallel",
+           "sym_row_split", "mobility_fill", "F32_BLOCK"]
 
 _C = 1.0 / (8.0 * math.pi)
 
@@ -147,6 +157,106 @@ def stokeslet_f32_parallel(tx, ty, tz, sx, sy, sz, fx, fy, fz, eps2, out):
     """As :func:`stokeslet_f32_serial`, targets split over numba threads."""
     for i in prange(tx.shape[0]):
         ax, ay, az = _one_target_f32(tx[i], ty[i], tz[i], sx, sy, sz, fx, fy, fz, eps2)
+        out[i, 0] = _C * ax
+        out[i, 1] = _C * ay
+        out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _sym_rows(x, y, z, fx, fy, fz, eps2, ux, uy, uz, i0, i1):
+    # pairs (i, j > i) for rows i0 <= i < i1, added into ux, uy, uz (no 1/(8 pi))
+    n = x.shape[0]
+    for i in range(i0, i1):
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        fxi = fx[i]
+        fyi = fy[i]
+        fzi = fz[i]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        # unsigned offsets: no negative-index wraparound check, so LLVM vectorizes
+        for k in range(np.uint64(n - i - 1)):
+            j = np.uint64(i + 1) + k
+            dx = xi - x[j]
+            dy = yi - y[j]
+            dz = zi - z[j]
+            d2 = dx * dx + dy * dy + dz * dz + eps2
+            inv = 1.0 / d2
+            h3 = inv * np.sqrt(inv)
+            a = (d2 + eps2) * h3
+            bj = (fx[j] * dx + fy[j] * dy + fz[j] * dz) * h3
+            bi = (fxi * dx + fyi * dy + fzi * dz) * h3
+            ax += a * fx[j] + bj * dx
+            ay += a * fy[j] + bj * dy
+            az += a * fz[j] + bj * dz
+            ux[j] += a * fxi + bi * dx
+            uy[j] += a * fyi + bi * dy
+            uz[j] += a * fzi + bi * dz
+        ux[i] += ax
+        uy[i] += ay
+        uz[i] += az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stokeslet_sym_serial(x, y, z, fx, fy, fz, eps2, work, out):
+    """Velocities at the sources themselves into ``out`` ``(N, 3)``; ``work`` ``(1, 3, N)``."""
+    n = x.shape[0]
+    s = 2.0 / np.sqrt(eps2)  # self term (r = 0): 2 eps**2 / eps**3
+    ux = work[0, 0]
+    uy = work[0, 1]
+    uz = work[0, 2]
+    for i in range(n):
+        ux[i] = s * fx[i]
+        uy[i] = s * fy[i]
+        uz[i] = s * fz[i]
+    _sym_rows(x, y, z, fx, fy, fz, eps2, ux, uy, uz, 0, n)
+    for i in range(n):
+        out[i, 0] = _C * ux[i]
+        out[i, 1] = _C * uy[i]
+        out[i, 2] = _C * uz[i]
+
+
+@njit(cache=True)
+def sym_row_split(n, n_chunks):
+    """Row bounds ``(n_chunks + 1,)`` splitting the pairs ``i < j < n`` into equal counts.
+
+    Rows before ``r`` hold ``r n - r (r + 1) / 2`` pairs; the bound for the
+    fraction ``c / n_chunks`` solves that quadratic for ``r``.
+    """
+    b = np.empty(n_chunks + 1, dtype=np.int64)
+    tot = 0.5 * n * (n - 1)
+    b[0] = 0
+    for c in range(1, n_chunks):
+        q = (n - 0.5) ** 2 - 2.0 * tot * c / n_chunks
+        r = int(np.rint(n - 0.5 - np.sqrt(max(q, 0.0))))
+        b[c] = min(max(r, b[c - 1]), n)
+    b[n_chunks] = n
+    return b
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
+def stokeslet_sym_parallel(x, y, z, fx, fy, fz, eps2, work, out):
+    """As :func:`stokeslet_sym_serial`; ``work`` ``(C, 3, N)``: C chunks of equal pair counts."""
+    n = x.shape[0]
+    nc = work.shape[0]
+    bounds = sym_row_split(n, nc)
+    for c in prange(nc):
+        for k in range(3):
+            for i in range(n):
+                work[c, k, i] = 0.0
+        _sym_rows(x, y, z, fx, fy, fz, eps2, work[c, 0], work[c, 1], work[c, 2],
+                  bounds[c], bounds[c + 1])
+    s = 2.0 / np.sqrt(eps2)
+    for i in prange(n):
+        ax = s * fx[i]
+        ay = s * fy[i]
+        az = s * fz[i]
+        for c in range(nc):
+            ax += work[c, 0, i]
+            ay += work[c, 1, i]
+            az += work[c, 2, i]
         out[i, 0] = _C * ax
         out[i, 1] = _C * ay
         out[i, 2] = _C * az

@@ -29,6 +29,13 @@ spinning workers they were 13x slower than serial there, which is why
 :mod:`sim._hydro_kernels` sets ``OMP_WAIT_POLICY=PASSIVE`` unless the user has
 set it. ``numba.set_num_threads(1)`` makes the automatic choice serial.
 
+Pair symmetry
+-------------
+The sheet's own sum (targets = sources, float64) evaluates each pair once and
+uses it for both nodes (the tensor is even in ``r``): half the divisions and
+square roots, ~1.9x faster at N = 625 (docs/performance.md). ``symmetric=False``
+keeps the one-sided target loop (also used for other targets and for float32).
+
 Precision
 ---------
 ``precision="float64"`` (default) is float64 throughout. ``precision="float32"``
@@ -130,6 +137,23 @@ def _run(tgt_soa: np.ndarray, src_soa: np.ndarray, f_soa: np.ndarray, eps: float
                                  src_soa[2], f_soa[0], f_soa[1], f_soa[2], eps2, out)
 
 
+def _sym_work(n: int, parallel: bool) -> np.ndarray:
+    """Accumulators of the symmetric kernel: one ``(3, n)`` per chunk of the pair triangle."""
+    return np.empty((numba.get_num_threads() if parallel else 1, 3, n))
+
+
+def _run_self(p_soa: np.ndarray, f_soa: np.ndarray, eps: float, precision: str, parallel: bool,
+              symmetric: bool, work: np.ndarray | None, out: np.ndarray) -> None:
+    """Velocities at the sources themselves; the pair-symmetric kernel for float64."""
+    if symmetric and precision == "float64":
+        if work is None or work.shape[0] < 1 or (not parallel and work.shape[0] != 1):
+            work = _sym_work(p_soa.shape[1], parallel)
+        kern = _k.stokeslet_sym_parallel if parallel else _k.stokeslet_sym_serial
+        kern(p_soa[0], p_soa[1], p_soa[2], f_soa[0], f_soa[1], f_soa[2], eps * eps, work, out)
+    else:
+        _run(p_soa, p_soa, f_soa, eps, precision, parallel, out)
+
+
 def _soa(a: np.ndarray, precision: str) -> np.ndarray:
     return np.ascontiguousarray(a.T, dtype=np.float32 if precision == "float32" else np.float64)
 
@@ -137,7 +161,8 @@ def _soa(a: np.ndarray, precision: str) -> np.ndarray:
 # ----------------------------------------------------------------------------- public API
 
 def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None = None,
-                       precision: str = "float64", parallel: bool | None = None) -> np.ndarray:
+                       precision: str = "float64", parallel: bool | None = None,
+                       symmetric: bool = True) -> np.ndarray:
     """Velocities at the nodes induced by regularized Stokeslets at the same nodes.
 
     Parameters
@@ -155,6 +180,9 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
     parallel : bool, optional
         Force the parallel (True) or serial (False) kernel; by default chosen
         from ``numba.get_num_threads()`` and ``N**2`` (module docstring).
+    symmetric : bool
+        float64 only: evaluate each pair once for both nodes (default; about 1.9x
+        faster, module docstring); ``False`` runs the one-sided target loop.
 
     Returns
     -------
@@ -168,7 +196,8 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
     n = p.shape[0]
     out = _check_out(out, n)
     ps = _soa(p, precision)
-    _run(ps, ps, _soa(f, precision), eps, precision, _use_parallel(parallel, n, n), out)
+    _run_self(ps, _soa(f, precision), eps, precision, _use_parallel(parallel, n, n),
+              bool(symmetric), None, out)
     return out
 
 
@@ -225,10 +254,14 @@ class StokesletEvaluator:
         Height of a flat free surface (no penetration, no shear stress) above
         the sheet: each Stokeslet gets its mirror image, see
         :func:`free_surface_velocity_at`.
+    symmetric : bool
+        As in :func:`stokeslet_velocity` (the sheet's own sum; the image sum of a
+        free surface has other targets than sources and runs one-sided).
     """
 
     def __init__(self, n_nodes: int, epsilon: float, *, precision: str = "float64",
-                 parallel: bool | None = None, free_surface_z: float | None = None):
+                 parallel: bool | None = None, free_surface_z: float | None = None,
+                 symmetric: bool = True):
         n = int(n_nodes)
         if n < 1:
             raise ValueError(f"n_nodes must be >= 1, got {n_nodes}")
@@ -236,6 +269,8 @@ class StokesletEvaluator:
         self.epsilon = _as_epsilon(epsilon)
         self.precision = _check_precision(precision)
         self.parallel = _use_parallel(parallel, n, n)
+        self.symmetric = bool(symmetric)
+        self._work = _sym_work(n, self.parallel)
         dt = np.float32 if precision == "float32" else np.float64
         self._p = np.empty((3, n), dtype=dt)
         self._f = np.empty((3, n), dtype=dt)
@@ -254,7 +289,8 @@ class StokesletEvaluator:
             raise ValueError(f"points, forces and out must have shape ({n}, 3)")
         np.copyto(self._p, points.T, casting="same_kind")
         np.copyto(self._f, forces.T, casting="same_kind")
-        _run(self._p, self._p, self._f, self.epsilon, self.precision, self.parallel, out)
+        _run_self(self._p, self._f, self.epsilon, self.precision, self.parallel,
+                  self.symmetric, self._work, out)
         if self.free_surface_z is not None:
             self._q[:2] = self._p[:2]
             np.subtract(2.0 * self.free_surface_z, self._p[2], out=self._q[2],

@@ -39,6 +39,48 @@ def test_float64_kernels_match_reference(n, parallel):
     np.testing.assert_allclose(u, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("symmetric", [False, True])
+@pytest.mark.parametrize("parallel", [False, True])
+@pytest.mark.parametrize("n", [2, 157, 625])
+def test_symmetric_and_one_sided_kernels_match_reference(n, parallel, symmetric):
+    """Both float64 paths (each pair once for both nodes, or one-sided) to round-off."""
+    rng = np.random.default_rng(20 + n)
+    p, f = _cloud(rng, n)
+    eps = 0.05
+    ref = _stokeslet_velocity_reference(p, p, f, eps)
+    u = stokeslet_velocity(p, f, eps, parallel=parallel, symmetric=symmetric)
+    assert _rel(u, ref) < 1e-13
+    np.testing.assert_allclose(u, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("n_chunks", [1, 2, 3, 5])
+def test_symmetric_parallel_chunks_cover_every_pair_once(n_chunks):
+    """Any chunk count (threads) gives the same sum; the split balances the pair counts."""
+    rng = np.random.default_rng(7)
+    n = 301
+    p, f = _cloud(rng, n)
+    eps = 0.05
+    ref = _stokeslet_velocity_reference(p, p, f, eps)
+    soa = [np.ascontiguousarray(a) for a in (*p.T, *f.T)]
+    out = np.empty((n, 3))
+    hk.stokeslet_sym_parallel(*soa, eps * eps, np.empty((n_chunks, 3, n)), out)
+    assert _rel(out, ref) < 1e-13
+    b = hk.sym_row_split(n, n_chunks)
+    assert b[0] == 0 and b[-1] == n and np.all(np.diff(b) >= 0)
+    pairs = [sum(n - 1 - i for i in range(b[c], b[c + 1])) for c in range(n_chunks)]
+    assert sum(pairs) == n * (n - 1) // 2
+    assert max(pairs) - min(pairs) <= n  # balanced to within one row
+
+
+def test_evaluator_symmetric_matches_one_sided():
+    rng = np.random.default_rng(8)
+    p, f = _cloud(rng, 200)
+    a, b = np.empty((200, 3)), np.empty((200, 3))
+    StokesletEvaluator(200, 0.1, symmetric=True)(p, f, a)
+    StokesletEvaluator(200, 0.1, symmetric=False)(p, f, b)
+    assert _rel(a, b) < 1e-14
+
+
 @pytest.mark.parametrize("parallel", [False, True])
 def test_target_source_form_matches_reference(parallel):
     rng = np.random.default_rng(3)
@@ -50,7 +92,9 @@ def test_target_source_form_matches_reference(parallel):
     np.testing.assert_allclose(u, ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
     # the node form is the target form with targets = sources
     np.testing.assert_allclose(stokeslet_velocity_at(src, src, f, 0.2),
-                               stokeslet_velocity(src, f, 0.2), rtol=1e-13, atol=0)
+                               stokeslet_velocity(src, f, 0.2, symmetric=False), rtol=1e-13,
+                               atol=0)
+    assert _rel(stokeslet_velocity_at(src, src, f, 0.2), stokeslet_velocity(src, f, 0.2)) < 1e-14
 
 
 @pytest.mark.parametrize("parallel", [False, True])
