@@ -16,9 +16,16 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS"]
+__all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "DEFAULT_DT", "DEFAULT_TOL"]
 
 PERTURBATIONS = ("flat", "random", "c-shape")
+
+#: Step (first step for adaptive integrators) when ``SimConfig.dt`` is None.
+DEFAULT_DT = {"euler": 6e-5, "heun": 6e-5, "rkc": 1e-3}
+
+#: Tolerance when ``SimConfig.tol`` is None: RKC at 1e-4 keeps Δz and κ within
+#: 1 % of their range over flapping (tests/test_rkc_sheet.py, slow test).
+DEFAULT_TOL = {"rkc": 1e-4}
 
 
 def _finite_positive(name: str, value: float) -> float:
@@ -76,10 +83,17 @@ class SimConfig:
         Disk mesh rings (>= 2); 12 is the paper's mesh.
     t_end : float
         Final time in strain units (> 0).
-    dt : float
-        Time step (> 0); for adaptive integrators the first step.
+    dt : float or None
+        Time step (> 0); for adaptive integrators the first step. ``None``
+        (default): :data:`DEFAULT_DT` of the integrator (the paper's 6e-5 for
+        ``euler`` and ``heun``, a first step of 1e-3 for ``rkc``).
     integrator : str
         Name of a registered integrator (see :data:`sim.integrators.INTEGRATORS`).
+        Default ``"rkc"`` at ``tol = 1e-4``: the fastest integrator measured
+        that keeps Δz and κ within 1 % of their range against a tight reference
+        over flapping (docs/performance.md, "Time integration"), ~50x fewer
+        evaluations than ``euler`` at the paper's ``dt = 6e-5``, which
+        ``integrator="euler", dt=6e-5`` reproduces.
     perturbation : str
         ``"flat"``, ``"random"`` (random out-of-plane node displacements of size
         ``amplitude``) or ``"c-shape"`` (``z = amplitude * y**2``).
@@ -92,7 +106,12 @@ class SimConfig:
     epsilon : float or None
         Stokeslet regularization; ``None`` means :func:`sim.default_epsilon`.
     tol : float or None
-        Error tolerance for adaptive integrators; ``None`` for fixed steps.
+        Error tolerance for adaptive integrators (``rtol = atol = tol``, local
+        error per strain unit). ``None`` (default) means :data:`DEFAULT_TOL`
+        for ``rkc`` (resolved here, so it is recorded) and nothing for the
+        fixed-step ``euler`` and ``heun``. Fixed-step RKC: pass
+        ``integrator_options={"rtol": None, "atol": None}`` to
+        :func:`sim.run.run_simulation`.
     precision : {"float64", "float32"}
         Arithmetic of the Stokeslet sum (float32: about 2x faster, relative
         error ~3e-7 per evaluation, far below any step's error; docs/performance.md).
@@ -103,8 +122,8 @@ class SimConfig:
 
     n_rings: int = 12
     t_end: float = 50.0
-    dt: float = 6e-5
-    integrator: str = "euler"
+    dt: float | None = None
+    integrator: str = "rkc"
     perturbation: str = "c-shape"
     amplitude: float = 1e-4
     seed: int = 0
@@ -118,6 +137,10 @@ class SimConfig:
         if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
             raise ValueError(f"n_rings must be an integer >= 2, got {self.n_rings!r}")
         object.__setattr__(self, "n_rings", int(self.n_rings))
+        if self.dt is None:
+            object.__setattr__(self, "dt", DEFAULT_DT.get(self.integrator, 1e-3))
+        if self.tol is None and self.integrator in DEFAULT_TOL:
+            object.__setattr__(self, "tol", DEFAULT_TOL[self.integrator])
         for name in ("t_end", "dt", "save_every"):
             object.__setattr__(self, name, _finite_positive(name, getattr(self, name)))
         for name in ("epsilon", "tol", "free_surface"):

@@ -20,7 +20,8 @@ def test_blowup_advises_a_step_near_the_linear_stability_limit(factor):
     y0 = initial_shape(mesh, "c-shape", 0.1)
     rho0 = spectral_radius(SheetModel(mesh, PARAMS).rhs, 0.0, y0)
     limit = 2.0 / rho0
-    cfg = SimConfig(n_rings=4, t_end=3.0, dt=factor * limit, perturbation="c-shape",
+    cfg = SimConfig(n_rings=4, t_end=3.0, dt=factor * limit, integrator="euler",
+                    perturbation="c-shape",
                     amplitude=0.1, save_every=0.02)
     with pytest.raises(SimulationBlowup) as info:
         run_simulation(PARAMS, cfg, mesh=mesh)
@@ -30,7 +31,8 @@ def test_blowup_advises_a_step_near_the_linear_stability_limit(factor):
 
 def test_restart_from_a_saved_state_continues_the_same_trajectory():
     """Two runs of 0.2 joined at a save equal one run of 0.4 (fixed-step Euler)."""
-    cfg = SimConfig(n_rings=3, t_end=0.4, dt=1e-3, perturbation="c-shape", amplitude=0.1,
+    cfg = SimConfig(n_rings=3, t_end=0.4, dt=1e-3, integrator="euler", perturbation="c-shape",
+                    amplitude=0.1,
                     save_every=0.2)
     whole = MemoryWriter()
     run_simulation(PARAMS, cfg, writer=whole)

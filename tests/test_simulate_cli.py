@@ -68,7 +68,9 @@ def test_file_layout_and_parameters_recorded(tmp_path, capsys):
     a = d["attrs"]
     assert a["status"] == "complete" and a["ev"] == 5.0 and a["ca"] == 0.02
     assert a["seed"] == 11 and a["perturbation"] == "random" and a["n_rings"] == 3
-    assert a["epsilon"] > 0 and a["integrator"] == "euler" and a["integrator_n_rhs"] == 100
+    # the default integrator, with its default tolerance recorded
+    assert a["epsilon"] > 0 and a["integrator"] == "rkc" and a["tol"] == 1e-4
+    assert a["integrator_adaptive"] == 1 and a["integrator_n_rhs"] > 0
     np.testing.assert_allclose(d["t"], [0, 0.1, 0.2], atol=1e-12)
     assert d["points"].shape == (3, d["points0"].shape[0], 3)
     assert set(d["observables"]) == set(OBSERVABLES)
@@ -83,7 +85,8 @@ def test_blowup_detected_named_and_file_valid(tmp_path, capsys):
     """Forward Euler far above its stability limit: stop, name the cause, keep the file."""
     out = tmp_path / "run.h5"
     code = main(["simulate", "--ev", "5", "--ca", "0.001", "--n-rings", "4", "--t-end", "5",
-                 "--dt", "0.05", "--save-every", "0.05", "--perturbation", "random",
+                 "--integrator", "euler", "--dt", "0.05", "--save-every", "0.05",
+                 "--perturbation", "random",
                  "--amplitude", "1e-3", "--quiet", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 3
@@ -94,3 +97,13 @@ def test_blowup_detected_named_and_file_valid(tmp_path, capsys):
         assert f.attrs["safe_dt"] < 0.05
         pts = f["trajectory/points"][:n]
         assert np.isfinite(pts).all() and np.ptp(pts[-1][:, 2]) <= 10
+
+
+def test_paper_scheme_is_euler_at_its_default_step(tmp_path, capsys):
+    """``--integrator euler`` without ``--dt`` is the paper's forward Euler at 6e-5."""
+    out = tmp_path / "run.h5"
+    assert main(["simulate", "--ev", "5", "--n-rings", "3", "--t-end", "0.006",
+                 "--save-every", "0.003", "--integrator", "euler", "--quiet",
+                 "--out", str(out)]) == 0
+    a = read_trajectory(out)["attrs"]
+    assert a["integrator"] == "euler" and a["dt"] == 6e-5 and a["integrator_n_rhs"] == 100

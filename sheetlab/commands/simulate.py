@@ -29,9 +29,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "cylinder calibration, docs/validation.md)")
     p.add_argument("--n-rings", type=int, help="disk mesh rings (12 = paper: 625 nodes)")
     p.add_argument("--t-end", type=float, help="final time, strain units (default 50)")
-    p.add_argument("--dt", type=float, help="time step, strain units (default 6e-5)")
-    p.add_argument("--integrator", choices=sorted(INTEGRATORS), help="time integrator")
-    p.add_argument("--tol", type=float, help="error tolerance for adaptive integrators")
+    p.add_argument("--dt", type=float, help="time step, strain units (default: 6e-5, the "
+                   "paper's, for euler and heun; the first step, 1e-3, for rkc)")
+    p.add_argument("--integrator", choices=sorted(INTEGRATORS),
+                   help="time integrator (default rkc at --tol 1e-4: the fastest measured "
+                   "that keeps delta_z and kappa within 1%% of their range over flapping, "
+                   "~50x fewer evaluations than the paper's scheme, which is "
+                   "--integrator euler --dt 6e-5)")
+    p.add_argument("--tol", type=float, help="error tolerance of rkc, local error per "
+                   "strain unit (default 1e-4)")
     p.add_argument("--perturbation", choices=PERTURBATIONS, help="initial shape")
     p.add_argument("--amplitude", type=float, help="perturbation size in units of a")
     p.add_argument("--seed", type=int, help="seed of the random perturbation")
