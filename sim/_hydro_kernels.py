@@ -31,6 +31,9 @@ Kernels
   divisions and square roots: ~1.9x faster than ``stokeslet_serial`` at N = 625.
   The parallel form splits the triangular row range into chunks of equal pair
   counts, one private accumulator per chunk, summed at the end.
+- ``stokeslet_sym_f32_serial``: the pair-symmetric sum with float32 pair terms and
+  float64 accumulation (tiles of ``F32_BLOCK`` x ``F32_BLOCK`` pairs summed in
+  float32, then added in float64); ~1.4x faster than ``stokeslet_f32_serial``.
 - ``mobility_fill``: the dense ``(3N, 3N)`` node-major mobility matrix.
 """
 
@@ -52,7 +55,7 @@ from numba import njit, prange  # noqa: E402
 
 __all__ = ["stokeslet_serial", "stokeslet_parallel", "stokeslet_f32_serial",
            "stokeslet_f32_parallel", "stokeslet_sym_serial", "stokeslet_sym_parallel",
-           "sym_row_split", "mobility_fill", "F32_BLOCK"]
+           "stokeslet_sym_f32_serial", "sym_row_split", "mobility_fill", "F32_BLOCK"]
 
 _C = 1.0 / (8.0 * math.pi)
 
@@ -260,6 +263,80 @@ def stokeslet_sym_parallel(x, y, z, fx, fy, fz, eps2, work, out):
         out[i, 0] = _C * ax
         out[i, 1] = _C * ay
         out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _sym_tile_f32(x, y, z, fx, fy, fz, eps2, vx, vy, vz, i0, i1, j0, j1):
+    # pairs (i, j): i0 <= i < i1, max(i + 1, j0) <= j < j1, all float32; row sums
+    # into v[i], column terms into v[j] (float32 partial sums of < F32_BLOCK terms)
+    one = np.float32(1.0)
+    for i in range(i0, i1):
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        fxi = fx[i]
+        fyi = fy[i]
+        fzi = fz[i]
+        ax = np.float32(0.0)
+        ay = np.float32(0.0)
+        az = np.float32(0.0)
+        js = max(i + 1, j0)
+        for k in range(np.uint64(max(j1 - js, 0))):
+            j = np.uint64(js) + k
+            dx = xi - x[j]
+            dy = yi - y[j]
+            dz = zi - z[j]
+            d2 = dx * dx + dy * dy + dz * dz + eps2
+            inv = one / d2
+            h3 = inv * np.sqrt(inv)
+            a = (d2 + eps2) * h3
+            bj = (fx[j] * dx + fy[j] * dy + fz[j] * dz) * h3
+            bi = (fxi * dx + fyi * dy + fzi * dz) * h3
+            ax += a * fx[j] + bj * dx
+            ay += a * fy[j] + bj * dy
+            az += a * fz[j] + bj * dz
+            vx[j] += a * fxi + bi * dx
+            vy[j] += a * fyi + bi * dy
+            vz[j] += a * fzi + bi * dz
+        vx[i] += ax
+        vy[i] += ay
+        vz[i] += az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stokeslet_sym_f32_serial(x, y, z, fx, fy, fz, eps2, work32, work, out):
+    """Pair-symmetric float32 terms, float64 sums: velocities at the sources into ``out``.
+
+    Float32 inputs (``eps2`` a ``np.float32``); ``work32`` ``(3, N)`` float32 and
+    ``work`` ``(3, N)`` float64 scratch. The pair triangle is cut into tiles of
+    ``F32_BLOCK`` rows by ``F32_BLOCK`` columns; inside a tile every float32
+    partial sum (a row's, or a column's) holds fewer than ``F32_BLOCK`` terms, and
+    the tile's sums are added into the float64 accumulators.
+    """
+    n = x.shape[0]
+    s = 2.0 / np.sqrt(np.float64(eps2))
+    for i in range(n):
+        work[0, i] = s * fx[i]
+        work[1, i] = s * fy[i]
+        work[2, i] = s * fz[i]
+    for i0 in range(0, n, F32_BLOCK):
+        i1 = min(i0 + F32_BLOCK, n)
+        for j0 in range(i0, n, F32_BLOCK):
+            j1 = min(j0 + F32_BLOCK, n)
+            for k in range(i0, n):
+                work32[0, k] = 0.0
+                work32[1, k] = 0.0
+                work32[2, k] = 0.0
+            _sym_tile_f32(x, y, z, fx, fy, fz, eps2, work32[0], work32[1], work32[2],
+                          i0, i1, j0, j1)
+            for k in range(i0, n):
+                work[0, k] += work32[0, k]
+                work[1, k] += work32[1, k]
+                work[2, k] += work32[2, k]
+    for i in range(n):
+        out[i, 0] = _C * work[0, i]
+        out[i, 1] = _C * work[1, i]
+        out[i, 2] = _C * work[2, i]
 
 
 @njit(cache=True, fastmath=True, error_model="numpy", parallel=True)

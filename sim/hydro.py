@@ -33,8 +33,9 @@ Pair symmetry
 -------------
 The sheet's own sum (targets = sources, float64) evaluates each pair once and
 uses it for both nodes (the tensor is even in ``r``): half the divisions and
-square roots, ~1.9x faster at N = 625 (docs/performance.md). ``symmetric=False``
-keeps the one-sided target loop (also used for other targets and for float32).
+square roots, ~1.9x faster at N = 625 (docs/performance.md); with float32
+pair terms (serial) ~1.4x faster than the one-sided float32 loop. ``symmetric=False``
+keeps the one-sided target loop (also used for other targets).
 
 Precision
 ---------
@@ -143,13 +144,21 @@ def _sym_work(n: int, parallel: bool) -> np.ndarray:
 
 
 def _run_self(p_soa: np.ndarray, f_soa: np.ndarray, eps: float, precision: str, parallel: bool,
-              symmetric: bool, work: np.ndarray | None, out: np.ndarray) -> None:
+              symmetric: bool, work: np.ndarray | None, out: np.ndarray,
+              work32: np.ndarray | None = None) -> None:
     """Velocities at the sources themselves; the pair-symmetric kernel for float64."""
+    n = p_soa.shape[1]
     if symmetric and precision == "float64":
         if work is None or work.shape[0] < 1 or (not parallel and work.shape[0] != 1):
-            work = _sym_work(p_soa.shape[1], parallel)
+            work = _sym_work(n, parallel)
         kern = _k.stokeslet_sym_parallel if parallel else _k.stokeslet_sym_serial
         kern(p_soa[0], p_soa[1], p_soa[2], f_soa[0], f_soa[1], f_soa[2], eps * eps, work, out)
+    elif symmetric and not parallel:  # float32 pair terms, float64 sums
+        w = np.empty((3, n)) if work is None else work[0]
+        _k.stokeslet_sym_f32_serial(p_soa[0], p_soa[1], p_soa[2], f_soa[0], f_soa[1],
+                                    f_soa[2], np.float32(eps * eps),
+                                    np.empty((3, n), dtype=np.float32) if work32 is None
+                                    else work32, w, out)
     else:
         _run(p_soa, p_soa, f_soa, eps, precision, parallel, out)
 
@@ -181,8 +190,9 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
         Force the parallel (True) or serial (False) kernel; by default chosen
         from ``numba.get_num_threads()`` and ``N**2`` (module docstring).
     symmetric : bool
-        float64 only: evaluate each pair once for both nodes (default; about 1.9x
-        faster, module docstring); ``False`` runs the one-sided target loop.
+        Evaluate each pair once for both nodes (default; float64 about 1.9x
+        faster, float32 about 1.4x, module docstring; float32 with two threads
+        stays one-sided); ``False`` runs the one-sided target loop.
 
     Returns
     -------
@@ -271,6 +281,7 @@ class StokesletEvaluator:
         self.parallel = _use_parallel(parallel, n, n)
         self.symmetric = bool(symmetric)
         self._work = _sym_work(n, self.parallel)
+        self._work32 = np.empty((3, n), dtype=np.float32) if precision == "float32" else None
         dt = np.float32 if precision == "float32" else np.float64
         self._p = np.empty((3, n), dtype=dt)
         self._f = np.empty((3, n), dtype=dt)
@@ -290,7 +301,7 @@ class StokesletEvaluator:
         np.copyto(self._p, points.T, casting="same_kind")
         np.copyto(self._f, forces.T, casting="same_kind")
         _run_self(self._p, self._f, self.epsilon, self.precision, self.parallel,
-                  self.symmetric, self._work, out)
+                  self.symmetric, self._work, out, self._work32)
         if self.free_surface_z is not None:
             self._q[:2] = self._p[:2]
             np.subtract(2.0 * self.free_surface_z, self._p[2], out=self._q[2],

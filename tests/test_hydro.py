@@ -72,6 +72,24 @@ def test_symmetric_parallel_chunks_cover_every_pair_once(n_chunks):
     assert max(pairs) - min(pairs) <= n  # balanced to within one row
 
 
+@pytest.mark.parametrize("n", [157, hk.F32_BLOCK * 2 + 37])
+def test_symmetric_float32_kernel_matches_reference(n):
+    """Pair-symmetric float32 terms with float64 sums: a few float32 ulps, as one-sided."""
+    rng = np.random.default_rng(n + 1)
+    p, f = _cloud(rng, n)
+    eps = 0.1
+    r32 = [a.astype(np.float32).astype(np.float64) for a in (p, f)]
+    ref_rounded = _stokeslet_velocity_reference(r32[0], r32[0], r32[1], eps)
+    ref = _stokeslet_velocity_reference(p, p, f, eps)
+    u = stokeslet_velocity(p, f, eps, precision="float32", parallel=False, symmetric=True)
+    assert _rel(u, ref_rounded) < 20 * F32_EPS
+    assert _rel(u, ref) < 50 * F32_EPS
+    assert _rel(u, ref) > 1e-3 * F32_EPS  # really float32 arithmetic
+    ev = StokesletEvaluator(n, eps, precision="float32", parallel=False)
+    out = np.empty((n, 3))
+    assert _rel(ev(p, f, out), u) < 1e-15
+
+
 def test_evaluator_symmetric_matches_one_sided():
     rng = np.random.default_rng(8)
     p, f = _cloud(rng, 200)
