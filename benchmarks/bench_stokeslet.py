@@ -1,9 +1,11 @@
 """Time one regularized-Stokeslet evaluation (all N x N pairs) at N = 625 and 2601.
 
-Kernels: float64 and float32, serial and ``parallel=True`` (prange), at one and two
-numba threads, called through :class:`sim.hydro.StokesletEvaluator` (no allocation)
-and through the public :func:`sim.stokeslet_velocity` (validation + struct-of-arrays
-copies, serial/parallel chosen automatically). Float32's relative error against
+Kernels: a plain fastmath double loop (the baseline of issue 11's target), float64
+and float32, one-sided and pair-symmetric, serial and ``parallel=True`` (prange), at
+one and two numba threads, called through :class:`sim.hydro.StokesletEvaluator` (no
+allocation) and through the public :func:`sim.stokeslet_velocity` (validation +
+struct-of-arrays copies, serial/parallel chosen automatically); the variants of one
+(N, threads) block are timed interleaved, best of 9 rounds. Float32's relative error against
 float64 is measured on the same inputs, for random forces and for net-force-free
 random forces (whose velocities cancel more, the harder case).
 
@@ -41,20 +43,52 @@ RINGS = (12, 25)
 TARGET_MS = 1.5          # issue 2: one evaluation at N = 625 on one thread
 
 
-def time_call(fn, repeats: int = 9, min_seconds: float = 0.04) -> tuple[float, float]:
-    """(median, min) seconds per call over ``repeats`` batches of >= ``min_seconds``."""
-    fn()
-    t0 = time.perf_counter()
-    fn()
-    one = max(time.perf_counter() - t0, 1e-6)
-    reps = max(1, int(min_seconds / one))
-    ts = []
-    for _ in range(repeats):
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
+def plain_double_loop(p, f, eps2, out):
+    """The baseline of issue 11: a plain fastmath double loop over (N, 3) arrays."""
+    n = p.shape[0]
+    c = 1.0 / (8.0 * np.pi)
+    for i in range(n):
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for j in range(n):
+            dx = p[i, 0] - p[j, 0]
+            dy = p[i, 1] - p[j, 1]
+            dz = p[i, 2] - p[j, 2]
+            r2 = dx * dx + dy * dy + dz * dz
+            d3 = (r2 + eps2) ** 1.5
+            fr = f[j, 0] * dx + f[j, 1] * dy + f[j, 2] * dz
+            a = (r2 + 2.0 * eps2) / d3
+            b = fr / d3
+            ax += a * f[j, 0] + b * dx
+            ay += a * f[j, 1] + b * dy
+            az += a * f[j, 2] + b * dz
+        out[i, 0] = c * ax
+        out[i, 1] = c * ay
+        out[i, 2] = c * az
+
+
+def time_interleaved(fns: dict, rounds: int = 9, min_seconds: float = 0.03) -> dict:
+    """{name: (median, min) seconds per call}; the variants alternate round by round.
+
+    The machine is shared: interleaving gives every variant the same load, and the
+    minimum over rounds is the figure least disturbed by other jobs.
+    """
+    reps = {}
+    for name, fn in fns.items():
+        fn()
         t0 = time.perf_counter()
-        for _ in range(reps):
-            fn()
-        ts.append((time.perf_counter() - t0) / reps)
-    return float(np.median(ts)), float(np.min(ts))
+        fn()
+        reps[name] = max(1, int(min_seconds / max(time.perf_counter() - t0, 1e-6)))
+    ts = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(reps[name]):
+                fn()
+            ts[name].append((time.perf_counter() - t0) / reps[name])
+    return {name: (float(np.median(v)), float(np.min(v))) for name, v in ts.items()}
 
 
 def case(n_rings: int, rng: np.random.Generator):
@@ -65,13 +99,27 @@ def case(n_rings: int, rng: np.random.Generator):
     return mesh, p, f
 
 
-def float32_errors(p, f, eps) -> tuple[float, float]:
-    out = []
-    for forces in (f, f - f.mean(axis=0)):
-        u64 = stokeslet_velocity(p, forces, eps)
-        u32 = stokeslet_velocity(p, forces, eps, precision="float32")
-        out.append(float(np.linalg.norm(u32 - u64) / np.linalg.norm(u64)))
-    return out[0], out[1]
+def float32_errors(p, f, eps) -> dict:
+    """Relative error against float64 of both float32 kernels, for two force sets."""
+    out = {}
+    for sym in (False, True):
+        for label, forces in (("random", f), ("net-force-free", f - f.mean(axis=0))):
+            u64 = stokeslet_velocity(p, forces, eps)
+            u32 = stokeslet_velocity(p, forces, eps, precision="float32", parallel=False,
+                                     symmetric=sym)
+            out[("symmetric" if sym else "one-sided", label)] = float(
+                np.linalg.norm(u32 - u64) / np.linalg.norm(u64))
+    return out
+
+
+#: (label, precision, parallel, symmetric) of the StokesletEvaluator variants timed
+VARIANTS = [("one-sided serial", "float64", False, False),
+            ("one-sided parallel", "float64", True, False),
+            ("symmetric serial", "float64", False, True),
+            ("symmetric parallel", "float64", True, True),
+            ("one-sided serial", "float32", False, False),
+            ("one-sided parallel", "float32", True, False),
+            ("symmetric serial", "float32", False, True)]
 
 
 def run(seed: int = 0) -> tuple[list[dict], dict]:
@@ -82,39 +130,47 @@ def run(seed: int = 0) -> tuple[list[dict], dict]:
         mesh, p, f = case(nr, rng)
         n = mesh.n_nodes
         eps = default_epsilon(mesh)
-        out = np.empty((n, 3))
         errs[n] = float32_errors(p, f, eps)
         for threads in (1, 2):
             if threads > max_threads:
                 continue
             numba.set_num_threads(threads)
-            for precision in ("float64", "float32"):
-                for parallel in (False, True):
-                    if threads > 1 and not parallel:
-                        continue                      # the serial kernel ignores threads
-                    ev = StokesletEvaluator(n, eps, precision=precision, parallel=parallel)
-                    med, best = time_call(lambda: ev(p, f, out))
-                    rows.append(dict(n=n, n_rings=nr, threads=threads, precision=precision,
-                                     kernel="parallel" if parallel else "serial",
-                                     median_ms=1e3 * med, min_ms=1e3 * best))
-            med, best = time_call(lambda: stokeslet_velocity(p, f, eps, out=out))
-            auto = "parallel" if (threads > 1 and n * n >= PARALLEL_MIN_PAIRS) else "serial"
-            rows.append(dict(n=n, n_rings=nr, threads=threads, precision="float64",
-                             kernel=f"public function (auto: {auto})",
-                             median_ms=1e3 * med, min_ms=1e3 * best))
+            fns = {}
+            if threads == 1:
+                o0 = np.empty((n, 3))
+                fns[("plain double loop (AoS)", "float64")] = (
+                    lambda o0=o0: plain_double_loop(p, f, eps * eps, o0))
+            for label, precision, parallel, sym in VARIANTS:
+                if threads > 1 and not parallel:
+                    continue                      # the serial kernels ignore threads
+                ev = StokesletEvaluator(n, eps, precision=precision, parallel=parallel,
+                                        symmetric=sym)
+                o = np.empty((n, 3))
+                fns[(label, precision)] = lambda ev=ev, o=o: ev(p, f, o)
+            o1 = np.empty((n, 3))
+            fns[("public function (auto)", "float64")] = (
+                lambda o1=o1: stokeslet_velocity(p, f, eps, out=o1))
+            for (label, precision), (med, best) in time_interleaved(fns).items():
+                if label.startswith("public"):
+                    auto = "parallel" if (threads > 1 and n * n >= PARALLEL_MIN_PAIRS) else "serial"
+                    label = f"public function (auto: symmetric {auto})"
+                rows.append({"n": n, "n_rings": nr, "threads": threads, "precision": precision,
+                             "kernel": label, "median_ms": 1e3 * med, "min_ms": 1e3 * best})
     numba.set_num_threads(max_threads)
     return rows, errs
 
 
 def table_markdown(rows) -> str:
-    base = {(r["n"], r["threads"]): r["median_ms"] for r in rows
-            if r["precision"] == "float64" and r["kernel"] == "serial"}
-    out = ["| N (n_rings) | threads | precision | kernel | median ms | min ms | speed-up vs float64 serial |",
-           "|---:|---:|---|---|---:|---:|---:|"]
+    plain = {r["n"]: r["min_ms"] for r in rows if r["kernel"].startswith("plain")}
+    base = {r["n"]: r["min_ms"] for r in rows if r["precision"] == "float64"
+            and r["kernel"] == "one-sided serial" and r["threads"] == 1}
+    out = ["| N (n_rings) | threads | precision | kernel | median ms | min ms | "
+           "speed-up vs plain loop | vs one-sided float64 serial |",
+           "|---:|---:|---|---|---:|---:|---:|---:|"]
     for r in rows:
-        ref = base[(r["n"], 1)]
-        out.append(f"| {r['n']} ({r['n_rings']}) | {r['threads']} | {r['precision']} | {r['kernel']} | "
-                   f"{r['median_ms']:.3f} | {r['min_ms']:.3f} | {ref / r['median_ms']:.2f}× |")
+        out.append(f"| {r['n']} ({r['n_rings']}) | {r['threads']} | {r['precision']} | "
+                   f"{r['kernel']} | {r['median_ms']:.3f} | {r['min_ms']:.3f} | "
+                   f"{plain[r['n']] / r['min_ms']:.2f}× | {base[r['n']] / r['min_ms']:.2f}× |")
     return "\n".join(out)
 
 
@@ -127,12 +183,13 @@ def chart(rows, path: Path) -> None:
     fig, axes = plt.subplots(1, len(RINGS), figsize=(10, 3.6))
     for ax, nr in zip(np.atleast_1d(axes), RINGS):
         rs = [r for r in sel if r["n_rings"] == nr]
-        labels = [f"{r['precision'][-2:]} {r['kernel'][:3]}\n{r['threads']} thr" for r in rs]
-        ax.bar(range(len(rs)), [r["median_ms"] for r in rs],
+        labels = [f"{r['precision'][-2:]} {r['kernel'].replace('one-sided', '1s').replace('symmetric', 'sym').replace('plain double loop (AoS)', 'plain')[:9]}\n{r['threads']} thr"
+                  for r in rs]
+        ax.bar(range(len(rs)), [r["min_ms"] for r in rs],
                color=["tab:blue" if r["precision"] == "float64" else "tab:orange" for r in rs])
-        ax.set_xticks(range(len(rs)), labels, fontsize=8)
+        ax.set_xticks(range(len(rs)), labels, fontsize=6)
         ax.set_yscale("log")
-        ax.set_ylabel("ms per evaluation (median, log)")
+        ax.set_ylabel("ms per evaluation (best of 9, log)")
         ax.set_title(f"N = {rs[0]['n']} (n_rings = {nr})")
         if nr == 12:
             ax.axhline(TARGET_MS, color="k", ls="--", lw=1, label=f"target {TARGET_MS} ms")
@@ -143,57 +200,70 @@ def chart(rows, path: Path) -> None:
 
 
 def section(rows, errs, seconds, load0, load1) -> str:
-    r625 = {(r["threads"], r["precision"], r["kernel"]): r["median_ms"] for r in rows if r["n"] == 625}
-    err_lines = "\n".join(f"| {n} | {a:.1e} | {b:.1e} |" for n, (a, b) in errs.items())
+    r625 = {(r["threads"], r["precision"], r["kernel"]): r["min_ms"] for r in rows
+            if r["n"] == 625}
+    plain = r625[(1, "float64", "plain double loop (AoS)")]
+    sym1 = r625[(1, "float64", "symmetric serial")]
+    one1 = r625[(1, "float64", "one-sided serial")]
+    sym2 = r625.get((2, "float64", "symmetric parallel"))
+    s32 = r625[(1, "float32", "symmetric serial")]
+    err_lines = "\n".join(
+        f"| {n} | {e[('one-sided', 'random')]:.1e} | {e[('one-sided', 'net-force-free')]:.1e} | "
+        f"{e[('symmetric', 'random')]:.1e} | {e[('symmetric', 'net-force-free')]:.1e} |"
+        for n, e in errs.items())
+    two = (f" On two threads the symmetric kernel took {sym2:.3f} ms ({one1 / sym2:.2f}× the "
+           "one-sided serial kernel)." if sym2 else "")
     return f"""\
 One evaluation of the regularized-Stokeslet sum (all N² pairs, the self term included)
 at the default ε, forces random (seeded), points on a slightly rough disk. Machine:
 {os.cpu_count()} cores ({platform.processor() or platform.machine()}, Intel Xeon with AVX-512), 24 GB, no GPU;
-numba {numba.__version__}, NumPy {np.__version__}. Load average {load0:.1f} before,
-{load1:.1f} after (above ~1 other jobs shared the two cores: the figures, the two-thread
-ones most, are then noisy).
+numba {numba.__version__}, NumPy {np.__version__}. The machine was shared with other
+engineers' jobs: load average {load0:.1f} before, {load1:.1f} after. All variants of one
+(N, threads) block are timed interleaved, round by round (9 rounds of ≥ 30 ms batches),
+so they saw the same load; ratios use the best round (min), the figure least disturbed.
 Produced by `python benchmarks/bench_stokeslet.py` ({seconds:.0f} s, {_dt.date.today().isoformat()}).
 
 {table_markdown(rows)}
 
-At the paper's N = 625 one float64 evaluation takes {r625[(1, 'float64', 'serial')]:.2f} ms on one
-thread (target ≤ {TARGET_MS} ms) and {r625[(2, 'float64', 'parallel')]:.2f} ms on two in this run.
-For comparison, the same kernels measured during development at a lower load (load
-average ≈ 0.2–2.6, 15:17–15:22 on 2026-12-13, an ad-hoc timing loop, min of 5 batches):
-float64 0.59 ms serial and 0.30 ms on two threads at N = 625, 10.2 ms and 5.2 ms at
-N = 2601; float32 serial 0.22 ms (N = 625) and 3.1 ms (N = 2601).
+Issue 11's target at N = 625, one thread, float64: ≥ 3.5× a plain fastmath numba double
+loop (`plain_double_loop` in the script: (N, 3) arrays, `(r² + ε²)**1.5`, two divisions).
+Measured: plain loop {plain:.3f} ms, one-sided struct-of-arrays kernel {one1:.3f} ms
+({plain / one1:.2f}×), **pair-symmetric kernel {sym1:.3f} ms ({plain / sym1:.2f}×)**, now the
+default for the sheet's own velocities.{two} Float32 pair terms with float64 sums,
+pair-symmetric: {s32:.3f} ms ({plain / s32:.2f}×).
 
-Float32 (`stokeslet_velocity(..., precision="float32")`): positions, forces and pair
-arithmetic in float32, source blocks of 512 summed in float32 (SIMD lanes keep
-separate partial sums) and the block sums added in float64. Relative error
+Float32 (`precision="float32"`): positions, forces and pair arithmetic in float32;
+one-sided: source blocks of 512 summed in float32 (SIMD lanes keep separate partial
+sums), block sums added in float64; symmetric: tiles of 512 × 512 pairs whose row and
+column sums are float32, added per tile into float64 accumulators. Relative error
 ‖u₃₂ − u₆₄‖ / ‖u₆₄‖ on the same inputs:
 
-| N | random forces | net-force-free random forces |
-|---:|---:|---:|
+| N | one-sided, random forces | one-sided, net-force-free | symmetric, random | symmetric, net-force-free |
+|---:|---:|---:|---:|---:|
 {err_lines}
 
-Kernel notes (measured while building it; `sim/_hydro_kernels.py`):
-- Struct-of-arrays inputs and a unit-stride inner loop over sources; LLVM vectorizes it
-  with 256-bit registers (4 doubles / 8 floats). The float64 loop is bound by the
-  vector division and square root.
-- The symmetric pair trick (each pair once, scattering into both nodes) took 1.06 ms
-  against 0.59 ms at N = 625: the scatter defeats vectorization, so it is not used.
-- Float32 with every term widened to float64 inside the loop was only 1.4× faster than
-  float64 (the widening halves the SIMD width); the blocked float32 sum is 2–3×.
-- A float64 1/√ from a float32 estimate plus two Newton steps was 15% faster than
-  division + sqrt at round-off accuracy; not adopted (small gain).
-- Serial vs parallel: the public function uses the prange kernel when
-  `numba.get_num_threads() > 1` and T·N ≥ {PARALLEL_MIN_PAIRS} (≈ 90 nodes); they broke even
-  near N = 64 in a separate sweep (≈ 15 µs each, most of it call overhead).
-- The public function's extra cost over `StokesletEvaluator` is input validation and
-  the struct-of-arrays copies (a few µs at N = 625).
-- Threads on a loaded machine: numba's OpenMP layer (`omp` here) spins its workers by
-  default, and when the load exceeds the cores each fork–join waits a scheduler tick
-  for a parked worker: at N = 625 the two-thread kernel took 15 ms against 1.2 ms
-  serial (load ≈ 4). With passive waiting it took ≈ 1.2 ms under the same load, so
-  `sim._hydro_kernels` sets `OMP_WAIT_POLICY=PASSIVE` unless the user has set it (it
-  applies to the whole process's OpenMP runtime). On a busy shared machine
-  `numba.set_num_threads(1)` is still the better choice: two threads gain nothing there.
+Kernel notes (`sim/_hydro_kernels.py`):
+- Pair symmetry: the tensor is even in r, so pair (i, j > i) is evaluated once; the
+  inner loop over j reduces into node i and adds into struct-of-arrays accumulators of
+  node j. Unit stride in j with unsigned offsets (no wraparound checks): LLVM still
+  vectorizes it, and half the divisions and square roots remain. An earlier version
+  that scattered into an (N, 3) array did not vectorize and took 1.06 ms (1.8× slower
+  than one-sided).
+- Two threads: the triangle's rows are cut into chunks of equal pair counts
+  (`sym_row_split`), one private accumulator per chunk, summed at the end. On the shared
+  2-core machine it gains little over one thread; `numba.set_num_threads(1)` remains the
+  better choice under load.
+- Not adopted: a fused elastic-force + velocity pass (the elastic forces cost ≈ 0.06 ms of
+  the ≈ 0.4 ms right-hand side, so fusing could save at most their memory traffic); a
+  float64 1/√ from a float32 estimate plus two Newton steps (15 % in an earlier
+  measurement of the one-sided kernel).
+- Serial vs parallel: the public function uses the parallel kernels when
+  `numba.get_num_threads() > 1` and T·N ≥ {PARALLEL_MIN_PAIRS} (≈ 90 nodes); float32 with two
+  threads stays one-sided (no symmetric parallel float32 kernel).
+- Threads on a loaded machine: numba's OpenMP layer spins its workers by default, and
+  when the load exceeds the cores each fork–join waits a scheduler tick for a parked
+  worker (15 ms against 1.2 ms serial at load ≈ 4); `sim._hydro_kernels` sets
+  `OMP_WAIT_POLICY=PASSIVE` unless the user has set it.
 
 ![Stokeslet kernel timings](perf_stokeslet.png)
 """
@@ -210,8 +280,9 @@ def main(argv=None) -> int:
     seconds = time.perf_counter() - t0
     load1 = os.getloadavg()[0]
     print(table_markdown(rows))
-    for n, (a, b) in errs.items():
-        print(f"float32 relative error N={n}: random {a:.2e}, net-force-free {b:.2e}")
+    for n, e in errs.items():
+        print(f"float32 relative error N={n}: " + ", ".join(f"{k[0]} {k[1]} {v:.2e}"
+                                                              for k, v in e.items()))
     print(f"{seconds:.1f} s, load average {load0:.1f} -> {load1:.1f}")
     if not args.no_write:
         docs = ROOT / "docs"
