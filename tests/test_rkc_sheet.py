@@ -165,3 +165,30 @@ def test_same_physics_rkc_tol_1e4_matches_euler_6e5():
     for key in ("delta_z", "kappa_y"):
         rng = np.ptp(obs_e[key])
         assert np.abs(obs_r[key] - obs_e[key]).max() <= 0.01 * rng, key
+
+
+@pytest.mark.slow
+def test_default_settings_within_one_percent_over_flapping():
+    """SimConfig's defaults (RKC, tol 1e-4) against a tight RKC reference (tol 1e-7).
+
+    The paper's mesh (n_rings 12), E_V = 47, Ca = 0.01, a C-shape of 0.1 a that flaps
+    from the start (kappa_y changes sign): Delta z and kappa_y within 1 % of their
+    range over 20 strain units (issue 11's criterion for the default).
+    """
+    from sim.run import MemoryWriter, run_simulation
+
+    cfg = SimConfig(n_rings=12, t_end=20.0, perturbation="c-shape", amplitude=0.1)
+    assert cfg.integrator == "rkc" and cfg.tol == 1e-4
+    out = {}
+    for name, c in (("default", cfg), ("reference", SimConfig(**{**cfg.as_dict(), "tol": 1e-7}))):
+        w = MemoryWriter()
+        run_simulation(PARAMS, c, writer=w)
+        out[name] = w.arrays()
+    t_d, _, obs_d = out["default"]
+    t_r, _, obs_r = out["reference"]
+    np.testing.assert_allclose(t_d, t_r, atol=1e-9)
+    assert obs_r["kappa_y"].min() < 0 < obs_r["kappa_y"].max()  # it flaps
+    for key in ("delta_z", "kappa_y"):
+        err = np.abs(obs_d[key] - obs_r[key]).max() / np.ptp(obs_r[key])
+        print(f"{key}: error {err:.2e} of the range")
+        assert err <= 0.01, key
