@@ -149,7 +149,8 @@ def sweep(n_rings: int, window: float, full: bool, detail: bool = False) -> dict
     if detail:  # fixed steps, no error control: the damping's effect on stiff transients
         for damping, label in ((10.0, "rkc fixed"), (2 / 13, "rkc fixed eps=2/13")):
             for dt in (0.05, 0.125, 0.25):
-                add(label, f"dt {dt:g}", run(n_rings, "rkc", window, dt=dt, damping=damping),
+                add(label, f"dt {dt:g}", run(n_rings, "rkc", window, dt=dt, damping=damping,
+                                             rtol=None, atol=None),  # fixed: no tolerance
                     dt=dt)
     if detail:
         plan = {"euler": [0.9, 0.5, 0.25], "heun": [0.9, 0.5]}
@@ -352,6 +353,13 @@ NOTES = [
     "most ~10 % of the evaluations, and RKC with 2/13 already costs the same as damping 10 "
     "at equal error: the cost here is set by the accuracy of the smooth dynamics, not by "
     "the stiff modes. The lever that pays is a cheaper evaluation (float32 table).",
+    "- Default (issue 11): `SimConfig()` and `sheetlab simulate` run RKC at tol 1e-4, the "
+    "cheapest point above with error ≤ 1 %; over 20 strain units of flapping from a "
+    "C-shape of 0.1 a at n_rings 12 it stays within 0.3 % of the range of Δz and κ_y "
+    "against RKC at tol 1e-7 (slow test in tests/test_rkc_sheet.py; section \"800 strain "
+    "units at the paper's mesh\"). `--integrator euler --dt 6e-5` is the paper's scheme.",
+    "- Fewer evaluations (IMEX / Rosenbrock-W with the stretching implicit, ROCK4): "
+    "measured, not built; section \"Fewer evaluations: implicit stretching\".",
 ]
 
 
@@ -376,7 +384,10 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
              f"{os.cpu_count()} cores, 24 GB, "
              f"{platform.processor() or platform.machine()}, no GPU, numba threads = "
              f"{numba.get_num_threads()}; load average {os.getloadavg()[0]:.1f} at the end "
-             "(above ~1 other jobs shared the cores and the timings are noisy).", "",
+             "(above ~1 other jobs shared the cores and the timings are noisy). Stokeslet "
+             "kernel: the pair-symmetric float64 default (issue 11; ≈ 1.6–1.9× faster per "
+             "evaluation than the one-sided kernel of earlier versions of this table, same "
+             "evaluation counts).", "",
              f"Case: E_V = 47, Ca = 0.01, C-shape Δz0 = {AMPLITUDE:g} a, window of {window:g} "
              "strain units through `sim.run.run_simulation` (saves every 0.25). Error = largest "
              "deviation of Δz(t) and centre κ_y(t) from a tight RKC reference on the same mesh "
