@@ -5,7 +5,7 @@ and float32, one-sided and pair-symmetric, serial and ``parallel=True`` (prange)
 one and two numba threads, called through :class:`sim.hydro.StokesletEvaluator` (no
 allocation) and through the public :func:`sim.stokeslet_velocity` (validation +
 struct-of-arrays copies, serial/parallel chosen automatically); the variants of one
-(N, threads) block are timed interleaved, best of 9 rounds. Float32's relative error against
+(N, threads) block are timed interleaved, best of 31 short batches. Float32's relative error against
 float64 is measured on the same inputs, for random forces and for net-force-free
 random forces (whose velocities cancel more, the harder case).
 
@@ -69,11 +69,28 @@ def plain_double_loop(p, f, eps2, out):
         out[i, 2] = c * az
 
 
-def time_interleaved(fns: dict, rounds: int = 9, min_seconds: float = 0.03) -> dict:
+def time_call(fn, repeats: int = 9, min_seconds: float = 0.04) -> tuple[float, float]:
+    """(median, min) seconds per call over ``repeats`` batches of >= ``min_seconds``."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    one = max(time.perf_counter() - t0, 1e-6)
+    reps = max(1, int(min_seconds / one))
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        ts.append((time.perf_counter() - t0) / reps)
+    return float(np.median(ts)), float(np.min(ts))
+
+
+def time_interleaved(fns: dict, rounds: int = 31, min_seconds: float = 0.006) -> dict:
     """{name: (median, min) seconds per call}; the variants alternate round by round.
 
     The machine is shared: interleaving gives every variant the same load, and the
-    minimum over rounds is the figure least disturbed by other jobs.
+    minimum over many short batches (a few ms, about a scheduler time slice) is the
+    figure least disturbed by other jobs.
     """
     reps = {}
     for name, fn in fns.items():
@@ -189,7 +206,7 @@ def chart(rows, path: Path) -> None:
                color=["tab:blue" if r["precision"] == "float64" else "tab:orange" for r in rs])
         ax.set_xticks(range(len(rs)), labels, fontsize=6)
         ax.set_yscale("log")
-        ax.set_ylabel("ms per evaluation (best of 9, log)")
+        ax.set_ylabel("ms per evaluation (best of 31, log)")
         ax.set_title(f"N = {rs[0]['n']} (n_rings = {nr})")
         if nr == 12:
             ax.axhline(TARGET_MS, color="k", ls="--", lw=1, label=f"target {TARGET_MS} ms")
@@ -219,8 +236,8 @@ at the default ε, forces random (seeded), points on a slightly rough disk. Mach
 {os.cpu_count()} cores ({platform.processor() or platform.machine()}, Intel Xeon with AVX-512), 24 GB, no GPU;
 numba {numba.__version__}, NumPy {np.__version__}. The machine was shared with other
 engineers' jobs: load average {load0:.1f} before, {load1:.1f} after. All variants of one
-(N, threads) block are timed interleaved, round by round (9 rounds of ≥ 30 ms batches),
-so they saw the same load; ratios use the best round (min), the figure least disturbed.
+(N, threads) block are timed interleaved, round by round (31 rounds of ≥ 6 ms batches),
+so they saw the same load; ratios use the best batch (min), the figure least disturbed.
 Produced by `python benchmarks/bench_stokeslet.py` ({seconds:.0f} s, {_dt.date.today().isoformat()}).
 
 {table_markdown(rows)}

@@ -64,6 +64,20 @@ def hessian(force, y, step=1e-6):
     return 0.5 * (k + k.T)
 
 
+def _time_rhs(mesh, reps: int = 20) -> float:
+    """Seconds per right-hand-side evaluation (elastic forces + Stokeslet sum), best batch."""
+    from sim.model import SheetModel
+
+    model = SheetModel(mesh, PARAMS)
+    y = initial_shape(mesh, "c-shape", 0.1)
+    out = np.empty_like(y)
+    model.rhs(0.0, y, out)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        model.rhs(0.0, y, out)
+    return (time.perf_counter() - t0) / reps
+
+
 def gmres_its(a, b, pinv, tol):
     it = [0]
 
@@ -115,9 +129,13 @@ def main(argv=None) -> int:
     mesh12 = disk_mesh(12)
     a12 = mobility_matrix(initial_shape(mesh12, "c-shape", 0.1), default_epsilon(mesh12))
     a12 += np.eye(a12.shape[0])
-    t1 = time.perf_counter()
-    scipy.linalg.lu_factor(a12, overwrite_a=True, check_finite=False)
-    t_lu = time.perf_counter() - t1
+    t_lu = np.inf
+    for _ in range(3):  # best of 3, interleaved with the right-hand side it is compared to
+        a = a12.copy()
+        t1 = time.perf_counter()
+        scipy.linalg.lu_factor(a, overwrite_a=True, check_finite=False)
+        t_lu = min(t_lu, time.perf_counter() - t1)
+        t_rhs = min(_time_rhs(mesh12) for _ in range(3))
     load1 = os.getloadavg()[0]
     total = time.perf_counter() - t0
 
@@ -142,7 +160,8 @@ def main(argv=None) -> int:
     lines += [
         "",
         f"Dense LU of the 1875 × 1875 stage matrix at n_rings 12: {t_lu * 1e3:.0f} ms "
-        f"(≈ {t_lu / 0.4e-3:.0f} evaluations of the ≈ 0.4 ms right-hand side), plus forming M K_s.",
+        f"(≈ {t_lu / t_rhs:.0f} evaluations of the right-hand side, {t_rhs * 1e3:.2f} ms in the "
+        "same run; best of 3, interleaved), plus forming M K_s.",
         "",
         "What it implies (n_rings 12, RKC at tol 1e-4 needs "
         f"{RKC_RHS_PER_UNIT} evaluations per strain unit at ≈ 0.5 % error):",
@@ -159,7 +178,7 @@ def main(argv=None) -> int:
         "- The near-field mobility (cut off at 2.5 h, sparse) is no better a preconditioner "
         "than the scalar one; its smallest eigenvalue is "
         f"{min_eig[2.5]:.3f} (at a 1.5 h cut-off {min_eig[1.5]:.3f}: indefinite, useless).",
-        f"- A dense direct solve costs ≈ {t_lu / 0.4e-3:.0f} evaluations per factorization; the "
+        f"- A dense direct solve costs ≈ {t_lu / t_rhs:.0f} evaluations per factorization; the "
         "sheet rotates and bends through the flapping, so a frozen factorization does not "
         "stay a good W-matrix for long.",
         "- Higher-order stabilized explicit methods (ROCK4) need s ≈ √(h ρ / 0.35) stages, so "
