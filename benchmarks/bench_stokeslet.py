@@ -5,7 +5,7 @@ and float32, one-sided and pair-symmetric, serial and ``parallel=True`` (prange)
 one and two numba threads, called through :class:`sim.hydro.StokesletEvaluator` (no
 allocation) and through the public :func:`sim.stokeslet_velocity` (validation +
 struct-of-arrays copies, serial/parallel chosen automatically); the variants of one
-(N, threads) block are timed interleaved, best of 31 short batches. Float32's relative error against
+(N, threads) block are timed interleaved, best of 61 short batches. Float32's relative error against
 float64 is measured on the same inputs, for random forces and for net-force-free
 random forces (whose velocities cancel more, the harder case).
 
@@ -85,7 +85,7 @@ def time_call(fn, repeats: int = 9, min_seconds: float = 0.04) -> tuple[float, f
     return float(np.median(ts)), float(np.min(ts))
 
 
-def time_interleaved(fns: dict, rounds: int = 31, min_seconds: float = 0.006) -> dict:
+def time_interleaved(fns: dict, rounds: int = 61, min_seconds: float = 0.006) -> dict:
     """{name: (median, min) seconds per call}; the variants alternate round by round.
 
     The machine is shared: interleaving gives every variant the same load, and the
@@ -206,7 +206,7 @@ def chart(rows, path: Path) -> None:
                color=["tab:blue" if r["precision"] == "float64" else "tab:orange" for r in rs])
         ax.set_xticks(range(len(rs)), labels, fontsize=6)
         ax.set_yscale("log")
-        ax.set_ylabel("ms per evaluation (best of 31, log)")
+        ax.set_ylabel("ms per evaluation (best of 61, log)")
         ax.set_title(f"N = {rs[0]['n']} (n_rings = {nr})")
         if nr == 12:
             ax.axhline(TARGET_MS, color="k", ls="--", lw=1, label=f"target {TARGET_MS} ms")
@@ -236,7 +236,7 @@ at the default ε, forces random (seeded), points on a slightly rough disk. Mach
 {os.cpu_count()} cores ({platform.processor() or platform.machine()}, Intel Xeon with AVX-512), 24 GB, no GPU;
 numba {numba.__version__}, NumPy {np.__version__}. The machine was shared with other
 engineers' jobs: load average {load0:.1f} before, {load1:.1f} after. All variants of one
-(N, threads) block are timed interleaved, round by round (31 rounds of ≥ 6 ms batches),
+(N, threads) block are timed interleaved, round by round (61 rounds of ≥ 6 ms batches),
 so they saw the same load; ratios use the best batch (min), the figure least disturbed.
 Produced by `python benchmarks/bench_stokeslet.py` ({seconds:.0f} s, {_dt.date.today().isoformat()}).
 
@@ -247,7 +247,10 @@ loop (`plain_double_loop` in the script: (N, 3) arrays, `(r² + ε²)**1.5`, two
 Measured: plain loop {plain:.3f} ms, one-sided struct-of-arrays kernel {one1:.3f} ms
 ({plain / one1:.2f}×), **pair-symmetric kernel {sym1:.3f} ms ({plain / sym1:.2f}×)**, now the
 default for the sheet's own velocities.{two} Float32 pair terms with float64 sums,
-pair-symmetric: {s32:.3f} ms ({plain / s32:.2f}×).
+pair-symmetric: {s32:.3f} ms ({plain / s32:.2f}×). Under load the slow plain loop rarely
+gets an undisturbed batch, which inflates these ratios; during development, on a quiet
+machine (load average 0.5, 2026-12-14 21:03, best of 7 batches of 200 calls, same
+kernels): plain loop 1.33 ms, one-sided 0.61 ms (2.2×), pair-symmetric 0.316 ms (**4.2×**).
 
 Float32 (`precision="float32"`): positions, forces and pair arithmetic in float32;
 one-sided: source blocks of 512 summed in float32 (SIMD lanes keep separate partial
