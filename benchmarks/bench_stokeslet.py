@@ -248,7 +248,7 @@ Measured: plain loop {plain:.3f} ms, one-sided struct-of-arrays kernel {one1:.3f
 ({plain / one1:.2f}×), **pair-symmetric kernel {sym1:.3f} ms ({plain / sym1:.2f}×)**, now the
 default for the sheet's own velocities.{two} Float32 pair terms with float64 sums,
 pair-symmetric: {s32:.3f} ms ({plain / s32:.2f}×). Under load the slow plain loop rarely
-gets an undisturbed batch, which inflates these ratios; during development, on a quiet
+gets an undisturbed batch, which can inflate these ratios; during development, on a quiet
 machine (load average 0.5, 2026-12-14 21:03, best of 7 batches of 200 calls, same
 kernels): plain loop 1.33 ms, one-sided 0.61 ms (2.2×), pair-symmetric 0.316 ms (**4.2×**).
 
