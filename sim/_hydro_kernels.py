@@ -22,6 +22,18 @@ Kernels
   float32 over blocks of ``F32_BLOCK`` and the block sums added in float64.
   (Widening every term to float64 inside the loop halves the SIMD width and
   measured only 1.4x faster than float64, against 2-3x for this blocking.)
+- ``stokeslet_sym_serial`` / ``stokeslet_sym_parallel``: float64, targets = sources
+  (the sheet's own velocities). The Stokeslet tensor is even in ``r``, so each pair
+  ``i < j`` is evaluated once and used for both nodes: the inner loop over
+  ``j > i`` reduces into node ``i`` and adds into the struct-of-arrays
+  accumulators of node ``j`` (unit stride, so it still vectorizes; an ``(N, 3)``
+  scatter did not and measured 1.8x slower than the one-sided kernel). Half the
+  divisions and square roots: ~1.9x faster than ``stokeslet_serial`` at N = 625.
+  The parallel form splits the triangular row range into chunks of equal pair
+  counts, one private accumulator per chunk, summed at the end.
+- ``stokeslet_sym_f32_serial``: the pair-symmetric sum with float32 pair terms and
+  float64 accumulation (tiles of ``F32_BLOCK`` x ``F32_BLOCK`` pairs summed in
+  float32, then added in float64); ~1.4x faster than ``stokeslet_f32_serial``.
 - ``mobility_fill``: the dense ``(3N, 3N)`` node-major mobility matrix.
 """
 
@@ -35,7 +47,8 @@ import numpy as np
 from numba import njit, prange
 
 __all__ = ["stokeslet_serial", "stokeslet_parallel", "stokeslet_f32_serial",
-           "stokeslet_f32_parallel", "mobility_fill", "F32_BLOCK"]
+           "stokeslet_f32_parallel", "stokeslet_sym_serial", "stokeslet_sym_parallel",
+           "stokeslet_sym_f32_serial", "sym_row_split", "mobility_fill", "F32_BLOCK"]
 
 _C = 1.0 / (8.0 * math.pi)
 
@@ -143,6 +156,180 @@ def stokeslet_f32_parallel(tx, ty, tz, sx, sy, sz, fx, fy, fz, eps2, out):
         out[i, 0] = _C * ax
         out[i, 1] = _C * ay
         out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _sym_rows(x, y, z, fx, fy, fz, eps2, ux, uy, uz, i0, i1):
+    # pairs (i, j > i) for rows i0 <= i < i1, added into ux, uy, uz (no 1/(8 pi))
+    n = x.shape[0]
+    for i in range(i0, i1):
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        fxi = fx[i]
+        fyi = fy[i]
+        fzi = fz[i]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        # unsigned offsets: no negative-index wraparound check, so LLVM vectorizes
+        for k in range(np.uint64(n - i - 1)):
+            j = np.uint64(i + 1) + k
+            dx = xi - x[j]
+            dy = yi - y[j]
+            dz = zi - z[j]
+            d2 = dx * dx + dy * dy + dz * dz + eps2
+            inv = 1.0 / d2
+            h3 = inv * np.sqrt(inv)
+            a = (d2 + eps2) * h3
+            bj = (fx[j] * dx + fy[j] * dy + fz[j] * dz) * h3
+            bi = (fxi * dx + fyi * dy + fzi * dz) * h3
+            ax += a * fx[j] + bj * dx
+            ay += a * fy[j] + bj * dy
+            az += a * fz[j] + bj * dz
+            ux[j] += a * fxi + bi * dx
+            uy[j] += a * fyi + bi * dy
+            uz[j] += a * fzi + bi * dz
+        ux[i] += ax
+        uy[i] += ay
+        uz[i] += az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stokeslet_sym_serial(x, y, z, fx, fy, fz, eps2, work, out):
+    """Velocities at the sources themselves into ``out`` ``(N, 3)``; ``work`` ``(1, 3, N)``."""
+    n = x.shape[0]
+    s = 2.0 / np.sqrt(eps2)  # self term (r = 0): 2 eps**2 / eps**3
+    ux = work[0, 0]
+    uy = work[0, 1]
+    uz = work[0, 2]
+    for i in range(n):
+        ux[i] = s * fx[i]
+        uy[i] = s * fy[i]
+        uz[i] = s * fz[i]
+    _sym_rows(x, y, z, fx, fy, fz, eps2, ux, uy, uz, 0, n)
+    for i in range(n):
+        out[i, 0] = _C * ux[i]
+        out[i, 1] = _C * uy[i]
+        out[i, 2] = _C * uz[i]
+
+
+@njit(cache=True)
+def sym_row_split(n, n_chunks):
+    """Row bounds ``(n_chunks + 1,)`` splitting the pairs ``i < j < n`` into equal counts.
+
+    Rows before ``r`` hold ``r n - r (r + 1) / 2`` pairs; the bound for the
+    fraction ``c / n_chunks`` solves that quadratic for ``r``.
+    """
+    b = np.empty(n_chunks + 1, dtype=np.int64)
+    tot = 0.5 * n * (n - 1)
+    b[0] = 0
+    for c in range(1, n_chunks):
+        q = (n - 0.5) ** 2 - 2.0 * tot * c / n_chunks
+        r = int(np.rint(n - 0.5 - np.sqrt(max(q, 0.0))))
+        b[c] = min(max(r, b[c - 1]), n)
+    b[n_chunks] = n
+    return b
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
+def stokeslet_sym_parallel(x, y, z, fx, fy, fz, eps2, work, out):
+    """As :func:`stokeslet_sym_serial`; ``work`` ``(C, 3, N)``: C chunks of equal pair counts."""
+    n = x.shape[0]
+    nc = work.shape[0]
+    bounds = sym_row_split(n, nc)
+    for c in prange(nc):
+        for k in range(3):
+            for i in range(n):
+                work[c, k, i] = 0.0
+        _sym_rows(x, y, z, fx, fy, fz, eps2, work[c, 0], work[c, 1], work[c, 2],
+                  bounds[c], bounds[c + 1])
+    s = 2.0 / np.sqrt(eps2)
+    for i in prange(n):
+        ax = s * fx[i]
+        ay = s * fy[i]
+        az = s * fz[i]
+        for c in range(nc):
+            ax += work[c, 0, i]
+            ay += work[c, 1, i]
+            az += work[c, 2, i]
+        out[i, 0] = _C * ax
+        out[i, 1] = _C * ay
+        out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _sym_tile_f32(x, y, z, fx, fy, fz, eps2, vx, vy, vz, i0, i1, j0, j1):
+    # pairs (i, j): i0 <= i < i1, max(i + 1, j0) <= j < j1, all float32; row sums
+    # into v[i], column terms into v[j] (float32 partial sums of < F32_BLOCK terms)
+    one = np.float32(1.0)
+    for i in range(i0, i1):
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        fxi = fx[i]
+        fyi = fy[i]
+        fzi = fz[i]
+        ax = np.float32(0.0)
+        ay = np.float32(0.0)
+        az = np.float32(0.0)
+        js = max(i + 1, j0)
+        for k in range(np.uint64(max(j1 - js, 0))):
+            j = np.uint64(js) + k
+            dx = xi - x[j]
+            dy = yi - y[j]
+            dz = zi - z[j]
+            d2 = dx * dx + dy * dy + dz * dz + eps2
+            inv = one / d2
+            h3 = inv * np.sqrt(inv)
+            a = (d2 + eps2) * h3
+            bj = (fx[j] * dx + fy[j] * dy + fz[j] * dz) * h3
+            bi = (fxi * dx + fyi * dy + fzi * dz) * h3
+            ax += a * fx[j] + bj * dx
+            ay += a * fy[j] + bj * dy
+            az += a * fz[j] + bj * dz
+            vx[j] += a * fxi + bi * dx
+            vy[j] += a * fyi + bi * dy
+            vz[j] += a * fzi + bi * dz
+        vx[i] += ax
+        vy[i] += ay
+        vz[i] += az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stokeslet_sym_f32_serial(x, y, z, fx, fy, fz, eps2, work32, work, out):
+    """Pair-symmetric float32 terms, float64 sums: velocities at the sources into ``out``.
+
+    Float32 inputs (``eps2`` a ``np.float32``); ``work32`` ``(3, N)`` float32 and
+    ``work`` ``(3, N)`` float64 scratch. The pair triangle is cut into tiles of
+    ``F32_BLOCK`` rows by ``F32_BLOCK`` columns; inside a tile every float32
+    partial sum (a row's, or a column's) holds fewer than ``F32_BLOCK`` terms, and
+    the tile's sums are added into the float64 accumulators.
+    """
+    n = x.shape[0]
+    s = 2.0 / np.sqrt(np.float64(eps2))
+    for i in range(n):
+        work[0, i] = s * fx[i]
+        work[1, i] = s * fy[i]
+        work[2, i] = s * fz[i]
+    for i0 in range(0, n, F32_BLOCK):
+        i1 = min(i0 + F32_BLOCK, n)
+        for j0 in range(i0, n, F32_BLOCK):
+            j1 = min(j0 + F32_BLOCK, n)
+            for k in range(i0, n):
+                work32[0, k] = 0.0
+                work32[1, k] = 0.0
+                work32[2, k] = 0.0
+            _sym_tile_f32(x, y, z, fx, fy, fz, eps2, work32[0], work32[1], work32[2],
+                          i0, i1, j0, j1)
+            for k in range(i0, n):
+                work[0, k] += work32[0, k]
+                work[1, k] += work32[1, k]
+                work[2, k] += work32[2, k]
+    for i in range(n):
+        out[i, 0] = _C * work[0, i]
+        out[i, 1] = _C * work[1, i]
+        out[i, 2] = _C * work[2, i]
 
 
 @njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
