@@ -18,7 +18,7 @@ from .errors import UsageError
 __all__ = ["main", "build_parser"]
 
 #: subcommand name -> module in sheetlab.commands
-COMMANDS = ("simulate", "extract", "compare", "plot", "render", "sweep", "demo")
+COMMANDS = ("simulate", "extract", "compare", "plot", "render", "sweep", "demo", "stability")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,243 @@
+"""Floquet stability of the rolling disk over a list of E_V: table, thresholds, mode plots.
+
+:func:`run_stability` computes the flat rolling base state once (it does not
+depend on E_V, :mod:`sim.rolling`), then for each E_V the symmetry-reduced
+out-of-plane period map (T/8 and the node relabelling) and its leading
+multipliers by ARPACK (:mod:`sim.floquet`). A complex-conjugate pair is one
+mode; modes are ranked by growth rate ``sigma = ln|mu| / (T/8)`` (the same as
+``ln|mu^8| / T``) and named by :func:`sim.modeshape.classify_shape`. Rows are
+appended to a CSV table after every E_V (atomically), and E_V already in the
+table are skipped, so an interrupted run resumes.
+
+:func:`thresholds` reads the table: the E_V at which the n-th mode turns
+unstable (``sigma_n`` crossing zero, linearly interpolated between the
+bracketing E_V) and, per shape label, where the fastest mode of that shape
+crosses zero.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sim.floquet import leading_multipliers
+from sim.mesh import disk_mesh
+from sim.modeshape import classify_shape
+from sim.params import SheetParams
+from sim.rolling import RollingBase, rolling_base_state, rolling_period_map
+
+__all__ = [
+    "N_SAVED_MODES",
+    "TABLE_COLUMNS",
+    "plot_growth_rates",
+    "plot_mode_shapes",
+    "real_shape",
+    "run_stability",
+    "stability_rows",
+    "thresholds",
+]
+
+TABLE_COLUMNS = ("ev", "mode", "growth_rate", "multiplier_abs", "multiplier_re",
+                 "multiplier_im", "shape", "m_dominant", "odd_fraction", "n_rings", "ca",
+                 "tau", "period", "n_steps", "n_matvec", "base_defect", "wall_s")
+
+#: Leading modes per E_V whose shapes are saved.
+N_SAVED_MODES = 4
+
+
+def real_shape(v: np.ndarray) -> np.ndarray:
+    """The real field ``Re(v e^{i phi})`` of largest norm, scaled to max |z| = 1."""
+    v = np.asarray(v, dtype=complex)
+    # |Re(v e^{i phi})|^2 = (|v|^2 + Re(e^{2 i phi} v.v)) / 2: largest at phi = -arg(v.v)/2
+    phi = -0.5 * np.angle(np.sum(v * v))
+    z = (v * np.exp(1j * phi)).real
+    return z / np.abs(z).max()
+
+
+def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: int = 16
+                   ) -> tuple[list[dict], np.ndarray]:
+    """Rows of the table for one E_V and the shapes of its leading modes.
+
+    Returns ``(rows, shapes)``: one row per distinct mode (a conjugate pair
+    once), ranked by growth rate, and ``shapes`` (N_SAVED_MODES, N) complex.
+    """
+    t = time.perf_counter()
+    params = SheetParams(ev=ev, ca=base.params.ca, kb_ratio=base.params.kb_ratio)
+    pmap = rolling_period_map(base, params, n_steps=n_steps)
+    res = leading_multipliers(pmap, k=2 * n_modes + 1)
+    keep = res.multipliers.imag >= -1e-12 * np.abs(res.multipliers)
+    mu, vec, sig = res.multipliers[keep], res.vectors[:, keep], res.growth_rates[keep]
+    order = np.argsort(-sig, kind="stable")[:n_modes]
+    wall = time.perf_counter() - t
+    rows, shapes = [], np.zeros((N_SAVED_MODES, base.mesh.n_nodes), dtype=complex)
+    for rank, q in enumerate(order, start=1):
+        sc = classify_shape(vec[:, q], base.mesh)
+        rows.append({"ev": float(ev), "mode": rank, "growth_rate": float(sig[q]),
+                     "multiplier_abs": float(abs(mu[q])), "multiplier_re": float(mu[q].real),
+                     "multiplier_im": float(mu[q].imag), "shape": sc.label,
+                     "m_dominant": sc.m_dominant, "odd_fraction": round(sc.odd_fraction, 4),
+                     "n_rings": int(base.mesh.shape["n_rings"]), "ca": base.params.ca,
+                     "tau": base.tau, "period": base.period, "n_steps": int(n_steps),
+                     "n_matvec": res.n_matvec, "base_defect": base.defect, "wall_s": wall})
+        if rank <= N_SAVED_MODES:
+            shapes[rank - 1] = vec[:, q]
+    return rows, shapes
+
+
+def _atomic_csv(df: pd.DataFrame, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    df.to_csv(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def _atomic_npz(path: Path, **arrays) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+    os.close(fd)
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca: float = 0.01,
+                  n_modes: int = 6, n_steps: int = 16,
+                  log: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Compute (or resume) the stability table for ``evs`` in ``out_dir``.
+
+    Writes ``stability.csv`` and ``modes.npz`` (``ev`` (E,), ``shapes`` (E,
+    N_SAVED_MODES, N) complex, ``points`` (N, 3): the base state at ``t0``,
+    where the shapes live) after every E_V. Existing rows for other n_rings or
+    Ca raise ``ValueError``.
+    """
+    out_dir = Path(out_dir)
+    table_path, modes_path = out_dir / "stability.csv", out_dir / "modes.npz"
+    old = pd.read_csv(table_path) if table_path.exists() else pd.DataFrame(columns=TABLE_COLUMNS)
+    if len(old) and (set(old["n_rings"]) != {n_rings} or not np.allclose(old["ca"], ca)):
+        raise ValueError(f"{table_path} holds another n_rings or Ca; use another directory")
+    saved_ev, saved = [], []
+    if modes_path.exists() and len(old):
+        with np.load(modes_path) as z:
+            saved_ev, saved = list(z["ev"]), list(z["shapes"])
+    done = {round(float(e), 9) for e in old["ev"]}
+    todo = [float(e) for e in evs if round(float(e), 9) not in done]
+    if log and len(todo) < len(evs):
+        log(f"resuming: {len(evs) - len(todo)} E_V already in {table_path}")
+    if not todo:
+        return old
+    t = time.perf_counter()
+    mesh = disk_mesh(n_rings)
+    base = rolling_base_state(SheetParams(ev=1.0, ca=ca), mesh)
+    if log:
+        log(f"base state: n_rings {n_rings}, Ca {ca:g}, T/8 = {base.tau:.6f} (rigid pi/2), "
+            f"defect {base.defect:.1e}, {base.n_rhs} rhs, {time.perf_counter() - t:.0f} s")
+    table = old
+    for i, ev in enumerate(todo, start=1):
+        rows, shapes = stability_rows(base, ev, n_modes=n_modes, n_steps=n_steps)
+        new = pd.DataFrame(rows, columns=TABLE_COLUMNS)
+        table = new if not len(table) else pd.concat([table, new], ignore_index=True)
+        table = table.sort_values(["ev", "mode"], kind="stable").reset_index(drop=True)
+        saved_ev.append(ev)
+        saved.append(shapes)
+        _atomic_csv(table, table_path)
+        _atomic_npz(modes_path, ev=np.array(saved_ev), shapes=np.array(saved),
+                    points=base.start)
+        if log:
+            top = rows[0]
+            log(f"[{i}/{len(todo)}] E_V {ev:g}: sigma_1 = {top['growth_rate']:+.4f} "
+                f"({top['shape']}), {sum(r['growth_rate'] > 0 for r in rows)} unstable, "
+                f"{top['wall_s']:.1f} s")
+    return table
+
+
+def _crossing(ev: np.ndarray, sig: np.ndarray) -> dict:
+    """First upward zero crossing of sig(ev), interpolated; with its bracket."""
+    ok = np.isfinite(sig)
+    ev, sig = ev[ok], sig[ok]
+    if not len(ev):
+        return {"ev_cross": np.nan, "ev_lo": np.nan, "ev_hi": np.nan, "note": "no data"}
+    if sig[0] >= 0:
+        return {"ev_cross": np.nan, "ev_lo": np.nan, "ev_hi": ev[0],
+                "note": f"unstable already at E_V {ev[0]:g}"}
+    for a in range(len(ev) - 1):
+        if sig[a] < 0 <= sig[a + 1]:
+            x = ev[a] + (ev[a + 1] - ev[a]) * (-sig[a]) / (sig[a + 1] - sig[a])
+            return {"ev_cross": float(x), "ev_lo": float(ev[a]), "ev_hi": float(ev[a + 1]),
+                    "note": ""}
+    return {"ev_cross": np.nan, "ev_lo": ev[-1], "ev_hi": np.nan,
+            "note": f"stable up to E_V {ev[-1]:g}"}
+
+
+def thresholds(table: pd.DataFrame, *, n: int = 3) -> pd.DataFrame:
+    """Where modes turn unstable: the n-th mode by rank, and each shape's fastest mode.
+
+    Rows ``kind = "rank"`` (``name`` M1, M2, ...: ``sigma_n`` crosses zero;
+    ``shape`` is the n-th mode's name at the E_V just above) and ``kind =
+    "shape"`` (``name`` the label). Columns ``ev_cross, ev_lo, ev_hi, note``.
+    """
+    out = []
+    evs = np.sort(table["ev"].unique())
+    for k in range(1, n + 1):
+        sig = np.array([table[(table.ev == e) & (table["mode"] == k)]["growth_rate"].max()
+                        for e in evs])
+        c = _crossing(evs, sig)
+        sub = table[(table["mode"] == k) & (table.ev == c["ev_hi"])]
+        out.append({"kind": "rank", "name": f"M{k}", **c,
+                    "shape": sub["shape"].iloc[0] if len(sub) else ""})
+    for lab in sorted(table["shape"].unique()):
+        sig = np.array([table[(table.ev == e) & (table["shape"] == lab)]["growth_rate"].max()
+                        for e in evs])
+        out.append({"kind": "shape", "name": lab, **_crossing(evs, sig), "shape": lab})
+    return pd.DataFrame(out, columns=["kind", "name", "shape", "ev_cross", "ev_lo", "ev_hi",
+                                      "note"])
+
+
+def plot_growth_rates(table: pd.DataFrame, *, ax=None, n: int = 4):
+    """Growth rate of the n leading modes against E_V, marked by shape; returns the Axes."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        ax = plt.figure(figsize=(6, 4)).add_subplot()
+    markers = {"S": "s", "M": "^", "C": "o"}
+    for k in range(1, n + 1):
+        sub = table[table["mode"] == k].sort_values("ev")
+        ax.plot(sub.ev, sub.growth_rate, "-", lw=0.8, color=f"C{k - 1}", label=f"mode {k}")
+        for lab, grp in sub.groupby("shape"):
+            ax.plot(grp.ev, grp.growth_rate, markers.get(lab, "x"), ms=4, color=f"C{k - 1}",
+                    mfc="none")
+    for lab, mk in markers.items():
+        ax.plot([], [], mk, color="k", mfc="none", label=lab)
+    ax.axhline(0.0, color="k", lw=0.6)
+    for ev in (22, 38, 48):
+        ax.axvline(ev, color="0.6", lw=0.6, ls=":")
+    ax.set_xlabel("$E_V$")
+    ax.set_ylabel(r"growth rate $\sigma$ ($\dot\gamma$)")
+    ax.legend(fontsize=7, ncol=2)
+    return ax
+
+
+def plot_mode_shapes(points: np.ndarray, triangles: np.ndarray, shapes: Sequence[np.ndarray],
+                     titles: Sequence[str], *, axes=None):
+    """Height maps of mode shapes over the disk (the paper's Fig. 3b); returns the Axes."""
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        fig = plt.figure(figsize=(3 * len(shapes), 3.2))
+        axes = fig.subplots(1, len(shapes), squeeze=False)[0]
+    for ax, v, title in zip(axes, shapes, titles):
+        z = real_shape(v)
+        ax.tricontourf(points[:, 0], points[:, 1], triangles, z, levels=np.linspace(-1, 1, 21),
+                       cmap="RdBu_r")
+        ax.tricontour(points[:, 0], points[:, 1], triangles, z, levels=[0.0], colors="k",
+                      linewidths=0.6)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x (flow)")
+        ax.set_ylabel("y (gradient)")
+    return axes
