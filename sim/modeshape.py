@@ -5,7 +5,8 @@ A field ``z`` on the ring mesh (:func:`sim.mesh.disk_mesh`: ring ``k`` holds
 ring, ``c_{k,m} = mean_ring(z e^{-i m theta})``, and the azimuthal spectrum is
 ``E_m = sum_k k (|c_{k,m}|^2 + |c_{k,-m}|^2)`` (``m > 0``; ``E_0`` with one
 term), normalised to sum 1 over ``m = 0 .. m_max``: the weight ``k`` is the
-ring's share of the disk's area. Complex fields (Floquet modes) are handled as
+ring's share of the disk's area, and only rings with more than ``2 m_max``
+nodes count (on the inner rings high ``m`` alias onto low ones). Complex fields (Floquet modes) are handled as
 they are: the spectrum of ``Re(z e^{i phi})`` averaged over the phase ``phi``.
 
 The disk's modes are stripe-like (a function of one in-plane direction). The
@@ -63,14 +64,19 @@ def azimuthal_spectrum(z: np.ndarray, mesh: Mesh, m_max: int = 8) -> np.ndarray:
     every ring).
     """
     z = np.asarray(z)
+    if mesh.kind != "disk":
+        raise ValueError("azimuthal spectra need a disk mesh")
     if z.shape != (mesh.n_nodes,):
         raise ValueError(f"z must have shape ({mesh.n_nodes},), got {z.shape}")
     if int(m_max) != m_max or m_max < 1:
         raise ValueError(f"m_max must be an integer >= 1, got {m_max!r}")
     e = np.zeros(int(m_max) + 1)
+    m_eff = min(int(m_max), 4 * int(mesh.shape["n_rings"]) - 1)
     for k, idx, theta in _rings(mesh):
+        if 8 * k <= 2 * m_eff:  # too few nodes to tell m_eff from its aliases
+            continue
         zk = z[idx]
-        for m in range(int(m_max) + 1):
+        for m in range(m_eff + 1):
             terms = (m,) if m == 0 else (m, -m)
             e[m] += k * sum(abs(np.mean(zk * np.exp(-1j * s * theta))) ** 2 for s in terms)
     total = e.sum()
