@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 from sim.floquet import leading_multipliers
 from sim.mesh import disk_mesh
@@ -198,10 +199,8 @@ def thresholds(table: pd.DataFrame, *, n: int = 3) -> pd.DataFrame:
 
 def plot_growth_rates(table: pd.DataFrame, *, ax=None, n: int = 4):
     """Growth rate of the n leading modes against E_V, marked by shape; returns the Axes."""
-    import matplotlib.pyplot as plt
-
     if ax is None:
-        ax = plt.figure(figsize=(6, 4)).add_subplot()
+        ax = Figure(figsize=(6, 4), layout="constrained").add_subplot()
     markers = {"S": "s", "M": "^", "C": "o"}
     for k in range(1, n + 1):
         sub = table[table["mode"] == k].sort_values("ev")
@@ -223,10 +222,8 @@ def plot_growth_rates(table: pd.DataFrame, *, ax=None, n: int = 4):
 def plot_mode_shapes(points: np.ndarray, triangles: np.ndarray, shapes: Sequence[np.ndarray],
                      titles: Sequence[str], *, axes=None):
     """Height maps of mode shapes over the disk (the paper's Fig. 3b); returns the Axes."""
-    import matplotlib.pyplot as plt
-
     if axes is None:
-        fig = plt.figure(figsize=(3 * len(shapes), 3.2))
+        fig = Figure(figsize=(3 * len(shapes), 3.2), layout="constrained")
         axes = fig.subplots(1, len(shapes), squeeze=False)[0]
     for ax, v, title in zip(axes, shapes, titles):
         z = real_shape(v)

@@ -15,8 +15,15 @@ from sim.floquet import leading_multipliers
 from sim.mesh import disk_mesh, rectangle_mesh
 from sim.model import SheetModel
 from sim.params import SheetParams, SimConfig
-from sim.rolling import (SECTORS, rigid_modes, rolling_base_state, rolling_period_map,
-                         sector_permutation, z_jacobian, z_jacobian_fd)
+from sim.rolling import (
+    SECTORS,
+    rigid_modes,
+    rolling_base_state,
+    rolling_period_map,
+    sector_permutation,
+    z_jacobian,
+    z_jacobian_fd,
+)
 from sim.run import MemoryWriter, run_simulation
 
 CA = 0.01

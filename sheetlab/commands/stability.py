@@ -95,16 +95,9 @@ def run(args) -> int:
     thr = thresholds(table)
     thr.to_csv(out / "thresholds.csv", index=False)
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ax = plot_growth_rates(table)
     ax.set_title(f"Floquet growth rates, n_rings {args.n_rings}, Ca {args.ca:g}", fontsize=9)
-    ax.figure.tight_layout()
     ax.figure.savefig(out / "stability.png", dpi=130)
-    plt.close(ax.figure)
     with np.load(out / "modes.npz") as z:
         m_ev, shapes, points = z["ev"], z["shapes"], z["points"]
     picks, titles = [], []
@@ -116,10 +109,7 @@ def run(args) -> int:
             titles.append(f"{row['name']} ({row['shape']}), $E_V$ = {m_ev[i]:g}")
     if picks:
         axes = plot_mode_shapes(points, disk_mesh(args.n_rings).triangles, picks, titles)
-        fig = axes[0].figure
-        fig.tight_layout()
-        fig.savefig(out / "modes.png", dpi=130)
-        plt.close(fig)
+        axes[0].figure.savefig(out / "modes.png", dpi=130)
     ranks = thr[thr.kind == "rank"]
     summary = ", ".join(f"{r['name']} ({r['shape'] or '?'}) "
                         + (f"{r.ev_cross:.1f}" if np.isfinite(r.ev_cross) else f"[{r.note}]")
