@@ -1,0 +1,206 @@
+"""Floquet thresholds of the rolling disk (the paper's Fig. 3b and its E_V = 22, 38, 48).
+
+Runs (or resumes) :func:`sheetlab.stability.run_stability` for E_V 10-70 in
+steps of 2 at n_rings 12 (the paper's mesh) and n_rings 8 (the resolution
+check), in a work directory outside the repository, then writes
+
+- docs/results/stability.csv (both resolutions, one row per E_V and mode),
+  docs/results/stability_thresholds.csv,
+- docs/results_stability.png (growth rates) and docs/results_stability_modes.png
+  (mode shapes of M1-M3 just above their thresholds),
+- the "## Floquet stability of the rolling disk" section of docs/results.md and
+  the "## Floquet stability: cost" section of docs/performance.md.
+
+Usage::
+
+    python benchmarks/stability_thresholds.py [--work DIR]   # ~15 + 5 min on 2 shared cores
+    python benchmarks/stability_thresholds.py --quick         # n_rings 4 and 3, 3 E_V
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _docs import replace_section
+
+from sheetlab.stability import (
+    plot_growth_rates,
+    plot_mode_shapes,
+    run_stability,
+    thresholds,
+)
+from sim.mesh import disk_mesh
+from sim.params import SheetParams
+from sim.rolling import rolling_base_state
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results.md"
+PERF = ROOT / "docs" / "performance.md"
+SECTION = "## Floquet stability of the rolling disk"
+PERF_SECTION = "## Floquet stability: cost"
+PAPER = {"M1": (22.0, "S"), "M2": (38.0, "M"), "M3": (48.0, "C")}
+
+
+def _fmt(row) -> str:
+    if np.isfinite(row.ev_cross):
+        return f"{row.ev_cross:.1f} ({row.ev_lo:g}–{row.ev_hi:g})"
+    return f"— ({row.note})"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", default="/tmp/sheetlab_stability", help="work directory")
+    ap.add_argument("--quick", action="store_true", help="tiny check of the script")
+    args = ap.parse_args(argv)
+    rings, evs = ((12, 8), list(np.arange(10.0, 70.1, 2.0))) if not args.quick else \
+        ((4, 3), [5.0, 20.0, 40.0])
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    tables, thr, timing = {}, {}, {}
+    for n in rings:
+        d = work / f"nr{n}"
+        d.mkdir(exist_ok=True)
+        t = time.perf_counter()
+        tables[n] = run_stability(evs, out_dir=d, n_rings=n, ca=0.01,
+                                  log=lambda m: print(m, file=sys.stderr, flush=True))
+        timing[n] = {"resume_wall_s": time.perf_counter() - t}
+        thr[n] = thresholds(tables[n])
+        # the base state's own cost (the table records the per-E_V costs)
+        t = time.perf_counter()
+        base = rolling_base_state(SheetParams(ev=1.0, ca=0.01), disk_mesh(n))
+        timing[n].update(base_s=time.perf_counter() - t, base_rhs=base.n_rhs, tau=base.tau,
+                         defect=base.defect)
+    out_dir = ROOT / "docs" / "results"
+    if args.quick:
+        out_dir = work / "docs"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    table = pd.concat([tables[n] for n in rings], ignore_index=True)
+    table.to_csv(out_dir / "stability.csv", index=False, float_format="%.6g")
+    allthr = pd.concat([thr[n].assign(n_rings=n) for n in rings], ignore_index=True)
+    allthr.to_csv(out_dir / "stability_thresholds.csv", index=False, float_format="%.4g")
+    if args.quick:
+        print(allthr.to_string())
+        return 0
+
+    n0, n1 = rings
+    # figures
+    ax = plot_growth_rates(tables[n0])
+    for k in range(1, 4):
+        sub = tables[n1][tables[n1]["mode"] == k].sort_values("ev")
+        ax.plot(sub.ev, sub.growth_rate, ":", lw=0.8, color=f"C{k - 1}")
+    ax.set_title(f"Floquet growth rates, Ca 0.01, n_rings {n0} (dotted: {n1}); "
+                 "grey: the paper's 22, 38, 48", fontsize=8)
+    ax.figure.savefig(ROOT / "docs" / "results_stability.png", dpi=130)
+    with np.load(work / f"nr{n0}" / "modes.npz") as z:
+        m_ev, shapes, points = z["ev"], z["shapes"], z["points"]
+    picks, titles = [], []
+    for _, row in thr[n0][thr[n0].kind == "rank"].iterrows():
+        if np.isfinite(row.ev_hi):
+            i = int(np.argmin(np.abs(m_ev - row.ev_hi)))
+            picks.append(shapes[i, int(row["name"][1:]) - 1])
+            titles.append(f"{row['name']} ({row['shape']}), $E_V$ = {m_ev[i]:g}")
+    axes = plot_mode_shapes(points, disk_mesh(n0).triangles, picks, titles)
+    axes[0].figure.savefig(ROOT / "docs" / "results_stability_modes.png", dpi=130)
+
+    # results.md
+    lines = ["| mode | paper E_V (shape) | " + " | ".join(f"n_rings {n}: E_V (bracket), shape"
+                                                     for n in rings) + " |",
+             "|---|---|" + "---|" * len(rings)]
+    for name, (ev_p, shape_p) in PAPER.items():
+        cells = []
+        for n in rings:
+            r = thr[n][(thr[n].kind == "rank") & (thr[n].name == name)].iloc[0]
+            cells.append(f"{_fmt(r)}, {r['shape'] or '?'}")
+        lines.append(f"| {name} | {ev_p:g} ({shape_p}) | " + " | ".join(cells) + " |")
+    shape_lines = ["| shape | " + " | ".join(f"n_rings {n}" for n in rings) + " |",
+                   "|---|" + "---|" * len(rings)]
+    labels = sorted(set().union(*[set(thr[n][thr[n].kind == "shape"].name) for n in rings]))
+    for lab in labels:
+        cells = []
+        for n in rings:
+            sub = thr[n][(thr[n].kind == "shape") & (thr[n].name == lab)]
+            cells.append(_fmt(sub.iloc[0]) if len(sub) else "—")
+        shape_lines.append(f"| {lab} | " + " | ".join(cells) + " |")
+    t0 = tables[n0]
+    first = t0[t0["mode"] == 1].sort_values("ev")
+    seq = ", ".join(f"{e:g}: {s}" for e, s in zip(first.ev, first["shape"]))
+    body = f"""Command: `python benchmarks/stability_thresholds.py` (runs, or resumes,
+`sheetlab stability --ev 10:70:2 --n-rings {n0} --out DIR` and the same at n_rings {n1};
+machine: {platform.machine()}, {os.cpu_count()} cores shared with other jobs). Table:
+`docs/results/stability.csv` (both resolutions); thresholds:
+`docs/results/stability_thresholds.csv`.
+
+Method (`sim.rolling`, `sim.floquet`): the flat disk rolling in the shear plane at
+Ca = 0.01 is integrated from the reference disk (4 strain units of transient, RKC tol
+1e-7); in the lab frame its shape is steady and the material turns with period
+T = 8 τ, τ = {timing[n0]['tau']:.6f} at n_rings {n0} (rigid disk: π/2 = 1.570796;
+the prestressed disk turns 1e-4 slower); after τ the state equals the initial one
+relabelled by the mesh's 1/8 turn to {timing[n0]['defect']:.0e}. Out-of-plane
+perturbations decouple (z → −z) and obey dz/dt = J(t) z with J = −M_zz H_zz + C: the
+Stokeslet zz block, the elastic z-Hessian (bending and the in-plane prestress
+tension) and the Stokeslet's (f·r) r_z term of the prestress forces; J is assembled
+analytically and checked against finite differences of the full model (relative
+1e-9, tests/test_rolling_stability.py). The map over τ (16 exponential-midpoint steps)
+followed by the relabelling is a `LinearOperator` with the rigid modes (z-translation,
+tilts: multipliers on the unit circle, tested) projected out; ARPACK (`eigs`) gives
+the 13 largest multipliers; σ = ln|μ|/τ (= ln|μ⁸|/T; the 8th power of the τ-map equals
+the full-period map to 1e-5, tested). A conjugate pair is one mode. Modes named by
+their azimuthal Fourier content (`sim.modeshape`: S odd, dominant m 1 or 3; C even,
+m 0 or 2; M even, m 4).
+
+Thresholds: the E_V where the n-th mode (by growth rate) turns unstable, linearly
+interpolated between the bracketing E_V of the grid (step 2), and the shape of that
+mode just above:
+
+{chr(10).join(lines)}
+
+Per shape (where the fastest mode of each shape crosses zero):
+
+{chr(10).join(shape_lines)}
+
+Leading mode by E_V (n_rings {n0}): {seq}.
+
+![Floquet growth rates against E_V](results_stability.png)
+
+![mode shapes just above the thresholds (height maps, lab frame at t0; x flow, y gradient)](results_stability_modes.png)
+"""
+    replace_section(RESULTS, SECTION, body, header="# Scientific results\n")
+
+    prow = []
+    for n in rings:
+        tb = tables[n]
+        per = tb.groupby("ev").agg(wall=("wall_s", "first"), nmv=("n_matvec", "first"))
+        nk = 13
+        prow.append(f"| {n} | {1 + 4 * n * (n + 1)} | {timing[n]['base_s']:.0f} | "
+                    f"{timing[n]['base_rhs']} | {len(per)} | {per.wall.sum():.0f} | "
+                    f"{per.wall.median():.1f} | {per.nmv.median():.0f} | "
+                    f"{per.nmv.median() / 8:.1f} | {per.nmv.median() / nk:.1f} |")
+    perf = f"""Command: `python benchmarks/stability_thresholds.py` (machine: {platform.machine()},
+{os.cpu_count()} cores, no GPU, shared with ~5 other engineers' jobs while it ran (load
+average {os.getloadavg()[0]:.1f} at the end): timings are indicative).
+
+The base state is computed once per (Ca, mesh) (it does not depend on E_V: a flat disk
+carries no bending). Per E_V: 16 analytic Jacobians and matrix exponentials over τ = T/8,
+then ARPACK for 13 multipliers. One map application is 16 dense matrix-vector products
+(a τ-map, i.e. 1/8 of a period integration of the linearized equations).
+
+| n_rings | nodes | base state (s) | base rhs evals | E_V | all E_V (s) | per E_V (s, median) | τ-maps per E_V | period integrations per E_V | τ-maps per converged eigenvalue |
+|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|
+{chr(10).join(prow)}
+"""
+    replace_section(PERF, PERF_SECTION, perf)
+    print(allthr.to_string(), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
