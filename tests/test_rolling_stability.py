@@ -143,34 +143,49 @@ def test_below_threshold_every_mode_decays(base4):
     assert res.growth_rates.max() < 0
 
 
-def _direct_growth_rate(base, params, *, t_end, t_fit, seed):
-    """Growth of a random 1e-4 perturbation under the full nonlinear model.
+def _direct_run(base, params, *, n_tau, t_fit, seed):
+    """A random 1e-4 perturbation under the full nonlinear model, for ``n_tau`` T/8 windows.
 
-    Amplitude: rms of z after removing the best-fit plane (the neutral rigid modes).
+    Returns the growth rate fitted to the amplitude (rms of z after removing the
+    best-fit plane, i.e. the neutral rigid modes) for ``t - t0 >= t_fit``, and the
+    final plane-free z field.
     """
     y0 = base.start.copy()
     y0[:, 2] += 1e-4 * np.random.default_rng(seed).uniform(-1, 1, len(y0))
-    cfg = SimConfig(n_rings=base.mesh.shape["n_rings"], t_end=t_end, dt=1e-3, integrator="rkc",
-                    tol=1e-7, save_every=0.25, epsilon=base.epsilon, perturbation="flat")
+    cfg = SimConfig(n_rings=base.mesh.shape["n_rings"], t_end=n_tau * base.tau, dt=1e-3,
+                    integrator="rkc", tol=1e-7, save_every=base.tau / 4, epsilon=base.epsilon,
+                    perturbation="flat")
     w = MemoryWriter()
     run_simulation(params, cfg, writer=w, mesh=base.mesh, y0=y0, t0=base.t0,
                    integrator_options={"atol": 1e-10})
     t, pts, _ = w.arrays()
-    amp = []
+    amp, resid = [], None
     for p in pts:
         a = np.column_stack([np.ones(len(p)), p[:, 0], p[:, 1]])
         c = np.linalg.lstsq(a, p[:, 2], rcond=None)[0]
-        amp.append(np.sqrt(np.mean((p[:, 2] - a @ c) ** 2)))
+        resid = p[:, 2] - a @ c
+        amp.append(np.sqrt(np.mean(resid ** 2)))
     sel = t - base.t0 >= t_fit
     assert np.max(amp) < 1e-2  # still linear
-    return np.polyfit(t[sel], np.log(amp)[sel], 1)[0]
+    return np.polyfit(t[sel], np.log(amp)[sel], 1)[0], resid
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("ev", [12.0, 15.0])
-def test_leading_growth_rate_matches_a_direct_integration(base4, ev):
+def test_leading_mode_matches_a_direct_integration(base4, ev):
+    """Growth rate within 10 %, and the grown shape is the leading mode's."""
     params = SheetParams(ev=ev, ca=CA)
-    sig = leading_multipliers(rolling_period_map(base4, params), k=6).growth_rates[0]
+    pm = rolling_period_map(base4, params)
+    res = leading_multipliers(pm, k=6)
+    sig = res.growth_rates[0]
     assert sig > 0
-    fit = _direct_growth_rate(base4, params, t_end=60.0, t_fit=20.0, seed=1)
+    # 40 windows = 5 periods: perm^40 is the identity, so the final field is in
+    # the labelling of t0, where the modes live
+    fit, z = _direct_run(base4, params, n_tau=40, t_fit=20.0, seed=1)
     assert abs(fit - sig) < 0.1 * sig
+    v = res.vectors[:, 0]
+    u, sv, _ = np.linalg.svd(pm._project(np.column_stack([v.real, v.imag])),
+                             full_matrices=False)
+    span = u[:, sv > 1e-6 * sv[0]]  # the real fields Re(v e^{i phi})
+    z = pm._project(z)
+    assert np.linalg.norm(span.T @ z) / np.linalg.norm(z) > 0.99
