@@ -93,12 +93,11 @@ def main(argv=None) -> int:
 
     n0, n1 = rings
     # figures
-    ax = plot_growth_rates(tables[n0])
-    for k in range(1, 4):
-        sub = tables[n1][tables[n1]["mode"] == k].sort_values("ev")
-        ax.plot(sub.ev, sub.growth_rate, ":", lw=0.8, color=f"C{k - 1}")
-    ax.set_title(f"Floquet growth rates, Ca 0.01, n_rings {n0} (dotted: {n1}); "
-                 "grey: the paper's 22, 38, 48", fontsize=8)
+    ax = plot_growth_rates(tables[n0], label_suffix=f" (n_rings {n0})")
+    plot_growth_rates(tables[n1], ax=ax, style="--", label_suffix=f" (n_rings {n1})")
+    ax.set_ylim(-0.4, None)
+    ax.set_title(f"Floquet growth rates, Ca 0.01, n_rings {n0} (dashed: {n1}); "
+                 "fastest mode of each shape; dotted lines: the paper's 22, 38, 48", fontsize=8)
     ax.figure.savefig(ROOT / "docs" / "results_stability.png", dpi=130)
     with np.load(work / f"nr{n0}" / "modes.npz") as z:
         m_ev, shapes, points = z["ev"], z["shapes"], z["points"]

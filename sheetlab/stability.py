@@ -197,19 +197,21 @@ def thresholds(table: pd.DataFrame, *, n: int = 3) -> pd.DataFrame:
                                       "note"])
 
 
-def plot_growth_rates(table: pd.DataFrame, *, ax=None, n: int = 4):
-    """Growth rate of the n leading modes against E_V, marked by shape; returns the Axes."""
+def plot_growth_rates(table: pd.DataFrame, *, ax=None, style: str = "-",
+                      label_suffix: str = ""):
+    """Growth rates against E_V: every mode in grey, the fastest S, M, C modes as lines.
+
+    Returns the Axes; ``style`` and ``label_suffix`` let a second table (another
+    resolution) be drawn on the same Axes.
+    """
     if ax is None:
         ax = Figure(figsize=(6, 4), layout="constrained").add_subplot()
-    markers = {"S": "s", "M": "^", "C": "o"}
-    for k in range(1, n + 1):
-        sub = table[table["mode"] == k].sort_values("ev")
-        ax.plot(sub.ev, sub.growth_rate, "-", lw=0.8, color=f"C{k - 1}", label=f"mode {k}")
-        for lab, grp in sub.groupby("shape"):
-            ax.plot(grp.ev, grp.growth_rate, markers.get(lab, "x"), ms=4, color=f"C{k - 1}",
-                    mfc="none")
-    for lab, mk in markers.items():
-        ax.plot([], [], mk, color="k", mfc="none", label=lab)
+    ax.plot(table.ev, table.growth_rate, ".", ms=2, color="0.7")
+    for lab, (mk, col) in {"S": ("s", "C0"), "M": ("^", "C2"), "C": ("o", "C3")}.items():
+        sub = table[table["shape"] == lab].groupby("ev")["growth_rate"].max()
+        if len(sub):
+            ax.plot(sub.index, sub.to_numpy(), style, marker=mk, ms=3.5, mfc="none", lw=0.9,
+                    color=col, label=f"{lab}{label_suffix}")
     ax.axhline(0.0, color="k", lw=0.6)
     for ev in (22, 38, 48):
         ax.axvline(ev, color="0.6", lw=0.6, ls=":")
