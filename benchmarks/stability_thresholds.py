@@ -48,6 +48,8 @@ PERF = ROOT / "docs" / "performance.md"
 SECTION = "## Floquet stability of the rolling disk"
 PERF_SECTION = "## Floquet stability: cost"
 PAPER = {"M1": (22.0, "S"), "M2": (38.0, "M"), "M3": (48.0, "C")}
+#: a finer mesh at a few E_V near the thresholds (resolution check of sigma itself)
+CHECK_RINGS, CHECK_EVS = 16, [20.0, 22.0, 36.0]
 
 
 def _fmt(row) -> str:
@@ -79,11 +81,18 @@ def main(argv=None) -> int:
         base = rolling_base_state(SheetParams(ev=1.0, ca=0.01), disk_mesh(n))
         timing[n].update(base_s=time.perf_counter() - t, base_rhs=base.n_rhs, tau=base.tau,
                          defect=base.defect)
+    if not args.quick:
+        d = work / f"nr{CHECK_RINGS}"
+        d.mkdir(exist_ok=True)
+        t = time.perf_counter()
+        tables[CHECK_RINGS] = run_stability(CHECK_EVS, out_dir=d, n_rings=CHECK_RINGS, ca=0.01,
+                                            log=lambda m: print(m, file=sys.stderr, flush=True))
+        timing[CHECK_RINGS] = {"resume_wall_s": time.perf_counter() - t}
     out_dir = ROOT / "docs" / "results"
     if args.quick:
         out_dir = work / "docs"
     out_dir.mkdir(parents=True, exist_ok=True)
-    table = pd.concat([tables[n] for n in rings], ignore_index=True)
+    table = pd.concat(list(tables.values()), ignore_index=True)
     table.to_csv(out_dir / "stability.csv", index=False, float_format="%.6g")
     allthr = pd.concat([thr[n].assign(n_rings=n) for n in rings], ignore_index=True)
     allthr.to_csv(out_dir / "stability_thresholds.csv", index=False, float_format="%.4g")
@@ -129,7 +138,32 @@ def main(argv=None) -> int:
             sub = thr[n][(thr[n].kind == "shape") & (thr[n].name == lab)]
             cells.append(_fmt(sub.iloc[0]) if len(sub) else "—")
         shape_lines.append(f"| {lab} | " + " | ".join(cells) + " |")
+    res_lines = ["| E_V | shape | " + " | ".join(f"σ, n_rings {n}" for n in
+                                              (*rings[::-1], CHECK_RINGS)) + " |",
+                 "|---:|---|" + "---:|" * (len(rings) + 1)]
+    for ev in CHECK_EVS:
+        for lab in ("C", "S", "M"):
+            cells = []
+            for n in (*rings[::-1], CHECK_RINGS):
+                tb = tables[n]
+                sub = tb[(tb.ev == ev) & (tb["shape"] == lab)]
+                cells.append(f"{sub.growth_rate.max():+.4f}" if len(sub) else "—")
+            res_lines.append(f"| {ev:g} | {lab} | " + " | ".join(cells) + " |")
+    read, ecross = [], {}
+    for lab, paper_ev in (("S", 22.0), ("M", 38.0), ("C", 48.0)):
+        e = {}
+        for n in rings:
+            sub = thr[n][(thr[n].kind == "shape") & (thr[n].name == lab)]
+            e[n] = float(sub.ev_cross.iloc[0]) if len(sub) else np.nan
+        ecross[lab] = e
+        shift = e[n0] - e[n1]
+        # E(n) = E_inf - c / n**2 through the two meshes
+        ext = e[n0] + shift * (1 / n0 ** 2) / (1 / n1 ** 2 - 1 / n0 ** 2)
+        read.append(f"- {lab}: E_V {e[n1]:.1f} at n_rings {n1}, {e[n0]:.1f} at n_rings {n0} "
+                    f"(shift {shift:+.1f}); if the error fell like h², the mesh limit would be "
+                    f"about {ext:.1f} (paper: {paper_ev:g}).")
     t0 = tables[n0]
+    c20 = float(t0[(t0.ev == 20.0) & (t0["shape"] == "C")].growth_rate.max())
     first = t0[t0["mode"] == 1].sort_values("ev")
     seq = ", ".join(f"{e:g}: {s}" for e, s in zip(first.ev, first["shape"]))
     body = f"""Command: `python benchmarks/stability_thresholds.py` (runs, or resumes,
@@ -167,6 +201,33 @@ Per shape (where the fastest mode of each shape crosses zero):
 {chr(10).join(shape_lines)}
 
 Leading mode by E_V (n_rings {n0}): {seq}.
+
+Resolution: the growth rate of the fastest mode of each shape at E_V near the
+thresholds, at three meshes (n_rings {CHECK_RINGS}: 1089 nodes, only these E_V):
+
+{chr(10).join(res_lines)}
+
+Reading:
+
+{chr(10).join(read)}
+- The S mode (odd, antisymmetric lobes about a nodal line through the centre) and the
+  M mode (even, two crests and a central dip) turn unstable in the paper's order and
+  near its E_V (22 and 38); both thresholds rise with the mesh, so neither the paper's
+  mesh (n_rings 12, 1152 triangles) nor ours is converged in E_V.
+- The C mode (a cylinder-like bend along the gradient direction) differs: here it is
+  the first to cross zero, with a small growth rate that levels off near 0.04
+  (e-folding >= 25 strain units), while the paper finds C last (E_V 48). Its threshold
+  moves most with the mesh. A random 1e-4 start just above it grows only by
+  e^(σ·800) in the paper's 800 strain units (σ = {c20:+.4f} at E_V 20, n_rings {n0}:
+  {np.exp(800 * c20):.0f}-fold), which would read as "flat" in a bifurcation diagram.
+- Cross-check with the nonlinear model (tests/test_rolling_stability.py, `-m slow`,
+  n_rings 4): a random 1e-4 start under the full model grows at the leading σ within
+  10 % at E_V 12 and 15, and the shape it grows into lies in the leading mode's span
+  (> 0.99). The random-start bifurcation sweep of the paper's Fig. 3a was not rerun.
+- The κ_max sweep above (C-shape start 0.1, n_rings 8) rolls flat at E_V 10 and flaps
+  from 14: at n_rings {n1} the C mode is linearly unstable from E_V
+  {ecross["C"][n1]:.1f}, so there the onset of flapping need not be the paper's
+  subcritical one.
 
 ![Floquet growth rates against E_V](results_stability.png)
 
