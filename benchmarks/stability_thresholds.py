@@ -49,7 +49,7 @@ SECTION = "## Floquet stability of the rolling disk"
 PERF_SECTION = "## Floquet stability: cost"
 PAPER = {"M1": (22.0, "S"), "M2": (38.0, "M"), "M3": (48.0, "C")}
 #: a finer mesh at a few E_V near the thresholds (resolution check of sigma itself)
-CHECK_RINGS, CHECK_EVS = 16, [20.0, 22.0, 36.0]
+CHECK_RINGS, CHECK_EVS = 16, [20.0, 22.0, 24.0, 26.0, 28.0, 30.0, 36.0, 38.0, 40.0]
 
 
 def _fmt(row) -> str:
@@ -88,19 +88,22 @@ def main(argv=None) -> int:
         tables[CHECK_RINGS] = run_stability(CHECK_EVS, out_dir=d, n_rings=CHECK_RINGS, ca=0.01,
                                             log=lambda m: print(m, file=sys.stderr, flush=True))
         timing[CHECK_RINGS] = {"resume_wall_s": time.perf_counter() - t}
+        thr[CHECK_RINGS] = thresholds(tables[CHECK_RINGS])
     out_dir = ROOT / "docs" / "results"
     if args.quick:
         out_dir = work / "docs"
     out_dir.mkdir(parents=True, exist_ok=True)
     table = pd.concat(list(tables.values()), ignore_index=True)
     table.to_csv(out_dir / "stability.csv", index=False, float_format="%.6g")
-    allthr = pd.concat([thr[n].assign(n_rings=n) for n in rings], ignore_index=True)
+    allthr = pd.concat([thr[n].assign(n_rings=n) for n in thr], ignore_index=True)
     allthr.to_csv(out_dir / "stability_thresholds.csv", index=False, float_format="%.4g")
     if args.quick:
         print(allthr.to_string())
         return 0
 
     n0, n1 = rings
+    cols = (n1, n0, CHECK_RINGS)
+    grid16 = ", ".join(f"{e:g}" for e in sorted(tables[CHECK_RINGS].ev.unique()))
     # figures
     ax = plot_growth_rates(tables[n0], label_suffix=f" (n_rings {n0})")
     plot_growth_rates(tables[n1], ax=ax, style="--", label_suffix=f" (n_rings {n1})")
@@ -121,27 +124,27 @@ def main(argv=None) -> int:
 
     # results.md
     lines = ["| mode | paper E_V (shape) | " + " | ".join(f"n_rings {n}: E_V (bracket), shape"
-                                                     for n in rings) + " |",
-             "|---|---|" + "---|" * len(rings)]
+                                                     for n in cols) + " |",
+             "|---|---|" + "---|" * len(cols)]
     for name, (ev_p, shape_p) in PAPER.items():
         cells = []
-        for n in rings:
+        for n in cols:
             r = thr[n][(thr[n].kind == "rank") & (thr[n].name == name)].iloc[0]
             cells.append(f"{_fmt(r)}, {r['shape'] or '?'}")
         lines.append(f"| {name} | {ev_p:g} ({shape_p}) | " + " | ".join(cells) + " |")
-    shape_lines = ["| shape | " + " | ".join(f"n_rings {n}" for n in rings) + " |",
-                   "|---|" + "---|" * len(rings)]
-    labels = sorted(set().union(*[set(thr[n][thr[n].kind == "shape"].name) for n in rings]))
+    shape_lines = ["| shape | " + " | ".join(f"n_rings {n}" for n in cols) + " |",
+                   "|---|" + "---|" * len(cols)]
+    labels = sorted(set().union(*[set(thr[n][thr[n].kind == "shape"].name) for n in cols]))
     for lab in labels:
         cells = []
-        for n in rings:
+        for n in cols:
             sub = thr[n][(thr[n].kind == "shape") & (thr[n].name == lab)]
             cells.append(_fmt(sub.iloc[0]) if len(sub) else "—")
         shape_lines.append(f"| {lab} | " + " | ".join(cells) + " |")
     res_lines = ["| E_V | shape | " + " | ".join(f"σ, n_rings {n}" for n in
                                               (*rings[::-1], CHECK_RINGS)) + " |",
                  "|---:|---|" + "---:|" * (len(rings) + 1)]
-    for ev in CHECK_EVS:
+    for ev in sorted(tables[CHECK_RINGS].ev.unique()):
         for lab in ("C", "S", "M"):
             cells = []
             for n in (*rings[::-1], CHECK_RINGS):
@@ -152,16 +155,12 @@ def main(argv=None) -> int:
     read, ecross = [], {}
     for lab, paper_ev in (("S", 22.0), ("M", 38.0), ("C", 48.0)):
         e = {}
-        for n in rings:
+        for n in cols:
             sub = thr[n][(thr[n].kind == "shape") & (thr[n].name == lab)]
-            e[n] = float(sub.ev_cross.iloc[0]) if len(sub) else np.nan
-        ecross[lab] = e
-        shift = e[n0] - e[n1]
-        # E(n) = E_inf - c / n**2 through the two meshes
-        ext = e[n0] + shift * (1 / n0 ** 2) / (1 / n1 ** 2 - 1 / n0 ** 2)
-        read.append(f"- {lab}: E_V {e[n1]:.1f} at n_rings {n1}, {e[n0]:.1f} at n_rings {n0} "
-                    f"(shift {shift:+.1f}); if the error fell like h², the mesh limit would be "
-                    f"about {ext:.1f} (paper: {paper_ev:g}).")
+            e[n] = sub.iloc[0] if len(sub) else None
+        ecross[lab] = {n: (float(r.ev_cross) if r is not None else np.nan) for n, r in e.items()}
+        parts = [f"n_rings {n}: {_fmt(r) if r is not None else '—'}" for n, r in e.items()]
+        read.append(f"- {lab}: " + "; ".join(parts) + f"; paper: {paper_ev:g}.")
     t0 = tables[n0]
     c20 = float(t0[(t0.ev == 20.0) & (t0["shape"] == "C")].growth_rate.max())
     first = t0[t0["mode"] == 1].sort_values("ev")
@@ -191,8 +190,8 @@ their azimuthal Fourier content (`sim.modeshape`: S odd, dominant m 1 or 3; C ev
 m 0 or 2; M even, m 4).
 
 Thresholds: the E_V where the n-th mode (by growth rate) turns unstable, linearly
-interpolated between the bracketing E_V of the grid (step 2), and the shape of that
-mode just above:
+interpolated between the bracketing E_V of the grid (step 2; n_rings {CHECK_RINGS}, 1089
+nodes: only E_V {grid16}), and the shape of that mode just above:
 
 {chr(10).join(lines)}
 
@@ -203,7 +202,7 @@ Per shape (where the fastest mode of each shape crosses zero):
 Leading mode by E_V (n_rings {n0}): {seq}.
 
 Resolution: the growth rate of the fastest mode of each shape at E_V near the
-thresholds, at three meshes (n_rings {CHECK_RINGS}: 1089 nodes, only these E_V):
+thresholds, at three meshes:
 
 {chr(10).join(res_lines)}
 
@@ -211,15 +210,19 @@ Reading:
 
 {chr(10).join(read)}
 - The S mode (odd, antisymmetric lobes about a nodal line through the centre) and the
-  M mode (even, two crests and a central dip) turn unstable in the paper's order and
-  near its E_V (22 and 38); both thresholds rise with the mesh, so neither the paper's
-  mesh (n_rings 12, 1152 triangles) nor ours is converged in E_V.
-- The C mode (a cylinder-like bend along the gradient direction) differs: here it is
-  the first to cross zero, with a small growth rate that levels off near 0.04
-  (e-folding >= 25 strain units), while the paper finds C last (E_V 48). Its threshold
-  moves most with the mesh. A random 1e-4 start just above it grows only by
-  e^(σ·800) in the paper's 800 strain units (σ = {c20:+.4f} at E_V 20, n_rings {n0}:
-  {np.exp(800 * c20):.0f}-fold), which would read as "flat" in a bifurcation diagram.
+  M mode (even, two crests and a central dip) turn unstable in the paper's order. Both
+  thresholds rise with the mesh, by less at each refinement, and at n_rings
+  {CHECK_RINGS} they reach the paper's E_V (22 and 38) within the grid; at the paper's
+  own mesh (n_rings 12, 1152 triangles) they lie {22 - ecross["S"][n0]:.1f} and
+  {38 - ecross["M"][n0]:.1f} below it here.
+- The C mode (a cylinder-like bend along the gradient direction) is the most
+  mesh-sensitive: at n_rings {n1} and {n0} it is the first to cross zero, with a
+  small growth rate that levels off near 0.04 (e-folding >= 25 strain units); at
+  n_rings {CHECK_RINGS} it crosses after S, and its threshold is still rising fast,
+  towards the paper's 48 (C last) or beyond; our meshes do not settle it. A
+  random 1e-4 start just above its n_rings {n0} threshold grows by only e^(σ·800) in the
+  paper's 800 strain units (σ = {c20:+.4f} at E_V 20: {np.exp(800 * c20):.0f}-fold),
+  which would read as "flat" in a bifurcation diagram.
 - Cross-check with the nonlinear model (tests/test_rolling_stability.py, `-m slow`,
   n_rings 4): a random 1e-4 start under the full model grows at the leading σ within
   10 % at E_V 12 and 15, and the shape it grows into lies in the leading mode's span
