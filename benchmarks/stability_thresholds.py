@@ -108,17 +108,24 @@ def main(argv=None) -> int:
     ax = plot_growth_rates(tables[n0], label_suffix=f" (n_rings {n0})")
     plot_growth_rates(tables[n1], ax=ax, style="--", label_suffix=f" (n_rings {n1})")
     ax.set_ylim(-0.4, None)
-    ax.set_title(f"Floquet growth rates, Ca 0.01, n_rings {n0} (dashed: {n1}); "
-                 "fastest mode of each shape; dotted lines: the paper's 22, 38, 48", fontsize=8)
+    ax.set_title(f"fastest mode of each shape, Ca 0.01, n_rings {n0} (dashed: {n1});\n"
+                 "grey: all modes; dotted: the paper's thresholds 22, 38, 48", fontsize=8)
     ax.figure.savefig(ROOT / "docs" / "results_stability.png", dpi=130)
     with np.load(work / f"nr{n0}" / "modes.npz") as z:
         m_ev, shapes, points = z["ev"], z["shapes"], z["points"]
     picks, titles = [], []
-    for _, row in thr[n0][thr[n0].kind == "rank"].iterrows():
-        if np.isfinite(row.ev_hi):
-            i = int(np.argmin(np.abs(m_ev - row.ev_hi)))
-            picks.append(shapes[i, int(row["name"][1:]) - 1])
-            titles.append(f"{row['name']} ({row['shape']}), $E_V$ = {m_ev[i]:g}")
+    t12 = tables[n0]
+    for lab, paper_name in (("S", "M1"), ("M", "M2"), ("C", "M3")):
+        row = thr[n0][(thr[n0].kind == "shape") & (thr[n0].name == lab)].iloc[0]
+        if not np.isfinite(row.ev_hi):
+            continue
+        sub = t12[(t12.ev == row.ev_hi) & (t12["shape"] == lab)].sort_values("mode")
+        rank = int(sub["mode"].iloc[0])
+        i = int(np.argmin(np.abs(m_ev - row.ev_hi)))
+        if rank <= shapes.shape[1]:
+            picks.append(shapes[i, rank - 1])
+            titles.append(f"{lab} (paper's {paper_name}), $E_V$ = {m_ev[i]:g}, "
+                          f"σ = {sub.growth_rate.iloc[0]:+.3f}")
     axes = plot_mode_shapes(points, disk_mesh(n0).triangles, picks, titles)
     axes[0].figure.savefig(ROOT / "docs" / "results_stability_modes.png", dpi=130)
 
@@ -166,9 +173,10 @@ def main(argv=None) -> int:
     first = t0[t0["mode"] == 1].sort_values("ev")
     seq = ", ".join(f"{e:g}: {s}" for e, s in zip(first.ev, first["shape"]))
     body = f"""Command: `python benchmarks/stability_thresholds.py` (runs, or resumes,
-`sheetlab stability --ev 10:70:2 --n-rings {n0} --out DIR` and the same at n_rings {n1};
+`sheetlab stability --ev 10:70:2 --n-rings {n0} --out DIR`, the same at n_rings {n1}, and
+n_rings {CHECK_RINGS} at the E_V listed below;
 machine: {platform.machine()}, {os.cpu_count()} cores shared with other jobs). Table:
-`docs/results/stability.csv` (both resolutions); thresholds:
+`docs/results/stability.csv` (all three meshes); thresholds:
 `docs/results/stability_thresholds.csv`.
 
 Method (`sim.rolling`, `sim.floquet`): the flat disk rolling in the shear plane at
@@ -234,7 +242,7 @@ Reading:
 
 ![Floquet growth rates against E_V](results_stability.png)
 
-![mode shapes just above the thresholds (height maps, lab frame at t0; x flow, y gradient)](results_stability_modes.png)
+![S, M, C mode shapes at n_rings {n0} just above their thresholds (height maps of the real part of largest norm, lab frame at t0; x flow, y gradient; black: nodal lines)](results_stability_modes.png)
 """
     replace_section(RESULTS, SECTION, body, header="# Scientific results\n")
 
@@ -247,6 +255,12 @@ Reading:
                     f"{timing[n]['base_rhs']} | {len(per)} | {per.wall.sum():.0f} | "
                     f"{per.wall.median():.1f} | {per.nmv.median():.0f} | "
                     f"{per.nmv.median() / 8:.1f} | {per.nmv.median() / nk:.1f} |")
+    tb = tables[CHECK_RINGS]
+    per = tb.groupby("ev").agg(wall=("wall_s", "first"), nmv=("n_matvec", "first"))
+    prow.append(f"| {CHECK_RINGS} | {1 + 4 * CHECK_RINGS * (CHECK_RINGS + 1)} | — | — | "
+                f"{len(per)} | {per.wall.sum():.0f} | {per.wall.median():.1f} | "
+                f"{per.nmv.median():.0f} | {per.nmv.median() / 8:.1f} | "
+                f"{per.nmv.median() / 13:.1f} |")
     perf = f"""Command: `python benchmarks/stability_thresholds.py` (machine: {platform.machine()},
 {os.cpu_count()} cores, no GPU, shared with ~5 other engineers' jobs while it ran (load
 average {os.getloadavg()[0]:.1f} at the end): timings are indicative).

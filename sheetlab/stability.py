@@ -177,22 +177,30 @@ def thresholds(table: pd.DataFrame, *, n: int = 3) -> pd.DataFrame:
     """Where modes turn unstable: the n-th mode by rank, and each shape's fastest mode.
 
     Rows ``kind = "rank"`` (``name`` M1, M2, ...: ``sigma_n`` crosses zero;
-    ``shape`` is the n-th mode's name at the E_V just above) and ``kind =
-    "shape"`` (``name`` the label). Columns ``ev_cross, ev_lo, ev_hi, note``.
+    ``shape``: the shape whose fastest mode crosses zero in the same bracket, else
+    the n-th mode's name at the E_V just above) and ``kind = "shape"`` (``name``
+    the label). Columns ``ev_cross, ev_lo, ev_hi, note``.
     """
-    out = []
+    out, by_shape = [], []
     evs = np.sort(table["ev"].unique())
+    for lab in sorted(table["shape"].unique()):
+        sig = np.array([table[(table.ev == e) & (table["shape"] == lab)]["growth_rate"].max()
+                        for e in evs])
+        by_shape.append({"kind": "shape", "name": lab, **_crossing(evs, sig), "shape": lab})
     for k in range(1, n + 1):
         sig = np.array([table[(table.ev == e) & (table["mode"] == k)]["growth_rate"].max()
                         for e in evs])
         c = _crossing(evs, sig)
-        sub = table[(table["mode"] == k) & (table.ev == c["ev_hi"])]
-        out.append({"kind": "rank", "name": f"M{k}", **c,
-                    "shape": sub["shape"].iloc[0] if len(sub) else ""})
-    for lab in sorted(table["shape"].unique()):
-        sig = np.array([table[(table.ev == e) & (table["shape"] == lab)]["growth_rate"].max()
-                        for e in evs])
-        out.append({"kind": "shape", "name": lab, **_crossing(evs, sig), "shape": lab})
+        # the mode that crossed: the shape whose own crossing lies in the same bracket
+        same = [r for r in by_shape if np.isfinite(c["ev_cross"]) and r["ev_lo"] == c["ev_lo"]
+                and np.isfinite(r["ev_cross"])]
+        if same:
+            shape = min(same, key=lambda r: abs(r["ev_cross"] - c["ev_cross"]))["shape"]
+        else:
+            sub = table[(table["mode"] == k) & (table.ev == c["ev_hi"])]
+            shape = sub["shape"].iloc[0] if len(sub) else ""
+        out.append({"kind": "rank", "name": f"M{k}", **c, "shape": shape})
+    out += by_shape
     return pd.DataFrame(out, columns=["kind", "name", "shape", "ev_cross", "ev_lo", "ev_hi",
                                       "note"])
 
