@@ -262,13 +262,17 @@ Reading:
                 f"{per.nmv.median():.0f} | {per.nmv.median() / 8:.1f} | "
                 f"{per.nmv.median() / 13:.1f} |")
     perf = f"""Command: `python benchmarks/stability_thresholds.py` (machine: {platform.machine()},
-{os.cpu_count()} cores, no GPU, shared with ~5 other engineers' jobs while it ran (load
+{os.cpu_count()} cores, 24 GB, no GPU, shared with ~5 other engineers' jobs while it ran (load
 average {os.getloadavg()[0]:.1f} at the end): timings are indicative).
 
 The base state is computed once per (Ca, mesh) (it does not depend on E_V: a flat disk
 carries no bending). Per E_V: 16 analytic Jacobians and matrix exponentials over τ = T/8,
 then ARPACK for 13 multipliers. One map application is 16 dense matrix-vector products
-(a τ-map, i.e. 1/8 of a period integration of the linearized equations).
+(a τ-map, i.e. 1/8 of a period integration of the linearized equations). The
+symmetry reduction is where the eighth is saved: the full-period map needs 8 × 16 = 128
+Jacobians and exponentials per E_V against 16, for the same growth rates
+(tests/test_rolling_stability.py compares the two maps). Resuming skips E_V already in
+the table, so a rerun of this script only re-times the base states.
 
 | n_rings | nodes | base state (s) | base rhs evals | E_V | all E_V (s) | per E_V (s, median) | τ-maps per E_V | period integrations per E_V | τ-maps per converged eigenvalue |
 |---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|
