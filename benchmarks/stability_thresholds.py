@@ -263,7 +263,8 @@ Reading:
                 f"{per.nmv.median() / 13:.1f} |")
     perf = f"""Command: `python benchmarks/stability_thresholds.py` (machine: {platform.machine()},
 {os.cpu_count()} cores, 24 GB, no GPU, shared with ~5 other engineers' jobs while it ran (load
-average {os.getloadavg()[0]:.1f} at the end): timings are indicative).
+average {os.getloadavg()[0]:.1f} at the end; the per-E_V times are single runs recorded in
+the table while the load was 5-11): timings are indicative).
 
 The base state is computed once per (Ca, mesh) (it does not depend on E_V: a flat disk
 carries no bending). Per E_V: 16 analytic Jacobians and matrix exponentials over τ = T/8,
