@@ -105,6 +105,26 @@ def _atomic_npz(path: Path, **arrays) -> None:
     os.replace(tmp, path)
 
 
+def _load_or_compute_base(path: Path, n_rings: int, ca: float) -> tuple[RollingBase, str]:
+    """The base state cached in ``path`` (same mesh and Ca), or computed and cached."""
+    mesh = disk_mesh(n_rings)
+    params = SheetParams(ev=1.0, ca=ca)
+    if path.exists():
+        with np.load(path) as z:
+            if int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca):
+                base = RollingBase(mesh=mesh, params=params, epsilon=float(z["epsilon"]),
+                                   t0=float(z["t0"]), tau=float(z["tau"]),
+                                   n_sectors=int(z["n_sectors"]), times=z["times"],
+                                   states=z["states"], perm=z["perm"],
+                                   defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
+                return base, "cached"
+    base = rolling_base_state(params, mesh)
+    _atomic_npz(path, n_rings=n_rings, ca=ca, epsilon=base.epsilon, t0=base.t0, tau=base.tau,
+                n_sectors=base.n_sectors, times=base.times, states=base.states, perm=base.perm,
+                defect=base.defect, n_rhs=base.n_rhs)
+    return base, "computed"
+
+
 def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca: float = 0.01,
                   n_modes: int = 6, n_steps: int = 16,
                   log: Callable[[str], None] | None = None) -> pd.DataFrame:
@@ -112,7 +132,8 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
 
     Writes ``stability.csv`` and ``modes.npz`` (``ev`` (E,), ``shapes`` (E,
     N_SAVED_MODES, N) complex, ``points`` (N, 3): the base state at ``t0``,
-    where the shapes live) after every E_V. Existing rows for other n_rings or
+    where the shapes live) after every E_V, and caches the base state in
+    ``base.npz`` (reused by a resumed run). Existing rows for other n_rings or
     Ca raise ``ValueError``.
     """
     out_dir = Path(out_dir)
@@ -131,11 +152,11 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
     if not todo:
         return old
     t = time.perf_counter()
-    mesh = disk_mesh(n_rings)
-    base = rolling_base_state(SheetParams(ev=1.0, ca=ca), mesh)
+    base, how = _load_or_compute_base(out_dir / "base.npz", n_rings, ca)
     if log:
-        log(f"base state: n_rings {n_rings}, Ca {ca:g}, T/8 = {base.tau:.6f} (rigid pi/2), "
-            f"defect {base.defect:.1e}, {base.n_rhs} rhs, {time.perf_counter() - t:.0f} s")
+        log(f"base state ({how}): n_rings {n_rings}, Ca {ca:g}, T/8 = {base.tau:.6f} "
+            f"(rigid pi/2), defect {base.defect:.1e}, {base.n_rhs} rhs, "
+            f"{time.perf_counter() - t:.0f} s")
     table = old
     for i, ev in enumerate(todo, start=1):
         rows, shapes = stability_rows(base, ev, n_modes=n_modes, n_steps=n_steps)

@@ -42,7 +42,8 @@ def test_stability_command_writes_and_resumes(tmp_path, capsys):
     cap = capsys.readouterr()
     assert rc == 0
     assert cap.out.count("\n") == 1 and cap.out.startswith("sheetlab stability: 2 E_V")
-    for name in ("stability.csv", "thresholds.csv", "modes.npz", "stability.png"):
+    assert "base state (computed)" in cap.err
+    for name in ("stability.csv", "thresholds.csv", "modes.npz", "stability.png", "base.npz"):
         assert (out / name).is_file()
     table = pd.read_csv(out / "stability.csv")
     assert tuple(table.columns) == TABLE_COLUMNS
@@ -56,6 +57,7 @@ def test_stability_command_writes_and_resumes(tmp_path, capsys):
                "8", "--out", str(out)])
     cap = capsys.readouterr()
     assert rc == 0 and "resuming: 2 E_V already" in cap.err
+    assert "base state (cached)" in cap.err     # the first run computed and cached it
     table2 = pd.read_csv(out / "stability.csv")
     assert sorted(table2.ev.unique()) == [5.0, 17.5, 30.0]
     pd.testing.assert_frame_equal(table2[table2.ev != 17.5].reset_index(drop=True),

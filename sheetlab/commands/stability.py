@@ -83,7 +83,7 @@ def run(args) -> int:
         raise UsageError(f"directory {str(out.parent)!r} does not exist")
     out.mkdir(exist_ok=True)
     if args.overwrite:
-        for name in ("stability.csv", "modes.npz", "thresholds.csv"):
+        for name in ("stability.csv", "modes.npz", "thresholds.csv", "base.npz"):
             (out / name).unlink(missing_ok=True)
 
     def log(msg):
