@@ -233,8 +233,9 @@ Reading:
   which would read as "flat" in a bifurcation diagram.
 - Cross-check with the nonlinear model (tests/test_rolling_stability.py, `-m slow`,
   n_rings 4): a random 1e-4 start under the full model grows at the leading σ within
-  10 % at E_V 12 and 15, and the shape it grows into lies in the leading mode's span
-  (> 0.99). The random-start bifurcation sweep of the paper's Fig. 3a was not rerun.
+  10 % at E_V 12 and 15 (measured: direct 0.0528 vs Floquet 0.0547, and 0.0742 vs
+  0.0753), and the shape it grows into after 5 periods lies in the leading mode's span
+  (overlap 1.0000; the test asks > 0.99). The random-start bifurcation sweep of the paper's Fig. 3a was not rerun.
 - The κ_max sweep above (C-shape start 0.1, n_rings 8) rolls flat at E_V 10 and flaps
   from 14: at n_rings {n1} the C mode is linearly unstable from E_V
   {ecross["C"][n1]:.1f}, so there the onset of flapping need not be the paper's
