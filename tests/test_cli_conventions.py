@@ -63,6 +63,10 @@ def _case(name, tmp: Path, short_trajectory: Path):
         out = tmp / "frame.png"
         return (["inspect", str(SAMPLE), "--um-per-px", "50", "--laser-angle", "45",
                  "--frame", "1", "--out", str(out)], [out])
+    if name == "stability":
+        out = tmp / "stab"
+        return (["stability", "--ev", "5", "--n-rings", "3", "--modes", "2", "--steps", "4",
+                 "--out", str(out)], [out])
     if name == "demo":
         out = tmp / "demo"
         return (["demo", "--out", str(out), "--n-rings", "3", "--tol", "1e-2",
@@ -71,7 +75,7 @@ def _case(name, tmp: Path, short_trajectory: Path):
 
 
 COMMANDS = ["simulate", "extract", "compare", "plot", "render", "sweep", "demo", "calibrate",
-            "inspect"]
+            "inspect", "stability"]
 
 
 def _snapshot(paths) -> dict:

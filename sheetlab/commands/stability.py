@@ -1,0 +1,125 @@
+"""``sheetlab stability``: Floquet stability of the rolling flat disk over E_V.
+
+Writes into ``--out DIR``: ``stability.csv`` (one row per E_V and mode),
+``thresholds.csv`` (where each mode turns unstable), ``modes.npz`` (leading
+mode shapes), ``stability.png`` (growth rates against E_V) and
+``modes.png`` (the shapes of M1-M3 just above their thresholds, as the
+paper's Fig. 3b). An existing output folder is refused unless ``--resume``
+(its table's E_V are skipped, the cached base state reused) or ``--overwrite``
+(start afresh).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from .._cli_common import add_common_flags, info, int_at_least, output_dir, positive, summary
+from ..errors import UsageError
+
+HELP = "Floquet stability of the rolling disk: growth rates, thresholds and mode shapes"
+
+
+def _ev_list(text: str) -> list[float]:
+    """``a:b:step`` (inclusive) or comma-separated numbers."""
+    try:
+        if ":" in text:
+            a, b, s = (float(v) for v in text.split(":"))
+            if not (s > 0 and b >= a):
+                raise ValueError
+            vals = list(np.round(np.arange(a, b + 0.5 * s, s), 9))
+        else:
+            vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected START:STOP:STEP or comma-separated numbers, got {text!r}") from None
+    if not vals or not all(np.isfinite(v) and v > 0 for v in vals):
+        raise argparse.ArgumentTypeError(f"E_V values must be finite and > 0, got {text!r}")
+    return [float(v) for v in vals]
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("stability", help=HELP, description=HELP)
+    p.add_argument("--ev", type=_ev_list, required=True,
+                   help="E_V values: START:STOP:STEP (inclusive) or a comma list")
+    p.add_argument("--n-rings", type=int_at_least("--n-rings", 2), default=12,
+                   help="disk mesh rings (default 12)")
+    p.add_argument("--ca", type=positive("--ca"), default=0.01,
+                   help="capillary number (default 0.01)")
+    p.add_argument("--modes", type=int_at_least("--modes", 1), default=6,
+                   help="modes per E_V, 1..20 (default 6)")
+    p.add_argument("--steps", type=int_at_least("--steps", 1), default=16,
+                   help="exponential-midpoint steps per T/8 (default 16)")
+    p.add_argument("--out", required=True, help="output directory (created if missing)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the table in an existing --out (skip its E_V)")
+    add_common_flags(p, writes=True)
+    return p
+
+
+def run(args) -> int:
+    from sim.mesh import disk_mesh
+
+    from .._atomic import atomic_output
+    from ..stability import (
+        plot_growth_rates,
+        plot_mode_shapes,
+        run_stability,
+        thresholds,
+    )
+
+    if args.resume and args.overwrite:
+        raise UsageError("--resume and --overwrite exclude each other")
+    if args.modes > 20:
+        raise UsageError(f"--modes must be in 1..20, got {args.modes}")
+    n_nodes = 1 + 4 * args.n_rings * (args.n_rings + 1)
+    if 2 * args.modes + 1 >= n_nodes - 1:
+        raise UsageError(f"--modes {args.modes} is too many for {n_nodes} nodes")
+    created = not Path(args.out).exists()
+    out = output_dir(args.out, overwrite=args.overwrite or args.resume)
+    if args.overwrite:
+        for name in ("stability.csv", "modes.npz", "thresholds.csv", "base.npz"):
+            (out / name).unlink(missing_ok=True)
+
+    def log(msg):
+        info(args, f"sheetlab stability: {msg}")
+
+    try:
+        table = run_stability(args.ev, out_dir=out, n_rings=args.n_rings, ca=args.ca,
+                              n_modes=args.modes, n_steps=args.steps, log=log)
+    except BaseException:
+        # a folder this run created and that holds no finished E_V is removed; a
+        # table with finished rows stays, for --resume
+        if created and not (out / "stability.csv").exists():
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    thr = thresholds(table)
+    with atomic_output(out / "thresholds.csv") as tmp:
+        thr.to_csv(tmp, index=False)
+
+    ax = plot_growth_rates(table)
+    ax.set_title(f"Floquet growth rates, n_rings {args.n_rings}, Ca {args.ca:g}", fontsize=9)
+    with atomic_output(out / "stability.png") as tmp:
+        ax.figure.savefig(tmp, dpi=130, format="png")
+    with np.load(out / "modes.npz") as z:
+        m_ev, shapes, points = z["ev"], z["shapes"], z["points"]
+    picks, titles = [], []
+    for _, row in thr[thr.kind == "rank"].iterrows():
+        if np.isfinite(row.ev_hi):
+            k = int(row["name"][1:])
+            i = int(np.argmin(np.abs(m_ev - row.ev_hi)))
+            picks.append(shapes[i, k - 1])
+            titles.append(f"{row['name']} ({row['shape']}), $E_V$ = {m_ev[i]:g}")
+    if picks:
+        axes = plot_mode_shapes(points, disk_mesh(args.n_rings).triangles, picks, titles)
+        with atomic_output(out / "modes.png") as tmp:
+            axes[0].figure.savefig(tmp, dpi=130, format="png")
+    ranks = thr[thr.kind == "rank"]
+    crossed = ", ".join(f"{r['name']} ({r['shape'] or '?'}) "
+                        + (f"{r.ev_cross:.1f}" if np.isfinite(r.ev_cross) else f"[{r.note}]")
+                        for _, r in ranks.iterrows())
+    summary("stability", f"{table.ev.nunique()} E_V, thresholds {crossed} -> {out}")
+    return 0
