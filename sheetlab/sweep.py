@@ -41,6 +41,8 @@ does not lose a long sweep.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import math
 import multiprocessing
 import os
 import sys
@@ -48,13 +50,14 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["SweepCase", "run_case", "run_sweep", "save_table", "tilt_growth", "CASE_FIELDS",
-           "RECORD_FIELDS", "TILT_VISIBLE", "TILT_FIT_RANGE"]
+__all__ = ["SweepCase", "run_case", "run_sweep", "save_table", "tilt_growth", "local_pool",
+           "dask_executor", "ReducingWriter", "CASE_FIELDS", "RECORD_FIELDS", "TILT_VISIBLE",
+           "TILT_FIT_RANGE", "FINAL_WINDOW", "SETTLE_CHECK", "FINISHED"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,12 @@ class SweepCase:
         Strain units between saved frames (> 0); the reductions use these frames.
     kb_ratio : float
         Dihedral constant over bending stiffness (the paper's 1.09).
+    precision : {"float64", "float32"}
+        Arithmetic of the Stokeslet sum (:class:`sim.params.SimConfig`).
+    early_stop : bool
+        End the run once its regime is settled (:func:`sheetlab.regimes.settled`,
+        checked every :data:`SETTLE_CHECK` strain units); the row's ``stop_reason``
+        then says when and as what, and ``t_reached < t_end``.
 
     Raises
     ------
@@ -107,6 +116,8 @@ class SweepCase:
     dt: float = 1e-3
     save_every: float = 0.5
     kb_ratio: float = 1.09
+    precision: str = "float64"
+    early_stop: bool = False
 
     def __post_init__(self):
         from sim.integrators import INTEGRATORS  # noqa: PLC0415
@@ -121,6 +132,10 @@ class SweepCase:
         for name in ("perturbation", "amplitude", "seed", "n_rings", "t_end", "tol", "dt",
                      "save_every"):
             object.__setattr__(self, name, getattr(config, name))
+        if not isinstance(self.early_stop, (bool, np.bool_)):
+            raise ValueError(f"early_stop must be true or false, got {self.early_stop!r}")
+        object.__setattr__(self, "early_stop", bool(self.early_stop))
+        object.__setattr__(self, "precision", config.precision)
         if config.save_every > config.t_end:
             raise ValueError(f"save_every ({self.save_every:g}) must not exceed t_end "
                              f"({self.t_end:g})")
@@ -138,7 +153,7 @@ class SweepCase:
         return SimConfig(n_rings=self.n_rings, t_end=self.t_end, dt=self.dt,
                          integrator=self.integrator, perturbation=self.perturbation,
                          amplitude=self.amplitude, seed=self.seed, save_every=self.save_every,
-                         tol=self.tol)
+                         tol=self.tol, precision=self.precision)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -150,11 +165,13 @@ CASE_FIELDS = tuple(f.name for f in fields(SweepCase))
 #: reduced-record columns after the case fields (integrator summary columns,
 #: ``int_*``, follow these)
 RECORD_FIELDS = (
-    "status", "t_reached", "n_saves", "wall_s", "epsilon",
-    "delta_z_final", "delta_z_max_late", "a_kappa_max_late", "a_kappa_y_final",
-    "a_kappa_mean_late", "period", "period_err", "period_ok", "period_reason",
-    "period_n_cycles", "normal_z_final", "normal_z_min_late", "tilt_max_late",
-    "tilt_growth_rate", "t_tilt", "area_ratio_min", "area_ratio_max",
+    "status", "regime", "regime_reason", "stop_reason", "t_reached", "n_saves", "wall_s",
+    "epsilon", "delta_z", "deflection", "kappa_max", "delta_z_final", "delta_z_max_late",
+    "a_kappa_max_late", "a_kappa_y_final", "a_kappa_mean_late", "period", "period_err",
+    "period_ok", "period_reason", "period_n_cycles", "normal_x_final", "normal_y_final",
+    "normal_z_final", "normal_z_min_late", "tilt_max_late", "tilt_growth_rate", "t_tilt",
+    "odd_fraction_late", "gaussian_curvature_min_late", "area_ratio_min", "area_ratio_max",
+    "marker_period",
 )
 
 #: tilt (in-plane part of the best-fit normal, ``hypot(n_x, n_y)``) beyond which
@@ -162,6 +179,14 @@ RECORD_FIELDS = (
 TILT_VISIBLE = 1e-2
 #: tilt window for the growth-rate fit: above round-off, below nonlinear saturation
 TILT_FIT_RANGE = (1e-12, 1e-3)
+#: ``delta_z`` and ``kappa_max`` are maxima over the final window of this many
+#: strain units (about two flapping periods): the paper's late-time Δz
+FINAL_WINDOW = 30.0
+#: strain units between two :func:`sheetlab.regimes.settled` checks of an
+#: ``early_stop`` case
+SETTLE_CHECK = 50.0
+#: statuses of finished rows (a resumed sweep skips them; errors are redone)
+FINISHED = ("complete", "blew-up")
 
 
 def tilt_growth(t: np.ndarray, tilt: np.ndarray) -> float:
@@ -184,27 +209,50 @@ def tilt_growth(t: np.ndarray, tilt: np.ndarray) -> float:
     return float(np.polyfit(t[sel], np.log(tilt[sel]), 1)[0])
 
 
-def _reduce(t: np.ndarray, obs: dict[str, np.ndarray]) -> dict:
+def _marker_period(t: np.ndarray, mx: np.ndarray, my: np.ndarray) -> float:
+    """Rotation period of the marked rim node about the disk's axis (late half), or NaN."""
+    late = t >= t[-1] / 2
+    if late.sum() < 4:
+        return float("nan")
+    phi = np.unwrap(np.arctan2(my[late], mx[late]))
+    turns = abs(phi[-1] - phi[0]) / (2 * np.pi)
+    if turns < 1:
+        return float("nan")
+    return float((t[late][-1] - t[late][0]) / turns)
+
+
+def _reduce(t: np.ndarray, obs: dict[str, np.ndarray], odd: np.ndarray | None = None,
+            deflection: np.ndarray | None = None) -> dict:
     """Reduced observables of the saved frames (last half = ``t >= t_last / 2``)."""
     nan = float("nan")
-    out = dict.fromkeys(RECORD_FIELDS[5:], nan)
+    out = dict.fromkeys(RECORD_FIELDS[8:], nan)
     out.update(period_ok=False, period_reason="no frames saved")
     if t.size == 0:
         return out
     late = t >= t[-1] / 2
+    final = t >= t[-1] - FINAL_WINDOW
     ky = obs["kappa_y"]           # lengths in units of a: a*kappa_y = kappa_y
     dz = obs["delta_z"]
     nz = np.abs(obs["normal_z"])
     ar = obs["area_ratio"]
     tilt = np.hypot(obs["normal_x"], obs["normal_y"])
+    odd = np.full(t.size, nan) if odd is None else np.asarray(odd, dtype=float)
+    odd_late = odd[late][np.isfinite(odd[late])]
+    dw = np.full(t.size, nan) if deflection is None else np.asarray(deflection, dtype=float)
     out.update(
+        delta_z=float(np.max(dz[final])), deflection=float(np.max(dw[final])),
+        kappa_max=float(np.max(np.abs(ky[final]))),
         delta_z_final=float(dz[-1]), delta_z_max_late=float(np.max(dz[late])),
         a_kappa_max_late=float(np.max(np.abs(ky[late]))), a_kappa_y_final=float(ky[-1]),
         a_kappa_mean_late=float(np.mean(ky[late])),
+        normal_x_final=float(obs["normal_x"][-1]), normal_y_final=float(obs["normal_y"][-1]),
         normal_z_final=float(nz[-1]), normal_z_min_late=float(np.min(nz[late])),
         tilt_max_late=float(np.max(tilt[late])), tilt_growth_rate=tilt_growth(t, tilt),
         t_tilt=float(t[np.argmax(tilt > TILT_VISIBLE)]) if np.any(tilt > TILT_VISIBLE) else nan,
+        odd_fraction_late=float(np.median(odd_late)) if odd_late.size else nan,
+        gaussian_curvature_min_late=float(np.min(obs["gaussian_curvature"][late])),
         area_ratio_min=float(np.min(ar)), area_ratio_max=float(np.max(ar)),
+        marker_period=_marker_period(t, obs["marker_x"], obs["marker_y"]),
     )
     from .periods import estimate_period  # noqa: PLC0415
 
@@ -219,11 +267,64 @@ def _reduce(t: np.ndarray, obs: dict[str, np.ndarray]) -> dict:
     return out
 
 
+class _Settled(Exception):
+    """Raised by :class:`ReducingWriter` to end a run whose regime is settled."""
+
+    def __init__(self, regime: str, t: float):
+        super().__init__(regime)
+        self.regime, self.t = regime, float(t)
+
+
+class ReducingWriter:
+    """Keeps the observables and the odd fraction of every frame (not the points).
+
+    With ``early_stop``, every ``check_every`` strain units it asks
+    :func:`sheetlab.regimes.settled` and ends the run (raises ``_Settled``,
+    which :func:`run_case` catches) once the regime is settled.
+    """
+
+    def __init__(self, ref_points: np.ndarray, *, early_stop: bool = False,
+                 check_every: float = SETTLE_CHECK, t_end: float = np.inf):
+        from sim.observables import OBSERVABLES  # noqa: PLC0415
+
+        from .regimes import AngularBasis  # noqa: PLC0415
+
+        self._basis = AngularBasis(ref_points)
+        self.t: list[float] = []
+        self.obs: dict[str, list] = {k: [] for k in OBSERVABLES}
+        self.odd: list[float] = []
+        self.deflection: list[float] = []
+        self.early_stop, self.check_every = early_stop, check_every
+        self._next_check = check_every
+        self.t_end = t_end
+
+    def save(self, t, points, obs):
+        self.t.append(float(t))
+        for k, v in obs.items():
+            self.obs[k].append(v)
+        ok = np.isfinite(points).all()
+        self.odd.append(self._basis.odd_fraction(points) if ok else float("nan"))
+        self.deflection.append(self._basis.last_deflection if ok else float("nan"))
+        if self.early_stop and t >= self._next_check - 1e-9:
+            self._next_check += self.check_every
+            from .regimes import settled  # noqa: PLC0415
+
+            t_, obs_, odd_, dw_ = self.arrays()
+            regime = settled(t_, obs_, odd_, dw_, t_end=self.t_end)
+            if regime is not None:
+                raise _Settled(regime, t)
+
+    def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """``t`` (F,), observables {name: (F,)}, odd fraction (F,), deflection (F,)."""
+        return (np.asarray(self.t), {k: np.asarray(v) for k, v in self.obs.items()},
+                np.asarray(self.odd), np.asarray(self.deflection))
+
+
 def run_case(case: SweepCase) -> dict:
     """Run one case and return its reduced record (picklable, top level).
 
     Sets ``numba.set_num_threads(1)`` for the run (restored afterwards), runs
-    :func:`sim.run.run_simulation` with a :class:`~sim.run.MemoryWriter` and
+    :func:`sim.run.run_simulation` with a :class:`ReducingWriter` and
     reduces the saved frames; the trajectory itself is dropped.
 
     Returns
@@ -232,8 +333,16 @@ def run_case(case: SweepCase) -> dict:
         The case fields (:data:`CASE_FIELDS`), then :data:`RECORD_FIELDS`:
 
         - ``status``: ``"complete"`` or ``"blew-up: <cause>"``;
+        - ``regime``, ``regime_reason``: :func:`sheetlab.regimes.classify` of the row;
+        - ``stop_reason``: empty, or ``"settled (<regime>) at t = <t>"`` when an
+          ``early_stop`` case ended before ``t_end``;
         - ``t_reached``: last strain reached (the blow-up strain if it blew up);
-        - ``delta_z_final`` (Δz at the last saved frame, units of a) and
+        - ``delta_z`` and ``kappa_max``: max Δz (units of a) and max |a κ_y| over
+          the final :data:`FINAL_WINDOW` strain units (the paper's late Δz);
+        - ``deflection``: max over the same window of the shape's own extent,
+          ``ptp`` of the nodes' distances from their best-fit plane (Δz minus
+          the rigid tilt's share);
+        - ``delta_z_final`` (Δz at the last saved frame) and
           ``delta_z_max_late`` (max over the last half of the saved frames);
         - ``a_kappa_max_late``: max |a κ_y| over the last half; ``a_kappa_y_final``,
           ``a_kappa_mean_late`` (mean a κ_y over the last half; a persistent C
@@ -241,48 +350,68 @@ def run_case(case: SweepCase) -> dict:
         - ``period``, ``period_err``, ``period_ok``, ``period_reason``,
           ``period_n_cycles``: :func:`sheetlab.periods.estimate_period` of κ_y
           over the last half (strain units);
-        - ``normal_z_final``, ``normal_z_min_late``: |z component| of the best-fit
-          normal (1 while the disk stays in the flow-gradient plane; it falls
-          when the disk reorients);
+        - ``normal_{x,y,z}_final``: best-fit normal at the last frame (``normal_z_final``
+          is ``|n_z|``: 1 while the disk stays in the flow-gradient plane);
+          ``normal_z_min_late``: min |n_z| over the last half;
         - ``tilt_max_late``: max ``hypot(n_x, n_y)`` of the best-fit normal over the
           last half; ``tilt_growth_rate``: :func:`tilt_growth` (1/strain, NaN when
           the tilt did not grow measurably); ``t_tilt``: first strain with tilt
           > :data:`TILT_VISIBLE` (NaN if never);
+        - ``odd_fraction_late``: median over the last half of
+          :meth:`sheetlab.regimes.AngularBasis.odd_fraction` (0 for a C, 1 for an S);
+        - ``gaussian_curvature_min_late``: min centre Gaussian curvature (1/a²);
         - ``area_ratio_min``, ``area_ratio_max``: extremes of A/A0 over the run;
+        - ``marker_period``: rotation period of the marked rim node (last half);
         - ``wall_s`` (wall-clock seconds of the integration), ``n_saves``,
           ``epsilon`` (the Stokeslet regularization used);
         - ``int_*``: the integrator's summary (``int_n_rhs`` right-hand sides,
-          ``int_n_steps`` accepted steps, ...).
+          ``int_n_steps`` accepted steps, ...), absent for early-stopped runs.
     """
     import numba  # noqa: PLC0415
 
-    from sim.run import MemoryWriter, SimulationBlowup, run_simulation  # noqa: PLC0415
+    from sim.mesh import disk_mesh  # noqa: PLC0415
+    from sim.run import SimulationBlowup, run_simulation  # noqa: PLC0415
+
+    from .regimes import classify  # noqa: PLC0415
 
     prev_threads = numba.get_num_threads()
     numba.set_num_threads(1)
-    writer = MemoryWriter()
+    mesh = disk_mesh(case.n_rings)
+    writer = ReducingWriter(mesh.points, early_stop=case.early_stop, t_end=case.t_end)
     wall0 = time.perf_counter()
+    stop = ""
     try:
-        res = run_simulation(case.sheet_params(), case.sim_config(), writer=writer)
+        res = run_simulation(case.sheet_params(), case.sim_config(), writer=writer, mesh=mesh)
     except SimulationBlowup as exc:
         status, t_reached, summary, eps = f"blew-up: {exc.cause}", exc.t, {}, float("nan")
+    except _Settled as exc:
+        from sim import default_epsilon  # noqa: PLC0415
+
+        status, t_reached, summary = "complete", exc.t, {}
+        eps = float(default_epsilon(mesh)) if case.sim_config().epsilon is None \
+            else case.sim_config().epsilon
+        stop = f"settled ({exc.regime}) at t = {exc.t:g}"
     else:
         status, t_reached, summary, eps = "complete", res.t_end, res.integrator, res.epsilon
     finally:
         numba.set_num_threads(prev_threads)
     wall = time.perf_counter() - wall0
-    t, _, obs = writer.arrays()
+    t, obs, odd, dw = writer.arrays()
     rec = case.as_dict()
-    rec.update(status=status, t_reached=float(t_reached), n_saves=int(t.size), wall_s=wall,
-               epsilon=eps)
-    rec.update(_reduce(t, obs))
+    rec.update(status=status, stop_reason=stop, t_reached=float(t_reached), n_saves=int(t.size),
+               wall_s=wall, epsilon=eps)
+    rec.update(_reduce(t, obs, odd, dw))
+    verdict = classify(rec)
+    rec.update(regime=verdict.regime, regime_reason=verdict.reason)
     rec.update({f"int_{k}": v for k, v in summary.items()})
     return rec
 
 
 def _error_record(case: SweepCase, exc: BaseException) -> dict:
     rec = case.as_dict()
-    rec.update(status=f"error: {type(exc).__name__}: {exc}".splitlines()[0][:300])
+    status = f"error: {type(exc).__name__}: {exc}".splitlines()[0][:300]
+    rec.update(status=status, regime="failed", regime_reason=status, stop_reason="",
+               period_ok=False)
     return rec
 
 
@@ -301,26 +430,152 @@ def save_table(table: pd.DataFrame, path: str | os.PathLike) -> Path:
     return path
 
 
+def _watch_parent(parent_pid: int, interval: float) -> None:
+    import threading  # noqa: PLC0415
+
+    def watch():
+        while True:
+            if os.getppid() != parent_pid:      # re-parented: the sweep's process died
+                os._exit(3)
+            time.sleep(interval)
+
+    threading.Thread(target=watch, name="sheetlab-parent-watchdog", daemon=True).start()
+
+
+def _worker_init(parent_pid: int, interval: float = 0.5) -> None:
+    """Pool-worker initializer: one numba thread, and exit when the parent dies.
+
+    A daemon thread polls ``os.getppid()`` every ``interval`` seconds and ends the
+    worker with ``os._exit`` once it differs from ``parent_pid`` (the parent was
+    killed, even with SIGKILL, and the worker was re-parented), so no spawn
+    worker outlives its sweep.
+    """
+    import numba  # noqa: PLC0415
+
+    numba.set_num_threads(1)
+    _watch_parent(parent_pid, interval)
+
+
+def local_pool(max_workers: int) -> cf.ProcessPoolExecutor:
+    """A spawn-started process pool whose workers die with the calling process."""
+    return cf.ProcessPoolExecutor(max_workers=int(max_workers),
+                                  mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_worker_init, initargs=(os.getpid(),))
+
+
+@contextlib.contextmanager
+def dask_executor(scheduler: str, *, n_workers: int | None = None):
+    """A Dask executor for :func:`run_sweep` (needs the ``dist`` extra, ``dask[distributed]``).
+
+    Parameters
+    ----------
+    scheduler : str
+        ``"local"``: start a :class:`distributed.LocalCluster` with ``n_workers``
+        processes of one thread each (closed on exit); otherwise the address of a
+        running scheduler, ``"tcp://HOST:PORT"`` (its workers should run
+        ``dask worker ... --nthreads 1``; they are left running).
+    n_workers : int, optional
+        Workers of the local cluster (default: ``os.cpu_count()``).
+
+    Raises
+    ------
+    ImportError
+        dask.distributed is not installed.
+    ValueError
+        A scheduler that is neither ``"local"`` nor a ``tcp://`` (or ``tls://``) address.
+    """
+    if scheduler != "local" and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        raise ValueError(f"scheduler must be 'local' or an address like tcp://HOST:PORT, "
+                         f"got {scheduler!r}")
+    try:
+        from distributed import Client, LocalCluster  # noqa: PLC0415
+    except ImportError:
+        raise ImportError("Dask scheduling needs dask.distributed: pip install "
+                          "'sheetlab[dist]' (or 'dask[distributed]')") from None
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=int(n_workers or os.cpu_count() or 1),
+                               threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _case_from_row(row: Mapping) -> SweepCase | None:
+    """The case a table row was run for (None if the row is not a valid case)."""
+    kw = {}
+    for f in fields(SweepCase):
+        if f.name not in row:
+            return None
+        v = row[f.name]
+        if isinstance(v, float) and math.isnan(v):
+            v = None
+        elif isinstance(v, np.generic):
+            v = v.item()
+        if f.name == "early_stop" and isinstance(v, str):
+            v = v.strip().lower() == "true"
+        kw[f.name] = v
+    try:
+        return SweepCase(**kw)
+    except (ValueError, TypeError):
+        return None
+
+
+def _finished_rows(path: Path, cases: Sequence[SweepCase]) -> dict[int, dict]:
+    """Rows of an existing table that finished (complete or blew up), by case index."""
+    try:
+        old = pd.read_csv(path, keep_default_na=True)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot resume from {str(path)!r}: {exc}") from None
+    missing = [c for c in ("status", *CASE_FIELDS) if c not in old.columns]
+    if missing:
+        raise ValueError(f"cannot resume from {str(path)!r}: not a sweep table (no "
+                         f"{', '.join(missing)} column)")
+    index = {c: i for i, c in enumerate(cases)}
+    done: dict[int, dict] = {}
+    for row in old.to_dict("records"):
+        case = _case_from_row(row)
+        if case is None or case not in index:
+            continue
+        if str(row["status"]).startswith(FINISHED):
+            done[index[case]] = {k: v for k, v in row.items()
+                                 if not (isinstance(v, float) and math.isnan(v))}
+    return done
+
+
 def run_sweep(cases: Iterable[SweepCase], *, executor: cf.Executor | None = None,
               max_workers: int | None = None, progress: bool = True,
-              csv_path: str | os.PathLike | None = None) -> pd.DataFrame:
+              csv_path: str | os.PathLike | None = None, resume: bool = False) -> pd.DataFrame:
     """Run every case with :func:`run_case` and collect the reduced records.
 
     Parameters
     ----------
     cases : iterable of SweepCase
     executor : concurrent.futures.Executor, optional
-        Where to run. ``None``: a local ``ProcessPoolExecutor`` with the
-        ``"spawn"`` start method and ``max_workers`` processes, shut down at the
-        end. Any other executor (e.g. ``dask.distributed.Client(...).get_executor()``)
-        is used as given and left running.
+        Where to run. ``None``: :func:`local_pool` (spawn start method, workers
+        that exit when this process dies) with ``max_workers`` processes, shut
+        down at the end. Any other executor (e.g. from :func:`dask_executor`) is
+        used as given and left running.
     max_workers : int, optional
         Processes of the default pool (>= 1; default ``min(len(cases), os.cpu_count())``).
         Ignored when ``executor`` is given.
     progress : bool
         Show a tqdm bar on stderr (advances as cases finish, in any order).
     csv_path : path, optional
-        Also write the table there as CSV, atomically (:func:`save_table`).
+        Write the table there as CSV, atomically (:func:`save_table`), after
+        *every* finished case (rows in case order, finished ones only), so a
+        killed sweep leaves a valid table of the cases done so far.
+    resume : bool
+        With ``csv_path`` an existing table: keep its finished rows (status
+        complete or blew-up) for the cases still asked for, and run only the
+        others (missing rows and ``error`` rows). The resumed table equals an
+        uninterrupted one (tested).
 
     Returns
     -------
@@ -331,7 +586,8 @@ def run_sweep(cases: Iterable[SweepCase], *, executor: cf.Executor | None = None
     Raises
     ------
     ValueError
-        A case that is not a :class:`SweepCase`, or ``max_workers < 1``.
+        A case that is not a :class:`SweepCase`, ``max_workers < 1``, or a
+        ``csv_path`` to resume from that is not a sweep table.
     """
     from tqdm import tqdm  # noqa: PLC0415
 
@@ -342,22 +598,27 @@ def run_sweep(cases: Iterable[SweepCase], *, executor: cf.Executor | None = None
     if max_workers is not None and (int(max_workers) != max_workers or max_workers < 1):
         raise ValueError(f"max_workers must be an integer >= 1, got {max_workers!r}")
     records: list[dict | None] = [None] * len(cases)
+    if resume and csv_path is not None and Path(csv_path).exists():
+        for i, rec in _finished_rows(Path(csv_path), cases).items():
+            records[i] = rec
+    todo = [i for i, r in enumerate(records) if r is None]
     own = executor is None
-    if cases and own:
-        n = max_workers or min(len(cases), os.cpu_count() or 1)
-        executor = cf.ProcessPoolExecutor(max_workers=int(n),
-                                          mp_context=multiprocessing.get_context("spawn"))
+    if todo and own:
+        n = max_workers or min(len(todo), os.cpu_count() or 1)
+        executor = local_pool(int(n))
     try:
-        if cases:
-            futures = {executor.submit(run_case, c): i for i, c in enumerate(cases)}
-            with tqdm(total=len(cases), file=sys.stderr, disable=not progress,
-                      desc="sweep", unit="case") as bar:
+        if todo:
+            futures = {executor.submit(run_case, cases[i]): i for i in todo}
+            with tqdm(total=len(cases), initial=len(cases) - len(todo), file=sys.stderr,
+                      disable=not progress, desc="sweep", unit="case") as bar:
                 for fut in cf.as_completed(futures):
                     i = futures[fut]
                     try:
                         records[i] = fut.result()
                     except Exception as exc:  # a bug or a dead worker: keep the sweep
                         records[i] = _error_record(cases[i], exc)
+                    if csv_path is not None:
+                        save_table(_to_frame(records), csv_path)
                     bar.update(1)
     finally:
         if own and executor is not None:
@@ -374,4 +635,3 @@ def _to_frame(records: Sequence[dict | None]) -> pd.DataFrame:
     extra = sorted({k for r in recs for k in r} - set(CASE_FIELDS) - set(RECORD_FIELDS))
     cols = list(CASE_FIELDS) + list(RECORD_FIELDS) + extra
     return pd.DataFrame.from_records(recs, columns=cols)
-

@@ -1,10 +1,13 @@
-"""``sheetlab sweep``: a bifurcation sweep (E_V x perturbation) on a process pool.
+"""``sheetlab sweep``: a bifurcation sweep (E_V x perturbation) on a process pool or Dask.
 
+The cases come from a specification file (``sheetlab sweep SPEC.toml``, see
+:mod:`sheetlab.sweep_spec`) or from the flags (``--ev ... --amplitude ...``).
 Each case runs :func:`sheetlab.sweep.run_case` in a spawn-started worker with one
-numba thread; the reduced records (late amplitude, period, tilt, status) go to a
-CSV table, and ``--plot`` draws max |a kappa| against E_V with the
-experimental flapping band (the paper's Fig. 2d). A Dask cluster is used from
-Python: ``run_sweep(cases, executor=Client(...).get_executor())``.
+numba thread (``--scheduler local`` / ``tcp://HOST:PORT``: on Dask workers); the
+reduced records (late amplitude, period, tilt, regime, status) go to a CSV
+table, rewritten atomically after every case. Running again with the same
+``--out`` resumes: finished rows are kept, the rest run (``--overwrite`` starts
+afresh). ``--plot`` draws max |a kappa| against E_V (the paper's Fig. 2d).
 """
 
 from __future__ import annotations
@@ -38,7 +41,9 @@ def _ints(text: str) -> list[int]:
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help=HELP, description=HELP)
-    p.add_argument("--ev", type=_floats, required=True, help="E_V values, e.g. 5,14,24,47")
+    p.add_argument("spec", nargs="?", default=None,
+                   help="sweep specification (.toml); without it the flags below set the grid")
+    p.add_argument("--ev", type=_floats, default=None, help="E_V values, e.g. 5,14,24,47")
     p.add_argument("--ca", type=float, default=0.01, help="capillary number (default 0.01)")
     p.add_argument("--perturbation", choices=("c-shape", "random", "flat"), default="c-shape")
     p.add_argument("--amplitude", type=_floats, default=[0.1],
@@ -51,40 +56,83 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--save-every", type=float, default=0.5, help="strain units between frames")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: one per core, at most one per case)")
+    p.add_argument("--scheduler", default=None,
+                   help="run on Dask: 'local' (a LocalCluster of --jobs one-thread workers) or "
+                        "the address tcp://HOST:PORT of a running scheduler (needs the 'dist' "
+                        "extra)")
     p.add_argument("--out", required=True, help="output table (.csv)")
     p.add_argument("--plot", action="store_true", help="also write <out>.png/.pdf (Fig. 2d)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing table")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing table (default: resume it, keeping finished rows)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
+_FLAG_DEFAULTS = dict(ca=0.01, perturbation="c-shape", amplitude=[0.1], seed=[0], n_rings=8,
+                      t_end=800.0, tol=1e-3, save_every=0.5)
+
+
+def _cases(args):
+    from ..sweep import SweepCase
+    from ..sweep_spec import load_sweep_spec
+
+    if args.spec is not None:
+        given = [k for k, v in _FLAG_DEFAULTS.items() if getattr(args, k) != v]
+        if args.ev is not None or given:
+            names = (["--ev"] if args.ev is not None else []) + \
+                [f"--{k.replace('_', '-')}" for k in given]
+            raise UsageError(f"{', '.join(names)} cannot be combined with a spec file "
+                             "(set them in the spec)")
+        try:
+            return load_sweep_spec(args.spec).cases()
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    if args.ev is None:
+        raise UsageError("give a spec file or --ev")
+    return [SweepCase(ev=ev, ca=args.ca, perturbation=args.perturbation, amplitude=amp,
+                      seed=seed, n_rings=args.n_rings, t_end=args.t_end, integrator="rkc",
+                      tol=args.tol, save_every=args.save_every)
+            for ev in args.ev for amp in args.amplitude for seed in args.seed]
+
+
 def run(args) -> int:
-    from ..sweep import SweepCase, run_sweep
-    from ..trajectory_file import check_writable
+    import contextlib
+
+    from ..sweep import dask_executor, run_sweep
 
     out = Path(args.out)
     if out.suffix.lower() != ".csv":
         raise UsageError(f"--out must be a .csv table, got {str(out)!r}")
-    check_writable(out, overwrite=args.overwrite)
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
-    cases = [SweepCase(ev=ev, ca=args.ca, perturbation=args.perturbation, amplitude=amp,
-                       seed=seed, n_rings=args.n_rings, t_end=args.t_end, integrator="rkc",
-                       tol=args.tol, save_every=args.save_every)
-             for ev in args.ev for amp in args.amplitude for seed in args.seed]
-    table = run_sweep(cases, max_workers=args.jobs, progress=not args.quiet, csv_path=out)
+    cases = _cases(args)
+    if out.exists() and args.overwrite:
+        out.unlink()
+    with contextlib.ExitStack() as stack:
+        executor = None
+        if args.scheduler is not None:
+            try:
+                executor = stack.enter_context(dask_executor(args.scheduler,
+                                                             n_workers=args.jobs))
+            except (ValueError, ImportError, OSError) as exc:
+                raise UsageError(f"--scheduler: {exc}") from None
+        try:
+            table = run_sweep(cases, executor=executor, max_workers=args.jobs,
+                              progress=not args.quiet, csv_path=out, resume=True)
+        except ValueError as exc:
+            raise UsageError(f"{exc} (use --overwrite to replace it)") from None
     if args.plot:
         from ..plots import new_axes, plot_kappa_max_vs_ev, save_figure
 
         df = table.rename(columns={"a_kappa_max_late": "a_kappa_max"})
-        df["flapping"] = df["period_ok"].astype(bool)
+        df["flapping"] = df["regime"] == "flapping"
         ax = new_axes()
         plot_kappa_max_vs_ev(df, ax=ax)
-        ax.set_title(f"Ca = {args.ca:g}, {args.perturbation}, n_rings = {args.n_rings}, "
-                     f"{args.t_end:g} strain units", fontsize=9)
+        ax.set_title(f"{out.stem}: {len(df)} runs", fontsize=9)
         save_figure(ax.figure, out.with_suffix(""))
     done = (table["status"] == "complete").sum()
-    periodic = table["period_ok"].astype(bool).sum()
-    print(f"sheetlab sweep: {len(table)} cases, {done} complete, {periodic} periodic over the "
-          f"last half -> {out}" + (f" and {out.with_suffix('.png')}" if args.plot else ""))
+    counts = table["regime"].value_counts()
+    regimes = ", ".join(f"{n} {r}" for r, n in counts.items())
+    print(f"sheetlab sweep: {len(table)} cases, {done} complete ({regimes}) -> {out}"
+          + (f" and {out.with_suffix('.png')}" if args.plot else ""))
     return 0
