@@ -28,10 +28,11 @@ Criteria of :func:`classify`, applied in this order (constants below):
    out-of-plane extent, ``ptp`` of the distance from the best-fit plane: the
    perturbation decayed and the disk rolls flat; a rigid tilt, which Δz counts,
    does not count here).
-4. ``tilted``: the normal tilted (``hypot(n_x, n_y) > TILT_VISIBLE`` in the
+4. ``wiggling``: the late deflection is antisymmetric, median odd fraction
+   ``> ODD_WIGGLE`` (S shape; its centre curvature is ~0; an S's best-fit
+   plane is itself tilted, so this comes before the tilt test).
+5. ``tilted``: the normal tilted (``hypot(n_x, n_y) > TILT_VISIBLE`` in the
    late window) without reorienting.
-5. ``wiggling``: the late deflection is antisymmetric, median odd fraction
-   ``> ODD_WIGGLE`` (S shape; its centre curvature is ~0).
 6. ``flapping``: symmetric (C-type) deflection whose centre curvature
    ``kappa_y`` is periodic (:func:`sheetlab.periods.estimate_period` ok) and
    alternates in sign (``|mean| < ONE_SIGNED * max|kappa_y|``).
@@ -193,14 +194,14 @@ def classify(rec: Mapping) -> Regime:
         return Regime("reoriented", f"|n_z| = {nz:.2f}")
     if dz < FLAT_DZ:
         return Regime("flat/rolling")
+    odd = _f(rec, "odd_fraction_late")
+    if odd > ODD_WIGGLE:
+        return Regime("wiggling")
     tilt = _f(rec, "tilt_max_late")
     if tilt > TILT_VISIBLE:
         t_tilt = _f(rec, "t_tilt")
         return Regime("tilted", f"tilt {tilt:.2g}" + (f" from t = {t_tilt:.0f}"
                                                       if math.isfinite(t_tilt) else ""))
-    odd = _f(rec, "odd_fraction_late")
-    if odd > ODD_WIGGLE:
-        return Regime("wiggling")
     if not _true(rec.get("period_ok")):
         return Regime("irregular", f"not periodic: {rec.get('period_reason', '')}")
     if abs(kmean) > ONE_SIGNED * kmax:
@@ -216,8 +217,8 @@ def settled(t: np.ndarray, obs: Mapping[str, np.ndarray], odd: np.ndarray,
     ending at ``t[-1]`` (never before :data:`SETTLE_T_MIN`):
 
     - ``"flat/rolling"``: the deflection (shape extent, see :func:`classify`)
-      below ``FLAT_DZ / 10`` at the end and it fell by more than 10x over each
-      window (a perturbation decaying in the linear regime);
+      below ``FLAT_DZ / 10`` over the last window and, extrapolated to ``t_end``
+      at its window-to-window growth (if it grows), still below it;
     - ``"reoriented"``: ``|n_z| < 0.1`` over the whole last window;
     - ``"flapping"`` / ``"wiggling"``: both windows have the same regime, the
       same max |a kappa_y| and max Δz within 2 %, (flapping) the same period
@@ -240,9 +241,10 @@ def settled(t: np.ndarray, obs: Mapping[str, np.ndarray], odd: np.ndarray,
     nz = np.abs(np.asarray(obs["normal_z"]))
     if not np.all(np.isfinite(dz[w1 | w2])):
         return None
-    i0, i1 = np.flatnonzero(w1)[0], np.flatnonzero(w2)[0]
-    if dw[-1] < FLAT_DZ / 10 and dw[i1] < dw[i0] / 10 and dw[-1] < dw[i1] / 10:
-        return "flat/rolling"
+    if np.all(np.isfinite(dw[w1 | w2])) and dw[w2].max() < FLAT_DZ / 10:
+        g = max(1.0, dw[w2].max() / max(dw[w1].max(), 1e-300))
+        if dw[w2].max() * g ** ((t_end - t[-1]) / SETTLE_WINDOW) < FLAT_DZ / 10:
+            return "flat/rolling"
     if np.all(nz[w2] < 0.1):
         return "reoriented"
     tilt = np.hypot(np.asarray(obs["normal_x"]), np.asarray(obs["normal_y"]))

@@ -377,7 +377,8 @@ def run_case(case: SweepCase) -> dict:
     prev_threads = numba.get_num_threads()
     numba.set_num_threads(1)
     mesh = disk_mesh(case.n_rings)
-    writer = ReducingWriter(mesh.points, early_stop=case.early_stop, t_end=case.t_end)
+    writer = ReducingWriter(mesh.points, early_stop=case.early_stop, t_end=case.t_end,
+                            check_every=SETTLE_CHECK)
     wall0 = time.perf_counter()
     stop = ""
     try:
