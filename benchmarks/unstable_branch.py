@@ -1,0 +1,53 @@
+"""The unstable flapping branch (Fig. 3a's empty circles): docs/results/unstable_branch.csv.
+
+For each E_V, :func:`sheetlab.unstable.bisect_unstable` brackets the C-shape
+amplitude Δz0 between "decays" and "reaches flapping" to 10 % relative
+(n_rings 8, Ca 0.01, RKC tol 1e-3), one E_V per worker.
+
+Usage::
+
+    python benchmarks/unstable_branch.py                       # E_V 14 18 24 30 38 47 55
+    python benchmarks/unstable_branch.py --ev 14,24,38 --jobs 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sheetlab.sweep import save_table  # noqa: E402
+from sheetlab.unstable import unstable_branch  # noqa: E402
+
+OUT = ROOT / "docs" / "results" / "unstable_branch.csv"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ev", default="14,18,24,30,38,47,55")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--t-probe", type=float, default=300.0)
+    ap.add_argument("--rel", type=float, default=0.1)
+    ap.add_argument("--n-rings", type=int, default=8)
+    ap.add_argument("--out", default=str(OUT))
+    a = ap.parse_args(argv)
+    evs = [float(v) for v in a.ev.split(",")]
+    t0 = time.perf_counter()
+    rows = unstable_branch(evs, max_workers=a.jobs, t_probe=a.t_probe, rel=a.rel,
+                           n_rings=a.n_rings)
+    table = pd.DataFrame([asdict(r) | {"dz0_mid": r.dz0_mid} for r in rows])
+    save_table(table, a.out)
+    print(table.to_string(index=False))
+    print(f"unstable_branch: {len(rows)} E_V in {time.perf_counter() - t0:.0f} s -> {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
