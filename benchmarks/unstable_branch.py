@@ -6,8 +6,8 @@ amplitude Δz0 between "decays" and "reaches flapping" to 10 % relative
 
 Usage::
 
-    python benchmarks/unstable_branch.py                       # E_V 14 18 24 30 38 47 55
-    python benchmarks/unstable_branch.py --ev 14,24,38 --jobs 1
+    python benchmarks/unstable_branch.py                  # E_V 12 14 18 24 30 38 47 55
+    python benchmarks/unstable_branch.py --ev 12,14,18,24 --jobs 1
 """
 
 from __future__ import annotations
@@ -31,17 +31,19 @@ OUT = ROOT / "docs" / "results" / "unstable_branch.csv"
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ev", default="14,18,24,30,38,47,55")
+    ap.add_argument("--ev", default="12,14,18,24,30,38,47,55")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--t-probe", type=float, default=300.0)
     ap.add_argument("--rel", type=float, default=0.1)
+    ap.add_argument("--lo", type=float, default=1e-5, help="initial bracket, decays (a)")
+    ap.add_argument("--hi", type=float, default=0.3, help="initial bracket, flaps (a)")
     ap.add_argument("--n-rings", type=int, default=8)
     ap.add_argument("--out", default=str(OUT))
     a = ap.parse_args(argv)
     evs = [float(v) for v in a.ev.split(",")]
     t0 = time.perf_counter()
     rows = unstable_branch(evs, max_workers=a.jobs, t_probe=a.t_probe, rel=a.rel,
-                           n_rings=a.n_rings)
+                           n_rings=a.n_rings, lo=a.lo, hi=a.hi)
     table = pd.DataFrame([asdict(r) | {"dz0_mid": r.dz0_mid} for r in rows])
     save_table(table, a.out)
     print(table.to_string(index=False))
