@@ -39,6 +39,7 @@ RESULTS_HEADER = "# Scientific results\n"
 TABLE = ROOT / "docs" / "results" / "bifurcation.csv"
 SPEC = ROOT / "docs" / "results" / "bifurcation.toml"
 UNSTABLE = ROOT / "docs" / "results" / "unstable_branch.csv"
+CA_TABLE = ROOT / "docs" / "results" / "ca_check.csv"
 SECTION = "## Bifurcation diagram (Fig. 3a)"
 
 
@@ -92,10 +93,14 @@ def claims(df: pd.DataFrame) -> list[tuple[str, str, str]]:
                         f"{r.regime} ({_start(r)}), period of κ_y over the last half "
                         f"{_fmt(r.period, '{:.2f}')}, max |aκ| {r.a_kappa_max_late:.2f}"
                         for r in any47.itertuples())))
-    if len(done):
-        dev = np.maximum(done.area_ratio_max - 1, 1 - done.area_ratio_min).max()
-        out.append(("area change at Ca 0.01", "< 1 %", f"max |A/A0 − 1| = {100 * dev:.2f} % "
-                    f"over {len(done)} runs"))
+    if len(rnd):
+        # random starts have no initial stretch (a C of 0.3 starts 4 % larger: its paraboloid)
+        r = rnd[rnd.status == "complete"]
+        dev = np.maximum(r.area_ratio_max - 1, 1 - r.area_ratio_min)
+        out.append(("area change at Ca 0.01", "< 1 %",
+                    f"max |A/A0 − 1| = {100 * dev.max():.2f} % over the {len(r)} random-start "
+                    f"runs (regimes {', '.join(sorted(set(r.regime)))}); C starts begin "
+                    "stretched by their paraboloid"))
     if len(flap):
         k = flap.gaussian_curvature_min_late
         out.append(("Gaussian curvature in flapping", "≈ −0.1/a², negative",
@@ -107,6 +112,13 @@ def claims(df: pd.DataFrame) -> list[tuple[str, str, str]]:
                         f"{shorter} of {len(ok)} flapping runs (period {ok.period.min():.2f}–"
                         f"{ok.period.max():.2f}, marker {ok.marker_period.min():.2f}–"
                         f"{ok.marker_period.max():.2f})"))
+    if CA_TABLE.exists():
+        ca = pd.read_csv(CA_TABLE).sort_values("ca", ascending=False)
+        out.append(("smaller Ca: same dynamics, smaller amplitude (E_V 47, C 0.1, "
+                    f"{ca.t_end.iloc[0]:g} strain units)", "yes",
+                    "; ".join(f"Ca {r.ca:g}: {r.regime}, period {_fmt(r.period, '{:.2f}')}, "
+                              f"max |aκ| {r.a_kappa_max_late:.2f}, max Δz "
+                              f"{r.delta_z_max_late:.3f}" for r in ca.itertuples())))
     return out
 
 
