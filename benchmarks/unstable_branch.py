@@ -45,6 +45,9 @@ def main(argv=None) -> int:
     rows = unstable_branch(evs, max_workers=a.jobs, t_probe=a.t_probe, rel=a.rel,
                            n_rings=a.n_rings, lo=a.lo, hi=a.hi)
     table = pd.DataFrame([asdict(r) | {"dz0_mid": r.dz0_mid} for r in rows])
+    if Path(a.out).exists():     # keep the other E_V of an earlier run
+        old = pd.read_csv(a.out)
+        table = pd.concat([old[~old.ev.isin(evs)], table]).sort_values("ev")
     save_table(table, a.out)
     print(table.to_string(index=False))
     print(f"unstable_branch: {len(rows)} E_V in {time.perf_counter() - t0:.0f} s -> {a.out}")
