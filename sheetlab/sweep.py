@@ -10,20 +10,19 @@ cases with any :class:`concurrent.futures.Executor` and returns a
 
 Executors
 ---------
-- default (``executor=None``): a local
+- default (``executor=None``): :func:`local_pool`, a
   :class:`~concurrent.futures.ProcessPoolExecutor` with the ``"spawn"`` start
   method (numba's OpenMP/TBB threading layer is not fork-safe, so forked
-  workers can deadlock once the parent has run a parallel kernel);
-- a Dask cluster: any :class:`concurrent.futures.Executor` works, and Dask's
-  ``distributed`` provides one (dask is *not* a dependency of sheetlab)::
+  workers can deadlock once the parent has run a parallel kernel) whose workers
+  watch their parent and exit when it dies, even by SIGKILL;
+- a Dask cluster, :func:`dask_executor` (``"local"``: a LocalCluster of
+  one-thread worker processes; ``"tcp://HOST:PORT"``: a running scheduler whose
+  workers run ``dask worker ... --nthreads 1``); dask is the optional ``dist``
+  extra. Any other :class:`concurrent.futures.Executor` works too.
 
-      from dask.distributed import Client
-      client = Client("tcp://scheduler:8786")      # or Client(n_workers=8)
-      table = run_sweep(cases, executor=client.get_executor())
-
-  The workers need sheetlab installed (same version) and should run one
-  thread each (``dask worker --nthreads 1``): :func:`run_case` sets numba to
-  one thread, so a worker's parallelism is its number of processes.
+With ``csv_path`` the table is rewritten atomically after every finished case,
+and ``resume=True`` keeps the finished rows of an existing table and runs only
+the rest (:func:`run_sweep`).
 
 Each worker runs numba with one thread (:func:`run_case` sets
 ``numba.set_num_threads(1)`` and restores the previous count afterwards), so a
