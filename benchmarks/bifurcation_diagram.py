@@ -53,6 +53,22 @@ def _start(row) -> str:
     return f"C Δz0 = {row.amplitude:g}"
 
 
+def settled_regimes(df: pd.DataFrame) -> pd.DataFrame:
+    """Early-stopped rows take the regime they were settled as (``stop_reason``).
+
+    The settle test (two equal 100-unit windows) is stricter about the end of the
+    run than :func:`sheetlab.regimes.classify` on the last half, which for a run
+    stopped at t = 250 still contains the transient; ``sheetlab.sweep.run_case``
+    does the same for new rows.
+    """
+    df = df.copy()
+    st = df.stop_reason.fillna("").astype(str)
+    m = st.str.startswith("settled (")
+    df.loc[m, "regime"] = st[m].str.extract(r"settled \((.*?)\)")[0]
+    df.loc[m, "regime_reason"] = st[m]
+    return df
+
+
 def claims(df: pd.DataFrame) -> list[tuple[str, str, str]]:
     """(claim, paper, measured here) for each claim the table can check."""
     out = []
@@ -65,8 +81,15 @@ def claims(df: pd.DataFrame) -> list[tuple[str, str, str]]:
         above = evs[evs > hi]
         out.append(("flapping onset (C start)", "14",
                     f"between {below.max():g} and {lo:g}" if below.size else f"≤ {lo:g}"))
+        fe = sorted(flap.ev.unique())
+        gaps = [e for e in evs if lo < e < hi and e not in fe]
         out.append(("end of flapping", "64",
-                    f"between {hi:g} and {above.min():g}" if above.size else f"≥ {hi:g}"))
+                    (f"between {hi:g} and {above.min():g}" if above.size else f"≥ {hi:g}")
+                    + f"; flapping at E_V {', '.join(f'{e:g}' for e in fe)}"
+                    + (f", not at {', '.join(f'{e:g}' for e in gaps)} (" + "; ".join(
+                        f"{e:g}: " + ", ".join(sorted(set(done[done.ev == e].regime)))
+                        for e in gaps) + ")" if gaps else "")
+                    + f"; flapping periods {flap.period.min():.2f}–{flap.period.max():.2f}"))
     else:
         out.append(("flapping onset / end", "14 / 64", "no flapping run in the table yet"))
     rnd = done[done.perturbation == "random"]
@@ -123,7 +146,7 @@ def claims(df: pd.DataFrame) -> list[tuple[str, str, str]]:
 
 
 def main() -> int:
-    df = pd.read_csv(TABLE)
+    df = settled_regimes(pd.read_csv(TABLE))
     n_spec = len(load_sweep_spec(SPEC).cases())
     unstable = pd.read_csv(UNSTABLE) if UNSTABLE.exists() else None
     ax = plot_bifurcation(df, unstable=unstable)

@@ -332,7 +332,9 @@ def run_case(case: SweepCase) -> dict:
         The case fields (:data:`CASE_FIELDS`), then :data:`RECORD_FIELDS`:
 
         - ``status``: ``"complete"`` or ``"blew-up: <cause>"``;
-        - ``regime``, ``regime_reason``: :func:`sheetlab.regimes.classify` of the row;
+        - ``regime``, ``regime_reason``: :func:`sheetlab.regimes.classify` of the row,
+          or, for an early-stopped run, the regime it was settled as (the reason is
+          then the ``stop_reason``);
         - ``stop_reason``: empty, or ``"settled (<regime>) at t = <t>"`` when an
           ``early_stop`` case ended before ``t_end``;
         - ``t_reached``: last strain reached (the blow-up strain if it blew up);
@@ -371,7 +373,7 @@ def run_case(case: SweepCase) -> dict:
     from sim.mesh import disk_mesh  # noqa: PLC0415
     from sim.run import SimulationBlowup, run_simulation  # noqa: PLC0415
 
-    from .regimes import classify  # noqa: PLC0415
+    from .regimes import Regime, classify  # noqa: PLC0415
 
     prev_threads = numba.get_num_threads()
     numba.set_num_threads(1)
@@ -402,6 +404,8 @@ def run_case(case: SweepCase) -> dict:
                wall_s=wall, epsilon=eps)
     rec.update(_reduce(t, obs, odd, dw))
     verdict = classify(rec)
+    if stop:    # the settle test judged the final 200 units; the last half may hold transients
+        verdict = Regime(stop.split("(", 1)[1].split(")", 1)[0], stop)
     rec.update(regime=verdict.regime, regime_reason=verdict.reason)
     rec.update({f"int_{k}": v for k, v in summary.items()})
     return rec

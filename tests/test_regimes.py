@@ -148,3 +148,4 @@ def test_early_stop_ends_a_settled_run_and_says_so(monkeypatch):
     assert rec["stop_reason"].startswith("settled (flat/rolling) at t = ")
     assert rec["t_reached"] < case.t_end
     assert rec["regime"] == "flat/rolling" and rec["status"] == "complete"
+    assert rec["regime_reason"] == rec["stop_reason"]
