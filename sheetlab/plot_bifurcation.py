@@ -43,6 +43,8 @@ def plot_bifurcation(table, *, unstable=None, column: str = "delta_z", ax=None):
 
     ax = ax if ax is not None else new_axes(figsize=(7.0, 4.4))
     df = pd.DataFrame(table)
+    if "amplitude" in df.columns:      # big C markers first, so the small ones stay visible
+        df = df.sort_values("amplitude", ascending=False, kind="stable")
     missing = {"ev", "perturbation", "amplitude", "regime", column} - set(df.columns)
     if missing:
         raise ValueError(f"bifurcation table lacks column(s) {', '.join(sorted(missing))}")
