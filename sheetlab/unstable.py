@@ -13,7 +13,8 @@ answers
   ``max |a kappa_y|`` exceeds :data:`KAPPA_FLAP` and ``a kappa_y`` took both
   signs beyond ``KAPPA_FLAP / 2`` (flapping has ``|a kappa| ~ 0.8-1.1`` at
   E_V >= 14 and alternates in sign; a C start rolling with the disk keeps
-  ``kappa_y >= 0``);
+  ``kappa_y >= 0``), and not before :data:`PROBE_T_MIN` strain units (the
+  relaxation of a big C in a stiff sheet swings through both signs once);
 - ``"decays"`` once the shape's deflection falls below ``dz0 / 20``, or when
   ``t_probe`` is reached without flapping (so a very slow growth counts as a
   decay: the threshold is for reaching flapping within ``t_probe``).
@@ -29,13 +30,16 @@ import numpy as np
 
 from .sweep import ReducingWriter, SweepCase
 
-__all__ = ["KAPPA_FLAP", "PROBE_WINDOW", "UnstableBranch", "bisect_unstable", "probe",
+__all__ = ["KAPPA_FLAP", "PROBE_T_MIN", "PROBE_WINDOW", "UnstableBranch", "bisect_unstable", "probe",
            "unstable_branch"]
 
 #: max |a kappa_y| over the last PROBE_WINDOW strain units above this: reached flapping
 KAPPA_FLAP = 0.5
 #: strain units over which a probe looks back for the flapping curvature
 PROBE_WINDOW = 20.0
+#: no probe is called "flaps" before this strain (a big C relaxing in a stiff
+#: sheet swings through both signs once before it decays)
+PROBE_T_MIN = 60.0
 
 
 class _Decided(Exception):
@@ -54,8 +58,8 @@ class _ProbeWriter(ReducingWriter):
         tt = np.asarray(self.t)
         sel = tt >= t - PROBE_WINDOW
         ky = np.asarray(self.obs["kappa_y"])[sel]
-        if np.max(np.abs(ky)) > KAPPA_FLAP and ky.min() < -KAPPA_FLAP / 2 \
-                and ky.max() > KAPPA_FLAP / 2:
+        if t >= PROBE_T_MIN and np.max(np.abs(ky)) > KAPPA_FLAP \
+                and ky.min() < -KAPPA_FLAP / 2 and ky.max() > KAPPA_FLAP / 2:
             raise _Decided("flaps", t)
         if self.deflection[-1] < self.dz0 / 20:
             raise _Decided("decays", t)
