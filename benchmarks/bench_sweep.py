@@ -5,7 +5,7 @@ Writes the "## Sweeps: runs per hour and worker scaling" section of docs/perform
 - from docs/results/bifurcation.csv (the Fig. 3a grid at n_rings 8, 800 strain units,
   early stop): wall time per run by regime, runs per hour per worker, the share of
   strain units the early stop saved, and the projected wall time of the full grid;
-- a scaling check: the same small batch (4 C-shape runs, n_rings 6, 20 strain units)
+- a scaling check: the same small batch (4 C-shape runs, n_rings 6, 100 strain units)
   on a Dask LocalCluster of 1 and of 2 one-thread workers, best of ``--repeat``.
 
 Usage::
@@ -40,16 +40,18 @@ SECTION = "## Sweeps: runs per hour and worker scaling"
 
 
 def scaling(repeat: int) -> dict[int, float]:
-    cases = [SweepCase(ev=24.0 + i, perturbation="c-shape", amplitude=0.1, n_rings=6,
-                       t_end=20.0, save_every=0.25) for i in range(4)]
+    def batch(k):   # Dask caches identical tasks (pure keys): every batch differs slightly
+        return [SweepCase(ev=24.0 + i + 1e-3 * k, perturbation="c-shape", amplitude=0.1,
+                          n_rings=6, t_end=100.0, save_every=0.25) for i in range(4)]
+
     best = {}
     for n in (1, 2):
         with dask_executor("local", n_workers=n) as ex:
-            run_sweep(cases[:n], executor=ex, progress=False)       # warm the workers (JIT cache)
+            run_sweep(batch(100 + n)[:n], executor=ex, progress=False)   # warm the workers
             times = []
-            for _ in range(repeat):
+            for k in range(repeat):
                 t0 = time.perf_counter()
-                run_sweep(cases, executor=ex, progress=False)
+                run_sweep(batch(10 * n + k), executor=ex, progress=False)
                 times.append(time.perf_counter() - t0)
         best[n] = min(times)
     return best
@@ -85,7 +87,7 @@ shared machine; the early stop ran {100 * strain:.0f} % of the asked strain unit
 grid of {n_spec} runs is then {n_spec * mean / 3600:.1f} worker-hours
 ({n_spec * mean / 3600 / 2:.1f} h on 2 free cores).
 
-Scaling, the same 4 runs (n_rings 6, 20 strain units) on a Dask LocalCluster of one-thread
+Scaling, the same 4 runs (n_rings 6, 100 strain units) on a Dask LocalCluster of one-thread
 worker processes, best of {a.repeat}:
 
 | workers | wall (s) | speed-up |
