@@ -427,6 +427,7 @@ def save_table(table: pd.DataFrame, path: str | os.PathLike) -> Path:
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             table.to_csv(fh, index=False)
+        os.chmod(tmp, 0o644)           # mkstemp makes it 0600; a table is for everyone to read
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
