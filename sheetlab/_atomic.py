@@ -33,7 +33,8 @@ from pathlib import Path
 from .errors import InputError, OutputExistsError
 
 __all__ = ["check_writable", "temp_path", "commit", "atomic_output", "atomic_outputs",
-           "write_text_atomic", "write_json_atomic", "atomic_dir", "TEMP_MARK"]
+           "write_text_atomic", "write_json_atomic", "atomic_dir", "remove_stale_temps",
+           "TEMP_MARK"]
 
 #: What every temporary name contains (``.gitignore``: ``.*.part*``).
 TEMP_MARK = ".part"
@@ -73,6 +74,40 @@ def temp_path(path: str | os.PathLike) -> Path:
     return p.with_name(f".{p.stem}.{os.getpid()}{TEMP_MARK}{p.suffix}")
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, someone else's
+        return True
+    return True
+
+
+def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files of ``path`` left by writers that no longer run.
+
+    A process killed outright (SIGKILL, an out-of-memory kill) while writing
+    cannot clean up; its temporary file carries its pid, so the next writer of
+    the same output removes it. Temporary files of running processes stay.
+    """
+    p = Path(path)
+    removed = []
+    prefix, suffix = f".{p.stem}.", f"{TEMP_MARK}{p.suffix}"
+    for cand in p.parent.glob(f".{p.stem}.*{TEMP_MARK}*"):
+        pid = cand.name[len(prefix):-len(suffix)] if cand.name.endswith(suffix) else ""
+        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            with contextlib.suppress(OSError):
+                if cand.is_dir():
+                    import shutil
+
+                    shutil.rmtree(cand)
+                else:
+                    cand.unlink()
+                removed.append(cand)
+    return removed
+
+
 def _fsync(path: Path) -> None:
     """Flush a written file's data to disk."""
     fd = os.open(path, os.O_RDONLY)
@@ -99,6 +134,8 @@ def atomic_outputs(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
     create is skipped at commit (the body may write fewer outputs than named).
     """
     finals = [Path(p) for p in paths]
+    for f in finals:
+        remove_stale_temps(f)
     tmps = [temp_path(p) for p in finals]
     try:
         yield tmps

@@ -94,12 +94,14 @@ def test_sigkill_leaves_a_valid_table_no_workers_and_resumes_to_the_full_table(t
     killed = pd.read_csv(out)
     assert 1 <= len(killed) < len(cases)
     assert (killed["status"] == "complete").all() and killed["regime"].notna().all()
-    assert not list(tmp_path.glob(".*.part*"))
+    # a SIGKILL mid-write may leave the killed writer's temporary file; the next writer
+    # of the table removes it (its pid is dead)
     # resume: the same command with --resume runs only the rest
     done = subprocess.run([*cmd, "--resume"], env=env, cwd=tmp_path, capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr
     resumed = pd.read_csv(out)
+    assert not list(tmp_path.glob(".*.part*"))
     # the killed run's rows were kept, not redone (same wall time)
     m = resumed.merge(killed[["ev", "wall_s"]], on="ev", suffixes=("", "_k"))
     assert len(m) == len(killed) and (m["wall_s"] == m["wall_s_k"]).all()
