@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -33,26 +34,83 @@ from pathlib import Path
 from .errors import InputError, OutputExistsError
 
 __all__ = ["check_writable", "temp_path", "commit", "atomic_output", "atomic_outputs",
-           "write_text_atomic", "write_json_atomic", "atomic_dir", "TEMP_MARK"]
+           "write_text_atomic", "write_json_atomic", "atomic_dir", "TEMP_MARK",
+           "track_temp", "untrack_temp", "remove_tracked_temps"]
 
 #: What every temporary name contains (``.gitignore``: ``.*.part*``).
 TEMP_MARK = ".part"
 
 
+#: Temporary files and folders in flight (this process): what
+#: :func:`remove_tracked_temps` deletes when the command line ends on a signal
+#: or an error that skipped a writer's own clean-up.
+_LIVE: set[Path] = set()
+
+
+def track_temp(path: str | os.PathLike) -> Path:
+    """Note a temporary file or folder as in flight (see :func:`remove_tracked_temps`)."""
+    p = Path(path)
+    _LIVE.add(p)
+    return p
+
+
+def untrack_temp(path: str | os.PathLike) -> None:
+    """The temporary path was committed or removed."""
+    _LIVE.discard(Path(path))
+
+
+def remove_tracked_temps() -> None:
+    """Delete every temporary file or folder still in flight (last line of defence)."""
+    import shutil
+
+    for p in list(_LIVE):
+        with contextlib.suppress(OSError):
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+        _LIVE.discard(p)
+
+
+def _kind(mode: int) -> str | None:
+    """What a non-regular file is, in words (``None`` for a regular file)."""
+    for test, word in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"),
+                       (stat.S_ISDIR, "a folder")):
+        if test(mode):
+            return word
+    return None if stat.S_ISREG(mode) else "not a regular file"
+
+
 def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     """Validate an output file path before any work starts (nothing is created).
+
+    An output must be absent or a regular file (a symlink is followed: it must
+    lead to a regular file); device nodes, FIFOs, sockets and folders are
+    refused, so nothing but the named output is ever replaced.
 
     Raises
     ------
     OutputExistsError
         The file exists and ``overwrite`` is false.
     InputError
-        The path is a folder, or its folder is missing or not writable.
+        The path is a folder, a device, a FIFO, a socket (or a link to one), a
+        dangling link, or its folder is missing or not writable.
     """
     p = Path(path)
-    if p.is_dir():
-        raise InputError(f"output path {str(p)!r} is a folder")
-    if p.exists() and not overwrite:
+    try:
+        st = os.stat(p)  # follows a symlink
+    except FileNotFoundError:
+        st = None
+        if os.path.islink(p):
+            raise InputError(f"output path {str(p)!r} is a dangling symbolic link") from None
+    except OSError as exc:
+        raise InputError(f"output path {str(p)!r}: {exc.strerror or exc}") from None
+    if st is not None:
+        kind = _kind(st.st_mode)
+        if kind is not None:
+            raise InputError(f"output path {str(p)!r} is {kind}, not a regular file")
+    if st is not None and not overwrite:
         raise OutputExistsError(f"output file {str(p)!r} exists")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
@@ -99,7 +157,7 @@ def atomic_outputs(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
     create is skipped at commit (the body may write fewer outputs than named).
     """
     finals = [Path(p) for p in paths]
-    tmps = [temp_path(p) for p in finals]
+    tmps = [track_temp(temp_path(p)) for p in finals]
     try:
         yield tmps
         written = [(t, f) for t, f in zip(tmps, finals) if t.exists()]
@@ -111,6 +169,7 @@ def atomic_outputs(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
         for t in tmps:
             with contextlib.suppress(FileNotFoundError):
                 t.unlink()
+            untrack_temp(t)
 
 
 @contextlib.contextmanager
@@ -146,7 +205,7 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     import shutil
 
     final = Path(path)
-    tmp = temp_path(final)
+    tmp = track_temp(temp_path(final))
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     try:
@@ -163,3 +222,4 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
                 os.replace(f, dest)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        untrack_temp(tmp)

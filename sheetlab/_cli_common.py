@@ -33,7 +33,7 @@ from pathlib import Path
 from .errors import UsageError
 
 __all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list",
-           "int_list",
+           "int_list", "ranged", "at_most",
            "add_common_flags", "check_outputs", "output_dir", "summary", "info"]
 
 
@@ -92,6 +92,42 @@ def int_at_least(name: str, lo: int):
                 from None
         if v < lo:
             raise argparse.ArgumentTypeError(f"{name} must be >= {lo}, got {v}")
+        return v
+    return conv
+
+
+def ranged(key: str):
+    """Argparse type for a simulation parameter: its range from :data:`sim.ranges.RANGES`.
+
+    The text is parsed as the key's type (integer or number; ``none`` for an
+    optional key) and checked by :func:`sim.ranges.check`, so the flag, the
+    TOML key and the dataclass field share one range and one message.
+    """
+    from sim.ranges import RANGES, check
+
+    r = RANGES[key]
+
+    def conv(text: str):
+        if r.optional and text.strip().lower() == "none":
+            return None
+        try:
+            v = int(text) if r.kind == "int" else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{key} must be {r.text()}, got {text!r}") \
+                from None
+        try:  # argparse names the flag; the message names the key and its range
+            return check(key, v)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return conv
+
+
+def at_most(name: str, base, hi: float):
+    """Argparse type ``base`` (e.g. ``positive(name)``) with an upper bound ``hi``."""
+    def conv(text: str):
+        v = base(text)
+        if v > hi:
+            raise argparse.ArgumentTypeError(f"{name} must be <= {hi:g}, got {text!r}")
         return v
     return conv
 

@@ -53,16 +53,50 @@ def _blowup_advice(args, exc) -> str:
     return "; try a smaller --tol"
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so every clean-up path runs; exit 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    """Run one subcommand; returns the exit code (0 ok, 2 bad input, 3 blow-up,
+    130 Ctrl-C, 143 SIGTERM). Never a traceback; no temporary file is left."""
+    import signal
+    import threading
+
+    in_main = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    command = None
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, --version, or a one-line usage error
-        return int(exc.code or 0)
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version, or a one-line usage error
+            return int(exc.code or 0) if isinstance(exc.code, int | None) else 2
+        command = getattr(args, "command", None)
+        return _dispatch(parser, args)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM at any moment, start-up included
+        word, code = ("terminated", 143) if isinstance(exc, Terminated) else ("interrupted", 130)
+        print(f"sheetlab{' ' + command if command else ''}: {word}", file=sys.stderr)
+        return code
+    finally:
+        from ._atomic import remove_tracked_temps
+
+        remove_tracked_temps()
+        if in_main:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _dispatch(parser, args) -> int:
+    import os
+
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
-    from sim.errors import SimulationBlowup
+    from sim.errors import ResourceLimitError, SimulationBlowup
     from sim.threads import apply_thread_settings
 
     apply_thread_settings()  # OMP_WAIT_POLICY=PASSIVE unless set (sim.threads explains why)
@@ -82,13 +116,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{prefix}: error: {str(exc).splitlines()[0]} (pass --overwrite to replace it)",
               file=sys.stderr)
         return 2
+    except ResourceLimitError as exc:
+        lift = " (pass --force-large to run it anyway)" if hasattr(args, "force_large") else ""
+        print(f"{prefix}: error: {str(exc).splitlines()[0]}{lift}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"{prefix}: error: not enough memory for this input", file=sys.stderr)
+        return 2
     except (UsageError, ValueError, OSError) as exc:
         msg = str(exc) or type(exc).__name__
         print(f"{prefix}: error: {msg.splitlines()[0]}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{prefix}: interrupted", file=sys.stderr)
-        return 130
+    except Exception as exc:  # a bug: one line, the traceback on request
+        if os.environ.get("SHEETLAB_TRACEBACK"):
+            raise
+        msg = (str(exc) or "").splitlines()[0] if str(exc) else ""
+        print(f"{prefix}: internal error: {type(exc).__name__}: {msg} (a bug; set "
+              "SHEETLAB_TRACEBACK=1 for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

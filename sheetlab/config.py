@@ -25,6 +25,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from sim.params import SheetParams, SimConfig
+from sim.ranges import RANGES, check
 
 from .errors import InputError
 
@@ -39,7 +40,9 @@ def load_run_config(path) -> tuple[dict, dict]:
     Raises
     ------
     InputError
-        Missing or unreadable file, invalid TOML, unknown table or key.
+        Missing or unreadable file, invalid TOML, unknown table or key, or a
+        value outside its range (:data:`sim.ranges.RANGES`; the message names
+        the key and the range).
     """
     p = Path(path)
     try:
@@ -64,5 +67,12 @@ def load_run_config(path) -> tuple[dict, dict]:
         if unknown:
             raise InputError(f"config {str(p)!r}: unknown key(s) in [{table}]: "
                              f"{', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
+        for key, value in section.items():  # the ranges of sim.ranges, naming file and key
+            if key not in RANGES:
+                continue
+            try:
+                check(key, value, label=f"[{table}] {key}")
+            except ValueError as exc:
+                raise InputError(f"config {str(p)!r}: {exc}") from None
         out.append(dict(section))
     return out[0], out[1]

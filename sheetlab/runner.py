@@ -25,13 +25,20 @@ def run_attrs(params: SheetParams, config: SimConfig, mesh: Mesh, **extra) -> di
 
 def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh | None = None,
                      overwrite: bool = False, progress: bool = True,
-                     extra_attrs: dict | None = None) -> RunResult:
+                     extra_attrs: dict | None = None,
+                     limits: dict | None | str = "default") -> RunResult:
     """Run :func:`sim.run.run_simulation` writing every save to ``out`` (HDF5).
 
     The file's ``status`` ends as "complete", "blew-up" (the exception is
     re-raised after the file is closed, valid up to its last save),
-    "interrupted" or "failed".
+    "interrupted" or "failed". ``limits`` as in :func:`sim.run.run_simulation`
+    (checked before the mesh is built or the file created).
     """
+    if limits is not None:
+        from sim.estimate import DEFAULT_LIMITS, check_limits, estimate_run
+
+        check_limits(estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes),
+                     DEFAULT_LIMITS if limits == "default" else limits)
     mesh = disk_mesh(config.n_rings) if mesh is None else mesh
     writer = TrajectoryWriter(out, mesh, run_attrs(params, config, mesh, **(extra_attrs or {})),
                               overwrite=overwrite)
@@ -43,7 +50,7 @@ def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh 
                    bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} strain [{elapsed}<{remaining}]")
     try:
         result = run_simulation(params, config, writer=writer, mesh=mesh,
-                                progress=bar.update if bar else None)
+                                progress=bar.update if bar else None, limits=limits)
     except SimulationBlowup as exc:
         writer.close("blew-up", str(exc), {"blowup_t": exc.t, "blowup_cause": exc.cause,
                                            "safe_dt": exc.safe_dt or 0.0})

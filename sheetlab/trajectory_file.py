@@ -34,7 +34,7 @@ from sim.mesh import Mesh
 from sim.observables import OBSERVABLES
 
 from . import __version__
-from ._atomic import check_writable, commit, temp_path
+from ._atomic import check_writable, commit, temp_path, track_temp, untrack_temp
 from .errors import InputError
 
 __all__ = ["TrajectoryWriter", "open_trajectory", "read_trajectory", "check_writable"]
@@ -63,7 +63,7 @@ class TrajectoryWriter:
 
     def __init__(self, path, mesh: Mesh, attrs: dict, *, overwrite: bool = False):
         self.path = check_writable(path, overwrite=overwrite)
-        self._tmp = temp_path(self.path)
+        self._tmp = track_temp(temp_path(self.path))
         self._mesh = mesh
         self._attrs = dict(attrs)
         self._f: h5py.File | None = None
@@ -72,12 +72,20 @@ class TrajectoryWriter:
 
     # -- writer protocol ---------------------------------------------------
     def save(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None:
-        if self._f is None:
-            try:
-                self._create()
-            except BaseException:
-                self.discard()
-                raise
+        if self._placed:
+            self._append(t, points, obs)
+            return
+        try:  # the first save: create, write, flush and move into place, or leave nothing
+            self._create()
+            self._append(t, points, obs)
+            commit(self._tmp, self.path)
+        except BaseException:  # an error or a signal (Ctrl-C) at any point of it
+            self.discard()
+            raise
+        self._placed = True
+        untrack_temp(self._tmp)
+
+    def _append(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None:
         f = self._f
         n = self._n
         f["trajectory/t"].resize((n + 1,))
@@ -91,9 +99,6 @@ class TrajectoryWriter:
         self._n = n + 1
         f.attrs["n_saved"] = self._n
         f.flush()
-        if n == 0:  # header + first frame on disk: move into place
-            commit(self._tmp, self.path)
-            self._placed = True
 
     def close(self, status: str = "complete", message: str = "", extra: dict | None = None):
         """Record the final status (and e.g. the integrator's account) and close.
@@ -116,10 +121,14 @@ class TrajectoryWriter:
 
     def discard(self):
         """Remove the temporary file (a run that fails before its first save)."""
-        if self._f is not None:
-            self._f.close()
-            self._f = None
-        self._tmp.unlink(missing_ok=True)
+        f, self._f = self._f, None
+        try:
+            if f is not None:
+                with contextlib.suppress(Exception):
+                    f.close()
+        finally:
+            self._tmp.unlink(missing_ok=True)
+            untrack_temp(self._tmp)
 
     # -- internals ---------------------------------------------------------
     def _create(self):

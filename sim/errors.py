@@ -9,7 +9,7 @@ a caller (the command line) can turn them into advice of its own.
 
 from __future__ import annotations
 
-__all__ = ["SimError", "InstabilityError", "SimulationBlowup"]
+__all__ = ["SimError", "InstabilityError", "SimulationBlowup", "ResourceLimitError"]
 
 
 class SimError(Exception):
@@ -53,3 +53,12 @@ class SimulationBlowup(SimError, RuntimeError):
         self.cause, self.t, self.safe_dt = cause, float(t), safe_dt
         hint = f"; a stable step is about dt <= {safe_dt:.3g}" if safe_dt else ""
         super().__init__(f"simulation blew up at strain {t:.6g}: {cause}{hint}")
+
+
+class ResourceLimitError(SimError, ValueError):
+    """A run estimated to exceed a resource limit; ``estimate`` is the
+    :class:`sim.estimate.RunEstimate` behind the refusal."""
+
+    def __init__(self, message: str, estimate=None):
+        self.estimate = estimate
+        super().__init__(message)

@@ -13,16 +13,15 @@ dihedral bending energy the factor ``kb_ratio / ev`` (``k_b = 1.09 K_B``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
 
-from ._validate import finite_positive
+from .ranges import RANGES, check, check_relations
 
 __all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "INTEGRATOR_NAMES"]
 
-PERTURBATIONS = ("flat", "random", "c-shape")
+PERTURBATIONS = RANGES["perturbation"].choices
 #: The time integrators of :data:`sim.integrators.INTEGRATORS` (checked there).
-INTEGRATOR_NAMES = ("euler", "heun", "rkc")
+INTEGRATOR_NAMES = RANGES["integrator"].choices
 
 
 
@@ -46,8 +45,8 @@ class SheetParams:
     kb_ratio: float = 1.09
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, finite_positive(f.name, getattr(self, f.name)))
+        for f in fields(self):  # ranges declared once, in sim.ranges
+            object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
 
     @property
     def stretch_coeff(self) -> float:
@@ -109,29 +108,10 @@ class SimConfig:
     free_surface: float | None = None
 
     def __post_init__(self):
-        if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
-            raise ValueError(f"n_rings must be an integer >= 2, got {self.n_rings!r}")
-        object.__setattr__(self, "n_rings", int(self.n_rings))
-        for name in ("t_end", "dt", "save_every"):
-            object.__setattr__(self, name, finite_positive(name, getattr(self, name)))
-        for name in ("epsilon", "tol", "free_surface"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, finite_positive(name, getattr(self, name)))
-        amp = float(self.amplitude)
-        if not math.isfinite(amp) or amp < 0:
-            raise ValueError(f"amplitude must be finite and >= 0, got {self.amplitude!r}")
-        object.__setattr__(self, "amplitude", amp)
-        if self.perturbation not in PERTURBATIONS:
-            raise ValueError(f"perturbation must be one of {', '.join(PERTURBATIONS)}, "
-                             f"got {self.perturbation!r}")
-        if self.integrator not in INTEGRATOR_NAMES:
-            raise ValueError(f"integrator must be one of {', '.join(INTEGRATOR_NAMES)}, "
-                             f"got {self.integrator!r}")
-        if self.precision not in ("float64", "float32"):
-            raise ValueError(f"precision must be float64 or float32, got {self.precision!r}")
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
-        object.__setattr__(self, "seed", int(self.seed))
+        for f in fields(self):  # ranges declared once, in sim.ranges
+            if f.name in RANGES:
+                object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
+        check_relations(self.t_end, dt=self.dt, save_every=self.save_every)
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -99,10 +99,27 @@ def _safe_dt(model: SheetModel, states: tuple[np.ndarray, ...], dt: float) -> fl
     return min(dt / 2, 0.9 * 2.0 / rho) if rho > 0 else dt / 10
 
 
+def _blowup(config: SimConfig, cause: str, t: float, safe_dt: float | None) -> SimulationBlowup:
+    """The blow-up to raise: step advice only where a usable smaller step exists.
+
+    A stable step below ``t_end * MIN_STEP_FRACTION`` (the smallest step
+    :class:`SimConfig` accepts) is no advice: the problem itself is too stiff
+    (e.g. a tiny ``epsilon``), and the cause says so instead.
+    """
+    from .ranges import MIN_STEP_FRACTION
+
+    floor = config.t_end * MIN_STEP_FRACTION
+    if safe_dt is not None and safe_dt < floor:
+        cause = (f"{cause} (a stable step would be about {safe_dt:.3g}, below any usable "
+                 "step: check epsilon and the material parameters)")
+        safe_dt = None
+    return SimulationBlowup(cause, t, safe_dt)
+
+
 def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | None = None,
                    mesh: Mesh | None = None, progress: Callable[[float], None] | None = None,
                    integrator_options: dict | None = None, y0: np.ndarray | None = None,
-                   t0: float = 0.0) -> RunResult:
+                   t0: float = 0.0, limits: dict | None | str = "default") -> RunResult:
     """Integrate the sheet from its initial shape to ``config.t_end``.
 
     Parameters
@@ -126,12 +143,36 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         (continuations, period maps); ``t0`` is its time and the run ends at
         ``t0 + config.t_end``.
 
+    limits : dict or None, optional
+        Resource limits checked before anything is built
+        (:func:`sim.estimate.check_limits`; default
+        :data:`sim.estimate.DEFAULT_LIMITS`, ``None``: no limit).
+
     Raises
     ------
+    ValueError
+        Bad ``y0``/``t0``, a sheet at or above the free surface, or
+        (:class:`~sim.errors.ResourceLimitError`) a run estimated beyond ``limits``.
     SimulationBlowup
         Non-finite positions or velocities, ``delta_z > MAX_DELTA_Z``, or an
         integrator's own instability guard. Frames saved before stay saved.
     """
+    from .estimate import DEFAULT_LIMITS, check_limits, estimate_run
+
+    if not isinstance(config, SimConfig):
+        raise ValueError(f"config must be a SimConfig, got {type(config).__name__}")
+    if not isinstance(params, SheetParams):
+        raise ValueError(f"params must be a SheetParams, got {type(params).__name__}")
+    try:
+        t0 = float(t0)
+    except (TypeError, ValueError):
+        raise ValueError(f"t0 must be a finite number, got {t0!r}") from None
+    if not math.isfinite(t0) or abs(t0) > 1e12:
+        raise ValueError(f"t0 must be a finite number of at most 1e12 in size, got {t0!r}")
+    if limits is not None:
+        check_limits(estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes,
+                                  frames_in_memory=isinstance(writer, MemoryWriter)),
+                     DEFAULT_LIMITS if limits == "default" else limits)
     mesh = disk_mesh(config.n_rings) if mesh is None else mesh
     model = SheetModel(mesh, params, epsilon=config.epsilon, precision=config.precision,
                        free_surface_z=config.free_surface)
@@ -143,7 +184,10 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
     if y0 is None:
         y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)
     else:
-        y = np.array(y0, dtype=np.float64, copy=True)
+        try:
+            y = np.array(y0, dtype=np.float64, copy=True)
+        except (TypeError, ValueError):
+            raise ValueError(f"y0 must be a finite {mesh.points.shape} array of numbers") from None
         if y.shape != mesh.points.shape or not np.isfinite(y).all():
             raise ValueError(f"y0 must be a finite {mesh.points.shape} array")
     if config.free_surface is not None and y[:, 2].max() >= config.free_surface:
@@ -176,27 +220,27 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
             try:
                 y_new, t_new, dt_next = integ.advance(model.rhs, t, y, dt_try)
             except (FloatingPointError, ZeroDivisionError) as exc:
-                raise SimulationBlowup(f"arithmetic failure ({exc})", t,
+                raise _blowup(config, f"arithmetic failure ({exc})", t,
                                        _safe_dt(model, (y_start, y_good), dt_try)) from None
             except InstabilityError as exc:  # an integrator's instability guard
                 # the guard's growth rate is measured on a state already going
                 # bad; the linearization at the last saved frame is more reliable
                 safe = _safe_dt(model, (y_start, y_good), dt_try)
-                raise SimulationBlowup(exc.cause, t, safe or exc.safe_dt) from None
+                raise _blowup(config, exc.cause, t, safe or exc.safe_dt) from None
             if not np.isfinite(y_new).all():
-                raise SimulationBlowup("non-finite node positions (step too large for the "
+                raise _blowup(config, "non-finite node positions (step too large for the "
                                        "elastic stiffness, or an inverted triangle)", t,
                                        _safe_dt(model, (y_start, y_good), dt_try))
             span = np.ptp(y_new, axis=0)
             if span[2] > MAX_DELTA_Z:
-                raise SimulationBlowup(f"delta_z = {span[2]:.3g} a exceeds {MAX_DELTA_Z:g} a",
+                raise _blowup(config, f"delta_z = {span[2]:.3g} a exceeds {MAX_DELTA_Z:g} a",
                                        t, _safe_dt(model, (y_start, y_good), dt_try))
             if config.free_surface is not None and y_new[:, 2].max() >= config.free_surface:
-                raise SimulationBlowup(f"the sheet reached the free surface at z = "
+                raise _blowup(config, f"the sheet reached the free surface at z = "
                                        f"{config.free_surface:g} a (a smaller step will not "
                                        "help: the model has no contact)", t, None)
             if max(span[0], span[1]) > MAX_SPAN:
-                raise SimulationBlowup(f"in-plane span {max(span[0], span[1]):.3g} a exceeds "
+                raise _blowup(config, f"in-plane span {max(span[0], span[1]):.3g} a exceeds "
                                        f"{MAX_SPAN:g} a (runaway stretching)", t,
                                        _safe_dt(model, (y_start, y_good), dt_try))
             # a step cut short to land on a save time must not shrink the next one

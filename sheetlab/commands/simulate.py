@@ -6,7 +6,7 @@ import argparse
 
 from sim.params import INTEGRATOR_NAMES, PERTURBATIONS, SheetParams, SimConfig
 
-from .._cli_common import add_common_flags, check_outputs, summary
+from .._cli_common import add_common_flags, check_outputs, info, ranged, summary
 from ..errors import UsageError
 
 HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
@@ -16,28 +16,35 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help=HELP, description=HELP)
     p.add_argument("--config", metavar="TOML", help="TOML file with [sheet] and [run] tables; "
                    "command-line options override it")
-    p.add_argument("--ev", type=float, help="elasto-viscous number eta*gamma_dot*a^3/K_B")
-    p.add_argument("--ca", type=float, help="capillary number eta*gamma_dot*a/G (default 0.01)")
-    p.add_argument("--kb-ratio", type=float, help="dihedral constant over bending stiffness "
+    p.add_argument("--ev", type=ranged("ev"), help="elasto-viscous number eta*gamma_dot*a^3/K_B")
+    p.add_argument("--ca", type=ranged("ca"),
+                   help="capillary number eta*gamma_dot*a/G (default 0.01)")
+    p.add_argument("--kb-ratio", type=ranged("kb_ratio"),
+                   help="dihedral constant over bending stiffness "
                    "k_b/K_B (default 1.09, the paper's; 0.948 is this ring mesh's own "
                    "cylinder calibration, docs/validation.md)")
-    p.add_argument("--n-rings", type=int, help="disk mesh rings (12 = paper: 625 nodes)")
-    p.add_argument("--t-end", type=float, help="final time, strain units (default 50)")
-    p.add_argument("--dt", type=float, help="time step, strain units (default 6e-5)")
+    p.add_argument("--n-rings", type=ranged("n_rings"),
+                   help="disk mesh rings (12 = paper: 625 nodes)")
+    p.add_argument("--t-end", type=ranged("t_end"), help="final time, strain units (default 50)")
+    p.add_argument("--dt", type=ranged("dt"), help="time step, strain units (default 6e-5)")
     p.add_argument("--integrator", choices=sorted(INTEGRATOR_NAMES), help="time integrator")
-    p.add_argument("--tol", type=float, help="error tolerance for adaptive integrators")
+    p.add_argument("--tol", type=ranged("tol"), help="error tolerance for adaptive integrators")
     p.add_argument("--perturbation", choices=PERTURBATIONS, help="initial shape")
-    p.add_argument("--amplitude", type=float, help="perturbation size in units of a")
-    p.add_argument("--seed", type=int, help="seed of the random perturbation")
-    p.add_argument("--save-every", type=float, help="strain units between saved frames")
-    p.add_argument("--epsilon", type=float, help="Stokeslet regularization (default: "
+    p.add_argument("--amplitude", type=ranged("amplitude"), help="perturbation size in units of a")
+    p.add_argument("--seed", type=ranged("seed"), help="seed of the random perturbation")
+    p.add_argument("--save-every", type=ranged("save_every"),
+                   help="strain units between saved frames")
+    p.add_argument("--epsilon", type=ranged("epsilon"), help="Stokeslet regularization (default: "
                    "sim.default_epsilon of the mesh)")
-    p.add_argument("--free-surface", type=float, metavar="H",
+    p.add_argument("--free-surface", type=ranged("free_surface"), metavar="H",
                    help="a flat free surface at height H (units of a) above the disk "
                    "plane, by image Stokeslets (default: free space)")
     p.add_argument("--precision", choices=("float64", "float32"),
                    help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
     p.add_argument("--out", required=True, help="output HDF5 file")
+    p.add_argument("--force-large", action="store_true",
+                   help="run even if the estimate (nodes, steps, frames, memory, disk) "
+                   "exceeds sim.estimate.DEFAULT_LIMITS")
     add_common_flags(p, writes=True)
     return p
 
@@ -65,6 +72,7 @@ def _resolve(args) -> tuple[SheetParams, SimConfig]:
 
 def run(args) -> int:
     from sim.errors import SimulationBlowup
+    from sim.estimate import check_limits, estimate_run
     from sim.mesh import disk_mesh
 
     from ..runner import simulate_to_file
@@ -73,10 +81,15 @@ def run(args) -> int:
     if config.integrator in ("euler", "heun") and config.tol is not None:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
     check_outputs([args.out], overwrite=args.overwrite)
+    limits = None if args.force_large else "default"
+    est = estimate_run(config)
+    if limits is not None:
+        check_limits(est)  # before the mesh is built (ResourceLimitError: exit 2)
+    info(args, f"sheetlab simulate: estimate: {est.text()}")
     mesh = disk_mesh(config.n_rings)
     try:
         result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
-                                  progress=not args.quiet)
+                                  progress=not args.quiet, limits=limits)
     except SimulationBlowup as exc:
         exc.output = args.out  # for the CLI's message: where the frames are,
         exc.integrator = config.integrator  # and which advice fits
