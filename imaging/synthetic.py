@@ -31,7 +31,7 @@ import numpy as np
 from scipy.special import erf
 
 from ._cv import cv2
-from ._validate import laser_angle
+from ._validate import finite_positive, laser_angle
 
 __all__ = ["c_shape", "s_shape", "saddle", "flat", "line_truth", "true_kappa",
            "SyntheticTruth", "render_frame", "write_video"]
@@ -313,6 +313,7 @@ def write_video(path: str | os.PathLike, frames, fps: float, *, fourcc: str = "M
         Four-character codec code; ``"MJPG"`` (near-lossless at quality 100)
         and ``"FFV1"`` (lossless) encode and decode with opencv-python-headless.
     """
+    fps = finite_positive("fps", fps)
     writer = None
     try:
         for f in frames:

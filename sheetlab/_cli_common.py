@@ -33,7 +33,7 @@ from pathlib import Path
 from .errors import UsageError
 
 __all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list",
-           "int_list", "ranged", "at_most",
+           "int_list", "ranged", "at_most", "in_range",
            "add_common_flags", "check_outputs", "output_dir", "summary", "info"]
 
 
@@ -73,11 +73,16 @@ def nonnegative(name: str):
 
 
 def laser_angle(name: str = "--laser-angle"):
-    """Argparse type: a laser-sheet angle to the disk plane, degrees, in (0, 90)."""
+    """Argparse type: a laser-sheet angle to the disk plane, degrees, in [0.1, 89.9].
+
+    (0, 90) is the geometric range; the last tenth of a degree at either end
+    is refused because ``tan`` there under- or overflows the line's scale.
+    """
     def conv(text: str) -> float:
         v = _number(name, text)
-        if not 0.0 < v < 90.0:
-            raise argparse.ArgumentTypeError(f"{name} must be in (0, 90) degrees, got {text!r}")
+        if not 0.1 <= v <= 89.9:
+            raise argparse.ArgumentTypeError(f"{name} must be in [0.1, 89.9] degrees, "
+                                             f"got {text!r}")
         return v
     return conv
 
@@ -128,6 +133,16 @@ def at_most(name: str, base, hi: float):
         v = base(text)
         if v > hi:
             raise argparse.ArgumentTypeError(f"{name} must be <= {hi:g}, got {text!r}")
+        return v
+    return conv
+
+
+def in_range(name: str, lo: float, hi: float):
+    """Argparse type: a finite number in ``[lo, hi]``."""
+    def conv(text: str) -> float:
+        v = _number(name, text)
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{name} must be in [{lo:g}, {hi:g}], got {text!r}")
         return v
     return conv
 

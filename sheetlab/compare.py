@@ -123,6 +123,13 @@ def _ok_mask(col: pd.Series) -> np.ndarray:
     return s.isin(("true", "1", "1.0", "yes")).to_numpy()
 
 
+#: Largest |strain| and |a kappa| a kappa table may hold (beyond: not a measurement).
+MAX_ABS_STRAIN = 1e7
+MAX_ABS_KAPPA = 1e6
+#: Largest strain grid the alignment builds (points).
+MAX_GRID = 10_000_000
+
+
 def kappa_series(df: pd.DataFrame, *, name: str = "series") -> tuple[np.ndarray, np.ndarray]:
     """``(strain, a_kappa)`` of a kappa table: ``ok == False`` and non-finite rows
     dropped, sorted by strain, repeated strains removed.
@@ -143,6 +150,10 @@ def kappa_series(df: pd.DataFrame, *, name: str = "series") -> tuple[np.ndarray,
     y = pd.to_numeric(df["a_kappa"], errors="coerce").to_numpy(dtype=np.float64)
     keep &= np.isfinite(x) & np.isfinite(y)
     x, y = x[keep], y[keep]
+    if x.size and (np.abs(x).max() > MAX_ABS_STRAIN or np.abs(y).max() > MAX_ABS_KAPPA):
+        raise ValueError(f"{name}: strain must lie within +-{MAX_ABS_STRAIN:g} and a_kappa "
+                         f"within +-{MAX_ABS_KAPPA:g} (got up to {np.abs(x).max():.3g} and "
+                         f"{np.abs(y).max():.3g})")
     order = np.argsort(x, kind="stable")
     x, y = x[order], y[order]
     if x.size:
@@ -323,6 +334,11 @@ def align_shift(xe, ye, xs, ys, *, max_shift: float, centre: float = 0.0,
     if not (dx > 0 and math.isfinite(dx)):
         raise ValueError("cannot build a strain grid (non-increasing strain)")
     g0 = min(xe[0], xs[0])
+    span = max(xe[-1], xs[-1]) - g0
+    if span / dx > MAX_GRID:
+        raise ValueError(f"the strain grid would have {span / dx:.3g} points (strain span "
+                         f"{span:.3g} at step {dx:.3g}; at most {MAX_GRID:g})")
+    max_shift = min(max_shift, span + dx)  # a larger shift has no overlap anyway
     ke0, e = _on_grid(xe, ye, g0, dx)
     ks0, s = _on_grid(xs, ys, g0, dx)
     min_overlap = max(8, int(0.5 * min(e.size, s.size)))

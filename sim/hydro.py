@@ -247,8 +247,15 @@ class StokesletEvaluator:
     def __call__(self, points: np.ndarray, forces: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the node velocities for ``points``, ``forces`` (N, 3) into ``out`` (N, 3)."""
         n = self.n_nodes
-        if points.shape != (n, 3) or forces.shape != (n, 3) or out.shape != (n, 3):
-            raise ValueError(f"points, forces and out must have shape ({n}, 3)")
+        for name, a in (("points", points), ("forces", forces), ("out", out)):
+            if not isinstance(a, np.ndarray) or a.shape != (n, 3):
+                raise ValueError(f"{name} must be an ({n}, 3) array, got "
+                                 f"{getattr(a, 'shape', type(a).__name__)}")
+        if out.dtype != np.float64 or not out.flags.writeable:
+            raise ValueError(f"out must be a writeable float64 array, got {out.dtype}")
+        if self.free_surface_z is not None and points[:, 2].max() >= self.free_surface_z:
+            raise ValueError(f"points must lie below the free surface z = "
+                             f"{self.free_surface_z:g} (max z = {points[:, 2].max():.3g})")
         np.copyto(self._p, points.T, casting="same_kind")
         np.copyto(self._f, forces.T, casting="same_kind")
         _run(self._p, self._p, self._f, self.epsilon, self.precision, self.parallel, out)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._cli_common import add_common_flags, finite, laser_angle, output_dir, summary
+from .._cli_common import add_common_flags, finite, in_range, laser_angle, output_dir, summary
 from ..errors import UsageError
 
 HELP = "compare an experimental kappa table with a simulation (HDF5 trajectory or kappa table)"
@@ -28,7 +28,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--rim-margin", type=finite("--rim-margin"), default=0.03,
                    help="for HDF5 input: fraction of the radius dropped at the rim (default "
                    "0.03, imaging's default)")
-    p.add_argument("--max-shift", type=float, default=None,
+    p.add_argument("--max-shift", type=in_range("--max-shift", 0.0, 1e7), default=None,
                    help="largest strain shift tried in the alignment (default 0.6 period)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     add_common_flags(p, writes=True)

@@ -19,11 +19,12 @@ from pathlib import Path
 
 from .._cli_common import (
     add_common_flags,
+    at_most,
+    in_range,
     info,
-    int_at_least,
     nonnegative,
     output_dir,
-    positive,
+    ranged,
     summary,
 )
 from ..errors import UsageError
@@ -56,11 +57,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--sample", default=None, metavar="JSON",
                    help="sample description (video, calibration, material, fluid; "
                    "default: the bundled sample)")
-    p.add_argument("--n-rings", type=int_at_least("--n-rings", 2), default=DEMO_N_RINGS,
+    p.add_argument("--n-rings", type=ranged("n_rings"), default=DEMO_N_RINGS,
                    help=f"simulation mesh rings (default {DEMO_N_RINGS})")
-    p.add_argument("--tol", type=positive("--tol"), default=DEMO_TOL,
+    p.add_argument("--tol", type=in_range("--tol", 1e-12, 1.0), default=DEMO_TOL,
                    help=f"RKC error tolerance (default {DEMO_TOL:g})")
-    p.add_argument("--transient", type=nonnegative("--transient"), default=DEMO_TRANSIENT,
+    p.add_argument("--transient", type=at_most("--transient", nonnegative("--transient"), 1e3),
+                   default=DEMO_TRANSIENT,
                    help=f"strain units simulated before the comparison window "
                    f"(default {DEMO_TRANSIENT:g})")
     add_common_flags(p, writes=True)
@@ -73,13 +75,37 @@ def _load_sample(path: str) -> tuple[dict, Path]:
         raise UsageError(f"sample description {str(p)!r} not found")
     try:
         meta = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UsageError(f"cannot read sample description {str(p)!r}: {exc}") from None
+    if not isinstance(meta, dict):
+        raise UsageError(f"sample description {str(p)!r} is not a JSON object")
     need = ("video", "um_per_px", "laser_angle_deg", "fps", "radius_mm", "shear_rate_per_s",
             "material", "fluid")
     missing = [k for k in need if k not in meta]
     if missing:
         raise UsageError(f"sample description {str(p)!r} lacks {', '.join(missing)}")
+    from dataclasses import fields
+
+    from ..conditions import Fluid, Material
+
+    for key, cls, skip in (("material", Material, {"radius_m"}), ("fluid", Fluid, set())):
+        allowed = {f.name for f in fields(cls)} - skip
+        table = meta[key]
+        if not isinstance(table, dict):
+            raise UsageError(f"sample description {str(p)!r}: {key} must be a table of "
+                             f"{', '.join(sorted(allowed))}")
+        wrong = sorted(set(table) ^ allowed)
+        if wrong:
+            raise UsageError(f"sample description {str(p)!r}: {key} needs exactly the keys "
+                             f"{', '.join(sorted(allowed))} (wrong or missing: "
+                             f"{', '.join(wrong)})")
+    for key in ("um_per_px", "laser_angle_deg", "fps", "radius_mm", "shear_rate_per_s"):
+        v = meta[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < 1e9:
+            raise UsageError(f"sample description {str(p)!r}: {key} must be a positive "
+                             f"number, got {v!r}")
+    if not isinstance(meta["video"], str):
+        raise UsageError(f"sample description {str(p)!r}: video must be a file name")
     video = (p.parent / meta["video"]).resolve()
     if not video.is_file():
         raise UsageError(f"sample video {str(video)!r} not found")

@@ -6,7 +6,9 @@ from pathlib import Path
 
 from .._cli_common import (
     add_common_flags,
+    at_most,
     check_outputs,
+    in_range,
     int_at_least,
     laser_angle,
     positive,
@@ -26,12 +28,13 @@ def add_parser(subparsers):
                     "[a_kappa], height_m, height_err_m, fit_rms_px, n_points, ok, reason, ...")
     p.add_argument("source", metavar="VIDEO_OR_FOLDER",
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
-    p.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
+    p.add_argument("--um-per-px", type=at_most("--um-per-px", positive("--um-per-px"), 1e6),
+                   required=True,
                    help="pixel size in the object plane, micrometres")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--laser-angle", type=laser_angle(),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
-    g.add_argument("--tan-alpha", type=positive("--tan-alpha"),
+    g.add_argument("--tan-alpha", type=in_range("--tan-alpha", 1e-3, 1e3),
                    help="tan of that angle (e.g. from a flat-target calibration)")
     p.add_argument("--fps", type=positive("--fps"), help="frame rate (default: from the file)")
     p.add_argument("--radius-mm", type=positive("--radius-mm"),
@@ -42,7 +45,8 @@ def add_parser(subparsers):
                    help="line-centre estimator (default centroid)")
     p.add_argument("--fit", dest="fit_method", choices=("irls", "ransac"), default="irls",
                    help="robust parabola fit (default irls)")
-    p.add_argument("--line-sigma", type=positive("--line-sigma"), default=1.5,
+    p.add_argument("--line-sigma", type=at_most("--line-sigma", positive("--line-sigma"), 100.0),
+                   default=1.5,
                    help="Gaussian sigma of the line across it, px (default 1.5)")
     p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
                    help="direction the line runs in the image (default auto)")

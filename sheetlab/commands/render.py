@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .._cli_common import (
     add_common_flags,
+    at_most,
     check_outputs,
     int_at_least,
     laser_angle,
@@ -27,6 +28,12 @@ from ..errors import UsageError
 
 HELP = "render a simulated trajectory as a synthetic laser-line camera video"
 
+#: Largest frame side, px; frames in memory at most MAX_FRAME_BYTES; video frame
+#: rates in FPS_RANGE (what a video player and OpenCV's writer accept).
+MAX_SIZE = 8192
+MAX_FRAME_BYTES = 4 * 2**30
+FPS_RANGE = (1e-3, 1e4)
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("render", help=HELP, description=HELP)
@@ -34,13 +41,16 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output video (.avi, MJPG)")
     p.add_argument("--radius-mm", type=positive("--radius-mm"), default=11.4,
                    help="disk radius a, mm (default 11.4)")
-    p.add_argument("--um-per-px", type=positive("--um-per-px"), default=50.0,
+    p.add_argument("--um-per-px", type=at_most("--um-per-px", positive("--um-per-px"), 1e6),
+                   default=50.0,
                    help="pixel size, micrometres (default 50)")
     p.add_argument("--laser-angle", type=laser_angle(), default=45.0,
                    help="laser sheet angle to the disk plane, degrees (default 45)")
-    p.add_argument("--shear-rate", type=positive("--shear-rate"), default=1.0,
+    p.add_argument("--shear-rate", type=at_most("--shear-rate", positive("--shear-rate"), 1e6),
+                   default=1.0,
                    help="shear rate, 1/s: sets the video's frame rate (default 1)")
-    p.add_argument("--size", type=int_at_least("--size", 32), default=512,
+    p.add_argument("--size", type=at_most("--size", int_at_least("--size", 32), MAX_SIZE),
+                   default=512,
                    help="square frame size, px (default 512)")
     p.add_argument("--noise", type=nonnegative("--noise"), default=3.0,
                    help="camera noise sigma, 8-bit grey levels (default 3)")
@@ -79,8 +89,20 @@ def run(args) -> int:
         centre = int(f["mesh"].attrs.get("centre", 0))
         obs = f.get("observables", {})
         k_true = (np.asarray(obs["kappa_y"][:n]) if "kappa_y" in obs else np.full(n, np.nan))
+        if not np.isfinite(t).all() or (n > 1 and not (np.diff(t) > 0).all()):
+            raise UsageError(f"{args.sim}: the trajectory's times must be finite and "
+                             "increase from frame to frame")
         dt_strain = float(np.median(np.diff(t))) if n > 1 else 1.0
         fps = args.shear_rate / dt_strain
+        if not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:
+            raise UsageError(f"the video would run at {fps:.3g} frames/s (shear rate "
+                             f"{args.shear_rate:g} 1/s over {dt_strain:.3g} strain per frame), "
+                             f"outside [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}]: change --shear-rate")
+        need = n * args.size * args.size
+        if need > MAX_FRAME_BYTES:
+            raise UsageError(f"{n} frames of {args.size}x{args.size} px need "
+                             f"{need / 2**30:.3g} GiB in memory (limit "
+                             f"{MAX_FRAME_BYTES / 2**30:g} GiB): lower --size")
         frames, rows = [], []
         for i in range(n):
             xyz = np.asarray(f["trajectory/points"][i], dtype=np.float64)
