@@ -103,12 +103,14 @@ def _blowup(config: SimConfig, cause: str, t: float, safe_dt: float | None) -> S
     """The blow-up to raise: step advice only where a usable smaller step exists.
 
     A stable step below ``t_end * MIN_STEP_FRACTION`` (the smallest step
-    :class:`SimConfig` accepts) is no advice: the problem itself is too stiff
-    (e.g. a tiny ``epsilon``), and the cause says so instead.
+    :class:`SimConfig` accepts) or one needing more steps than
+    ``DEFAULT_LIMITS["n_steps"]`` is no advice: the problem itself is too
+    stiff (e.g. a tiny ``epsilon``), and the cause says so instead.
     """
+    from .estimate import DEFAULT_LIMITS
     from .ranges import MIN_STEP_FRACTION
 
-    floor = config.t_end * MIN_STEP_FRACTION
+    floor = config.t_end * max(MIN_STEP_FRACTION, 1.0 / DEFAULT_LIMITS["n_steps"])
     if safe_dt is not None and safe_dt < floor:
         cause = (f"{cause} (a stable step would be about {safe_dt:.3g}, below any usable "
                  "step: check epsilon and the material parameters)")
