@@ -33,11 +33,17 @@ RHS_PER_STEP = {"euler": 1, "heun": 2}
 #: Peak bytes per node held by a run besides its saved frames (the model's
 #: buffers, the mesh's geometry tables, the integrator's stages, the copies
 #: kept for blow-up advice), measured with tracemalloc on disk meshes of
-#: 4-12 rings (tests/test_limits.py checks the estimate within 10 %).
-WORK_BYTES_PER_NODE = {"euler": 2400, "heun": 2600, "rkc": 3400}
+#: 4-12 rings: Euler 1490-1730, Heun 910-1540, RKC 1000-1540 (the
+#: temporaries of a step and the geometry tables vary with N; a long run's
+#: memory is dominated by its frames: tests/test_limits.py checks the
+#: estimate within 10 % there).
+WORK_BYTES_PER_NODE = {"euler": 1700, "heun": 1100, "rkc": 1300}
 
-#: Bytes of one saved frame beyond its (N, 3) float64 positions: time + observables.
+#: Bytes of one saved frame beyond its (N, 3) float64 positions: time +
+#: observables, on disk (float64) and in a MemoryWriter (Python floats in
+#: lists, 32 bytes each, plus the array's header).
 _FRAME_EXTRA = 8 * (1 + len(OBSERVABLES))
+_FRAME_EXTRA_MEMORY = 112 + 32 * (1 + len(OBSERVABLES))
 
 #: Limits beyond which a run is refused (``limits=None`` lifts them all).
 DEFAULT_LIMITS = {
@@ -134,7 +140,7 @@ def estimate_run(config: SimConfig, *, n_nodes: int | None = None,
         n_steps = n_rhs = pairs = None
     frame = 24 * n + _FRAME_EXTRA
     work = WORK_BYTES_PER_NODE.get(config.integrator, max(WORK_BYTES_PER_NODE.values())) * n
-    memory = work + (n_frames * frame if frames_in_memory else 0)
+    memory = work + (n_frames * (24 * n + _FRAME_EXTRA_MEMORY) if frames_in_memory else 0)
     disk = 64 * 1024 + 80 * n + n_frames * frame  # header + mesh + frames
     return RunEstimate(n_nodes=n, n_frames=n_frames, n_steps=n_steps, n_rhs=n_rhs,
                        pair_evaluations=pairs, memory_bytes=int(memory), disk_bytes=int(disk))
