@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
+import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
@@ -326,12 +327,23 @@ def _measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOpti
     return out
 
 
-def _worker_init():
-    """Pool initializer: one thread per worker (numba and OpenCV), in the worker only."""
+def _worker_init(parent_pid: int | None = None):
+    """Pool initializer: one thread per worker (numba and OpenCV), in the worker only;
+    and a watchdog that ends the worker when its parent is gone (even SIGKILLed)."""
     import numba
 
     numba.set_num_threads(1)
     cv2.setNumThreads(1)
+    if parent_pid is not None:
+        import threading
+        import time
+
+        def watch():
+            while os.getppid() == parent_pid:
+                time.sleep(0.25)
+            os._exit(1)  # orphaned: nobody will read our results
+
+        threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
 
 
 def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: float | None = None,
@@ -441,7 +453,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         else:
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx,
-                                     initializer=_worker_init) as ex:
+                                     initializer=_worker_init,
+                                     initargs=(os.getpid(),)) as ex:
                 futs = {ex.submit(_measure_range, frames, s, min(s + chunk, stop), opts):
                         min(s + chunk, stop) - s for s in range(start, stop, chunk)}
                 for fu in as_completed(futs):
