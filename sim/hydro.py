@@ -74,7 +74,10 @@ _PRECISIONS = ("float64", "float32")
 # ----------------------------------------------------------------------------- validation
 
 def _as_points(name: str, a, n: int | None = None) -> np.ndarray:
-    arr = np.asarray(a, dtype=np.float64)
+    raw = np.asarray(a)
+    if raw.dtype.kind not in "fiu":  # no bool, complex, object or text arrays
+        raise ValueError(f"{name} must be an array of real numbers, got dtype {raw.dtype}")
+    arr = raw.astype(np.float64, copy=False)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (N, 3), got {arr.shape}")
     if n is not None and arr.shape[0] != n:
