@@ -216,6 +216,10 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         if not final.exists():
             os.replace(tmp, final)
         else:
+            for f in files:  # refuse before moving anything: only regular files are replaced
+                dest = final / f.relative_to(tmp)
+                if os.path.lexists(dest):
+                    check_writable(dest, overwrite=True)
             for f in files:
                 dest = final / f.relative_to(tmp)
                 dest.parent.mkdir(parents=True, exist_ok=True)

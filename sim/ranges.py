@@ -56,9 +56,9 @@ class Range:
 
 _R = [
     # [sheet]
-    Range("ev", "float", 0.0, 1e9, lo_open=True,
+    Range("ev", "float", 1e-6, 1e9,
           doc="elasto-viscous number eta gamma_dot a^3 / K_B"),
-    Range("ca", "float", 0.0, 1e3, lo_open=True, doc="capillary number eta gamma_dot a / G"),
+    Range("ca", "float", 1e-9, 1e3, doc="capillary number eta gamma_dot a / G"),
     Range("kb_ratio", "float", 0.0, 1e3, lo_open=True,
           doc="dihedral constant over bending stiffness k_b / K_B (paper: 1.09)"),
     # [run]

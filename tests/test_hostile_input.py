@@ -298,3 +298,16 @@ def test_free_surface_below_the_sheet_refused(tiny_mesh):
                   amplitude=0.1)  # the rim of the C reaches z = 0.1 > 0.05
     with pytest.raises(ValueError, match="free surface"):
         run_simulation(SheetParams(ev=20.0, ca=0.01), c, mesh=tiny_mesh)
+
+
+def test_output_folder_with_a_fifo_inside(tmp_path, capsys):
+    """--overwrite into a folder whose report.png is a FIFO: refused, nothing moved in."""
+    out = tmp_path / "c"
+    out.mkdir()
+    os.mkfifo(out / "report.png")
+    code, _, err = run_cli(["compare", SAMPLE_TRUTH, SAMPLE_TRUTH, "--quiet", "--overwrite",
+                            "--out", out], capsys)
+    assert code == 2
+    one_line(err, "FIFO")
+    assert os.listdir(out) == ["report.png"] and stat.S_ISFIFO(os.lstat(out / "report.png").st_mode)
+    assert sorted(os.listdir(tmp_path)) == ["c"]
