@@ -33,7 +33,7 @@ from pathlib import Path
 from .errors import UsageError
 
 __all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list",
-           "int_list", "ranged", "at_most", "in_range",
+           "int_list", "ranged", "at_most", "in_range", "physical", "PHYSICAL_RANGES",
            "add_common_flags", "check_outputs", "output_dir", "summary", "info"]
 
 
@@ -145,6 +145,20 @@ def in_range(name: str, lo: float, hi: float):
             raise argparse.ArgumentTypeError(f"{name} must be in [{lo:g}, {hi:g}], got {text!r}")
         return v
     return conv
+
+
+#: The measurement options of extract and render, declared once: flag -> (lo, hi).
+PHYSICAL_RANGES = {
+    "--um-per-px": (1e-3, 1e6),     # micrometres per pixel
+    "--radius-mm": (1e-3, 1e4),     # disk radius, mm
+    "--shear-rate": (1e-9, 1e6),    # 1/s
+    "--fps": (1e-3, 1e6),           # frames per second
+}
+
+
+def physical(flag: str):
+    """Argparse type for a measurement option: a number in ``PHYSICAL_RANGES[flag]``."""
+    return in_range(flag, *PHYSICAL_RANGES[flag])
 
 
 def float_list(text: str) -> list[float]:

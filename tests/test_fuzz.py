@@ -7,6 +7,7 @@ truncated, wrong-format files, files without the expected groups or columns.
 It runs in-process through :func:`sheetlab.cli.main` and asserts:
 
 - the exit code is 0, 2 or 3, with no traceback and at most one stderr line
+  (captured at the file descriptor, so C libraries writing there count)
   (the baselines are ``--quiet``);
 - no temporary file is left, and no file other than the command's own output
   is created, changed or removed.
@@ -216,13 +217,13 @@ def _argv(command, option, value, inputs, out):
     return [*argv, "--out", str(out)]
 
 
-def _check_one(command, option, value, inputs, capsys):
+def _check_one(command, option, value, inputs, capfd):
     before = _snapshot(inputs)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / BASE[command][2]
         argv = _argv(command, option, value, inputs, out)
         code = main(argv)
-        captured = capsys.readouterr()
+        captured = capfd.readouterr()
         err = captured.err.strip()
         assert code in (0, 2, 3), (argv, code, err)
         assert "Traceback" not in err, (argv, err)
@@ -254,23 +255,23 @@ def _fuzz_test(command, n):
               suppress_health_check=[HealthCheck.function_scoped_fixture,
                                      HealthCheck.too_slow])
     @given(case=_option_value(command))
-    def inner(case, inputs, bounded, capsys):
+    def inner(case, inputs, bounded, capfd):
         opt, value = case
         if opt in ("--config", "--sample") and not value.startswith("/"):
             value = str(inputs / value)
-        _check_one(command, opt, value, inputs, capsys)
+        _check_one(command, opt, value, inputs, capfd)
     return inner
 
 
 @pytest.mark.parametrize("command", list(BASE))
-def test_fuzz_cli(command, inputs, bounded, capsys):
-    _fuzz_test(command, FUZZ_EXAMPLES)(inputs=inputs, bounded=bounded, capsys=capsys)
+def test_fuzz_cli(command, inputs, bounded, capfd):
+    _fuzz_test(command, FUZZ_EXAMPLES)(inputs=inputs, bounded=bounded, capfd=capfd)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("command", list(BASE))
-def test_fuzz_cli_long(command, inputs, bounded, capsys):
-    _fuzz_test(command, 20 * FUZZ_EXAMPLES)(inputs=inputs, bounded=bounded, capsys=capsys)
+def test_fuzz_cli_long(command, inputs, bounded, capfd):
+    _fuzz_test(command, 20 * FUZZ_EXAMPLES)(inputs=inputs, bounded=bounded, capfd=capfd)
 
 
 _RUN_KEYS = ["n_rings", "t_end", "dt", "integrator", "perturbation", "amplitude", "seed",
@@ -280,7 +281,7 @@ _RUN_KEYS = ["n_rings", "t_end", "dt", "integrator", "perturbation", "amplitude"
 @settings(max_examples=4 * FUZZ_EXAMPLES, deadline=None, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(_RUN_KEYS), value=_toml_value())
-def test_fuzz_toml(key, value, inputs, bounded, capsys):
+def test_fuzz_toml(key, value, inputs, bounded, capfd):
     """A TOML [run] key with any value (lists, tables, strings, nan): a run or one line."""
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "c.toml"
@@ -290,7 +291,7 @@ def test_fuzz_toml(key, value, inputs, bounded, capsys):
                        + "".join(f"{k} = {v}\n" for k, v in run.items()))
         code = main(["simulate", "--config", str(cfg), "--quiet", "--out", str(Path(tmp) /
                                                                               "o.h5")])
-        err = capsys.readouterr().err.strip()
+        err = capfd.readouterr().err.strip()
         assert code in (0, 2, 3), (key, value, err)
         assert "Traceback" not in err and len(err.splitlines()) <= 1, err
         if code == 2 and "must be" in err:

@@ -11,6 +11,7 @@ from .._cli_common import (
     in_range,
     int_at_least,
     laser_angle,
+    physical,
     positive,
     summary,
 )
@@ -28,18 +29,17 @@ def add_parser(subparsers):
                     "[a_kappa], height_m, height_err_m, fit_rms_px, n_points, ok, reason, ...")
     p.add_argument("source", metavar="VIDEO_OR_FOLDER",
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
-    p.add_argument("--um-per-px", type=at_most("--um-per-px", positive("--um-per-px"), 1e6),
-                   required=True,
+    p.add_argument("--um-per-px", type=physical("--um-per-px"), required=True,
                    help="pixel size in the object plane, micrometres")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--laser-angle", type=laser_angle(),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
     g.add_argument("--tan-alpha", type=in_range("--tan-alpha", 1e-3, 1e3),
                    help="tan of that angle (e.g. from a flat-target calibration)")
-    p.add_argument("--fps", type=positive("--fps"), help="frame rate (default: from the file)")
-    p.add_argument("--radius-mm", type=positive("--radius-mm"),
+    p.add_argument("--fps", type=physical("--fps"), help="frame rate (default: from the file)")
+    p.add_argument("--radius-mm", type=physical("--radius-mm"),
                    help="disk radius a, mm: adds the column a_kappa")
-    p.add_argument("--shear-rate", type=positive("--shear-rate"),
+    p.add_argument("--shear-rate", type=physical("--shear-rate"),
                    help="shear rate, 1/s: adds the column strain")
     p.add_argument("--method", choices=("centroid", "gaussian", "steger"), default="centroid",
                    help="line-centre estimator (default centroid)")

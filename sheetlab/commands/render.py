@@ -21,7 +21,7 @@ from .._cli_common import (
     int_at_least,
     laser_angle,
     nonnegative,
-    positive,
+    physical,
     summary,
 )
 from ..errors import UsageError
@@ -29,25 +29,24 @@ from ..errors import UsageError
 HELP = "render a simulated trajectory as a synthetic laser-line camera video"
 
 #: Largest frame side, px; frames in memory at most MAX_FRAME_BYTES; video frame
-#: rates in FPS_RANGE (what a video player and OpenCV's writer accept).
+#: rates in FPS_RANGE (what OpenCV's FFmpeg AVI writer encodes: below 0.01 it cannot
+#: open, above 1000 frames get duplicate timestamps and are dropped).
 MAX_SIZE = 8192
 MAX_FRAME_BYTES = 4 * 2**30
-FPS_RANGE = (1e-3, 1e4)
+FPS_RANGE = (1e-2, 1e3)
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("render", help=HELP, description=HELP)
     p.add_argument("sim", metavar="SIM.h5", help="HDF5 trajectory from sheetlab simulate")
     p.add_argument("--out", required=True, help="output video (.avi, MJPG)")
-    p.add_argument("--radius-mm", type=positive("--radius-mm"), default=11.4,
+    p.add_argument("--radius-mm", type=physical("--radius-mm"), default=11.4,
                    help="disk radius a, mm (default 11.4)")
-    p.add_argument("--um-per-px", type=at_most("--um-per-px", positive("--um-per-px"), 1e6),
-                   default=50.0,
+    p.add_argument("--um-per-px", type=physical("--um-per-px"), default=50.0,
                    help="pixel size, micrometres (default 50)")
     p.add_argument("--laser-angle", type=laser_angle(), default=45.0,
                    help="laser sheet angle to the disk plane, degrees (default 45)")
-    p.add_argument("--shear-rate", type=at_most("--shear-rate", positive("--shear-rate"), 1e6),
-                   default=1.0,
+    p.add_argument("--shear-rate", type=physical("--shear-rate"), default=1.0,
                    help="shear rate, 1/s: sets the video's frame rate (default 1)")
     p.add_argument("--size", type=at_most("--size", int_at_least("--size", 32), MAX_SIZE),
                    default=512,
