@@ -83,6 +83,7 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     -------
     Disk
     """
+    frame = np.asarray(frame)
     if frame.ndim != 2:
         raise ValueError(f"frame must be 2-D, got shape {frame.shape}")
     if step < 1:

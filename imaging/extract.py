@@ -175,6 +175,12 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     -------
     FrameMeasurement
     """
+    frame = np.asarray(frame)
+    if frame.dtype.kind not in "uif":
+        raise ValueError(f"frame must be an image of numbers (uint8, uint16 or float), "
+                         f"got dtype {frame.dtype}")
+    if frame.dtype == np.float16:  # kernels take float32/float64
+        frame = frame.astype(np.float32)
     if frame.ndim == 3:
         frame = to_grey(frame)
     if frame.ndim != 2:

@@ -311,3 +311,29 @@ def test_output_folder_with_a_fifo_inside(tmp_path, capsys):
     one_line(err, "FIFO")
     assert os.listdir(out) == ["report.png"] and stat.S_ISFIFO(os.lstat(out / "report.png").st_mode)
     assert sorted(os.listdir(tmp_path)) == ["c"]
+
+
+def test_imaging_frames_of_any_dtype():
+    """float16 frames are measured like float32 ones; non-numeric frames are a ValueError
+    naming the frame; a nested list is read as an array (here int64: a ValueError naming
+    the dtype, not an AttributeError)."""
+    import cv2
+
+    from imaging import Geometry, find_disk, measure_frame
+    from imaging.extract import ExtractOptions
+
+    cap = cv2.VideoCapture(os.path.join(os.path.dirname(SAMPLE_JSON), "flapping_sample.avi"))
+    for _ in range(10):
+        ok, bgr = cap.read()
+    cap.release()
+    grey = bgr[:, :, 0]
+    opts = ExtractOptions(geometry=Geometry(um_per_px=50.0, tan_alpha=1.0))
+    m32 = measure_frame(grey.astype(np.float32) / 255, opts)
+    m16 = measure_frame(grey.astype(np.float16) / 255, opts)
+    assert m32.ok and m16.ok
+    assert m16.fit.kappa_per_m == pytest.approx(m32.fit.kappa_per_m, rel=0.02)
+    for bad in (grey.astype(np.complex64), grey.astype(object), grey > 0):
+        with pytest.raises(ValueError, match="frame"):
+            measure_frame(bad, opts)
+    with pytest.raises(ValueError, match="dtype int64"):
+        find_disk(grey.tolist())
