@@ -139,7 +139,7 @@ def estimate_spectral_radius(rhs: RHS, t: float, y: np.ndarray, *,
         np.subtract(fp, f0, out=v)
         dfn = _norm(v)
         if not math.isfinite(dfn):
-            raise ValueError("spectral radius: right-hand side became non-finite")
+            raise FloatingPointError("spectral radius: right-hand side became non-finite")
         sigma_old, sigma = sigma, dfn / dy
         if dfn == 0.0:  # f locally constant: the Jacobian vanishes on this direction
             gen = np.random.default_rng(it + 1)

@@ -337,3 +337,16 @@ def test_imaging_frames_of_any_dtype():
             measure_frame(bad, opts)
     with pytest.raises(ValueError, match="dtype int64"):
         find_disk(grey.tolist())
+
+
+def test_non_finite_rhs_in_the_spectral_radius_is_a_numerical_failure():
+    """A right-hand side that overflows is an arithmetic failure (a blow-up, exit 3),
+    not bad input (exit 2)."""
+    from sim.stability import spectral_radius
+
+    def rhs(t, y, out):
+        out[...] = np.where(y == 1.0, 0.0, np.inf)  # finite at y, overflows next to it
+        return out
+
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        spectral_radius(rhs, 0.0, np.ones((4, 3)))
