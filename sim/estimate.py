@@ -25,7 +25,7 @@ from .observables import OBSERVABLES
 from .params import SimConfig
 
 __all__ = ["RunEstimate", "estimate_run", "check_limits", "disk_nodes", "DEFAULT_LIMITS",
-           "WORK_BYTES_PER_NODE"]
+           "WORK_BYTES_PER_NODE", "rhs_seconds"]
 
 #: Right-hand-side evaluations per step of the fixed-step integrators.
 RHS_PER_STEP = {"euler": 1, "heun": 2}
@@ -162,3 +162,34 @@ def check_limits(est: RunEstimate, limits: dict | None = None) -> RunEstimate:
     if over:
         raise ResourceLimitError(f"the run is too large ({'; '.join(over)}): {est.text()}", est)
     return est
+
+
+def rhs_seconds(n_nodes: int, *, precision: str = "float64", calibration_rings: int = 6,
+                repeats: int = 5) -> float:
+    """Expected seconds of one right-hand side for ``n_nodes``, from a quick calibration.
+
+    Times ``repeats`` evaluations on ``disk_mesh(calibration_rings)`` (best
+    of them; about 10 ms in all) and scales by ``(N / N_cal)**2``: the
+    Stokeslet sum, quadratic in N, dominates beyond a few hundred nodes (for
+    fewer it is an upper bound). Multiply by ``RunEstimate.n_rhs`` for a
+    fixed-step run's time; threads, load and the free surface change it.
+    """
+    import time
+
+    import numpy as np
+
+    from .mesh import disk_mesh
+    from .model import SheetModel
+    from .params import SheetParams
+
+    mesh = disk_mesh(calibration_rings)
+    model = SheetModel(mesh, SheetParams(ev=20.0, ca=0.01), precision=precision)
+    y = mesh.points.copy()
+    out = np.empty_like(y)
+    model.rhs(0.0, y, out)  # compile or load the kernels first
+    best = math.inf
+    for _ in range(max(1, int(repeats))):
+        t0 = time.perf_counter()
+        model.rhs(0.0, y, out)
+        best = min(best, time.perf_counter() - t0)
+    return best * (int(n_nodes) / mesh.n_nodes) ** 2

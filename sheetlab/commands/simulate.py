@@ -85,7 +85,14 @@ def run(args) -> int:
     est = estimate_run(config)
     if limits is not None:
         check_limits(est)  # before the mesh is built (ResourceLimitError: exit 2)
-    info(args, f"sheetlab simulate: estimate: {est.text()}")
+    if not args.quiet:
+        took = ""
+        if est.n_rhs is not None:  # fixed steps: the time from a quick calibration
+            from sim.estimate import rhs_seconds
+
+            sec = est.n_rhs * rhs_seconds(est.n_nodes, precision=config.precision)
+            took = f", about {sec:.3g} s"
+        info(args, f"sheetlab simulate: estimate: {est.text()}{took}")
     mesh = disk_mesh(config.n_rings)
     try:
         result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
