@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
@@ -458,14 +459,26 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
                 bar.update(e - s)
         else:
             ctx = mp.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx,
-                                     initializer=_worker_init,
-                                     initargs=(os.getpid(),)) as ex:
-                futs = {ex.submit(_measure_range, frames, s, min(s + chunk, stop), opts):
-                        min(s + chunk, stop) - s for s in range(start, stop, chunk)}
+            ex = ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx,
+                                     initializer=_worker_init, initargs=(os.getpid(),))
+            try:
+                # workers start with Ctrl-C blocked (inherited): this process handles it
+                # and stops them, instead of each printing its own traceback
+                old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                try:
+                    futs = {ex.submit(_measure_range, frames, s, min(s + chunk, stop), opts):
+                            min(s + chunk, stop) - s for s in range(start, stop, chunk)}
+                finally:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, old)
                 for fu in as_completed(futs):
                     rows.extend(fu.result())
                     bar.update(futs[fu])
+            except BaseException:  # Ctrl-C, SIGTERM or an error: stop now, not after the queue
+                ex.shutdown(wait=False, cancel_futures=True)
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.terminate()
+                raise
+            ex.shutdown()
     finally:
         bar.close()
     rows.sort(key=lambda r: r[0])

@@ -94,3 +94,24 @@ def test_extract_workers_die_with_a_killed_parent(tmp_path):
     while time.monotonic() - t0 < 10 and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not [w for w in workers if _alive(w)], "workers outlived their parent"
+
+
+def test_ctrl_c_to_the_process_group_of_extract_jobs_2(tmp_path):
+    """A terminal's Ctrl-C reaches the parent and its workers: one line, exit 130, no
+    worker traceback, no worker left, no output."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, "-m", "sheetlab", "extract", str(SAMPLE),
+                          "--um-per-px", "50", "--laser-angle", "45", "--jobs", "2", "--quiet",
+                          "--out", "k.csv"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(1.5)  # the workers are starting (importing) or measuring
+    workers = _descendants(p.pid)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines() == ["sheetlab extract: interrupted"]
+    assert os.listdir(tmp_path) == []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 10 and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)]
