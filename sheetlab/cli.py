@@ -57,8 +57,42 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised like Ctrl-C so every clean-up path runs; exit 143."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+#: The signal being acted on (None: none yet), and whether main has caught it.
+_SIGNAL: dict = {"signum": None, "caught": False}
+_RETRY_S = 0.2
+
+
+def _raise_for(signum):
+    import signal
+
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _on_signal(signum, frame):
+    """SIGINT/SIGTERM: raise, and raise again shortly unless main caught it.
+
+    An exception raised while Python runs a weakref callback or a ``__del__``
+    is printed as "Exception ignored" and dropped, so a single raise can be
+    lost; a SIGALRM every 0.2 s raises it again until :func:`main` has it,
+    unless it is still propagating (clean-up code runs undisturbed).
+    """
+    import signal
+
+    if _SIGNAL["signum"] is None or signum == signal.SIGTERM:
+        _SIGNAL["signum"] = signum
+    signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+    _raise_for(_SIGNAL["signum"])
+
+
+def _on_retry(signum, frame):
+    import signal
+
+    if _SIGNAL["signum"] is None or _SIGNAL["caught"]:
+        return
+    signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+    if isinstance(sys.exc_info()[1], KeyboardInterrupt):
+        return  # it is propagating (clean-up in except/finally/__exit__): let it finish
+    _raise_for(_SIGNAL["signum"])  # it was dropped: raise it again
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -68,7 +102,19 @@ def main(argv: list[str] | None = None) -> int:
     import threading
 
     in_main = threading.current_thread() is threading.main_thread()
-    old_term = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
+    _SIGNAL.update(signum=None, caught=False)
+    old = {}
+    old_hook = sys.unraisablehook
+
+    def quiet_hook(unraisable):  # a signal's exception dropped in a __del__: raised again
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            old_hook(unraisable)
+
+    sys.unraisablehook = quiet_hook
+    if in_main:
+        for sig, handler in ((signal.SIGTERM, _on_signal), (signal.SIGINT, _on_signal),
+                             (signal.SIGALRM, _on_retry)):
+            old[sig] = signal.signal(sig, handler)
     command = None
     try:
         try:
@@ -79,15 +125,24 @@ def main(argv: list[str] | None = None) -> int:
         command = getattr(args, "command", None)
         return _dispatch(parser, args)
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM at any moment, start-up included
-        word, code = ("terminated", 143) if isinstance(exc, Terminated) else ("interrupted", 130)
+        _SIGNAL["caught"] = True
+        if in_main:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+        term = isinstance(exc, Terminated) or _SIGNAL["signum"] == signal.SIGTERM
+        word, code = ("terminated", 143) if term else ("interrupted", 130)
         print(f"sheetlab{' ' + command if command else ''}: {word}", file=sys.stderr)
         return code
     finally:
+        _SIGNAL["caught"] = True
+        if in_main:
+            signal.setitimer(signal.ITIMER_REAL, 0)
         from ._atomic import remove_tracked_temps
 
         remove_tracked_temps()
+        sys.unraisablehook = old_hook
         if in_main:
-            signal.signal(signal.SIGTERM, old_term)
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
 
 
 def _dispatch(parser, args) -> int:
