@@ -160,7 +160,12 @@ def _dispatch(parser, args) -> int:
 
     prefix = f"sheetlab {args.command}"
     try:
-        return int(args._run(args) or 0)
+        try:
+            return int(args._run(args) or 0)
+        except Exception:  # a signal's exception wrapped by a library (e.g. in RuntimeError)
+            if _SIGNAL["signum"] is not None:
+                _raise_for(_SIGNAL["signum"])
+            raise
     except SimulationBlowup as exc:
         where = getattr(exc, "output", None)
         print(f"{prefix}: error: {str(exc).splitlines()[0]}{_blowup_advice(args, exc)}"
