@@ -28,7 +28,7 @@ INTEGRATOR_NAMES = RANGES["integrator"].choices
 
 @dataclass(frozen=True)
 class SheetParams:
-    """Material of the sheet, in dimensionless form.
+    """Material of the sheet, in dimensionless form (ranges: :data:`sim.ranges.RANGES`).
 
     Parameters
     ----------
@@ -62,6 +62,10 @@ class SheetParams:
 @dataclass(frozen=True)
 class SimConfig:
     """One simulation run: mesh, regularization, integrator, initial shape, output.
+
+    Every field's type and range is declared in :data:`sim.ranges.RANGES` and
+    checked at construction (``ValueError`` naming the field and its range);
+    ``dt`` and ``save_every`` must also be at least ``t_end * 1e-9``.
 
     Parameters
     ----------
