@@ -90,7 +90,10 @@ def _as_points(name: str, a, n: int | None = None) -> np.ndarray:
 
 
 def _as_epsilon(epsilon) -> float:
-    return finite_positive("epsilon", epsilon)
+    eps = finite_positive("epsilon", epsilon)
+    if not 1e-150 <= eps <= 1e150:  # epsilon**2 must neither underflow nor overflow
+        raise ValueError(f"epsilon must be in [1e-150, 1e150], got {epsilon!r}")
+    return eps
 
 
 def _check_precision(precision: str) -> str:

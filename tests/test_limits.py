@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import tracemalloc
 
 import pytest
@@ -19,19 +20,22 @@ def test_node_count_formula_is_the_mesh(n_rings):
 
 
 @pytest.mark.parametrize("integrator, t_end, dt, save_every",
-                         [("euler", 0.02, 1e-4, 1e-4), ("heun", 0.0173, 7e-5, 1.4e-4)])
+                         [("euler", 0.1, 1e-4, 1e-4), ("heun", 0.0973, 7e-5, 1.4e-4)])
 def test_fixed_step_estimate_matches_the_run(integrator, t_end, dt, save_every):
     """Steps, rhs evaluations and frames exactly; peak memory (tracemalloc) within 10 %.
 
-    The runs keep 125-200 frames in memory, as a long run does; the work arrays
-    (WORK_BYTES_PER_NODE, 910-1730 bytes per node measured)
-    are a quarter of the total here.
+    The runs keep 700-1000 frames in memory, as a long run does; the work arrays
+    (WORK_BYTES_PER_NODE, 910-1730 bytes per node measured, varying with what
+    the first calls allocate) are under a tenth of the total here.
     """
     p = SheetParams(ev=20.0, ca=0.01)
     c = SimConfig(n_rings=6, t_end=t_end, dt=dt, save_every=save_every, integrator=integrator)
-    run_simulation(p, SimConfig(n_rings=3, t_end=2 * dt, dt=dt, integrator=integrator))  # warm
+    # warm: kernels loaded, lazy imports done, on the same mesh size
+    run_simulation(p, SimConfig(n_rings=6, t_end=2 * dt, dt=dt, integrator=integrator),
+                   writer=MemoryWriter())
     est = estimate_run(c, frames_in_memory=True)
     w = MemoryWriter()
+    gc.collect()
     tracemalloc.start()
     try:
         r = run_simulation(p, c, writer=w)
@@ -41,7 +45,9 @@ def test_fixed_step_estimate_matches_the_run(integrator, t_end, dt, save_every):
     assert r.integrator["n_steps"] == est.n_steps
     assert r.integrator["n_rhs"] == est.n_rhs
     assert r.n_saves == est.n_frames
-    assert est.memory_bytes == pytest.approx(peak, rel=0.10)
+    print(f"{integrator}: estimated {est.memory_bytes} B, peak {peak} B, "
+          f"{est.memory_bytes / peak - 1:+.1%}; {est.n_steps} steps")
+    assert est.memory_bytes == pytest.approx(peak, rel=0.10), (est.memory_bytes, peak)
 
 
 def test_limits_refuse_with_the_estimate():
