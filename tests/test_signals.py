@@ -19,8 +19,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sheetlab" / "data" / "flapping_sample.avi"
-#: a run of several seconds on a tiny mesh (Euler, 10,000 steps of 49 nodes)
-LONG_SIM = ["simulate", "--ev", "20", "--n-rings", "3", "--t-end", "5", "--dt", "1e-4",
+#: a run of ten seconds or more on a tiny mesh (Euler, 200,000 steps of 49 nodes)
+LONG_SIM = ["simulate", "--ev", "20", "--n-rings", "3", "--t-end", "20", "--dt", "1e-4",
             "--integrator", "euler", "--save-every", "0.05", "--quiet"]
 
 
