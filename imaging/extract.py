@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
@@ -289,6 +290,12 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     ValueError
         A region of interest or fixed disk outside the frame.
     """
+    frame = np.asarray(frame)
+    if frame.dtype.kind not in "uif":
+        raise ValueError(f"frame must be an image of numbers (uint8, uint16 or float), "
+                         f"got dtype {frame.dtype}")
+    if frame.dtype == np.float16:  # kernels take float32/float64
+        frame = frame.astype(np.float32)
     if frame.ndim == 3:
         frame = to_grey(frame)
     if frame.ndim != 2:
@@ -533,12 +540,23 @@ def _measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOpti
     return out
 
 
-def _worker_init():
-    """Pool initializer: one thread per worker (numba and OpenCV), in the worker only."""
+def _worker_init(parent_pid: int | None = None):
+    """Pool initializer: one thread per worker (numba and OpenCV), in the worker only;
+    and a watchdog that ends the worker when its parent is gone (even SIGKILLed)."""
     import numba
 
     numba.set_num_threads(1)
     cv2.setNumThreads(1)
+    if parent_pid is not None:
+        import threading
+        import time
+
+        def watch():
+            while os.getppid() == parent_pid:
+                time.sleep(0.25)
+            os._exit(1)  # orphaned: nobody will read our results
+
+        threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
 
 
 def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: float | None = None,
@@ -690,14 +708,27 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
                 bar.update(e - s)
         else:
             ctx = mp.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx,
-                                     initializer=_worker_init) as ex:
-                futs = {ex.submit(_measure_range, frames, s, min(s + chunk, stop), opts,
-                                  overlay):
-                        min(s + chunk, stop) - s for s in range(start, stop, chunk)}
+            ex = ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx,
+                                     initializer=_worker_init, initargs=(os.getpid(),))
+            try:
+                # workers start with Ctrl-C blocked (inherited): this process handles it
+                # and stops them, instead of each printing its own traceback
+                old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                try:
+                    futs = {ex.submit(_measure_range, frames, s, min(s + chunk, stop), opts,
+                                      overlay):
+                            min(s + chunk, stop) - s for s in range(start, stop, chunk)}
+                finally:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, old)
                 for fu in as_completed(futs):
                     rows.extend(fu.result())
                     bar.update(futs[fu])
+            except BaseException:  # Ctrl-C, SIGTERM or an error: stop now, not after the queue
+                ex.shutdown(wait=False, cancel_futures=True)
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.terminate()
+                raise
+            ex.shutdown()
     finally:
         bar.close()
     rows.sort(key=lambda r: r[0])

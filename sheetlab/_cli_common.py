@@ -33,7 +33,7 @@ from pathlib import Path
 from .errors import UsageError
 
 __all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list",
-           "int_list",
+           "int_list", "ranged", "at_most", "in_range", "physical", "PHYSICAL_RANGES",
            "add_common_flags", "check_outputs", "output_dir", "summary", "info"]
 
 
@@ -73,11 +73,16 @@ def nonnegative(name: str):
 
 
 def laser_angle(name: str = "--laser-angle"):
-    """Argparse type: a laser-sheet angle to the disk plane, degrees, in (0, 90)."""
+    """Argparse type: a laser-sheet angle to the disk plane, degrees, in [0.1, 89.9].
+
+    (0, 90) is the geometric range; the last tenth of a degree at either end
+    is refused because ``tan`` there under- or overflows the line's scale.
+    """
     def conv(text: str) -> float:
         v = _number(name, text)
-        if not 0.0 < v < 90.0:
-            raise argparse.ArgumentTypeError(f"{name} must be in (0, 90) degrees, got {text!r}")
+        if not 0.1 <= v <= 89.9:
+            raise argparse.ArgumentTypeError(f"{name} must be in [0.1, 89.9] degrees, "
+                                             f"got {text!r}")
         return v
     return conv
 
@@ -94,6 +99,66 @@ def int_at_least(name: str, lo: int):
             raise argparse.ArgumentTypeError(f"{name} must be >= {lo}, got {v}")
         return v
     return conv
+
+
+def ranged(key: str):
+    """Argparse type for a simulation parameter: its range from :data:`sim.ranges.RANGES`.
+
+    The text is parsed as the key's type (integer or number; ``none`` for an
+    optional key) and checked by :func:`sim.ranges.check`, so the flag, the
+    TOML key and the dataclass field share one range and one message.
+    """
+    from sim.ranges import RANGES, check
+
+    r = RANGES[key]
+
+    def conv(text: str):
+        if r.optional and text.strip().lower() == "none":
+            return None
+        try:
+            v = int(text) if r.kind == "int" else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{key} must be {r.text()}, got {text!r}") \
+                from None
+        try:  # argparse names the flag; the message names the key and its range
+            return check(key, v)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return conv
+
+
+def at_most(name: str, base, hi: float):
+    """Argparse type ``base`` (e.g. ``positive(name)``) with an upper bound ``hi``."""
+    def conv(text: str):
+        v = base(text)
+        if v > hi:
+            raise argparse.ArgumentTypeError(f"{name} must be <= {hi:g}, got {text!r}")
+        return v
+    return conv
+
+
+def in_range(name: str, lo: float, hi: float):
+    """Argparse type: a finite number in ``[lo, hi]``."""
+    def conv(text: str) -> float:
+        v = _number(name, text)
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{name} must be in [{lo:g}, {hi:g}], got {text!r}")
+        return v
+    return conv
+
+
+#: The measurement options of extract and render, declared once: flag -> (lo, hi).
+PHYSICAL_RANGES = {
+    "--um-per-px": (1e-3, 1e6),     # micrometres per pixel
+    "--radius-mm": (1e-3, 1e4),     # disk radius, mm
+    "--shear-rate": (1e-9, 1e6),    # 1/s
+    "--fps": (1e-3, 1e6),           # frames per second
+}
+
+
+def physical(flag: str):
+    """Argparse type for a measurement option: a number in ``PHYSICAL_RANGES[flag]``."""
+    return in_range(flag, *PHYSICAL_RANGES[flag])
 
 
 def float_list(text: str) -> list[float]:

@@ -54,16 +54,105 @@ def _blowup_advice(args, exc) -> str:
     return "; try a smaller --tol"
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so every clean-up path runs; exit 143."""
+
+
+#: The signal being acted on (None: none yet), and whether main has caught it.
+_SIGNAL: dict = {"signum": None, "caught": False}
+_RETRY_S = 0.2
+
+
+def _raise_for(signum):
+    import signal
+
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _on_signal(signum, frame):
+    """SIGINT/SIGTERM: raise, and raise again shortly unless main caught it.
+
+    An exception raised while Python runs a weakref callback or a ``__del__``
+    is printed as "Exception ignored" and dropped, so a single raise can be
+    lost; a SIGALRM every 0.2 s raises it again until :func:`main` has it,
+    unless it is still propagating (clean-up code runs undisturbed).
+    """
+    import signal
+
+    if _SIGNAL["signum"] is None or signum == signal.SIGTERM:
+        _SIGNAL["signum"] = signum
+    signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+    _raise_for(_SIGNAL["signum"])
+
+
+def _on_retry(signum, frame):
+    import signal
+
+    if _SIGNAL["signum"] is None or _SIGNAL["caught"]:
+        return
+    signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+    if isinstance(sys.exc_info()[1], KeyboardInterrupt):
+        return  # it is propagating (clean-up in except/finally/__exit__): let it finish
+    _raise_for(_SIGNAL["signum"])  # it was dropped: raise it again
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    """Run one subcommand; returns the exit code (0 ok, 2 bad input, 3 blow-up,
+    130 Ctrl-C, 143 SIGTERM). Never a traceback; no temporary file is left."""
+    import signal
+    import threading
+
+    in_main = threading.current_thread() is threading.main_thread()
+    _SIGNAL.update(signum=None, caught=False)
+    old = {}
+    old_hook = sys.unraisablehook
+
+    def quiet_hook(unraisable):  # a signal's exception dropped in a __del__: raised again
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            old_hook(unraisable)
+
+    sys.unraisablehook = quiet_hook
+    if in_main:
+        for sig, handler in ((signal.SIGTERM, _on_signal), (signal.SIGINT, _on_signal),
+                             (signal.SIGALRM, _on_retry)):
+            old[sig] = signal.signal(sig, handler)
+    command = None
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, --version, or a one-line usage error
-        return int(exc.code or 0)
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version, or a one-line usage error
+            return int(exc.code or 0) if isinstance(exc.code, int | None) else 2
+        command = getattr(args, "command", None)
+        return _dispatch(parser, args)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM at any moment, start-up included
+        _SIGNAL["caught"] = True
+        if in_main:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+        term = isinstance(exc, Terminated) or _SIGNAL["signum"] == signal.SIGTERM
+        word, code = ("terminated", 143) if term else ("interrupted", 130)
+        print(f"sheetlab{' ' + command if command else ''}: {word}", file=sys.stderr)
+        return code
+    finally:
+        _SIGNAL["caught"] = True
+        if in_main:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+        from ._atomic import remove_tracked_temps
+
+        remove_tracked_temps()
+        sys.unraisablehook = old_hook
+        if in_main:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+
+
+def _dispatch(parser, args) -> int:
+    import os
+
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
-    from sim.errors import SimulationBlowup
+    from sim.errors import ResourceLimitError, SimulationBlowup
     from sim.threads import apply_thread_settings
 
     apply_thread_settings()  # OMP_WAIT_POLICY=PASSIVE unless set (sim.threads explains why)
@@ -72,7 +161,12 @@ def main(argv: list[str] | None = None) -> int:
 
     prefix = f"sheetlab {args.command}"
     try:
-        return int(args._run(args) or 0)
+        try:
+            return int(args._run(args) or 0)
+        except Exception:  # a signal's exception wrapped by a library (e.g. in RuntimeError)
+            if _SIGNAL["signum"] is not None:
+                _raise_for(_SIGNAL["signum"])
+            raise
     except SimulationBlowup as exc:
         where = getattr(exc, "output", None)
         print(f"{prefix}: error: {str(exc).splitlines()[0]}{_blowup_advice(args, exc)}"
@@ -83,13 +177,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{prefix}: error: {str(exc).splitlines()[0]} (pass --overwrite to replace it)",
               file=sys.stderr)
         return 2
+    except ResourceLimitError as exc:
+        lift = " (pass --force-large to run it anyway)" if hasattr(args, "force_large") else ""
+        print(f"{prefix}: error: {str(exc).splitlines()[0]}{lift}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"{prefix}: error: not enough memory for this input", file=sys.stderr)
+        return 2
     except (UsageError, ValueError, OSError) as exc:
         msg = str(exc) or type(exc).__name__
         print(f"{prefix}: error: {msg.splitlines()[0]}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{prefix}: interrupted", file=sys.stderr)
-        return 130
+    except Exception as exc:  # a bug: one line, the traceback on request
+        if os.environ.get("SHEETLAB_TRACEBACK"):
+            raise
+        msg = (str(exc) or "").splitlines()[0] if str(exc) else ""
+        print(f"{prefix}: internal error: {type(exc).__name__}: {msg} (a bug; set "
+              "SHEETLAB_TRACEBACK=1 for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -82,7 +82,10 @@ _PRECISIONS = ("float64", "float32")
 # ----------------------------------------------------------------------------- validation
 
 def _as_points(name: str, a, n: int | None = None) -> np.ndarray:
-    arr = np.asarray(a, dtype=np.float64)
+    raw = np.asarray(a)
+    if raw.dtype.kind not in "fiu":  # no bool, complex, object or text arrays
+        raise ValueError(f"{name} must be an array of real numbers, got dtype {raw.dtype}")
+    arr = raw.astype(np.float64, copy=False)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (N, 3), got {arr.shape}")
     if n is not None and arr.shape[0] != n:
@@ -95,7 +98,10 @@ def _as_points(name: str, a, n: int | None = None) -> np.ndarray:
 
 
 def _as_epsilon(epsilon) -> float:
-    return finite_positive("epsilon", epsilon)
+    eps = finite_positive("epsilon", epsilon)
+    if not 1e-150 <= eps <= 1e150:  # epsilon**2 must neither underflow nor overflow
+        raise ValueError(f"epsilon must be in [1e-150, 1e150], got {epsilon!r}")
+    return eps
 
 
 def _check_precision(precision: str) -> str:
@@ -293,8 +299,15 @@ class StokesletEvaluator:
     def __call__(self, points: np.ndarray, forces: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the node velocities for ``points``, ``forces`` (N, 3) into ``out`` (N, 3)."""
         n = self.n_nodes
-        if points.shape != (n, 3) or forces.shape != (n, 3) or out.shape != (n, 3):
-            raise ValueError(f"points, forces and out must have shape ({n}, 3)")
+        for name, a in (("points", points), ("forces", forces), ("out", out)):
+            if not isinstance(a, np.ndarray) or a.shape != (n, 3):
+                raise ValueError(f"{name} must be an ({n}, 3) array, got "
+                                 f"{getattr(a, 'shape', type(a).__name__)}")
+        if out.dtype != np.float64 or not out.flags.writeable:
+            raise ValueError(f"out must be a writeable float64 array, got {out.dtype}")
+        if self.free_surface_z is not None and points[:, 2].max() >= self.free_surface_z:
+            raise ValueError(f"points must lie below the free surface z = "
+                             f"{self.free_surface_z:g} (max z = {points[:, 2].max():.3g})")
         np.copyto(self._p, points.T, casting="same_kind")
         np.copyto(self._f, forces.T, casting="same_kind")
         _run_self(self._p, self._f, self.epsilon, self.precision, self.parallel,

@@ -13,18 +13,17 @@ dihedral bending energy the factor ``kb_ratio / ev`` (``k_b = 1.09 K_B``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
 
-from ._validate import finite_positive
+from .ranges import RANGES, check, check_relations
 
 __all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "SHAPES", "INTEGRATOR_NAMES",
            "DEFAULT_DT", "DEFAULT_TOL"]
 
-PERTURBATIONS = ("flat", "random", "c-shape", "c-shape-x")
-SHAPES = ("disk", "rectangle")
+PERTURBATIONS = RANGES["perturbation"].choices
+SHAPES = RANGES["shape"].choices
 #: The time integrators of :data:`sim.integrators.INTEGRATORS` (checked there).
-INTEGRATOR_NAMES = ("euler", "heun", "rkc")
+INTEGRATOR_NAMES = RANGES["integrator"].choices
 
 #: Step (first step for adaptive integrators) when ``SimConfig.dt`` is None.
 DEFAULT_DT = {"euler": 6e-5, "heun": 6e-5, "rkc": 1e-3}
@@ -36,7 +35,7 @@ DEFAULT_TOL = {"rkc": 1e-4}
 
 @dataclass(frozen=True)
 class SheetParams:
-    """Material of the sheet, in dimensionless form.
+    """Material of the sheet, in dimensionless form (ranges: :data:`sim.ranges.RANGES`).
 
     Parameters
     ----------
@@ -53,8 +52,8 @@ class SheetParams:
     kb_ratio: float = 1.09
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, finite_positive(f.name, getattr(self, f.name)))
+        for f in fields(self):  # ranges declared once, in sim.ranges
+            object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
 
     @property
     def stretch_coeff(self) -> float:
@@ -70,6 +69,10 @@ class SheetParams:
 @dataclass(frozen=True)
 class SimConfig:
     """One simulation run: mesh, regularization, integrator, initial shape, output.
+
+    Every field's type and range is declared in :data:`sim.ranges.RANGES` and
+    checked at construction (``ValueError`` naming the field and its range);
+    ``dt`` and ``save_every`` must also be at least ``t_end * 1e-9``.
 
     Parameters
     ----------
@@ -144,40 +147,14 @@ class SimConfig:
     orientation: tuple | None = None
 
     def __post_init__(self):
-        if isinstance(self.n_rings, bool) or int(self.n_rings) != self.n_rings or self.n_rings < 2:
-            raise ValueError(f"n_rings must be an integer >= 2, got {self.n_rings!r}")
-        object.__setattr__(self, "n_rings", int(self.n_rings))
         if self.dt is None:
             object.__setattr__(self, "dt", DEFAULT_DT.get(self.integrator, 1e-3))
         if self.tol is None and self.integrator in DEFAULT_TOL:
             object.__setattr__(self, "tol", DEFAULT_TOL[self.integrator])
-        for name in ("t_end", "dt", "save_every"):
-            object.__setattr__(self, name, finite_positive(name, getattr(self, name)))
-        for name in ("epsilon", "tol", "free_surface"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, finite_positive(name, getattr(self, name)))
-        amp = float(self.amplitude)
-        if not math.isfinite(amp) or amp < 0:
-            raise ValueError(f"amplitude must be finite and >= 0, got {self.amplitude!r}")
-        object.__setattr__(self, "amplitude", amp)
-        if self.perturbation not in PERTURBATIONS:
-            raise ValueError(f"perturbation must be one of {', '.join(PERTURBATIONS)}, "
-                             f"got {self.perturbation!r}")
-        if self.integrator not in INTEGRATOR_NAMES:
-            raise ValueError(f"integrator must be one of {', '.join(INTEGRATOR_NAMES)}, "
-                             f"got {self.integrator!r}")
-        if self.precision not in ("float64", "float32"):
-            raise ValueError(f"precision must be float64 or float32, got {self.precision!r}")
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
-        object.__setattr__(self, "seed", int(self.seed))
-        if self.shape not in SHAPES:
-            raise ValueError(f"shape must be one of {', '.join(SHAPES)}, got {self.shape!r}")
-        ar = finite_positive("aspect_ratio", self.aspect_ratio)
-        if ar < 1:
-            raise ValueError("aspect_ratio (length / width) must be >= 1, "
-                             f"got {self.aspect_ratio!r}")
-        object.__setattr__(self, "aspect_ratio", ar)
+        for f in fields(self):  # ranges declared once, in sim.ranges
+            if f.name in RANGES:
+                object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
+        check_relations(self.t_end, dt=self.dt, save_every=self.save_every)
         if self.orientation is not None:
             from .orientation import check_orientation
 

@@ -8,9 +8,12 @@ from imaging._channels import CHANNELS
 
 from .._cli_common import (
     add_common_flags,
+    at_most,
     check_outputs,
+    in_range,
     int_at_least,
     laser_angle,
+    physical,
     positive,
     summary,
 )
@@ -32,25 +35,26 @@ def add_parser(subparsers):
                     "calibrate; sheetlab inspect tunes the options on one frame.")
     p.add_argument("source", metavar="VIDEO_OR_FOLDER",
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
-    p.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
+    p.add_argument("--um-per-px", type=physical("--um-per-px"), required=True,
                    help="pixel size in the object plane, micrometres")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--laser-angle", type=laser_angle(),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
-    g.add_argument("--tan-alpha", type=positive("--tan-alpha"),
+    g.add_argument("--tan-alpha", type=in_range("--tan-alpha", 1e-3, 1e3),
                    help="tan of that angle (e.g. from a flat-target calibration)")
     g.add_argument("--laser", metavar="LASER_JSON",
                    help="laser calibration (sheetlab calibrate laser): its tan(alpha)")
-    p.add_argument("--fps", type=positive("--fps"), help="frame rate (default: from the file)")
-    p.add_argument("--radius-mm", type=positive("--radius-mm"),
+    p.add_argument("--fps", type=physical("--fps"), help="frame rate (default: from the file)")
+    p.add_argument("--radius-mm", type=physical("--radius-mm"),
                    help="disk radius a, mm: adds the column a_kappa")
-    p.add_argument("--shear-rate", type=positive("--shear-rate"),
+    p.add_argument("--shear-rate", type=physical("--shear-rate"),
                    help="shear rate, 1/s: adds the column strain")
     p.add_argument("--method", choices=("centroid", "gaussian", "steger"), default="centroid",
                    help="line-centre estimator (default centroid)")
     p.add_argument("--fit", dest="fit_method", choices=("irls", "ransac"), default="irls",
                    help="robust parabola fit (default irls)")
-    p.add_argument("--line-sigma", type=positive("--line-sigma"), default=1.5,
+    p.add_argument("--line-sigma", type=at_most("--line-sigma", positive("--line-sigma"), 100.0),
+                   default=1.5,
                    help="Gaussian sigma of the line across it, px (default 1.5)")
     p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
                    help="direction the line runs in the image (default auto)")
