@@ -135,7 +135,8 @@ def to_uint8(img: np.ndarray, bit_depth: int | None = None) -> np.ndarray:
     Parameters
     ----------
     img : ndarray
-        uint8, uint16 or float (0..1) frame.
+        uint8, uint16 or float (0..1) frame (wider integers: their depth is the
+        smallest standard depth that holds the frame's maximum).
     bit_depth : int, optional
         Effective depth; default the dtype's (8, 16; None for floats).
 
@@ -149,7 +150,13 @@ def to_uint8(img: np.ndarray, bit_depth: int | None = None) -> np.ndarray:
         return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
     if img.dtype.kind not in "ui":
         raise ValueError(f"unsupported image dtype {img.dtype}")
-    b = 8 * img.dtype.itemsize if bit_depth is None else int(bit_depth)
+    if bit_depth is not None:
+        b = int(bit_depth)
+    elif img.dtype.itemsize <= 2:
+        b = 8 * img.dtype.itemsize
+    else:  # 32/64-bit integers (a nested list, a raw export): no camera fills them
+        m = float(img.max()) if img.size else 0.0
+        b = depth_of_value(m, np.uint16) if m <= 65535 else math.ceil(math.log2(m + 1.0))
     a = np.ascontiguousarray(img)
     if a.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
         a = a.astype(np.float32)

@@ -189,7 +189,7 @@ def bounded(inputs):
                       amplitude=c.amplitude, seed=c.seed, perturbation=c.perturbation,
                       integrator="rkc")
         return pd.DataFrame({"ev": [c.ev for c in cases], "status": "complete",
-                             "period_ok": False, "a_kappa_max_late": 0.0})
+                             "period_ok": False, "a_kappa_max_late": 0.0, "regime": "flat"})
 
     mp.setattr(sweep, "run_sweep", fake_sweep)
 

@@ -315,8 +315,8 @@ def test_output_folder_with_a_fifo_inside(tmp_path, capsys):
 
 def test_imaging_frames_of_any_dtype():
     """float16 frames are measured like float32 ones; non-numeric frames are a ValueError
-    naming the frame; a nested list is read as an array (here int64: a ValueError naming
-    the dtype, not an AttributeError)."""
+    naming the frame; a nested list is read as an array (int64, measured like the uint8
+    frame, not an AttributeError)."""
     import cv2
 
     from imaging import Geometry, find_disk, measure_frame
@@ -335,8 +335,12 @@ def test_imaging_frames_of_any_dtype():
     for bad in (grey.astype(np.complex64), grey.astype(object), grey > 0):
         with pytest.raises(ValueError, match="frame"):
             measure_frame(bad, opts)
-    with pytest.raises(ValueError, match="dtype int64"):
-        find_disk(grey.tolist())
+    # a nested list is read as an int64 array, whose effective bit depth (8 here) comes
+    # from the data like any integer frame's: the same disk as the uint8 frame
+    d_list, d_u8 = find_disk(grey.tolist()), find_disk(grey)
+    assert d_list.ok and d_u8.ok
+    assert (d_list.cx_px, d_list.cy_px, d_list.r_px) == pytest.approx(
+        (d_u8.cx_px, d_u8.cy_px, d_u8.r_px), abs=1e-9)
 
 
 def test_non_finite_rhs_in_the_spectral_radius_is_a_numerical_failure():

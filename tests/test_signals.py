@@ -104,7 +104,9 @@ def test_ctrl_c_to_the_process_group_of_extract_jobs_2(tmp_path):
                           "--um-per-px", "50", "--laser-angle", "45", "--jobs", "2", "--quiet",
                           "--out", "k.csv"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
-    time.sleep(1.5)  # the workers are starting (importing) or measuring
+    t0 = time.monotonic()  # Ctrl-C once the workers exist (starting or measuring), well
+    while len(_descendants(p.pid)) < 2 and time.monotonic() - t0 < 30:  # before the end
+        time.sleep(0.02)
     workers = _descendants(p.pid)
     os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)
