@@ -115,14 +115,20 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise InputError(f"output folder {str(parent)!r} does not exist")
-    try:  # os.access says yes to root everywhere: try a real file
-        fd, probe = tempfile.mkstemp(prefix=".sheetlab-probe.", dir=parent)
+    probe_writable(parent)
+    return p
+
+
+def probe_writable(folder: str | os.PathLike) -> None:
+    """Raise ``InputError`` unless a file can be created in ``folder`` (tried for real:
+    ``os.access`` says yes to root everywhere)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".sheetlab-probe.", dir=folder)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise InputError(f"cannot create files in {str(parent)!r}: "
+        raise InputError(f"cannot create files in {str(folder)!r}: "
                          f"{exc.strerror or exc}") from None
-    return p
 
 
 def temp_path(path: str | os.PathLike) -> Path:

@@ -26,7 +26,6 @@ import argparse
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -196,16 +195,6 @@ def add_common_flags(p: argparse.ArgumentParser, *, writes: bool = True) -> None
                        help="replace existing outputs (default: refuse, exit 2)")
 
 
-def _probe(folder: Path) -> None:
-    try:  # os.access says yes to root everywhere: try a real file
-        fd, probe = tempfile.mkstemp(prefix=".sheetlab-probe.", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise UsageError(f"cannot create files in {str(folder)!r}: "
-                         f"{exc.strerror or exc}") from None
-
-
 def check_outputs(paths: Iterable[str | os.PathLike], *, overwrite: bool,
                   suffixes: tuple[str, ...] | None = None) -> list[Path]:
     """Validate output files before any work starts (nothing is created).
@@ -245,7 +234,9 @@ def output_dir(path: str | os.PathLike, *, overwrite: bool, create: bool = True)
         except OSError as exc:
             raise UsageError(f"cannot create --out folder {str(d)!r}: "
                              f"{exc.strerror or exc}") from None
-        _probe(d)
+        from ._atomic import probe_writable
+
+        probe_writable(d)
     return d
 
 

@@ -34,6 +34,20 @@ __all__ = ["load_run_config"]
 _TABLES = {"sheet": SheetParams, "run": SimConfig}
 
 
+def read_toml(path: str | Path, *, what: str = "config") -> dict:
+    """The tables of a TOML file; ``InputError`` (a ValueError) naming the file and ``what``
+    it is for a missing or unreadable file or invalid TOML."""
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{what} file {str(p)!r} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {what} {str(p)!r}: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{what} {str(p)!r} is not valid TOML: {exc}") from None
+
+
 def load_run_config(path) -> tuple[dict, dict]:
     """Read ``path`` and return the ``[sheet]`` and ``[run]`` keyword dicts.
 
@@ -45,14 +59,7 @@ def load_run_config(path) -> tuple[dict, dict]:
         the key and the range).
     """
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise InputError(f"config file {str(p)!r} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read config {str(p)!r}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"config {str(p)!r} is not valid TOML: {exc}") from None
+    data = read_toml(p, what="config")
     out = []
     for table in data:
         if table not in _TABLES:

@@ -33,7 +33,6 @@ expanded over its amplitudes and seeds).
 from __future__ import annotations
 
 import itertools
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -177,15 +176,10 @@ def load_sweep_spec(path) -> SweepSpec:
         Missing or unreadable file, invalid TOML, or anything :func:`parse_sweep_spec` rejects
         (the message names the file).
     """
+    from .config import read_toml
+
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"sweep spec {str(p)!r} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read sweep spec {str(p)!r}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"sweep spec {str(p)!r} is not valid TOML: {exc}") from None
+    data = read_toml(p, what="sweep spec")
     try:
         return parse_sweep_spec(data)
     except (ValueError, TypeError) as exc:

@@ -147,6 +147,8 @@ class SimConfig:
     orientation: tuple | None = None
 
     def __post_init__(self):
+        # the integrator first: the defaults of dt and tol depend on it
+        object.__setattr__(self, "integrator", check("integrator", self.integrator))
         if self.dt is None:
             object.__setattr__(self, "dt", DEFAULT_DT.get(self.integrator, 1e-3))
         if self.tol is None and self.integrator in DEFAULT_TOL:

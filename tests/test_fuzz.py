@@ -250,8 +250,8 @@ def _option_value(command):
     return strat()
 
 
-def _fuzz_test(command, n):
-    @settings(max_examples=n, deadline=None, database=None,
+def _fuzz_test(command, n, *, derandomize=True):
+    @settings(max_examples=n, deadline=None, database=None, derandomize=derandomize,
               suppress_health_check=[HealthCheck.function_scoped_fixture,
                                      HealthCheck.too_slow])
     @given(case=_option_value(command))
@@ -271,14 +271,15 @@ def test_fuzz_cli(command, inputs, bounded, capfd):
 @pytest.mark.slow
 @pytest.mark.parametrize("command", list(BASE))
 def test_fuzz_cli_long(command, inputs, bounded, capfd):
-    _fuzz_test(command, 20 * FUZZ_EXAMPLES)(inputs=inputs, bounded=bounded, capfd=capfd)
+    _fuzz_test(command, 20 * FUZZ_EXAMPLES, derandomize=False)(inputs=inputs, bounded=bounded,
+                                                               capfd=capfd)
 
 
 _RUN_KEYS = ["n_rings", "t_end", "dt", "integrator", "perturbation", "amplitude", "seed",
              "save_every", "epsilon", "tol", "precision", "free_surface"]
 
 
-@settings(max_examples=4 * FUZZ_EXAMPLES, deadline=None, database=None,
+@settings(max_examples=4 * FUZZ_EXAMPLES, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(_RUN_KEYS), value=_toml_value())
 def test_fuzz_toml(key, value, inputs, bounded, capfd):
@@ -308,7 +309,7 @@ api_value = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integer
                                                                          np.int64(3)]))
 
 
-@settings(max_examples=6 * FUZZ_EXAMPLES, deadline=None, database=None)
+@settings(max_examples=6 * FUZZ_EXAMPLES, deadline=None, database=None, derandomize=True)
 @given(key=st.sampled_from(_RUN_KEYS + ["ev", "ca", "kb_ratio"]), value=api_value)
 def test_fuzz_parameter_api(key, value):
     """SimConfig / SheetParams: built, or a ValueError that names the argument."""
@@ -324,7 +325,7 @@ def test_fuzz_parameter_api(key, value):
     TRIED["SimConfig/SheetParams"] = TRIED.get("SimConfig/SheetParams", 0) + 1
 
 
-@settings(max_examples=4 * FUZZ_EXAMPLES, deadline=None, database=None)
+@settings(max_examples=4 * FUZZ_EXAMPLES, deadline=None, database=None, derandomize=True)
 @given(shape=st.lists(st.integers(0, 5), min_size=0, max_size=3),
        dtype=st.sampled_from([np.float64, np.float32, np.float16, np.int64, np.complex128,
                               object, bool]),
