@@ -99,20 +99,41 @@ def test_extract_workers_die_with_a_killed_parent(tmp_path):
 def test_ctrl_c_to_the_process_group_of_extract_jobs_2(tmp_path):
     """A terminal's Ctrl-C reaches the parent and its workers: one line, exit 130, no
     worker traceback, no worker left, no output."""
+    import cv2
+
+    video = tmp_path / "long.avi"  # the sample four times over: a run of several seconds
+    cap = cv2.VideoCapture(str(SAMPLE))
+    frames = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(f)
+    cap.release()
+    h, w = frames[0].shape[:2]
+    vw = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 50, (w, h))
+    for _ in range(4):
+        for f in frames:
+            vw.write(f)
+    vw.release()
+    run = tmp_path / "run"
+    run.mkdir()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    p = subprocess.Popen([sys.executable, "-m", "sheetlab", "extract", str(SAMPLE),
+    p = subprocess.Popen([sys.executable, "-m", "sheetlab", "extract", str(video),
                           "--um-per-px", "50", "--laser-angle", "45", "--jobs", "2", "--quiet",
-                          "--out", "k.csv"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                          "--out", "k.csv"], cwd=run, env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
-    t0 = time.monotonic()  # Ctrl-C once the workers exist (starting or measuring), well
-    while len(_descendants(p.pid)) < 2 and time.monotonic() - t0 < 30:  # before the end
+    t0 = time.monotonic()  # the workers exist, then have started measuring
+    while len(_descendants(p.pid)) < 2 and time.monotonic() - t0 < 30:
         time.sleep(0.02)
+    time.sleep(1.5)
     workers = _descendants(p.pid)
+    assert p.poll() is None, "the run ended before the Ctrl-C"
     os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
     assert err.strip().splitlines() == ["sheetlab extract: interrupted"]
-    assert os.listdir(tmp_path) == []
+    assert os.listdir(run) == []
     t0 = time.monotonic()
     while time.monotonic() - t0 < 10 and any(_alive(w) for w in workers):
         time.sleep(0.1)
