@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from .._cli_common import laser_angle, positive
+from .._cli_common import at_most, in_range, laser_angle, physical, positive
 from ..errors import UsageError
 
 __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "add_measure_options", "disk_type",
@@ -75,31 +75,31 @@ def add_footage_options(p: argparse.ArgumentParser, *, disk: bool = True) -> Non
 
 
 def add_measure_options(p: argparse.ArgumentParser) -> None:
-    """All of extract's measurement options (for ``inspect``)."""
+    """The measurement options extract and inspect share (source, scale, laser, line, footage)."""
     from imaging._channels import CHANNELS
     p.add_argument("source", metavar="VIDEO_OR_FOLDER",
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
-    p.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
+    p.add_argument("--um-per-px", type=physical("--um-per-px"), required=True,
                    help="pixel size in the object plane, micrometres")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--laser-angle", type=laser_angle(),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
-    g.add_argument("--tan-alpha", type=positive("--tan-alpha"),
-                   help="tan of that angle")
+    g.add_argument("--tan-alpha", type=in_range("--tan-alpha", 1e-3, 1e3),
+                   help="tan of that angle (e.g. from a flat-target calibration)")
     g.add_argument("--laser", metavar="LASER_JSON",
                    help="laser calibration (sheetlab calibrate laser): its tan(alpha)")
     p.add_argument("--method", choices=("centroid", "gaussian", "steger"), default="centroid",
                    help="line-centre estimator (default centroid)")
     p.add_argument("--fit", dest="fit_method", choices=("irls", "ransac"), default="irls",
                    help="robust parabola fit (default irls)")
-    p.add_argument("--line-sigma", type=positive("--line-sigma"), default=1.5,
+    p.add_argument("--line-sigma", type=at_most("--line-sigma", positive("--line-sigma"), 100.0),
+                   default=1.5,
                    help="Gaussian sigma of the line across it, px (default 1.5)")
     p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
                    help="direction the line runs in the image (default auto)")
     p.add_argument("--channel", choices=CHANNELS, default="luminance",
-                   help="colour frames: luminance, one channel, or a channel's excess over "
-                        "the other two (red-excess = R - (G+B)/2, for a red line on a white "
-                        "target)")
+                   help="colour frames: luminance, one channel, or a channel's excess over the "
+                        "other two (red-excess = R - (G+B)/2: a red line on a white target)")
     p.add_argument("--flip-sign", action="store_true",
                    help="mirrored set-up: flip the sign of kappa and height")
     add_footage_options(p)

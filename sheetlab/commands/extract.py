@@ -4,21 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from imaging._channels import CHANNELS
-
 from .._cli_common import (
     add_common_flags,
-    at_most,
     check_outputs,
-    in_range,
     int_at_least,
-    laser_angle,
     physical,
-    positive,
     summary,
 )
 from ..errors import UsageError
-from ._footage import DISK_FLAGS_HINT, add_footage_options, footage_kwargs
+from ._footage import DISK_FLAGS_HINT, add_measure_options, footage_kwargs
 
 __all__ = ["add_parser", "run"]
 
@@ -33,37 +27,12 @@ def add_parser(subparsers):
                     "reason, ..., bit_depth. For real footage: --roi, --disk or --no-disk "
                     "say where to look; --camera and --laser take the files of sheetlab "
                     "calibrate; sheetlab inspect tunes the options on one frame.")
-    p.add_argument("source", metavar="VIDEO_OR_FOLDER",
-                   help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
-    p.add_argument("--um-per-px", type=physical("--um-per-px"), required=True,
-                   help="pixel size in the object plane, micrometres")
-    g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--laser-angle", type=laser_angle(),
-                   help="angle of the laser sheet to the disk plane in the fluid, degrees")
-    g.add_argument("--tan-alpha", type=in_range("--tan-alpha", 1e-3, 1e3),
-                   help="tan of that angle (e.g. from a flat-target calibration)")
-    g.add_argument("--laser", metavar="LASER_JSON",
-                   help="laser calibration (sheetlab calibrate laser): its tan(alpha)")
+    add_measure_options(p)
     p.add_argument("--fps", type=physical("--fps"), help="frame rate (default: from the file)")
     p.add_argument("--radius-mm", type=physical("--radius-mm"),
                    help="disk radius a, mm: adds the column a_kappa")
     p.add_argument("--shear-rate", type=physical("--shear-rate"),
                    help="shear rate, 1/s: adds the column strain")
-    p.add_argument("--method", choices=("centroid", "gaussian", "steger"), default="centroid",
-                   help="line-centre estimator (default centroid)")
-    p.add_argument("--fit", dest="fit_method", choices=("irls", "ransac"), default="irls",
-                   help="robust parabola fit (default irls)")
-    p.add_argument("--line-sigma", type=at_most("--line-sigma", positive("--line-sigma"), 100.0),
-                   default=1.5,
-                   help="Gaussian sigma of the line across it, px (default 1.5)")
-    p.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto",
-                   help="direction the line runs in the image (default auto)")
-    p.add_argument("--channel", choices=CHANNELS, default="luminance",
-                   help="colour frames: luminance, one channel, or a channel's excess over the "
-                        "other two (red-excess = R - (G+B)/2: a red line on a white target)")
-    p.add_argument("--flip-sign", action="store_true",
-                   help="mirrored set-up: flip the sign of kappa and height")
-    add_footage_options(p)
     p.add_argument("--overlay", metavar="DIR",
                    help="write PNG overlays (region, disk, line points, fitted parabola) of "
                         "every --overlay-every-th frame and of every flagged one into DIR")
