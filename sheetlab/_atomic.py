@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import stat
 import tempfile
 from collections.abc import Iterator, Sequence
@@ -61,8 +62,6 @@ def untrack_temp(path: str | os.PathLike) -> None:
 
 def remove_tracked_temps() -> None:
     """Delete every temporary file or folder still in flight (last line of defence)."""
-    import shutil
-
     for p in list(_LIVE):
         with contextlib.suppress(OSError):
             if p.is_dir() and not p.is_symlink():
@@ -162,8 +161,6 @@ def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
         if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
             with contextlib.suppress(OSError):
                 if cand.is_dir():
-                    import shutil
-
                     shutil.rmtree(cand)
                 else:
                     cand.unlink()
@@ -244,8 +241,6 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     each replacing its namesake, and every other file there is left alone. On
     any exception the temporary folder is deleted and ``path`` is untouched.
     """
-    import shutil
-
     final = Path(path)
     tmp = track_temp(temp_path(final))
     shutil.rmtree(tmp, ignore_errors=True)

@@ -116,6 +116,17 @@ def equivalent_aspect_ratio(rate_along_flow: float, rate_across_flow: float) -> 
     return math.sqrt(b / a)
 
 
+def _crossing(t: np.ndarray, phi: np.ndarray, target: float) -> tuple[int, slice]:
+    """First step ``k`` where the decreasing ``phi`` crosses ``target``, and the four saved
+    points around it (the cubic's support)."""
+    k = np.flatnonzero((phi[:-1] >= target) & (phi[1:] < target))
+    if k.size == 0:
+        raise ValueError(f"phi(t) never crosses {target:g}")
+    k = int(k[0])
+    lo = max(0, min(k - 1, len(t) - 4))
+    return k, slice(lo, lo + 4)
+
+
 def rate_at(t: np.ndarray, phi: np.ndarray, target: float) -> float:
     """``dphi/dt`` where the unwrapped ``phi(t)`` (decreasing) first crosses ``target``.
 
@@ -123,12 +134,7 @@ def rate_at(t: np.ndarray, phi: np.ndarray, target: float) -> float:
     differentiated there (error O(dt_save**3) on smooth data).
     """
     t, phi = np.asarray(t, float), np.asarray(phi, float)
-    k = np.flatnonzero((phi[:-1] >= target) & (phi[1:] < target))
-    if k.size == 0:
-        raise ValueError(f"phi(t) never crosses {target:g}")
-    k = int(k[0])
-    lo = max(0, min(k - 1, len(t) - 4))
-    sl = slice(lo, lo + 4)
+    _, sl = _crossing(t, phi, target)
     tc = np.interp(-target, -phi[sl], t[sl])
     coef = np.polyfit(t[sl] - tc, phi[sl], 3)
     return float(coef[-2])
@@ -140,12 +146,7 @@ def half_turn_time(t: np.ndarray, phi: np.ndarray, start: float) -> float:
     t, phi = np.asarray(t, float), np.asarray(phi, float)
 
     def cross(target):
-        k = np.flatnonzero((phi[:-1] >= target) & (phi[1:] < target))
-        if k.size == 0:
-            raise ValueError(f"phi(t) never crosses {target:g}")
-        k = int(k[0])
-        lo = max(0, min(k - 1, len(t) - 4))
-        sl = slice(lo, lo + 4)
+        k, sl = _crossing(t, phi, target)
         roots = np.roots(np.polyfit(t[sl], phi[sl] - target, 3))
         roots = roots[np.isreal(roots)].real
         return float(roots[np.argmin(np.abs(roots - t[k]))])
