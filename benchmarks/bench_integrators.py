@@ -43,7 +43,8 @@ import sys
 import time
 from pathlib import Path
 
-_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before numba)
+if not ("OMP_WAIT_POLICY" in _os.environ or "GOMP_SPINCOUNT" in _os.environ):
+    _os.environ["GOMP_SPINCOUNT"] = "100000"  # as the CLI does (sim.threads), before numba
 
 import matplotlib
 import numba

@@ -30,7 +30,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import os as _os  # noqa: E402
 
-_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before numba)
+if not ("OMP_WAIT_POLICY" in _os.environ or "GOMP_SPINCOUNT" in _os.environ):
+    _os.environ["GOMP_SPINCOUNT"] = "100000"  # as the CLI does (sim.threads), before numba
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402

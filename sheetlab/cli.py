@@ -155,7 +155,7 @@ def _dispatch(parser, args) -> int:
     from sim.errors import ResourceLimitError, SimulationBlowup
     from sim.threads import apply_thread_settings
 
-    apply_thread_settings()  # OMP_WAIT_POLICY=PASSIVE unless set (sim.threads explains why)
+    apply_thread_settings()  # a bounded OpenMP spin unless set (sim.threads explains why)
 
     from .errors import OutputExistsError, UsageError
 

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 
-# Threading settings (OMP_WAIT_POLICY=PASSIVE for the loaded shared machine) are
+# Threading settings (a bounded OpenMP spin, GOMP_SPINCOUNT) are
 # applied by the command line, not at import: sim.threads.apply_thread_settings.
 import numpy as np
 from numba import njit, prange
@@ -195,25 +195,6 @@ def _sym_rows(x, y, z, fx, fy, fz, eps2, ux, uy, uz, i0, i1):
         uz[i] += az
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
-def stokeslet_sym_serial(x, y, z, fx, fy, fz, eps2, work, out):
-    """Velocities at the sources themselves into ``out`` ``(N, 3)``; ``work`` ``(1, 3, N)``."""
-    n = x.shape[0]
-    s = 2.0 / np.sqrt(eps2)  # self term (r = 0): 2 eps**2 / eps**3
-    ux = work[0, 0]
-    uy = work[0, 1]
-    uz = work[0, 2]
-    for i in range(n):
-        ux[i] = s * fx[i]
-        uy[i] = s * fy[i]
-        uz[i] = s * fz[i]
-    _sym_rows(x, y, z, fx, fy, fz, eps2, ux, uy, uz, 0, n)
-    for i in range(n):
-        out[i, 0] = _C * ux[i]
-        out[i, 1] = _C * uy[i]
-        out[i, 2] = _C * uz[i]
-
-
 @njit(cache=True)
 def sym_row_split(n, n_chunks):
     """Row bounds ``(n_chunks + 1,)`` splitting the pairs ``i < j < n`` into equal counts.
@@ -232,30 +213,58 @@ def sym_row_split(n, n_chunks):
     return b
 
 
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _sym_chunk(x, y, z, fx, fy, fz, eps2, work, c, i0, i1):
+    # chunk c of the pair triangle (rows i0 <= i < i1) into its own accumulator work[c]
+    for k in range(3):
+        for i in range(x.shape[0]):
+            work[c, k, i] = 0.0
+    _sym_rows(x, y, z, fx, fy, fz, eps2, work[c, 0], work[c, 1], work[c, 2], i0, i1)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _sym_reduce(fx, fy, fz, s, work, i, out):
+    # self term plus the chunks' sums, in chunk order (the same for every thread count)
+    ax = s * fx[i]
+    ay = s * fy[i]
+    az = s * fz[i]
+    for c in range(work.shape[0]):
+        ax += work[c, 0, i]
+        ay += work[c, 1, i]
+        az += work[c, 2, i]
+    out[i, 0] = _C * ax
+    out[i, 1] = _C * ay
+    out[i, 2] = _C * az
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def stokeslet_sym_serial(x, y, z, fx, fy, fz, eps2, work, out):
+    """Velocities at the sources themselves into ``out`` ``(N, 3)``.
+
+    ``work`` ``(C, 3, N)``: the pair triangle is cut into C chunks of equal pair
+    counts (:func:`sym_row_split`), each summed into its own accumulator, and the
+    accumulators are added in chunk order. :func:`stokeslet_sym_parallel` runs
+    the same chunks on threads, so both give bit-identical results for a given C.
+    """
+    n = x.shape[0]
+    bounds = sym_row_split(n, work.shape[0])
+    for c in range(work.shape[0]):
+        _sym_chunk(x, y, z, fx, fy, fz, eps2, work, c, bounds[c], bounds[c + 1])
+    s = 2.0 / np.sqrt(eps2)  # self term (r = 0): 2 eps**2 / eps**3
+    for i in range(n):
+        _sym_reduce(fx, fy, fz, s, work, i, out)
+
+
 @njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
 def stokeslet_sym_parallel(x, y, z, fx, fy, fz, eps2, work, out):
-    """As :func:`stokeslet_sym_serial`; ``work`` ``(C, 3, N)``: C chunks of equal pair counts."""
+    """As :func:`stokeslet_sym_serial` (bit-identical), the chunks on numba's threads."""
     n = x.shape[0]
-    nc = work.shape[0]
-    bounds = sym_row_split(n, nc)
-    for c in prange(nc):
-        for k in range(3):
-            for i in range(n):
-                work[c, k, i] = 0.0
-        _sym_rows(x, y, z, fx, fy, fz, eps2, work[c, 0], work[c, 1], work[c, 2],
-                  bounds[c], bounds[c + 1])
+    bounds = sym_row_split(n, work.shape[0])
+    for c in prange(work.shape[0]):
+        _sym_chunk(x, y, z, fx, fy, fz, eps2, work, c, bounds[c], bounds[c + 1])
     s = 2.0 / np.sqrt(eps2)
     for i in prange(n):
-        ax = s * fx[i]
-        ay = s * fy[i]
-        az = s * fz[i]
-        for c in range(nc):
-            ax += work[c, 0, i]
-            ay += work[c, 1, i]
-            az += work[c, 2, i]
-        out[i, 0] = _C * ax
-        out[i, 1] = _C * ay
-        out[i, 2] = _C * az
+        _sym_reduce(fx, fy, fz, s, work, i, out)
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
@@ -297,39 +306,66 @@ def _sym_tile_f32(x, y, z, fx, fy, fz, eps2, vx, vy, vz, i0, i1, j0, j1):
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
+def _sym_chunk_f32(x, y, z, fx, fy, fz, eps2, work32, work, c, i0, i1):
+    # rows i0 <= i < i1 in blocks of <= F32_BLOCK rows, columns in tiles of
+    # F32_BLOCK: every float32 partial sum holds fewer than F32_BLOCK terms and
+    # is added per tile into the chunk's float64 accumulator work[c]
+    n = x.shape[0]
+    for k in range(3):
+        for i in range(n):
+            work[c, k, i] = 0.0
+    v = work32[c]
+    for r0 in range(i0, i1, F32_BLOCK):
+        r1 = min(r0 + F32_BLOCK, i1)
+        for j0 in range(r0, n, F32_BLOCK):
+            j1 = min(j0 + F32_BLOCK, n)
+            lo = min(r0, j0)
+            for k in range(lo, j1):
+                v[0, k] = 0.0
+                v[1, k] = 0.0
+                v[2, k] = 0.0
+            _sym_tile_f32(x, y, z, fx, fy, fz, eps2, v[0], v[1], v[2], r0, r1, j0, j1)
+            for k in range(r0, r1):
+                work[c, 0, k] += v[0, k]
+                work[c, 1, k] += v[1, k]
+                work[c, 2, k] += v[2, k]
+            for k in range(max(j0, r1), j1):
+                work[c, 0, k] += v[0, k]
+                work[c, 1, k] += v[1, k]
+                work[c, 2, k] += v[2, k]
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
 def stokeslet_sym_f32_serial(x, y, z, fx, fy, fz, eps2, work32, work, out):
     """Pair-symmetric float32 terms, float64 sums: velocities at the sources into ``out``.
 
-    Float32 inputs (``eps2`` a ``np.float32``); ``work32`` ``(3, N)`` float32 and
-    ``work`` ``(3, N)`` float64 scratch. The pair triangle is cut into tiles of
-    ``F32_BLOCK`` rows by ``F32_BLOCK`` columns; inside a tile every float32
-    partial sum (a row's, or a column's) holds fewer than ``F32_BLOCK`` terms, and
-    the tile's sums are added into the float64 accumulators.
+    Float32 inputs (``eps2`` a ``np.float32``); ``work32`` ``(C, 3, N)`` float32
+    and ``work`` ``(C, 3, N)`` float64 scratch, one per chunk of the pair
+    triangle (:func:`sym_row_split`). Inside a chunk the rows go in blocks of at
+    most ``F32_BLOCK`` and the columns in tiles of ``F32_BLOCK``; every float32
+    partial sum (a row's, or a column's, within a tile) holds fewer than
+    ``F32_BLOCK`` terms and is added into the chunk's float64 accumulator.
+    :func:`stokeslet_sym_f32_parallel` gives bit-identical results.
     """
     n = x.shape[0]
+    bounds = sym_row_split(n, work.shape[0])
+    for c in range(work.shape[0]):
+        _sym_chunk_f32(x, y, z, fx, fy, fz, eps2, work32, work, c, bounds[c], bounds[c + 1])
     s = 2.0 / np.sqrt(np.float64(eps2))
     for i in range(n):
-        work[0, i] = s * fx[i]
-        work[1, i] = s * fy[i]
-        work[2, i] = s * fz[i]
-    for i0 in range(0, n, F32_BLOCK):
-        i1 = min(i0 + F32_BLOCK, n)
-        for j0 in range(i0, n, F32_BLOCK):
-            j1 = min(j0 + F32_BLOCK, n)
-            for k in range(i0, n):
-                work32[0, k] = 0.0
-                work32[1, k] = 0.0
-                work32[2, k] = 0.0
-            _sym_tile_f32(x, y, z, fx, fy, fz, eps2, work32[0], work32[1], work32[2],
-                          i0, i1, j0, j1)
-            for k in range(i0, n):
-                work[0, k] += work32[0, k]
-                work[1, k] += work32[1, k]
-                work[2, k] += work32[2, k]
-    for i in range(n):
-        out[i, 0] = _C * work[0, i]
-        out[i, 1] = _C * work[1, i]
-        out[i, 2] = _C * work[2, i]
+        _sym_reduce(fx, fy, fz, s, work, i, out)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
+def stokeslet_sym_f32_parallel(x, y, z, fx, fy, fz, eps2, work32, work, out):
+    """As :func:`stokeslet_sym_f32_serial` (bit-identical), the chunks on numba's threads."""
+    n = x.shape[0]
+    bounds = sym_row_split(n, work.shape[0])
+    for c in prange(work.shape[0]):
+        _sym_chunk_f32(x, y, z, fx, fy, fz, eps2, work32, work, c, bounds[c], bounds[c + 1])
+    s = 2.0 / np.sqrt(np.float64(eps2))
+    for i in prange(n):
+        _sym_reduce(fx, fy, fz, s, work, i, out)
 
 
 @njit(cache=True, fastmath=True, error_model="numpy", parallel=True)

@@ -19,24 +19,26 @@ Serial or parallel
 :func:`stokeslet_velocity` runs the ``prange`` kernel when numba has more than
 one thread (``numba.get_num_threads()``) and the pair count ``T * N`` is at
 least :data:`PARALLEL_MIN_PAIRS` (8192, about 90 nodes); below that the
-thread start-up costs more than it saves. Measured on the 2-core development
-machine (shared, so noisy): serial and parallel break even near N = 64
-(15 us each), at N = 128 parallel takes 25 us against 35 us serial, and at the
-paper's N = 625 0.30 ms against 0.59 ms (docs/performance.md, "Stokeslet
-kernel"). ``parallel=True/False`` forces the choice. On an oversubscribed machine
-(load above the core count) two threads gain nothing; with OpenMP's default
-spinning workers they were 13x slower than serial there, which is why
-the command line sets ``OMP_WAIT_POLICY=PASSIVE`` (before numba starts its
-threads, unless the user has set it: :func:`sim.threads.apply_thread_settings`);
-importing :mod:`sim` changes no environment variable. ``numba.set_num_threads(1)``
-makes the automatic choice serial.
+thread start-up costs more than it saves. :class:`StokesletEvaluator`, the
+time stepper's path, goes further: above that size it times serial against
+parallel on its own calls (the first ten, and again every few thousand) and
+runs the faster, because on a machine loaded beyond its cores two threads
+gain nothing. The symmetric kernels cut the pair triangle into a fixed number
+of chunks (:data:`SYM_CHUNKS`) whatever the thread count, so serial and
+parallel results are bit-identical and the choice never changes a trajectory.
+Measured on the idle 2-core development machine at the paper's N = 625
+(docs/performance.md, "Stokeslet kernel"): 0.32 ms serial, 0.18 ms on two
+threads (float64); float32 pair terms 0.17 and 0.10 ms. How idle OpenMP
+workers wait decides whether two threads pay at this size:
+:mod:`sim.threads`. ``parallel=True/False`` forces the choice;
+``numba.set_num_threads(1)`` makes it serial.
 
 Pair symmetry
 -------------
 The sheet's own sum (targets = sources, float64) evaluates each pair once and
 uses it for both nodes (the tensor is even in ``r``): half the divisions and
 square roots, ~1.9x faster at N = 625 (docs/performance.md); with float32
-pair terms (serial) ~1.4x faster than the one-sided float32 loop. ``symmetric=False``
+pair terms ~1.4x faster than the one-sided float32 loop. ``symmetric=False``
 keeps the one-sided target loop (also used for other targets).
 
 Precision
@@ -52,6 +54,7 @@ it is 2--3x faster and its relative error against float64 is a few 1e-7
 from __future__ import annotations
 
 import math
+import time
 
 import numba
 import numpy as np
@@ -71,6 +74,10 @@ EPSILON_OVER_H = 0.4
 
 #: Smallest ``targets * sources`` for which the parallel kernel is used.
 PARALLEL_MIN_PAIRS = 8192
+
+#: Chunks of the pair triangle in the symmetric kernels: fixed, so that the sum
+#: (its rounding) is the same for every thread count, serial or parallel.
+SYM_CHUNKS = 8
 
 #: Exact Stokes drag on a rigid disk of radius 1 at unit speed, eta = 1.
 DISK_DRAG_BROADSIDE = 16.0
@@ -140,29 +147,28 @@ def _run(tgt_soa: np.ndarray, src_soa: np.ndarray, f_soa: np.ndarray, eps: float
                                  src_soa[2], f_soa[0], f_soa[1], f_soa[2], eps2, out)
 
 
-def _sym_work(n: int, parallel: bool) -> np.ndarray:
-    """Accumulators of the symmetric kernel: one ``(3, n)`` per chunk of the pair triangle."""
-    return np.empty((numba.get_num_threads() if parallel else 1, 3, n))
+def _sym_work(n: int, precision: str = "float64") -> tuple[np.ndarray, np.ndarray | None]:
+    """Accumulators of the symmetric kernels: ``(SYM_CHUNKS, 3, n)`` float64 (and float32)."""
+    work = np.empty((SYM_CHUNKS, 3, n))
+    work32 = np.empty((SYM_CHUNKS, 3, n), dtype=np.float32) if precision == "float32" else None
+    return work, work32
 
 
 def _run_self(p_soa: np.ndarray, f_soa: np.ndarray, eps: float, precision: str, parallel: bool,
-              symmetric: bool, work: np.ndarray | None, out: np.ndarray,
-              work32: np.ndarray | None = None) -> None:
-    """Velocities at the sources themselves; the pair-symmetric kernel for float64."""
-    n = p_soa.shape[1]
-    if symmetric and precision == "float64":
-        if work is None or work.shape[0] < 1 or (not parallel and work.shape[0] != 1):
-            work = _sym_work(n, parallel)
-        kern = _k.stokeslet_sym_parallel if parallel else _k.stokeslet_sym_serial
-        kern(p_soa[0], p_soa[1], p_soa[2], f_soa[0], f_soa[1], f_soa[2], eps * eps, work, out)
-    elif symmetric and not parallel:  # float32 pair terms, float64 sums
-        w = np.empty((3, n)) if work is None else work[0]
-        _k.stokeslet_sym_f32_serial(p_soa[0], p_soa[1], p_soa[2], f_soa[0], f_soa[1],
-                                    f_soa[2], np.float32(eps * eps),
-                                    np.empty((3, n), dtype=np.float32) if work32 is None
-                                    else work32, w, out)
-    else:
+              symmetric: bool, out: np.ndarray,
+              work: tuple[np.ndarray, np.ndarray | None] | None = None) -> None:
+    """Velocities at the sources themselves (pair-symmetric unless ``symmetric=False``)."""
+    if not symmetric:
         _run(p_soa, p_soa, f_soa, eps, precision, parallel, out)
+        return
+    w, w32 = _sym_work(p_soa.shape[1], precision) if work is None else work
+    args = (p_soa[0], p_soa[1], p_soa[2], f_soa[0], f_soa[1], f_soa[2])
+    if precision == "float64":
+        kern = _k.stokeslet_sym_parallel if parallel else _k.stokeslet_sym_serial
+        kern(*args, eps * eps, w, out)
+    else:  # float32 pair terms, float64 sums
+        kern = _k.stokeslet_sym_f32_parallel if parallel else _k.stokeslet_sym_f32_serial
+        kern(*args, np.float32(eps * eps), w32, w, out)
 
 
 def _soa(a: np.ndarray, precision: str) -> np.ndarray:
@@ -193,8 +199,8 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
         from ``numba.get_num_threads()`` and ``N**2`` (module docstring).
     symmetric : bool
         Evaluate each pair once for both nodes (default; float64 about 1.9x
-        faster, float32 about 1.4x, module docstring; float32 with two threads
-        stays one-sided); ``False`` runs the one-sided target loop.
+        faster, float32 about 1.4x, module docstring); ``False`` runs the
+        one-sided target loop.
 
     Returns
     -------
@@ -210,7 +216,7 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
     out = _check_out(out, n)
     ps = _soa(p, precision)
     _run_self(ps, _soa(f, precision), eps, precision, _use_parallel(parallel, n, n),
-              bool(symmetric), None, out)
+              bool(symmetric), out)
     return out
 
 
@@ -247,6 +253,42 @@ def stokeslet_velocity_at(targets, sources, forces, epsilon: float, *,
     return out
 
 
+class _TimedChoice:
+    """Serial or parallel kernel, chosen by timing both on the calls themselves.
+
+    The first ``2 * trials`` calls alternate serial and parallel; the faster
+    (least time seen) runs until ``period`` calls later, when the two are timed
+    again (the load of a shared machine changes). Both kernels give bit-identical
+    results, so the choice changes only the speed. ``choices`` counts the calls
+    run parallel and serial.
+    """
+
+    def __init__(self, *, trials: int = 5, period: int = 4000):
+        self.trials, self.period = int(trials), int(period)
+        self._calls = 0
+        self._best = [math.inf, math.inf]   # serial, parallel
+        self.parallel = False
+        self.choices = {"serial": 0, "parallel": 0}
+
+    def run(self, fn) -> None:
+        """Call ``fn(parallel)`` with the current choice (timed while probing)."""
+        k = self._calls % self.period
+        self._calls += 1
+        if k < 2 * self.trials:
+            if k == 0:
+                self._best = [math.inf, math.inf]
+            par = bool(k % 2)
+            t0 = time.perf_counter()
+            fn(par)
+            self._best[par] = min(self._best[par], time.perf_counter() - t0)
+            if k == 2 * self.trials - 1:
+                self.parallel = self._best[1] < self._best[0]
+        else:
+            par = self.parallel
+            fn(par)
+        self.choices["parallel" if par else "serial"] += 1
+
+
 class StokesletEvaluator:
     """Allocation-free repeated :func:`stokeslet_velocity` for a fixed node count.
 
@@ -261,8 +303,12 @@ class StokesletEvaluator:
     epsilon : float
         Regularization length, > 0.
     precision : {"float64", "float32"}
-    parallel : bool, optional
-        As in :func:`stokeslet_velocity` (decided once, at construction).
+    parallel : bool or "timed", optional
+        ``True``/``False`` force the kernel; ``None`` (default) is serial on one
+        numba thread or below :data:`PARALLEL_MIN_PAIRS` pairs, else ``"timed"``:
+        serial and parallel are timed on the first calls and every few thousand
+        calls after (:class:`_TimedChoice`), and the faster runs. The results do
+        not depend on the choice (the kernels are bit-identical).
     free_surface_z : float, optional
         Height of a flat free surface (no penetration, no shear stress) above
         the sheet: each Stokeslet gets its mirror image, see
@@ -273,7 +319,7 @@ class StokesletEvaluator:
     """
 
     def __init__(self, n_nodes: int, epsilon: float, *, precision: str = "float64",
-                 parallel: bool | None = None, free_surface_z: float | None = None,
+                 parallel: bool | str | None = None, free_surface_z: float | None = None,
                  symmetric: bool = True):
         n = int(n_nodes)
         if n < 1:
@@ -281,10 +327,18 @@ class StokesletEvaluator:
         self.n_nodes = n
         self.epsilon = _as_epsilon(epsilon)
         self.precision = _check_precision(precision)
-        self.parallel = _use_parallel(parallel, n, n)
+        if parallel is None:
+            parallel = "timed" if _use_parallel(None, n, n) else False
+        if isinstance(parallel, str):
+            if parallel != "timed":
+                raise ValueError(f"parallel must be True, False, None or 'timed', got {parallel!r}")
+            self._choice: _TimedChoice | None = _TimedChoice()
+            self.parallel: bool | str = "timed"
+        else:
+            self._choice = None
+            self.parallel = bool(parallel)
         self.symmetric = bool(symmetric)
-        self._work = _sym_work(n, self.parallel)
-        self._work32 = np.empty((3, n), dtype=np.float32) if precision == "float32" else None
+        self._work = _sym_work(n, self.precision) if self.symmetric else None
         dt = np.float32 if precision == "float32" else np.float64
         self._p = np.empty((3, n), dtype=dt)
         self._f = np.empty((3, n), dtype=dt)
@@ -295,6 +349,13 @@ class StokesletEvaluator:
             self._q = np.empty((3, n), dtype=dt)   # image sources
             self._g = np.empty((3, n), dtype=dt)   # image forces
             self._u = np.empty((n, 3))              # image velocities
+
+    @property
+    def choices(self) -> dict[str, int]:
+        """Calls run serial and parallel so far (all on one side unless ``"timed"``)."""
+        if self._choice is not None:
+            return dict(self._choice.choices)
+        return {"serial": 0, "parallel": 0}
 
     def __call__(self, points: np.ndarray, forces: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the node velocities for ``points``, ``forces`` (N, 3) into ``out`` (N, 3)."""
@@ -310,17 +371,23 @@ class StokesletEvaluator:
                              f"{self.free_surface_z:g} (max z = {points[:, 2].max():.3g})")
         np.copyto(self._p, points.T, casting="same_kind")
         np.copyto(self._f, forces.T, casting="same_kind")
-        _run_self(self._p, self._f, self.epsilon, self.precision, self.parallel,
-                  self.symmetric, self._work, out, self._work32)
+        if self._choice is None:
+            self._sum(self.parallel, out)
+        else:
+            self._choice.run(lambda par: self._sum(par, out))
+        return out
+
+    def _sum(self, parallel: bool, out: np.ndarray) -> None:
+        _run_self(self._p, self._f, self.epsilon, self.precision, parallel, self.symmetric,
+                  out, self._work)
         if self.free_surface_z is not None:
             self._q[:2] = self._p[:2]
             np.subtract(2.0 * self.free_surface_z, self._p[2], out=self._q[2],
                         casting="same_kind")
             self._g[:2] = self._f[:2]
             np.negative(self._f[2], out=self._g[2])
-            _run(self._p, self._q, self._g, self.epsilon, self.precision, self.parallel, self._u)
+            _run(self._p, self._q, self._g, self.epsilon, self.precision, parallel, self._u)
             out += self._u
-        return out
 
 
 def free_surface_velocity_at(targets, sources, forces, epsilon: float, surface_z: float, *,

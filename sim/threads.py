@@ -1,17 +1,27 @@
 """Threading settings for the numba kernels: an explicit call, never an import side effect.
 
-numba's OpenMP threading layer spins its worker threads by default. On a
-machine loaded beyond its cores each fork-join then waits a scheduler tick for
-a parked worker: at N = 625 on the shared 2-core development machine one
-Stokeslet sum took 15 ms with two spinning threads against 1.2 ms serial;
-passive waiting brought it back to about 1.2 ms (docs/performance.md). The
-variable is read when the OpenMP runtime starts (the first parallel kernel), so
-set it before that:
+numba's OpenMP workers wait for the next parallel region as GNU OpenMP tells
+them: ``OMP_WAIT_POLICY=PASSIVE`` puts them to sleep at once, so every
+fork-join pays a wake-up (at N = 625 two threads then gained nothing: 0.395 ms
+per right-hand side against 0.392 ms serial, quiet 2-core machine); unbounded
+spinning (``ACTIVE``) is fastest on an idle machine but, on one loaded beyond
+its cores, a spinning worker steals the core the other thread needs (earlier
+measurement: 15 ms per Stokeslet sum against 1.2 ms serial). A bounded spin
+sits between: ``GOMP_SPINCOUNT=100000`` (about a tenth of a millisecond of
+spinning, then sleep) gave 0.245 ms per right-hand side on two threads against
+0.38 ms serial on the idle machine and no worse than serial at load 2
+(docs/performance.md). The Stokeslet evaluator also times serial against
+parallel on the run itself and keeps the faster (:class:`sim.hydro.StokesletEvaluator`),
+so on a crowded machine it runs serial and the workers sleep.
 
-- :func:`apply_thread_settings` sets ``OMP_WAIT_POLICY=PASSIVE`` unless the
-  user chose a value; the ``sheetlab`` command line calls it at start-up;
+The variables are read when the OpenMP runtime starts (the first parallel
+kernel), so set them before that:
+
+- :func:`apply_thread_settings` sets ``GOMP_SPINCOUNT=100000`` unless the user
+  chose ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT``; the ``sheetlab`` command
+  line calls it at start-up;
 - :func:`thread_settings` does the same for a ``with`` block and restores the
-  variable (and numba's thread count, if ``n_threads`` is given) afterwards.
+  variables (and numba's thread count, if ``n_threads`` is given) afterwards.
 """
 
 from __future__ import annotations
@@ -23,15 +33,26 @@ from collections.abc import Iterator, MutableMapping
 __all__ = ["apply_thread_settings", "thread_settings"]
 
 
+#: Spin iterations of an idle OpenMP worker before it sleeps (GNU OpenMP).
+SPIN_COUNT = 100_000
+
+_VARIABLES = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")
+
+
 def apply_thread_settings(environ: MutableMapping[str, str] | None = None) -> None:
-    """Set ``OMP_WAIT_POLICY=PASSIVE`` in ``environ`` (default ``os.environ``) unless set."""
-    (os.environ if environ is None else environ).setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    """Set ``GOMP_SPINCOUNT`` in ``environ`` (default ``os.environ``) unless the wait is chosen.
+
+    Nothing changes when ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` is already set.
+    """
+    env = os.environ if environ is None else environ
+    if not any(v in env for v in _VARIABLES):
+        env["GOMP_SPINCOUNT"] = str(SPIN_COUNT)
 
 
 @contextlib.contextmanager
 def thread_settings(*, n_threads: int | None = None) -> Iterator[None]:
     """:func:`apply_thread_settings` (and ``numba.set_num_threads``) for a block, then restore."""
-    old = os.environ.get("OMP_WAIT_POLICY")
+    old = {v: os.environ.get(v) for v in _VARIABLES}
     prev = None
     apply_thread_settings()
     try:
@@ -46,7 +67,8 @@ def thread_settings(*, n_threads: int | None = None) -> Iterator[None]:
             import numba
 
             numba.set_num_threads(prev)
-        if old is None:
-            os.environ.pop("OMP_WAIT_POLICY", None)
-        else:
-            os.environ["OMP_WAIT_POLICY"] = old
+        for v, value in old.items():
+            if value is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = value

@@ -96,6 +96,67 @@ def test_symmetric_float32_kernel_matches_reference(n):
     assert _rel(ev(p, f, out), u) < 1e-15
 
 
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+@pytest.mark.parametrize("n", [5, 301, hk.F32_BLOCK * 2 + 37])
+def test_symmetric_serial_and_parallel_are_bit_identical(n, precision):
+    """Fixed chunks: the thread count never changes the rounding (so never a trajectory)."""
+    rng = np.random.default_rng(30 + n)
+    p, f = _cloud(rng, n)
+    eps = 0.05
+    a = stokeslet_velocity(p, f, eps, precision=precision, parallel=False)
+    b = stokeslet_velocity(p, f, eps, precision=precision, parallel=True)
+    assert np.array_equal(a, b)
+    ev = StokesletEvaluator(n, eps, precision=precision, parallel="timed")
+    out = np.empty((n, 3))
+    for _ in range(12):                 # through the timing calls and past them
+        assert np.array_equal(ev(p, f, out), a)
+    assert sum(ev.choices.values()) == 12 and ev.choices["serial"] >= 5
+
+
+@pytest.mark.parametrize("n", [301, hk.F32_BLOCK * 2 + 37])
+def test_symmetric_float32_parallel_matches_reference(n):
+    """The chunked float32 tiles keep every float32 partial sum short: a few ulps."""
+    rng = np.random.default_rng(n + 2)
+    p, f = _cloud(rng, n)
+    eps = 0.1
+    r32 = [a.astype(np.float32).astype(np.float64) for a in (p, f)]
+    ref_rounded = _stokeslet_velocity_reference(r32[0], r32[0], r32[1], eps)
+    u = stokeslet_velocity(p, f, eps, precision="float32", parallel=True, symmetric=True)
+    assert _rel(u, ref_rounded) < 20 * F32_EPS
+    assert _rel(u, ref_rounded) > 1e-3 * F32_EPS
+
+
+def test_timed_choice_keeps_the_faster_and_times_again():
+    """Alternate on the first calls, keep the faster, re-time after ``period`` calls."""
+    import time
+
+    from sim.hydro import _TimedChoice
+
+    slow = {True: 0.004, False: 0.0}    # parallel slower first, then serial slower
+    calls = []
+
+    def fn(par):
+        calls.append(par)
+        time.sleep(slow[par])
+
+    ch = _TimedChoice(trials=3, period=20)
+    for _ in range(10):
+        ch.run(fn)
+    assert calls[:6] == [False, True] * 3 and calls[6:] == [False] * 4
+    slow.update({True: 0.0, False: 0.004})
+    for _ in range(16):
+        ch.run(fn)
+    assert calls[20:26] == [False, True] * 3
+    assert all(calls[26:]) and ch.parallel
+    assert ch.choices == {"serial": calls.count(False), "parallel": calls.count(True)}
+
+
+def test_evaluator_parallel_argument():
+    assert StokesletEvaluator(10, 0.1).parallel is False       # below PARALLEL_MIN_PAIRS
+    with pytest.raises(ValueError, match="parallel"):
+        StokesletEvaluator(10, 0.1, parallel="fast")
+
+
 def test_evaluator_symmetric_matches_one_sided():
     rng = np.random.default_rng(8)
     p, f = _cloud(rng, 200)
@@ -324,3 +385,15 @@ def test_bad_shapes_and_values():
         rigid_disk_drag(disk_mesh(2), 0.1, (0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="direction"):
         rigid_disk_drag(disk_mesh(2), 0.1, "sideways")
+
+
+def test_thread_settings_bounded_spin_unless_chosen():
+    from sim.threads import SPIN_COUNT, apply_thread_settings
+
+    env: dict[str, str] = {}
+    apply_thread_settings(env)
+    assert env == {"GOMP_SPINCOUNT": str(SPIN_COUNT)}
+    for chosen in ({"OMP_WAIT_POLICY": "PASSIVE"}, {"GOMP_SPINCOUNT": "0"}):
+        env = dict(chosen)
+        apply_thread_settings(env)
+        assert env == chosen

@@ -27,7 +27,7 @@ print(json.dumps({{"changed": sorted(k for k in set(before) | set(after)
 
 def _probe(mods: str, touch: str = "") -> dict:
     env = {k: v for k, v in os.environ.items()
-           if k not in ("OMP_WAIT_POLICY", "NUMBA_NUM_THREADS")}
+           if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "NUMBA_NUM_THREADS")}
     env["PYTHONPATH"] = str(ROOT)
     res = subprocess.run([sys.executable, "-c", _PROBE.format(mods=mods, touch=touch)],
                          capture_output=True, text=True, env=env, check=True, cwd=ROOT)
