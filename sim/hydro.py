@@ -21,7 +21,8 @@ one thread (``numba.get_num_threads()``) and the pair count ``T * N`` is at
 least :data:`PARALLEL_MIN_PAIRS` (8192, about 90 nodes); below that the
 thread start-up costs more than it saves. :class:`StokesletEvaluator`, the
 time stepper's path, goes further: above that size it times serial against
-parallel on its own calls (the first ten, and again every few thousand) and
+parallel on its own calls (blocks of calls at the start and again every few
+thousand, totals compared) and
 runs the faster, because on a machine loaded beyond its cores two threads
 gain nothing. The symmetric kernels cut the pair triangle into a fixed number
 of chunks (:data:`SYM_CHUNKS`) whatever the thread count, so serial and
@@ -256,37 +257,57 @@ def stokeslet_velocity_at(targets, sources, forces, epsilon: float, *,
 class _TimedChoice:
     """Serial or parallel kernel, chosen by timing both on the calls themselves.
 
-    The first ``2 * trials`` calls alternate serial and parallel; the faster
-    (least time seen) runs until ``period`` calls later, when the two are timed
-    again (the load of a shared machine changes). Both kernels give bit-identical
-    results, so the choice changes only the speed. ``choices`` counts the calls
-    run parallel and serial.
+    A probe runs ``2 * rounds`` blocks of ``block`` calls, alternating serial and
+    parallel, and keeps the kernel with the smaller total time: totals over
+    blocks, not the fastest call, because on a loaded machine two threads are
+    fast on most calls and ~20x slower on the few where a worker was
+    descheduled; a parallel block 1.5x slower per call than serial ends the
+    probe early. The next probe comes ``period`` calls later (the load of a
+    shared machine changes); each probe that confirms the choice doubles the
+    wait, up to ``max_period``. Both kernels give bit-identical results, so the
+    choice changes only the speed. ``choices`` counts the calls run each way.
     """
 
-    def __init__(self, *, trials: int = 5, period: int = 4000):
-        self.trials, self.period = int(trials), int(period)
-        self._calls = 0
-        self._best = [math.inf, math.inf]   # serial, parallel
+    def __init__(self, *, block: int = 40, rounds: int = 2, period: int = 2000,
+                 max_period: int = 64000):
+        self.block, self.rounds = int(block), int(rounds)
+        self.period, self.max_period = int(period), int(max_period)
+        self._wait = self.period
+        self._k = 0                          # calls since the current probe began
+        self._tot = [0.0, 0.0]               # serial, parallel time in this probe
+        self._n = [0, 0]                     # serial, parallel calls in this probe
         self.parallel = False
+        self._chosen = False                 # no probe finished yet
         self.choices = {"serial": 0, "parallel": 0}
 
     def run(self, fn) -> None:
         """Call ``fn(parallel)`` with the current choice (timed while probing)."""
-        k = self._calls % self.period
-        self._calls += 1
-        if k < 2 * self.trials:
-            if k == 0:
-                self._best = [math.inf, math.inf]
-            par = bool(k % 2)
+        n_probe = 2 * self.rounds * self.block
+        k = self._k
+        self._k += 1
+        if k < n_probe:
+            par = bool((k // self.block) % 2)
             t0 = time.perf_counter()
             fn(par)
-            self._best[par] = min(self._best[par], time.perf_counter() - t0)
-            if k == 2 * self.trials - 1:
-                self.parallel = self._best[1] < self._best[0]
+            self._tot[par] += time.perf_counter() - t0
+            self._n[par] += 1
+            if par and self._n[1] >= 4 and (self._tot[1] / self._n[1]
+                                            > 1.5 * self._tot[0] / self._n[0]):
+                self._k = k = n_probe - 1    # clearly slower: stop paying for it
+            if k == n_probe - 1:
+                self._decide(self._tot[1] / self._n[1] < self._tot[0] / self._n[0])
         else:
             par = self.parallel
             fn(par)
+            if self._k >= n_probe + self._wait:
+                self._k, self._tot, self._n = 0, [0.0, 0.0], [0, 0]
         self.choices["parallel" if par else "serial"] += 1
+
+    def _decide(self, choice: bool) -> None:
+        confirmed = self._chosen and choice == self.parallel
+        self._wait = min(2 * self._wait, self.max_period) if confirmed else self.period
+        self.parallel, self._chosen = choice, True
+        self._k = 2 * self.rounds * self.block
 
 
 class StokesletEvaluator:
@@ -306,8 +327,8 @@ class StokesletEvaluator:
     parallel : bool or "timed", optional
         ``True``/``False`` force the kernel; ``None`` (default) is serial on one
         numba thread or below :data:`PARALLEL_MIN_PAIRS` pairs, else ``"timed"``:
-        serial and parallel are timed on the first calls and every few thousand
-        calls after (:class:`_TimedChoice`), and the faster runs. The results do
+        serial and parallel are timed on blocks of calls at the start and every
+        few thousand calls after (:class:`_TimedChoice`), and the faster runs. The results do
         not depend on the choice (the kernels are bit-identical).
     free_surface_z : float, optional
         Height of a flat free surface (no penetration, no shear stress) above

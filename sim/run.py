@@ -76,6 +76,8 @@ class RunResult:
     epsilon: float
     status: str = "complete"
     final_observables: dict = field(default_factory=dict)
+    #: Stokeslet sums run serial and parallel (:class:`sim.hydro.StokesletEvaluator`)
+    kernel_calls: dict = field(default_factory=dict)
 
 
 def _safe_dt(model: SheetModel, states: tuple[np.ndarray, ...], dt: float) -> float:
@@ -260,4 +262,5 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         progress(t - reported)
     return RunResult(t_end=t, points=y, n_saves=n_saves, wall_s=time.perf_counter() - wall0,
                      integrator=integ.summary(), epsilon=model.epsilon,
-                     final_observables=last_obs)
+                     final_observables=last_obs,
+                     kernel_calls=model.stokeslets.evaluator.choices)

@@ -108,9 +108,9 @@ def test_symmetric_serial_and_parallel_are_bit_identical(n, precision):
     assert np.array_equal(a, b)
     ev = StokesletEvaluator(n, eps, precision=precision, parallel="timed")
     out = np.empty((n, 3))
-    for _ in range(12):                 # through the timing calls and past them
+    for _ in range(170):                # through the timing blocks and past them
         assert np.array_equal(ev(p, f, out), a)
-    assert sum(ev.choices.values()) == 12 and ev.choices["serial"] >= 5
+    assert sum(ev.choices.values()) == 170 and ev.choices["serial"] >= 80
 
 
 @pytest.mark.parametrize("n", [301, hk.F32_BLOCK * 2 + 37])
@@ -127,27 +127,31 @@ def test_symmetric_float32_parallel_matches_reference(n):
 
 
 def test_timed_choice_keeps_the_faster_and_times_again():
-    """Alternate on the first calls, keep the faster, re-time after ``period`` calls."""
+    """Blocks alternate, the smaller total wins, confirmed choices wait twice as long."""
     import time
 
     from sim.hydro import _TimedChoice
 
-    slow = {True: 0.004, False: 0.0}    # parallel slower first, then serial slower
+    slow = {True: 0.003, False: 0.0}    # parallel slower first, then serial slower
     calls = []
 
     def fn(par):
         calls.append(par)
         time.sleep(slow[par])
 
-    ch = _TimedChoice(trials=3, period=20)
-    for _ in range(10):
+    ch = _TimedChoice(block=2, rounds=2, period=10, max_period=40)
+    for _ in range(18):                 # probe (8 calls) + 10 serial calls
         ch.run(fn)
-    assert calls[:6] == [False, True] * 3 and calls[6:] == [False] * 4
-    slow.update({True: 0.0, False: 0.004})
-    for _ in range(16):
+    assert calls[:8] == [False, False, True, True] * 2 and calls[8:] == [False] * 10
+    assert not ch.parallel
+    slow.update({True: 0.0, False: 0.003})
+    for _ in range(18):
         ch.run(fn)
-    assert calls[20:26] == [False, True] * 3
-    assert all(calls[26:]) and ch.parallel
+    assert calls[18:26] == [False, False, True, True] * 2 and all(calls[26:36])
+    assert ch.parallel and ch._wait == 10  # a changed choice waits the base period
+    for _ in range(8 + 10 + 8):
+        ch.run(fn)
+    assert ch._wait == 20                   # confirmed: twice the wait
     assert ch.choices == {"serial": calls.count(False), "parallel": calls.count(True)}
 
 
@@ -397,3 +401,21 @@ def test_thread_settings_bounded_spin_unless_chosen():
         env = dict(chosen)
         apply_thread_settings(env)
         assert env == chosen
+
+
+def test_timed_choice_stops_timing_a_clearly_slower_parallel_kernel():
+    import time
+
+    from sim.hydro import _TimedChoice
+
+    calls = []
+
+    def fn(par):
+        calls.append(par)
+        time.sleep(0.003 if par else 0.0)
+
+    ch = _TimedChoice(block=10, rounds=2, period=50)
+    for _ in range(30):
+        ch.run(fn)
+    # one serial block, four parallel calls (clearly slower), then serial only
+    assert calls[:14] == [False] * 10 + [True] * 4 and not any(calls[14:])
