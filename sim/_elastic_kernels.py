@@ -26,7 +26,7 @@ normal and ``v1 = (n2 - c n1)/|N1|``; for ``N = a x b`` (``a = p1-p0``,
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 _JIT = dict(cache=True, fastmath=True, error_model="numpy")
 
@@ -232,6 +232,69 @@ def elastic_forces_kernel(points, triangles, ref_inv, ref_area, hinges,
         out[n, 2] = 0.0
     stretching_forces_kernel(points, triangles, ref_inv, ref_area, stretch_coeff, out)
     bending_forces_kernel(points, hinges, bend_coeff, out)
+
+
+@njit(**_JIT)
+def _elastic_chunk(points, triangles, ref_inv, ref_area, hinges, stretch_coeff, bend_coeff,
+                   work, c):
+    # chunk c of C: its share of the triangles and hinges, into its own work[c] (N, 3)
+    nc = work.shape[0]
+    nt = triangles.shape[0]
+    nh = hinges.shape[0]
+    t0 = (nt * c) // nc
+    t1 = (nt * (c + 1)) // nc
+    h0 = (nh * c) // nc
+    h1 = (nh * (c + 1)) // nc
+    w = work[c]
+    for n in range(w.shape[0]):
+        w[n, 0] = 0.0
+        w[n, 1] = 0.0
+        w[n, 2] = 0.0
+    stretching_forces_kernel(points, triangles[t0:t1], ref_inv[t0:t1], ref_area[t0:t1],
+                             stretch_coeff, w)
+    bending_forces_kernel(points, hinges[h0:h1], bend_coeff, w)
+
+
+@njit(**_JIT)
+def _elastic_reduce(work, n, out):
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for c in range(work.shape[0]):
+        ax += work[c, n, 0]
+        ay += work[c, n, 1]
+        az += work[c, n, 2]
+    out[n, 0] = ax
+    out[n, 1] = ay
+    out[n, 2] = az
+
+
+@njit(**_JIT)
+def elastic_forces_chunked_serial(points, triangles, ref_inv, ref_area, hinges,
+                                  stretch_coeff, bend_coeff, work, out):
+    """Write the total elastic force into ``out`` (N, 3), in C chunks.
+
+    ``work`` ``(C, N, 3)``: chunk ``c`` adds the forces of its share of the
+    triangles and hinges into ``work[c]``; the chunks are summed in order.
+    :func:`elastic_forces_chunked_parallel` runs the chunks on threads and
+    gives bit-identical results.
+    """
+    for c in range(work.shape[0]):
+        _elastic_chunk(points, triangles, ref_inv, ref_area, hinges, stretch_coeff,
+                       bend_coeff, work, c)
+    for n in range(out.shape[0]):
+        _elastic_reduce(work, n, out)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy", parallel=True)
+def elastic_forces_chunked_parallel(points, triangles, ref_inv, ref_area, hinges,
+                                    stretch_coeff, bend_coeff, work, out):
+    """As :func:`elastic_forces_chunked_serial` (bit-identical), chunks on numba's threads."""
+    for c in prange(work.shape[0]):
+        _elastic_chunk(points, triangles, ref_inv, ref_area, hinges, stretch_coeff,
+                       bend_coeff, work, c)
+    for n in prange(out.shape[0]):
+        _elastic_reduce(work, n, out)
 
 
 @njit(**_JIT)

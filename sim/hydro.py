@@ -372,6 +372,11 @@ class StokesletEvaluator:
             self._u = np.empty((n, 3))              # image velocities
 
     @property
+    def current_parallel(self) -> bool:
+        """Whether the kernel now in use (forced or chosen by timing) is the parallel one."""
+        return self._choice.parallel if self._choice is not None else bool(self.parallel)
+
+    @property
     def choices(self) -> dict[str, int]:
         """Calls run serial and parallel so far (all on one side unless ``"timed"``)."""
         if self._choice is not None:

@@ -29,6 +29,7 @@ from typing import Protocol
 
 import numpy as np
 
+from . import _elastic_kernels as _ek
 from ._validate import finite_positive
 from .elasticity import elastic_forces
 from .hydro import StokesletEvaluator, default_epsilon
@@ -37,6 +38,10 @@ from .params import SheetParams
 
 __all__ = ["SimpleShear", "SheetModel", "VelocityPart", "ForceTerm", "BackgroundFlow",
            "StokesletForces", "ElasticForces"]
+
+
+#: Fixed chunks of the elastic force sum (the same rounding for every thread count).
+ELASTIC_CHUNKS = 4
 
 
 class VelocityPart(Protocol):
@@ -80,18 +85,38 @@ class BackgroundFlow:
 
 
 class ElasticForces:
-    """Stretching and bending forces of the sheet (:func:`sim.elasticity.elastic_forces`)."""
+    """Stretching and bending forces of the sheet (:func:`sim.elasticity.elastic_forces`).
+
+    The hot path runs the chunked kernels (:data:`ELASTIC_CHUNKS` fixed chunks of
+    the triangles and hinges, summed in order), serial or on numba's threads as
+    the Stokeslet evaluator it follows has chosen (:meth:`follow`); both give
+    bit-identical forces.
+    """
 
     def __init__(self, mesh: Mesh, params: SheetParams):
         self.mesh, self.params = mesh, params
         self._buf = np.zeros((mesh.n_nodes, 3))
+        self._work = np.zeros((ELASTIC_CHUNKS, mesh.n_nodes, 3))
+        self._evaluator: StokesletEvaluator | None = None
+
+    def follow(self, evaluator: StokesletEvaluator) -> None:
+        """Run parallel whenever ``evaluator`` last ran its Stokeslet sum parallel."""
+        self._evaluator = evaluator
 
     def write_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
         """Write (not add) the forces into ``out``: the first term of a sum uses this."""
-        elastic_forces(y, self.mesh, self.params, out=out)
+        m, p = self.mesh, self.params
+        if y.dtype != np.float64 or not y.flags.c_contiguous or y.shape != out.shape:
+            elastic_forces(y, m, p, out=out)   # validates, and raises in its own words
+            return
+        par = self._evaluator is not None and self._evaluator.current_parallel
+        kern = (_ek.elastic_forces_chunked_parallel if par
+                else _ek.elastic_forces_chunked_serial)
+        kern(y, m.triangles, m.ref_inv, m.ref_area, m.hinges, p.stretch_coeff,
+             p.bend_coeff, self._work, out)
 
     def add_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
-        elastic_forces(y, self.mesh, self.params, out=self._buf)
+        self.write_forces(t, y, self._buf)
         out += self._buf
 
 
@@ -180,6 +205,7 @@ class SheetModel:
             StokesletEvaluator(mesh.n_nodes, self.epsilon, precision=precision,
                                free_surface_z=free_surface_z),
             [self.elastic, *forces])
+        self.elastic.follow(self.stokeslets.evaluator)
         self.background = BackgroundFlow(flow)
         self.flow = self.background.flow
         self.parts: tuple = (self.stokeslets, self.background, *parts)

@@ -389,3 +389,30 @@ def test_bad_input_raises_value_error():
         el.elastic_forces(p, mesh, 1.0)
     with pytest.raises(ValueError, match="mesh"):
         el.dihedral_angles(p, "disk")
+
+
+@pytest.mark.parametrize("n_rings", [3, 8])
+def test_model_chunked_forces_match_reference_serial_equals_parallel(n_rings):
+    """The time stepper's chunked kernels: the NumPy reference to round-off, bit-identical
+    serial and parallel, and free of net force and torque."""
+    from sim import _elastic_kernels as ek
+    from sim.model import ELASTIC_CHUNKS, SheetModel
+
+    mesh = disk_mesh(n_rings)
+    rng = np.random.default_rng(n_rings)
+    y = mesh.points + 0.05 * rng.standard_normal(mesh.points.shape)
+    params = SheetParams(ev=20.0, ca=0.02)
+    args = (y, mesh.triangles, mesh.ref_inv, mesh.ref_area, mesh.hinges,
+            params.stretch_coeff, params.bend_coeff, np.zeros((ELASTIC_CHUNKS, mesh.n_nodes, 3)))
+    a, b = np.empty_like(y), np.empty_like(y)
+    ek.elastic_forces_chunked_serial(*args, a)
+    ek.elastic_forces_chunked_parallel(*args, b)
+    assert np.array_equal(a, b)
+    want = (ref._stretching_forces_reference(y, mesh, params.stretch_coeff)
+            + ref._bending_forces_reference(y, mesh, params.bend_coeff))
+    np.testing.assert_allclose(a, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    scale = np.abs(a).max()
+    assert np.abs(a.sum(axis=0)).max() < 1e-12 * scale
+    assert np.abs(np.cross(y, a).sum(axis=0)).max() < 1e-12 * scale
+    model_forces = SheetModel(mesh, params).forces(y)
+    assert np.array_equal(model_forces, a)
