@@ -8,12 +8,13 @@ defaults: RKC at tol 1e-4).
 1. Error over a flapping window of ``--window`` strain units (default 20): Δz(t) and
    the centre κ_y(t) against a tight RKC reference (tol 1e-7), as the largest deviation
    divided by the reference's range (the issue's "within 1 % of the range").
-2. Cost, old against new kernel, in the same run, interleaved round by round (best of
-   ``--rounds``): the one-sided float64 Stokeslet kernel of before (patched into
-   ``sim.model`` for that variant only), the pair-symmetric float64 kernel (the new
-   default) and the float32 kernel. Same steps and evaluations for all three.
+2. Cost of the four ways to evaluate (float64 or float32 pair terms, one or two numba
+   threads; with two, the Stokeslet evaluator times serial against parallel and keeps
+   the faster, :class:`sim.hydro.StokesletEvaluator`), interleaved round by round
+   (best of ``--rounds``). Same steps and evaluations for all of them.
 3. 800 strain units: extrapolated from the measured ``--long`` strain units (default
-   100) of each variant, or measured in full with ``--full800``.
+   100) of each variant, or measured in full (default float64 and float32, two
+   threads) with ``--full800``.
 
 Writes the section "## 800 strain units at the paper's mesh" of docs/performance.md.
 
@@ -25,7 +26,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import platform
 import sys
@@ -35,12 +35,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from sim.threads import apply_thread_settings  # noqa: E402
+
+apply_thread_settings()  # as the command line does, before numba starts its threads
+
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from _docs import replace_section  # noqa: E402
 
-import sim.model  # noqa: E402
-from sim.hydro import StokesletEvaluator  # noqa: E402
 from sim.params import SheetParams, SimConfig  # noqa: E402
 from sim.run import MemoryWriter, run_simulation  # noqa: E402
 
@@ -48,25 +50,28 @@ DOC = ROOT / "docs" / "performance.md"
 SECTION = "## 800 strain units at the paper's mesh"
 PARAMS = SheetParams(ev=47.0, ca=0.01)
 KEYS = ("delta_z", "kappa_y")
-VARIANTS = ("old: one-sided float64", "new: symmetric float64", "new: float32")
+#: (precision, numba threads)
+VARIANTS = (("float64", 1), ("float64", 2), ("float32", 1), ("float32", 2))
+
+
+def label(v) -> str:
+    return f"{v[0]}, {v[1]} thread{'s' if v[1] > 1 else ''}"
 
 
 def config(t_end: float, **kw) -> SimConfig:
     return SimConfig(n_rings=12, t_end=t_end, amplitude=0.1, perturbation="c-shape", **kw)
 
 
-def run_variant(variant: str, t_end: float, **kw):
-    """One run of ``variant``; (wall seconds, n_rhs, observables)."""
-    precision = "float32" if "float32" in variant else "float64"
+def run_variant(variant, t_end: float, **kw):
+    """One run of ``variant`` (precision, threads); (wall s, n_rhs, observables, kernel calls)."""
+    precision, threads = variant
     w = MemoryWriter()
-    original = sim.model.StokesletEvaluator
-    if variant.startswith("old"):
-        sim.model.StokesletEvaluator = functools.partial(StokesletEvaluator, symmetric=False)
+    numba.set_num_threads(threads)
     try:
         res = run_simulation(PARAMS, config(t_end, precision=precision, **kw), writer=w)
     finally:
-        sim.model.StokesletEvaluator = original
-    return res.wall_s, res.integrator["n_rhs"], w.arrays()[2]
+        numba.set_num_threads(1)
+    return res.wall_s, res.integrator["n_rhs"], w.arrays()[2], res.kernel_calls
 
 
 def rel_error(obs, ref) -> dict:
@@ -86,72 +91,75 @@ def main(argv=None) -> int:
     load0 = os.getloadavg()[0]
     for v in VARIANTS:  # compile / warm caches
         run_variant(v, 0.5)
-    _, ref_rhs, ref = run_variant("new: symmetric float64", args.window, tol=1e-7)
+    _, ref_rhs, ref, _ = run_variant(("float64", 1), args.window, tol=1e-7)
     print(f"reference (tol 1e-7) over {args.window:g}: {ref_rhs} rhs", flush=True)
     err, win = {}, {v: [] for v in VARIANTS}
     longw = {v: [] for v in VARIANTS}
-    n_rhs, n_rhs_long = {}, {}
+    n_rhs, n_rhs_long, calls = {}, {}, {}
     for r in range(args.rounds):
         for v in VARIANTS:
-            wall, nr, obs = run_variant(v, args.window)
+            wall, nr, obs, _ = run_variant(v, args.window)
             win[v].append(wall)
             n_rhs[v] = nr
             err[v] = rel_error(obs, ref)
-            print(f"round {r} {v}: window {wall:.2f} s, {nr / args.window:.0f} rhs/unit, "
+            print(f"round {r} {label(v)}: window {wall:.2f} s, {nr / args.window:.0f} rhs/unit, "
                   f"err {err[v]}", flush=True)
     for v in VARIANTS:
-        wall, nr, _ = run_variant(v, args.long)
+        wall, nr, _, kc = run_variant(v, args.long)
         longw[v].append(wall)
         n_rhs_long[v] = nr
-        print(f"long {v}: {args.long:g} units in {wall:.1f} s ({nr / args.long:.0f} rhs/unit)",
-              flush=True)
-    full = None
+        calls[v] = kc
+        print(f"long {label(v)}: {args.long:g} units in {wall:.1f} s "
+              f"({nr / args.long:.0f} rhs/unit, Stokeslet calls {kc})", flush=True)
+    full = {}
     if args.full800:
-        wall, nr, _ = run_variant("new: symmetric float64", 800.0)
-        full = (wall, nr)
-        print(f"800 units, default float64: {wall:.1f} s, {nr} rhs", flush=True)
+        for v in (("float64", 2), ("float32", 2)):
+            wall, nr, _, kc = run_variant(v, 800.0)
+            full[v] = (wall, nr, kc)
+            print(f"800 units, {label(v)}: {wall:.1f} s, {nr} rhs, {kc}", flush=True)
     load1 = os.getloadavg()[0]
     total = time.perf_counter() - t_start
+
+    def share(kc) -> str:
+        n = sum(kc.values())
+        return f"{100 * kc.get('parallel', 0) / n:.0f} %" if n else "–"
 
     lines = [
         f"Produced by `python benchmarks/bench_default_run.py{' --full800' if full else ''}` "
         f"({time.strftime('%Y-%m-%d %H:%M')}, {total / 60:.1f} min in all). Machine: "
-        f"{os.cpu_count()} cores, 24 GB, {platform.processor() or platform.machine()}, no GPU, "
-        f"numba threads = 1; shared with other engineers' jobs, load average {load0:.1f} at "
-        f"the start and {load1:.1f} at the end (timings are best of {args.rounds} "
-        "interleaved rounds; above a load of 2 every figure is slower than on a quiet machine, "
-        "the ratios less so).", "",
+        f"{os.cpu_count()} cores, 24 GB, {platform.processor() or platform.machine()}, no GPU; "
+        f"load average {load0:.1f} at the start and {load1:.1f} at the end (timings are best "
+        f"of {args.rounds} interleaved rounds; with other jobs on the cores two threads gain "
+        "less and the evaluator falls back to serial).", "",
         "Case: E_V = 47, Ca = 0.01, n_rings = 12 (625 nodes), C-shape Δz0 = 0.1 a (flapping "
         "from the start), `SimConfig` defaults (RKC, tol 1e-4, saves every 0.5) through "
         f"`sim.run.run_simulation`. Error over the first {args.window:g} strain units: largest "
-        "deviation of Δz(t) and κ_y(t) from an RKC run at tol 1e-7, over the reference's range.",
+        "deviation of Δz(t) and κ_y(t) from an RKC run at tol 1e-7 (float64), over the "
+        "reference's range. 'Parallel share': Stokeslet sums the evaluator ran on two "
+        "threads (it times both and keeps the faster).",
         "",
-        f"| Stokeslet kernel | rhs/strain unit | s/strain unit ({args.window:g}-unit window, best) | "
-        f"s/strain unit ({args.long:g}-unit run) | 800 strain units (extrapolated) | "
-        "error Δz | error κ_y |",
-        "|---|---:|---:|---:|---:|---:|---:|"]
+        f"| precision, numba threads | rhs/strain unit | s/strain unit ({args.window:g}-unit "
+        f"window, best) | s/strain unit ({args.long:g}-unit run) | parallel share | "
+        "800 strain units (extrapolated) | error Δz | error κ_y |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for v in VARIANTS:
         pw = min(win[v]) / args.window
         pl = min(longw[v]) / args.long
-        lines.append(f"| {v} | {n_rhs_long[v] / args.long:.0f} | {pw:.3f} | {pl:.3f} | "
-                     f"{800 * pl:.0f} s | {err[v]['delta_z']:.2e} | {err[v]['kappa_y']:.2e} |")
-    old = min(longw[VARIANTS[0]])
-    new = min(longw[VARIANTS[1]])
-    f32 = min(longw[VARIANTS[2]])
-    e_new = max(err[VARIANTS[1]].values())
-    e_f32 = max(err[VARIANTS[2]].values())
-    lines += ["", f"Old kernel → new: {old / new:.2f}× faster per strain unit (float64), "
-              f"{old / f32:.2f}× with float32, the same {n_rhs_long[VARIANTS[1]] / args.long:.0f} "
-              "evaluations per strain unit (the integrator is unchanged).", ""]
-    if full:
-        lines.append(f"**800 strain units at n_rings 12: {full[0]:.0f} s at "
-                     f"{100 * e_new:.2f} % error** (default settings, float64, measured in full: "
-                     f"`python benchmarks/bench_default_run.py --full800`; {full[1] / 800:.0f} "
-                     "rhs per strain unit).")
-    lines.append(f"**800 strain units at n_rings 12: ≈ {800 * new / args.long:.0f} s at "
-                 f"{100 * e_new:.2f} % error** (default float64; extrapolated ×{800 / args.long:g} "
-                 f"from the measured {args.long:g}-unit run), ≈ {800 * f32 / args.long:.0f} s "
-                 f"at {100 * e_f32:.2f} % with `--precision float32`.")
+        lines.append(f"| {label(v)} | {n_rhs_long[v] / args.long:.0f} | {pw:.3f} | {pl:.3f} | "
+                     f"{share(calls[v])} | {800 * pl:.0f} s | {err[v]['delta_z']:.2e} | "
+                     f"{err[v]['kappa_y']:.2e} |")
+    base = min(longw[VARIANTS[0]])
+    lines += ["", "Against float64 on one thread: " + ", ".join(
+        f"{label(v)} {base / min(longw[v]):.2f}×" for v in VARIANTS[1:]) + " (same "
+        f"{n_rhs_long[VARIANTS[0]] / args.long:.0f} evaluations per strain unit).", ""]
+    for v, (wall, nr, kc) in full.items():
+        e = max(err[v].values())
+        flag = "" if v[0] == "float64" else " `--precision float32`,"
+        lines.append(f"**800 strain units at n_rings 12: {wall:.0f} s at {100 * e:.2f} % "
+                     f"error** ({label(v)},{flag} default settings otherwise, measured in full: "
+                     f"`python benchmarks/bench_default_run.py --full800`; {nr / 800:.0f} rhs "
+                     f"per strain unit, parallel share {share(kc)}).")
+        lines.append("")
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.no_write:

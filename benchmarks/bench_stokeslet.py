@@ -140,7 +140,8 @@ VARIANTS = [("one-sided serial", "float64", False, False),
             ("symmetric parallel", "float64", True, True),
             ("one-sided serial", "float32", False, False),
             ("one-sided parallel", "float32", True, False),
-            ("symmetric serial", "float32", False, True)]
+            ("symmetric serial", "float32", False, True),
+            ("symmetric parallel", "float32", True, True)]
 
 
 def run(seed: int = 0) -> tuple[list[dict], dict]:
@@ -171,6 +172,12 @@ def run(seed: int = 0) -> tuple[list[dict], dict]:
             o1 = np.empty((n, 3))
             fns[("public function (auto)", "float64")] = (
                 lambda o1=o1: stokeslet_velocity(p, f, eps, out=o1))
+            if threads > 1:                      # the time stepper's path
+                for precision in ("float64", "float32"):
+                    ev = StokesletEvaluator(n, eps, precision=precision)
+                    o = np.empty((n, 3))
+                    fns[("evaluator (timed choice)", precision)] = (
+                        lambda ev=ev, o=o: ev(p, f, o))
             for (label, precision), (med, best) in time_interleaved(fns).items():
                 if label.startswith("public"):
                     auto = "parallel" if (threads > 1 and n * n >= PARALLEL_MIN_PAIRS) else "serial"
@@ -232,8 +239,11 @@ def section(rows, errs, seconds, load0, load1) -> str:
         f"| {n} | {e[('one-sided', 'random')]:.1e} | {e[('one-sided', 'net-force-free')]:.1e} | "
         f"{e[('symmetric', 'random')]:.1e} | {e[('symmetric', 'net-force-free')]:.1e} |"
         for n, e in errs.items())
-    two = (f" On two threads the symmetric kernel took {sym2:.3f} ms ({one1 / sym2:.2f}× the "
-           "one-sided serial kernel)." if sym2 else "")
+    s32p = r625.get((2, "float32", "symmetric parallel"))
+    two = (f" On two threads the symmetric kernel took {sym2:.3f} ms ({sym1 / sym2:.2f}× its "
+           f"serial form), float32 {s32p:.3f} ms ({s32 / s32p:.2f}×); serial and parallel "
+           "results are bit-identical (fixed chunks of the pair triangle)."
+           if sym2 and s32p else "")
     return f"""\
 One evaluation of the regularized-Stokeslet sum (all N² pairs, the self term included)
 at the default ε, forces random (seeded), points on a slightly rough disk. Machine:
@@ -258,8 +268,9 @@ kernels): plain loop 1.33 ms, one-sided 0.61 ms (2.2×), pair-symmetric 0.316 ms
 
 Float32 (`precision="float32"`): positions, forces and pair arithmetic in float32;
 one-sided: source blocks of 512 summed in float32 (SIMD lanes keep separate partial
-sums), block sums added in float64; symmetric: tiles of 512 × 512 pairs whose row and
-column sums are float32, added per tile into float64 accumulators. Relative error
+sums), block sums added in float64; symmetric: the pair triangle in 8 fixed chunks of equal
+pair counts, each in tiles of at most 512 × 512 pairs whose row and column sums are
+float32, added per tile into the chunk's float64 accumulators. Relative error
 ‖u₃₂ − u₆₄‖ / ‖u₆₄‖ on the same inputs:
 
 | N | one-sided, random forces | one-sided, net-force-free | symmetric, random | symmetric, net-force-free |
@@ -273,23 +284,27 @@ Kernel notes (`sim/_hydro_kernels.py`):
   vectorizes it, and half the divisions and square roots remain. An earlier version
   that scattered into an (N, 3) array did not vectorize and took 1.06 ms (1.8× slower
   than one-sided).
-- Two threads: the triangle's rows are cut into chunks of equal pair counts
-  (`sym_row_split`), one private accumulator per chunk, summed at the end. On the shared
-  2-core machine it gains little over one thread; `numba.set_num_threads(1)` remains the
-  better choice under load.
+- Two threads: the triangle's rows are cut into 8 fixed chunks of equal pair counts
+  (`sym_row_split`, `SYM_CHUNKS`), one private accumulator per chunk, summed in chunk
+  order: the same rounding for any thread count, so serial and parallel are
+  bit-identical (tests/test_hydro.py) and the choice between them cannot change a run.
 - Not adopted: a fused elastic-force + velocity pass (the elastic forces cost ≈ 0.06 ms of
   the ≈ 0.4 ms right-hand side, so fusing could save at most their memory traffic); a
   float64 1/√ from a float32 estimate plus two Newton steps (15 % in an earlier
   measurement of the one-sided kernel).
 - Serial vs parallel: the public function uses the parallel kernels when
-  `numba.get_num_threads() > 1` and T·N ≥ {PARALLEL_MIN_PAIRS} (≈ 90 nodes); float32 with two
-  threads stays one-sided (no symmetric parallel float32 kernel).
-- Threads on a loaded machine: numba's OpenMP layer spins its workers by default, and
-  when the load exceeds the cores each fork–join waits a scheduler tick for a parked
-  worker (15 ms against 1.2 ms serial at load ≈ 4). With passive waiting it took
-  ≈ 1.2 ms under the same load, so the command line (`sim.threads.apply_thread_settings`)
-  and these benchmarks set `OMP_WAIT_POLICY=PASSIVE` unless the user has set it
-  (importing `sim` sets nothing).
+  `numba.get_num_threads() > 1` and T·N ≥ {PARALLEL_MIN_PAIRS} (≈ 90 nodes). The evaluator the
+  time stepper uses ("evaluator (timed choice)" rows) times blocks of serial and parallel
+  calls at the start and every 2,000–64,000 calls after and keeps the faster (totals, not
+  the fastest call: under load two threads are quick on most calls and ~20× slower on the
+  few where a worker was descheduled).
+- How idle OpenMP workers wait decides whether two threads pay at N = 625: with passive
+  waiting (an earlier default here) each fork–join pays a wake-up and two threads gained
+  nothing (0.395 against 0.392 ms per right-hand side, idle machine); unbounded spinning
+  is fastest when idle but starves the other thread under load (15 ms against 1.2 ms
+  serial, earlier measurement at load ≈ 4). The command line and these benchmarks now set
+  a bounded spin, `GOMP_SPINCOUNT=100000` (`sim.threads`), unless the user chose a policy:
+  0.245 ms per right-hand side on two threads against 0.38 ms serial, idle machine.
 
 ![Stokeslet kernel timings](perf_stokeslet.png)
 """
