@@ -107,3 +107,28 @@ def test_paper_scheme_is_euler_at_its_default_step(tmp_path, capsys):
                  "--out", str(out)]) == 0
     a = read_trajectory(out)["attrs"]
     assert a["integrator"] == "euler" and a["dt"] == 6e-5 and a["integrator_n_rhs"] == 100
+
+
+@pytest.mark.parametrize("bad", ["0", "x", "100000"])
+def test_bad_thread_count_one_line_exit_2(tmp_path, capsys, bad):
+    code = main(["simulate", "--ev", "5", *FAST, "--threads", bad, "--out",
+                 str(tmp_path / "r.h5")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "--threads" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_thread_count_does_not_change_the_trajectory(tmp_path, capsys):
+    """Serial and parallel kernels are bit-identical, so 1 and 2 threads write the same run."""
+    import numba
+
+    before = numba.get_num_threads()
+    runs = []
+    for threads in ("1", str(min(2, numba.config.NUMBA_NUM_THREADS))):
+        out = tmp_path / f"t{threads}.h5"
+        assert main(["simulate", "--ev", "30", "--n-rings", "6", "--t-end", "0.5",
+                     "--perturbation", "c-shape", "--amplitude", "0.1", "--threads", threads,
+                     "--quiet", "--out", str(out)]) == 0
+        runs.append(read_trajectory(out)["points"])
+    assert numba.get_num_threads() == before          # restored
+    assert np.array_equal(runs[0], runs[1])

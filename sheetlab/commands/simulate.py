@@ -6,7 +6,7 @@ import argparse
 
 from sim.params import INTEGRATOR_NAMES, PERTURBATIONS, SHAPES, SheetParams, SimConfig
 
-from .._cli_common import add_common_flags, check_outputs, info, ranged, summary
+from .._cli_common import add_common_flags, check_outputs, info, int_at_least, ranged, summary
 from ..errors import UsageError
 
 HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
@@ -47,6 +47,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "plane, by image Stokeslets (default: free space)")
     p.add_argument("--precision", choices=("float64", "float32"),
                    help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
+    p.add_argument("--threads", type=int_at_least("--threads", 1), metavar="N",
+                   help="numba threads (default: all cores numba sees; the Stokeslet sum "
+                   "times serial against parallel and keeps the faster, with bit-identical "
+                   "results either way)")
     p.add_argument("--out", required=True, help="output HDF5 file")
     p.add_argument("--shape", choices=SHAPES, help="the sheet: the unit disk (default) or a "
                    "rectangle of length 2a (a = half-length) and width 2a/aspect-ratio")
@@ -104,16 +108,28 @@ def _final_curvature(mesh, points, obs) -> str:
     return f"a*kappa_y={obs['kappa_y']:.3g}"
 
 
+def _threads_note(calls: dict) -> str:
+    n = sum(calls.values())
+    return f", {100 * calls['parallel'] / n:.0f}% on 2+ threads" if n else ""
+
+
 def run(args) -> int:
     from sim.errors import SimulationBlowup
     from sim.estimate import check_limits, estimate_run
     from sim.mesh import sheet_mesh
+    from sim.threads import thread_settings
 
     from ..runner import simulate_to_file
 
     params, config = _resolve(args)
     if config.integrator in ("euler", "heun") and config.tol is not None:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
+    if args.threads is not None:
+        import numba
+
+        if args.threads > numba.config.NUMBA_NUM_THREADS:
+            raise UsageError(f"--threads {args.threads} exceeds the "
+                             f"{numba.config.NUMBA_NUM_THREADS} threads numba can start here")
     check_outputs([args.out], overwrite=args.overwrite)
     limits = None if args.force_large else "default"
     mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio) \
@@ -132,8 +148,10 @@ def run(args) -> int:
     if mesh is None:
         mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
     try:
-        result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
-                                  progress=not args.quiet, limits=limits)
+        with thread_settings(n_threads=args.threads):   # restores numba's count after
+            result = simulate_to_file(params, config, args.out, mesh=mesh,
+                                      overwrite=args.overwrite, progress=not args.quiet,
+                                      limits=limits)
     except SimulationBlowup as exc:
         exc.output = args.out  # for the CLI's message: where the frames are,
         exc.integrator = config.integrator  # and which advice fits
@@ -142,7 +160,8 @@ def run(args) -> int:
     summary("simulate", f"E_V={params.ev:g} Ca={params.ca:g} {config.shape} "
             f"n_rings={config.n_rings} ({mesh.n_nodes} nodes), {config.integrator}: "
             f"{result.t_end:g} strain units in "
-          f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations); "
+          f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations"
+          f"{_threads_note(result.kernel_calls)}); "
           f"final delta_z={o['delta_z']:.3g} a, {_final_curvature(mesh, result.points, o)}, "
           f"area change {100 * (o['area_ratio'] - 1):+.3f}%; {result.n_saves} frames -> {args.out}")
     return 0
