@@ -116,7 +116,11 @@ def main(argv: list[str] | None = None) -> int:
         for sig, handler in ((signal.SIGTERM, _on_signal), (signal.SIGINT, _on_signal),
                              (signal.SIGALRM, _on_retry)):
             old[sig] = signal.signal(sig, handler)
-    command = None
+    # the subcommand's name from the words, for a signal that arrives while the
+    # parser is still being built (imports); replaced by the parsed one below
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = next((w for w in words if not w.startswith("-")), None)
+    command = command if command in COMMANDS else None
     try:
         try:
             parser = build_parser()
