@@ -154,10 +154,10 @@ def main(argv=None) -> int:
         rows.append(("RKC (default)", f"tol {tol:.0e}", r.integrator["n_rhs"] / args.window,
                      r.integrator["stages_mean"], e, r.wall_s / args.window))
         print(rows[-1], flush=True)
-    for h in args.steps:
-        obs, n_rhs, m_mean, wall = exprb_euler(model, y0, args.window, h, rtol=1e-5)
-        rows.append(("exp. Rosenbrock–Euler", f"h {h:g}", n_rhs / args.window, m_mean,
-                     rel_error(obs, ref), wall / args.window))
+    for h, rtol in [(h, 1e-5) for h in args.steps] + [(0.1, 1e-8)]:
+        obs, n_rhs, m_mean, wall = exprb_euler(model, y0, args.window, h, rtol=rtol)
+        rows.append(("exp. Rosenbrock–Euler", f"h {h:g}, Krylov {rtol:.0e}", n_rhs / args.window,
+                     m_mean, rel_error(obs, ref), wall / args.window))
         print(rows[-1], flush=True)
     load1, total = os.getloadavg()[0], time.perf_counter() - t_start
     rkc = rows[0]
@@ -175,13 +175,18 @@ def main(argv=None) -> int:
         lines.append(f"| {name} | {setting} | {per_unit:.0f} | {m:.1f} | {e['delta_z']:.2e} | "
                      f"{e['kappa_y']:.2e} | {s:.3f} |")
     best = min((r for r in rows[2:]), key=lambda r: max(r[4].values()))
+    k5 = next(r for r in rows if r[1] == "h 0.1, Krylov 1e-05")
+    k8 = rows[-1]
     lines += ["", f"RKC at tol 1e-4 needs {rkc[2]:.0f} evaluations per strain unit for "
               f"{100 * max(rkc[4].values()):.2f} % error. The exponential scheme is stable at "
               "every step, but its error is that of its nonlinear remainder (the sheet's "
               "rotation and bending through large deflections), not of the stiff modes: its "
               f"most accurate step here ({best[1]}) costs {best[2]:.0f} evaluations per strain "
               f"unit for {100 * max(best[4].values()):.2f} %, and longer steps need more Krylov "
-              "vectors (≈ √(h ρ)) as well as losing accuracy. On this problem the step is set "
+              "vectors (≈ √(h ρ)) as well as losing accuracy. The Krylov tolerance is not what "
+              f"limits it: at h 0.1 a residual of 1e-8 instead of 1e-5 gives "
+              f"{100 * max(k8[4].values()):.1f} % instead of {100 * max(k5[4].values()):.1f} % "
+              f"for {k8[2]:.0f} instead of {k5[2]:.0f} evaluations. On this problem the step is set "
               "by the smooth dynamics at h ≈ 0.05–0.1 for any second-order method, where RKC's "
               "√(hρ) stages are already near the minimum for a polynomial (explicit or Krylov) "
               "method; implicit stages cost a dense factorization (≈ 700 evaluations, section "
