@@ -525,6 +525,28 @@ Where direct summation stops being right:
 """
 
 
+def _save(path, rows, acc, c_star, seconds, load0, load1, threads_max) -> None:
+    import json
+    enc = [{**r, "times": [[k[0], k[1], v[0], v[1]] for k, v in r["times"].items()],
+            "pairs_per_node": {str(c): v for c, v in r["pairs_per_node"].items()}}
+           for r in rows]
+    Path(path).write_text(json.dumps({
+        "rows": enc, "acc": {str(n): v for n, v in acc.items()}, "c_star": c_star,
+        "seconds": seconds, "load": [load0, load1], "threads_max": threads_max,
+        "fmm_origin": fmm_origin()}))
+
+
+def _load(path):
+    import json
+    d = json.loads(Path(path).read_text())
+    rows = [{**r, "times": {(a, b): (med, mn) for a, b, med, mn in r["times"]},
+             "pairs_per_node": {int(c): v for c, v in r["pairs_per_node"].items()}}
+            for r in d["rows"]]
+    acc = {int(n): (v[0], v[1]) for n, v in d["acc"].items()}
+    return (rows, acc, d["c_star"], d["seconds"], d["load"][0], d["load"][1],
+            d["threads_max"])
+
+
 def _import_fmm(path: Path | None) -> None:
     """Import fmm3dpy (optional) into the module global, from ``path`` first if given."""
     global fmm3dpy
@@ -549,6 +571,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-write", action="store_true", help="print only")
     ap.add_argument("--quick", action="store_true", help="few N, few rounds (a check)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--save", type=Path, default=None,
+                    help="also write the measurements to this JSON file")
+    ap.add_argument("--load", type=Path, default=None,
+                    help="re-render the tables/docs from a --save file (no measuring)")
     ap.add_argument("--fmm3d-path", type=Path, default=None,
                     help="folder holding another fmm3dpy build (searched first)")
     args = ap.parse_args(argv)
@@ -559,14 +585,19 @@ def main(argv=None) -> int:
               file=sys.stderr)
     rings = (6, 12, 24) if args.quick else RINGS
     large = () if args.quick else LARGE_RINGS
-    load0 = os.getloadavg()[0]
-    t0 = time.perf_counter()
-    acc = run_accuracy((12, 24) if args.quick else (12, 24, 48), args.seed)
-    c_star = choose_c(acc) if fmm3dpy is not None else 16
-    print(f"near-correction radius: c = {c_star}")
-    rows = run_timings(rings, large, c_star, args.seed, args.quick, threads_max)
-    seconds = time.perf_counter() - t0
-    load1 = os.getloadavg()[0]
+    if args.load is not None:
+        rows, acc, c_star, seconds, load0, load1, threads_max = _load(args.load)
+    else:
+        load0 = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        acc = run_accuracy((12, 24) if args.quick else (12, 24, 48), args.seed)
+        c_star = choose_c(acc) if fmm3dpy is not None else 16
+        print(f"near-correction radius: c = {c_star}")
+        rows = run_timings(rings, large, c_star, args.seed, args.quick, threads_max)
+        seconds = time.perf_counter() - t0
+        load1 = os.getloadavg()[0]
+        if args.save is not None:
+            _save(args.save, rows, acc, c_star, seconds, load0, load1, threads_max)
     an = analyse(rows, c_star)
     print(table_accuracy(acc))
     print(table_times(rows, c_star))
