@@ -60,6 +60,7 @@ RINGS = (6, 8, 12, 16, 24, 32, 40, 48)
 LARGE_RINGS = (72, 100, 141)          # N = 20,881 / 40,401 / 80,089 (same mesh family)
 FMM_PRECISIONS = (1e-3, 1e-6, 1e-9)
 NEAR_C = (4, 6, 8, 12, 16, 20)        # near-correction radii, in units of eps
+LARGE_N = 20000                       # N from which both costs are in their large-N regime
 TARGET_ERR = 1e-6                     # "as accurate as float32 direct" (~3e-7 measured)
 RHS_PER_STRAIN = 400                  # RKC at tol 1e-4, n_rings 12 (section "Time integration")
 FOUR_PI = 4.0 * np.pi
@@ -322,25 +323,39 @@ def analyse(rows, c_star):
         big = ns >= 2000
         if big.sum() >= 2:
             k, _ = fit_power(ns[big], ts[big])
-            a2 = float(np.median(ts[big] / ns[big] ** 2))       # t = a N^2 at large N
-            res[key] = {"slope": k, "a2": a2}
+            # t = a N^2 in the large-N regime (arrays out of cache): the largest N measured
+            huge = ns >= LARGE_N if (ns >= LARGE_N).any() else big
+            a = ts[huge] / ns[huge] ** 2
+            res[key] = {"slope": k, "a2": float(np.median(a)), "a2_lo": float(a.min()),
+                        "a2_hi": float(a.max())}
     fkey = (f"FMM regularized 1e-06 c={c_star}", 1)
     ns, ts = series(fkey)
     if len(ns) >= 2:
         big = ns >= 9000
         k, _ = fit_power(ns[big] if big.sum() >= 2 else ns, ts[big] if big.sum() >= 2 else ts)
-        b1 = float(np.median(ts[big] / ns[big])) if big.any() else float(ts[-1] / ns[-1])
-        res["fmm"] = {"slope": k, "b1": b1, "key": fkey}
+        huge = ns >= LARGE_N if (ns >= LARGE_N).any() else big
+        per_node = ts[huge] / ns[huge] if huge.any() else ts[-1:] / ns[-1:]
+        b1 = float(np.median(per_node))            # seconds per node at the largest N
+        res["fmm"] = {"slope": k, "b1": b1, "b1_lo": float(per_node.min()),
+                      "b1_hi": float(per_node.max()), "key": fkey}
         for key in list(res):
             if key == "fmm":
                 continue
             res[key]["crossover"] = b1 / res[key]["a2"]     # a N^2 = b N
+            res[key]["crossover_low"] = res["fmm"]["b1_lo"] / res[key]["a2_hi"]
+            res[key]["crossover_high"] = res["fmm"]["b1_hi"] / res[key]["a2_lo"]
             measured = [r["n"] for r in rows if key in r["times"] and fkey in r["times"]
                         and r["times"][fkey][1] < r["times"][key][1]]
             res[key]["measured_crossover"] = min(measured) if measured else None
         ns1, ts1 = series(("FMM singular 1e-03", 1))
-        res["fmm_cheapest_b1"] = float(ts1[-1] / ns1[-1])
+        huge1 = ns1 >= LARGE_N if (ns1 >= LARGE_N).any() else ns1 >= ns1.max()
+        res["fmm_cheapest_b1"] = float((ts1[huge1] / ns1[huge1]).min())
     return res
+
+
+def _sig(x: float) -> str:
+    """Two significant figures with thousands separators: 291891 -> '290,000'."""
+    return f"{float(f'{x:.2g}'):,.0f}"
 
 
 def fmt_ms(t):
@@ -380,7 +395,7 @@ def table_accuracy(acc) -> str:
     return "\n".join(out)
 
 
-def chart(rows, c_star, path: Path) -> None:
+def chart(rows, c_star, an, path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -397,6 +412,15 @@ def chart(rows, c_star, path: Path) -> None:
         pts = [(r["n"], r["times"][key][1]) for r in rows if key in r["times"]]
         if pts:
             ax.plot(*zip(*pts), st, color=color, label=label, ms=4)
+    if "fmm" in an:                            # the fits, out to the crossovers
+        nx = np.geomspace(9000, 1.5 * an[("direct float32", 1)]["crossover"], 50)
+        ax.plot(nx, an["fmm"]["b1"] * nx, color="tab:green", lw=0.8, alpha=0.6)
+        for key, color in ((("direct float64", 1), "tab:blue"),
+                           (("direct float32", 1), "tab:orange")):
+            ax.plot(nx, an[key]["a2"] * nx ** 2, color=color, lw=0.8, alpha=0.6)
+            ax.plot(an[key]["crossover"], an["fmm"]["b1"] * an[key]["crossover"], "x",
+                    color=color, ms=8)
+        ax.plot([], [], color="gray", lw=0.8, label="fits a·N², b·N; × crossovers")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("N (nodes)")
@@ -435,23 +459,40 @@ def section(rows, acc, an, c_star, seconds, load0, load1, seed, threads_max) -> 
             "direct**. Even its singular sum alone at precision 1e-3 "
             f"({1e3 * t9[('FMM singular 1e-03', 1)][1]:.0f} ms) is slower than the whole "
             "direct float32 sum.")
+        fm = an["fmm"]
         lines.append(
-            f"- Fits (min times, N ≥ 2000): direct float64 ∝ N^{d64.get('slope', np.nan):.2f}, "
-            f"float32 ∝ N^{d32.get('slope', np.nan):.2f}; FMM regularized ∝ "
-            f"N^{an['fmm']['slope']:.2f} (N ≥ 9000), {1e6 * an['fmm']['b1']:.0f} µs per node. "
-            f"Crossover (a·N² = b·N): **N ≈ {d64['crossover']:,.0f} against float64 direct, "
-            f"N ≈ {d32['crossover']:,.0f} against float32 direct** (one thread each; FMM3D's "
-            "wheel is serial, so against two-thread direct summation the crossover moves "
-            "further out)"
+            f"- Fits (min times, N ≥ 2000): direct float64 ∝ N^{d64['slope']:.2f}, "
+            f"float32 ∝ N^{d32['slope']:.2f} (above 2: the larger N leave the caches, and "
+            f"the load); FMM regularized ∝ N^{fm['slope']:.2f} over N ≥ 9000 (not yet 1: its "
+            "cost per node still grows). Crossover a·N² = b·N with a and b from the three "
+            f"largest N (≥ {LARGE_N:,}, both in their large-N regime; b = "
+            f"{1e6 * fm['b1']:.0f} µs per node): **N ≈ {_sig(d64['crossover'])} "
+            f"({_sig(d64['crossover_low'])}–{_sig(d64['crossover_high'])}) against float64 "
+            f"direct, N ≈ {_sig(d32['crossover'])} ({_sig(d32['crossover_low'])}–"
+            f"{_sig(d32['crossover_high'])}) against float32 direct** (median; range from the "
+            "spread of a and b; one thread each; the FMM3D build is serial, so against "
+            "two-thread direct summation on free cores the crossover moves further out)"
             + (f"; measured: FMM faster than float64 direct from N = "
                f"{d64['measured_crossover']:,}" if d64.get("measured_crossover") else
-               "; no measured N has the FMM route faster") + ".")
+               "; no measured N has the assembled FMM route faster") + ".")
+        lines.append(
+            f"- Where its time goes at N = {r9['n']}: singular FMM at 1e-6 "
+            f"{1e3 * t9[('FMM singular 1e-06', 1)][1]:.0f} ms, ε² Laplace-dipole FMM "
+            f"{1e3 * t9[('FMM eps2 term 1e-06', 1)][1]:.0f} ms, near correction "
+            f"(c = {c_star}, {r9['pairs_per_node'][c_star]:.0f} pairs per node, tree "
+            f"included) {1e3 * t9[(f'near c={c_star}', 1)][1]:.0f} ms: the near field is cheap; "
+            "the FMM itself is what costs. FMM3D evaluates small N directly (precision "
+            "1e-6 alone shows 0 error at N = 625).")
         lines.append(
             f"- Lower bound for any FMM3D route: the singular sum alone at precision 1e-3 "
-            f"costs {1e6 * an['fmm_cheapest_b1']:.0f} µs per node at the largest N, i.e. it "
-            f"beats float32 direct only beyond N ≈ "
-            f"{an['fmm_cheapest_b1'] / d32['a2']:,.0f} (with a 1e-2-level error: singular "
-            "sum without any correction).")
+            f"(error ~4e-2 against the regularized sum) costs {1e6 * an['fmm_cheapest_b1']:.0f} "
+            f"µs per node at best (N ≥ {LARGE_N:,}); it beats float32 direct only beyond N ≈ "
+            f"{_sig(an['fmm_cheapest_b1'] / d32['a2'])} and float64 direct beyond N ≈ "
+            f"{_sig(an['fmm_cheapest_b1'] / d64['a2'])}.")
+    ratio = ("i.e. at meshes with "
+             f"{d64['crossover_low'] / 9409:.0f}–{d32['crossover_high'] / 9409:.0f}× the nodes of "
+             "n_rings 48" if d32.get("crossover") and d64.get("crossover")
+             else "beyond the measured range")
     spu = [(r["n"], RHS_PER_STRAIN * r["times"][("direct float32", 1)][1]) for r in rows]
     lines.append(
         f"- Time per strain unit at {RHS_PER_STRAIN} evaluations (direct float32, one "
@@ -460,8 +501,24 @@ def section(rows, acc, an, c_star, seconds, load0, load1, seed, threads_max) -> 
         "of Stokeslet sums alone if the evaluation count stayed at 400; it does not: the "
         "spectral radius grows ∝ 1/h (1778, 2378, 3574 at n_rings 6, 8, 12, section \"Time "
         "integration\") and RKC's evaluations per strain unit with it (269, 302, 366 at tol "
-        "1e-4, ≈ n_rings^0.45), so ≈ 690 at n_rings 48 (extrapolated), ≈ 1.7× more."
+        "1e-4, ≈ n_rings^0.44), so ≈ 680 at n_rings 48 (extrapolated), ≈ 1.7× more."
         if 48 in RINGS and len(spu) >= len(RINGS) else "")
+    if len(spu) >= 2:
+        # N at which 800 strain units cost a budget, log-log interpolated between measured N
+        ln_n = np.log([q[0] for q in spu])
+        ln_run = np.log([800 * q[1] for q in spu])
+
+        def n_for(seconds):
+            return float(np.exp(np.interp(np.log(seconds), ln_run, ln_n)))
+        hour, day = n_for(3600.0), n_for(86400.0)
+        lines.append(
+            "- As a run-time budget (direct float32, one thread, 400 evaluations per strain "
+            "unit, Stokeslet sums only, interpolated between the measured N): the paper's 800 "
+            f"strain units take 1 hour at N ≈ {_sig(hour)} and 1 day at N ≈ {_sig(day)}"
+            f" (n_rings ≈ {np.sqrt(hour) / 2:.0f} and {np.sqrt(day) / 2:.0f}), well below "
+            "the FMM crossover: "
+            "beyond that the limit is the run time of either method, not the choice "
+            "between them.")
     return f"""\
 One evaluation of the sheet's own regularized-Stokeslet velocities at the default ε
 (0.4 h), against N, directly (`sim.hydro.StokesletEvaluator`: pair-symmetric float64,
@@ -513,7 +570,7 @@ Where direct summation stops being right:
 {chr(10).join(lines)}
 - So for this problem direct summation is right over the whole range the issue asks about
   (n_rings ≤ 48) and well beyond: on these cores it only stops being the faster choice at
-  the crossover above, i.e. meshes ~10× finer than n_rings 48 in node count. What stops
+  the crossover above, {ratio}. What stops
   finer meshes first is the run time itself (O(N²) per evaluation × more evaluations per
   strain unit), not the algorithm; at such N the better choice would also need an
   FMM-friendly regularization (a blob whose difference from the singular kernel decays
@@ -563,7 +620,7 @@ def fmm_origin() -> str:
     if fmm3dpy is None:
         return "not installed"
     here = Path(fmm3dpy.__file__).resolve().parent
-    return "the PyPI wheel" if "site-packages" in here.parts else f"a local build in {here.parent}"
+    return "the PyPI wheel" if "site-packages" in here.parts else "a local build (below)"
 
 
 def main(argv=None) -> int:
@@ -606,7 +663,7 @@ def main(argv=None) -> int:
     print(f"{seconds:.1f} s, load average {load0:.1f} -> {load1:.1f}")
     if not args.no_write and not args.quick:
         docs = ROOT / "docs"
-        chart(rows, c_star, docs / "perf_scaling.png")
+        chart(rows, c_star, an, docs / "perf_scaling.png")
         replace_section(docs / "performance.md", TITLE,
                         section(rows, acc, an, c_star, seconds, load0, load1, args.seed,
                                 threads_max))
