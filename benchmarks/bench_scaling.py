@@ -353,6 +353,15 @@ def analyse(rows, c_star):
     return res
 
 
+def _c_slope(acc, prefix: str) -> float:
+    """-d log(error) / d log(c) of the near-correction rows at the largest N."""
+    e = acc[max(acc)][1]
+    cs = [c for c in NEAR_C if f"{prefix} c={c}" in e]
+    if len(cs) < 2:
+        return float("nan")
+    return -fit_power(cs, [e[f"{prefix} c={c}"] for c in cs])[0]
+
+
 def _sig(x: float) -> str:
     """Two significant figures with thousands separators: 291891 -> '290,000'."""
     return f"{float(f'{x:.2g}'):,.0f}"
@@ -542,14 +551,16 @@ give **min / median ms** over the rounds. Produced by
 {_dt.date.today().isoformat()}).
 
 FMM3D sums *singular* Stokeslets (`stfmm3d`, 1/(8π) included, self term omitted; checked
-against a direct singular sum to 1e-12). The regularized sum is assembled as
+against a direct singular sum: 5e-15 relative at N = 300, precision 1e-12). The regularized sum is assembled as
 u = FMM singular + f_i/(4πε) (self term) + ε²K₂f (one Laplace-dipole FMM with gradients,
 `lfmm3d`) + a near correction (G_reg − G_sing − ε²K₂)f over pairs with r < cε (scipy
 `cKDTree.query_pairs` built each call + a numba loop), using
 G_reg = G_sing + ε²K₂ + O(ε⁴/r⁵), 8πK₂f = f/(2r³) − 3(f·r)r/(2r⁵). The blob of
 Cortez et al. differs from the singular kernel only algebraically (ε²/r³), so the plain
 near correction (without the ε² term) converges like 1/c² and cannot reach 1e-6 at any
-useful c. The timed FMM route uses precision 1e-6 and c = {c_star}, the smallest c whose
+useful c; with the ε² term the error falls like 1/c⁴ (fitted slopes at N = {max(acc)}, c = 4–20:
+{_c_slope(acc, 'plain near correction'):.2f} and {_c_slope(acc, 'eps² term + near correction'):.2f}).
+The timed FMM route uses precision 1e-6 and c = {c_star}, the smallest of c = 8, 16, 20 whose
 assembled error is ≤ {TARGET_ERR:.0e} at every N of the accuracy table (float32 direct:
 a few 1e-7).
 
