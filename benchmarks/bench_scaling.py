@@ -377,7 +377,7 @@ def table_times(rows, c_star) -> str:
             ("FMM singular 1e-09", 1), ("FMM eps2 term 1e-06", 1), (f"near c={c_star}", 1),
             (f"FMM regularized 1e-06 c={c_star}", 1)]
     heads = ["direct f64, 1 thr", "direct f32, 1 thr", "direct f64, 2 thr",
-             "direct f32, 2 thr (one-sided)", "FMM sing. 1e-3", "FMM sing. 1e-6",
+             "direct f32, 2 thr", "FMM sing. 1e-3", "FMM sing. 1e-6",
              "FMM sing. 1e-9", "FMM ε² term 1e-6", f"near c={c_star}",
              f"**FMM regularized** (1e-6, ε², c={c_star})"]
     out = ["| N (n_rings) | rounds | " + " | ".join(heads)
@@ -531,8 +531,7 @@ def section(rows, acc, an, c_star, seconds, load0, load1, seed, threads_max) -> 
     return f"""\
 One evaluation of the sheet's own regularized-Stokeslet velocities at the default ε
 (0.4 h), against N, directly (`sim.hydro.StokesletEvaluator`: pair-symmetric float64,
-pair-symmetric float32; two threads: symmetric parallel float64, one-sided parallel
-float32) and with the Flatiron fast multipole library FMM3D (`fmm3dpy` 2.1.0, here
+pair-symmetric float32; two threads: the parallel forms of the same kernels, forced) and with the Flatiron fast multipole library FMM3D (`fmm3dpy` 2.1.0, here
 {fmm_origin()}; serial). The PyPI wheel is a generic x86-64 build (no AVX instructions, no
 OpenMP runtime linked); the timed one was built from the same sdist for this CPU:
 `FFLAGS="-O3 -march=native -funroll-loops" pip install --no-binary fmm3dpy --no-deps
