@@ -7,7 +7,10 @@ Pipeline (one module per job): :mod:`~imaging.frames` (lazy frame sources) ->
 :mod:`~imaging.bitdepth` (effective bit depth), :mod:`~imaging.calibration`
 (camera and laser-sheet calibration), :mod:`~imaging.overlay` (what was measured) and
 :mod:`~imaging.geometry` (pixel size, sheet angle, sign, calibration,
-undistortion); :mod:`~imaging.extract` runs it over a video. The ground truth
+undistortion); :mod:`~imaging.measure` measures one frame with
+:mod:`~imaging.options`' validated options, and :mod:`~imaging.extract` runs it
+over a video (work units in :mod:`~imaging._rows`, the process pool in
+:mod:`~imaging._pool`). The ground truth
 for all of it is :mod:`~imaging.synthetic`.
 
 ``imaging`` never imports ``sheetlab``. Its modules are imported on first use, so
@@ -21,8 +24,8 @@ import importlib
 _EXPORTS = {
     "detect_bit_depth": "bitdepth", "calibrate_camera": "calibration",
     "calibrate_laser": "calibration", "Disk": "disk", "find_disk": "disk",
-    "ExtractOptions": "extract", "FrameMeasurement": "extract", "extract_kappa": "extract",
-    "measure_frame": "extract", "LineFit": "fit", "fit_laser_line": "fit",
+    "ExtractOptions": "options", "FrameMeasurement": "measure", "extract_kappa": "extract",
+    "measure_frame": "measure", "LineFit": "fit", "fit_laser_line": "fit",
     "ArrayFrames": "frames", "FrameSource": "frames", "ImageFolderFrames": "frames",
     "TiffStackFrames": "frames", "UnreadableFrame": "frames", "VideoFrames": "frames",
     "open_frames": "frames", "CHANNELS": "frames", "Calibration": "geometry",
