@@ -138,3 +138,135 @@ def test_ctrl_c_to_the_process_group_of_extract_jobs_2(tmp_path):
     while time.monotonic() - t0 < 10 and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not [w for w in workers if _alive(w)]
+
+
+def _pool_started(pid: int) -> bool:
+    """Whether ``pid`` has started a spawn worker (its children, from /proc)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            kids = fh.read().split()
+    except OSError:
+        return False
+    for k in kids:
+        try:
+            with open(f"/proc/{k}/cmdline", "rb") as fh:
+                if b"spawn_main" in fh.read():
+                    return True
+        except OSError:
+            continue
+    return False
+
+
+def _session_alive(sid: int) -> list[int]:
+    """Live processes of process group ``sid`` (from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z" and int(fields[2]) == sid:
+            out.append(int(d))
+    return out
+
+
+def test_ctrl_c_while_extract_jobs_2_starts(tmp_path):
+    """Ctrl-C to the process group while ``extract --jobs 2`` starts (its own imports,
+    the pool's workers being started, the workers' imports): one line, exit 130, no
+    traceback of the parent or of a worker, no file, no process left. Timing-dependent
+    by nature: the contract must hold at every moment tried."""
+    moments = [("start", 0.1), ("start", 0.3), ("start", 0.6),  # after the command starts
+               ("pool", 0.0), ("pool", 0.03), ("pool", 0.15)]  # after its first worker exists
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    for ref, delay in moments:
+        run = tmp_path / f"{ref}-{delay}"
+        run.mkdir()
+        p = subprocess.Popen([sys.executable, "-m", "sheetlab", "extract", str(SAMPLE),
+                              "--um-per-px", "50", "--laser-angle", "45", "--jobs", "2",
+                              "--quiet", "--out", "k.csv"], cwd=run, env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+        t0 = time.monotonic()
+        if ref == "pool":
+            while not _pool_started(p.pid) and p.poll() is None and time.monotonic() - t0 < 30:
+                pass  # no sleep: the first worker's start is the moment aimed at
+            t0 = time.monotonic()
+        time.sleep(max(delay - (time.monotonic() - t0), 0.0))
+        assert p.poll() is None, f"the run ended before the Ctrl-C ({ref} + {delay} s)"
+        os.killpg(p.pid, signal.SIGINT)
+        try:
+            _, err = p.communicate(timeout=60)
+        finally:
+            if p.poll() is None or _session_alive(p.pid):
+                os.killpg(p.pid, signal.SIGKILL)
+        where = f"Ctrl-C at {ref} + {delay} s"
+        assert p.returncode == 130, (where, err)
+        assert "Traceback" not in err, (where, err)
+        assert err.strip().splitlines() == ["sheetlab extract: interrupted"], (where, err)
+        assert os.listdir(run) == [], where
+        t1 = time.monotonic()
+        while time.monotonic() - t1 < 10 and _session_alive(p.pid):
+            time.sleep(0.05)
+        assert not _session_alive(p.pid), f"{where}: a process outlived the run"
+
+
+def test_signals_deferred_until_the_pool_is_started():
+    """SIGINT and SIGTERM inside the block act on leaving it, through the handlers that
+    were in place; the handlers are back afterwards."""
+    from imaging._pool import _signals_deferred
+
+    got = []
+
+    def on_term(signum, frame):
+        got.append(signum)
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    try:
+        reached = False
+        with pytest.raises(KeyboardInterrupt):
+            with _signals_deferred():
+                signal.raise_signal(signal.SIGTERM)
+                signal.raise_signal(signal.SIGINT)
+                signal.raise_signal(signal.SIGINT)
+                assert got == []
+                reached = True
+        assert reached  # nothing was raised inside the block
+        assert got == [signal.SIGTERM]
+        assert signal.getsignal(signal.SIGTERM) is on_term
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def test_pool_workers_are_terminated_on_an_error():
+    """An exception in the parent stops the workers at once, not after their task."""
+    import multiprocessing as mp
+
+    from imaging._pool import run_in_pool
+
+    def fail(i, result):
+        raise RuntimeError("stop")
+
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeError, match="stop"):  # the first (short) task ends the run
+        run_in_pool(time.sleep, [(0.0,), (60.0,), (60.0,)], jobs=2, on_result=fail)
+    while time.monotonic() - t0 < 30 and mp.active_children():
+        time.sleep(0.05)
+    assert not mp.active_children(), "a worker went on with its task"
+
+
+def test_pool_workers_start_with_ctrl_c_blocked():
+    """Each worker's main thread (where tasks run) has SIGINT blocked from its start; the
+    parent's mask is as before."""
+    from imaging._pool import run_in_pool
+
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+    masks = {}
+    run_in_pool(signal.pthread_sigmask, [(signal.SIG_BLOCK, ())] * 4, jobs=2,
+                on_result=masks.__setitem__)
+    assert sorted(masks) == [0, 1, 2, 3]
+    assert all(signal.SIGINT in m for m in masks.values()), masks
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, ()) == before
