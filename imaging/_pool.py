@@ -34,7 +34,6 @@ def _worker_init(parent_pid: int | None = None):
     numba.set_num_threads(1)
     cv2.setNumThreads(1)
     if parent_pid is not None:
-        import threading
         import time
 
         def watch():
