@@ -197,8 +197,9 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
     finally:
         bar.close()
     rows.sort(key=lambda r: r[0])
-    if rows and all(r[9].startswith("unreadable frame") for r in rows):
-        raise ValueError(f"no frame can be read ({rows[0][9]})")
+    reason = ROW_FIELDS.index("reason")
+    if rows and all(r[reason].startswith("unreadable frame") for r in rows):
+        raise ValueError(f"no frame can be read ({rows[0][reason]})")
     import pandas as pd  # here: worker processes that only measure need not import it
 
     df = pd.DataFrame(rows, columns=list(ROW_FIELDS))
