@@ -1,11 +1,13 @@
-"""Shared by the benchmark scripts: rewrite one ``## section`` of a Markdown page."""
+"""Shared by the benchmark scripts: interleaved timing, and rewriting one ``## section``
+of a Markdown page."""
 
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
-__all__ = ["replace_section"]
+__all__ = ["replace_section", "publish", "time_interleaved"]
 
 
 def replace_section(path: Path, heading: str, body: str, *, header: str = "# Performance\n"
@@ -30,3 +32,42 @@ def replace_section(path: Path, heading: str, body: str, *, header: str = "# Per
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(new.rstrip() + "\n")
     os.replace(tmp, path)
+
+
+def publish(path: Path, heading: str, text: str, *, write: bool = True) -> None:
+    """Print ``text`` and, if ``write``, make it the ``heading`` section of ``path``."""
+    print(text)
+    if write:
+        replace_section(path, heading, text)
+        print(f"wrote {heading!r} in {path}")
+
+
+def time_interleaved(fns: dict, rounds: int, min_seconds: float) -> dict:
+    """``{name: (median, min)}`` seconds per call; the variants alternate round by round.
+
+    The machine is shared: interleaving gives every variant the same load, and the
+    minimum over many short batches (each at least ``min_seconds``, about a scheduler
+    time slice) is the figure least disturbed by other jobs. The first call of each
+    variant compiles and warms caches; a second one sizes the batch unless the first
+    already took half a second.
+    """
+    import numpy as np
+
+    reps = {}
+    for name, fn in fns.items():
+        t0 = time.perf_counter()
+        fn()
+        one = time.perf_counter() - t0
+        if one < 0.5:
+            t0 = time.perf_counter()
+            fn()
+            one = time.perf_counter() - t0
+        reps[name] = max(1, int(min_seconds / max(one, 1e-6)))
+    ts = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(reps[name]):
+                fn()
+            ts[name].append((time.perf_counter() - t0) / reps[name])
+    return {name: (float(np.median(v)), float(np.min(v))) for name, v in ts.items()}

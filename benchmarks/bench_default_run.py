@@ -41,7 +41,7 @@ apply_thread_settings()  # as the command line does, before numba starts its thr
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
-from _docs import replace_section  # noqa: E402
+from _docs import publish  # noqa: E402
 
 from sim.params import SheetParams, SimConfig  # noqa: E402
 from sim.run import MemoryWriter, run_simulation  # noqa: E402
@@ -161,10 +161,7 @@ def main(argv=None) -> int:
                      f"per strain unit, parallel share {share(kc)}).")
         lines.append("")
     text = "\n".join(lines) + "\n"
-    print(text)
-    if not args.no_write:
-        replace_section(DOC, SECTION, text)
-        print(f"wrote {SECTION!r} in {DOC}")
+    publish(DOC, SECTION, text, write=not args.no_write)
     return 0
 
 

@@ -47,7 +47,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the CLI does (before n
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
-from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+from _docs import replace_section, time_interleaved  # noqa: E402  (benchmarks/ is the script's folder)
 from scipy.spatial import cKDTree  # noqa: E402
 
 from sim.hydro import StokesletEvaluator, default_epsilon  # noqa: E402
@@ -162,28 +162,6 @@ def fmm_regularized(p, f, eps, prec, c, *, with_eps2=True, parts=None):
 
 # ----------------------------------------------------------------------------- timing
 
-def time_interleaved(fns: dict, rounds: int, min_seconds: float = 0.02) -> dict:
-    """{name: (median, min) seconds per call}; the variants alternate round by round."""
-    reps = {}
-    for name, fn in fns.items():
-        t0 = time.perf_counter()
-        fn()                                   # compile / warm caches
-        one = time.perf_counter() - t0
-        if one < 0.5:                          # slow calls: the first call sizes the batch
-            t0 = time.perf_counter()
-            fn()
-            one = time.perf_counter() - t0
-        reps[name] = max(1, int(min_seconds / max(one, 1e-6)))
-    ts = {name: [] for name in fns}
-    for _ in range(rounds):
-        for name, fn in fns.items():
-            t0 = time.perf_counter()
-            for _ in range(reps[name]):
-                fn()
-            ts[name].append((time.perf_counter() - t0) / reps[name])
-    return {name: (float(np.median(v)), float(np.min(v))) for name, v in ts.items()}
-
-
 def rounds_for(n: int, quick: bool) -> int:
     r = 15 if n <= 2500 else 7 if n <= 10000 else 3
     return max(2, r // 3) if quick else r
@@ -237,7 +215,7 @@ def run_timings(rings, large_rings, c_star, seed, quick, threads_max):
         if fmm3dpy is not None:
             fns.update(fmm_fns(p, f, eps, c_star, large))
         t0 = time.perf_counter()
-        res = time_interleaved(fns, rounds_for(n, quick))
+        res = time_interleaved(fns, rounds_for(n, quick), min_seconds=0.02)
         rows.append({"n": n, "n_rings": nr, "eps": eps, "times": res,
                      "rounds": rounds_for(n, quick), "pairs_per_node": {
                          c: 2.0 * near_pairs(p, c * eps).shape[0] / n for c in (4, 8, c_star)}})

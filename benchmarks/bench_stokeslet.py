@@ -37,7 +37,7 @@ if not ("OMP_WAIT_POLICY" in _os.environ or "GOMP_SPINCOUNT" in _os.environ):
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
-from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+from _docs import replace_section, time_interleaved  # noqa: E402  (benchmarks/ is the script's folder)
 
 from sim.hydro import PARALLEL_MIN_PAIRS, StokesletEvaluator, default_epsilon, stokeslet_velocity  # noqa: E402
 from sim.mesh import disk_mesh  # noqa: E402
@@ -87,29 +87,6 @@ def time_call(fn, repeats: int = 9, min_seconds: float = 0.04) -> tuple[float, f
             fn()
         ts.append((time.perf_counter() - t0) / reps)
     return float(np.median(ts)), float(np.min(ts))
-
-
-def time_interleaved(fns: dict, rounds: int = 61, min_seconds: float = 0.006) -> dict:
-    """{name: (median, min) seconds per call}; the variants alternate round by round.
-
-    The machine is shared: interleaving gives every variant the same load, and the
-    minimum over many short batches (a few ms, about a scheduler time slice) is the
-    figure least disturbed by other jobs.
-    """
-    reps = {}
-    for name, fn in fns.items():
-        fn()
-        t0 = time.perf_counter()
-        fn()
-        reps[name] = max(1, int(min_seconds / max(time.perf_counter() - t0, 1e-6)))
-    ts = {name: [] for name in fns}
-    for _ in range(rounds):
-        for name, fn in fns.items():
-            t0 = time.perf_counter()
-            for _ in range(reps[name]):
-                fn()
-            ts[name].append((time.perf_counter() - t0) / reps[name])
-    return {name: (float(np.median(v)), float(np.min(v))) for name, v in ts.items()}
 
 
 def case(n_rings: int, rng: np.random.Generator):
@@ -178,7 +155,8 @@ def run(seed: int = 0) -> tuple[list[dict], dict]:
                     o = np.empty((n, 3))
                     fns[("evaluator (timed choice)", precision)] = (
                         lambda ev=ev, o=o: ev(p, f, o))
-            for (label, precision), (med, best) in time_interleaved(fns).items():
+            for (label, precision), (med, best) in time_interleaved(
+                    fns, rounds=61, min_seconds=0.006).items():
                 if label.startswith("public"):
                     auto = "parallel" if (threads > 1 and n * n >= PARALLEL_MIN_PAIRS) else "serial"
                     label = f"public function (auto: symmetric {auto})"

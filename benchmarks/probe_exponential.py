@@ -43,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
-from _docs import replace_section  # noqa: E402
+from _docs import publish  # noqa: E402
 
 from sim.mesh import disk_mesh  # noqa: E402
 from sim.model import SheetModel  # noqa: E402
@@ -192,10 +192,7 @@ def main(argv=None) -> int:
               "method; implicit stages cost a dense factorization (≈ 700 evaluations, section "
               "\"Fewer evaluations: implicit stretching\"). Not built."]
     text = "\n".join(lines) + "\n"
-    print(text)
-    if not args.no_write:
-        replace_section(DOC, SECTION, text)
-        print(f"wrote {SECTION!r} in {DOC}")
+    publish(DOC, SECTION, text, write=not args.no_write)
     return 0
 
 

@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
-from _docs import replace_section  # noqa: E402
+from _docs import publish  # noqa: E402
 
 from sim.elasticity import bending_forces, stretching_forces  # noqa: E402
 from sim.hydro import default_epsilon, mobility_matrix  # noqa: E402
@@ -192,10 +192,7 @@ def main(argv=None) -> int:
         "mesh\").",
     ]
     text = "\n".join(lines) + "\n"
-    print(text)
-    if not args.no_write:
-        replace_section(DOC, SECTION, text)
-        print(f"wrote {SECTION!r} in {DOC}")
+    publish(DOC, SECTION, text, write=not args.no_write)
     return 0
 
 
