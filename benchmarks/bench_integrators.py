@@ -361,8 +361,9 @@ NOTES = [
     "C-shape of 0.1 a at n_rings 12 it stays within 0.3 % of the range of Δz and κ_y "
     "against RKC at tol 1e-7 (slow test in tests/test_rkc_sheet.py; section \"800 strain "
     "units at the paper's mesh\"). `--integrator euler --dt 6e-5` is the paper's scheme.",
-    "- Fewer evaluations (IMEX / Rosenbrock-W with the stretching implicit, ROCK4): "
-    "measured, not built; section \"Fewer evaluations: implicit stretching\".",
+    "- Fewer evaluations (IMEX / Rosenbrock-W with the stretching implicit, ROCK4, an "
+    "exponential Rosenbrock scheme): measured, not built; sections \"Fewer evaluations: "
+    "implicit stretching\" and \"Fewer evaluations: exponential Rosenbrock\".",
 ]
 
 
