@@ -17,7 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Mesh", "disk_mesh", "rectangle_mesh", "sheet_mesh"]
+__all__ = ["Mesh", "disk_mesh", "spiral_disk_mesh", "rectangle_mesh", "sheet_mesh",
+           "TRIANGULATIONS", "c2_partner"]
+
+#: Triangulations of the disk (:func:`sheet_mesh`): concentric rings or a Vogel spiral.
+TRIANGULATIONS = ("rings", "spiral")
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +50,8 @@ class Mesh:
     kind : str
         ``"disk"`` or ``"rectangle"``.
     shape : dict
-        The constructor's arguments (``n_rings``, or ``length``/``width``/...).
+        The constructor's arguments (``n_rings``, or ``length``/``width``/...),
+        and for a disk its ``triangulation`` (``"rings"`` or ``"spiral"``).
     """
 
     points: np.ndarray
@@ -181,7 +186,79 @@ def disk_mesh(n_rings: int = 12) -> Mesh:
                 tris.append((s_in + i, s_out + o % n_out, s_in + (i + 1) % n_in))
                 i += 1
     return _finish(np.array(pts), np.array(tris), centre=0, marker=ring_start[n_rings],
-                   kind="disk", shape={"n_rings": n_rings})
+                   kind="disk", shape={"n_rings": n_rings, "triangulation": "rings"})
+
+
+#: Gap between the outermost interior spiral node and the rim, in units of
+#: ``1 / n_rings`` (0.5 gives the best smallest angle over n_rings 4-16).
+_SPIRAL_RIM_GAP = 0.5
+
+
+def spiral_disk_mesh(n_rings: int = 12) -> Mesh:
+    """Unit disk triangulated from a Vogel (sunflower) spiral: a differently built mesh.
+
+    The same node count as :func:`disk_mesh` (``N = 1 + 4 n (n + 1)``, ``M = 8 n**2``
+    triangles) but no rings: a centre node, ``8 n`` rim nodes equally spaced on the
+    unit circle (the ring mesh's rim spacing), and ``N - 8 n - 1`` interior nodes on
+    a two-armed Vogel spiral (``r_k = r_max sqrt((k - 1/2) / K)``, ``theta_k = k``
+    times the golden angle, ``k = 1..K``, each node with its mirror image through
+    the centre, ``r_max = 1 - 0.5 / n``), joined by the Delaunay triangulation
+    (:class:`scipy.spatial.Delaunay`). Node ``i`` and node :func:`c2_partner`
+    ``(i)`` are exact negatives, so the mesh keeps the shear flow's symmetry of a
+    rotation by 180 degrees about the disk's axis (which a tilt of the disk breaks)
+    exactly, while it has none of the ring mesh's eightfold structure. The smallest
+    triangle angle is about 21-23 degrees (the ring mesh's: 35-45).
+
+    Parameters
+    ----------
+    n_rings : int
+        Resolution, >= 2: the node spacing is about that of ``disk_mesh(n_rings)``.
+
+    Returns
+    -------
+    Mesh
+        Flat disk in z = 0, radius 1; the centre node is at the origin and the
+        marker is the rim node at (1, 0, 0).
+    """
+    from scipy.spatial import Delaunay
+
+    n_rings = int(n_rings)
+    if n_rings < 2:
+        raise ValueError(f"n_rings must be >= 2, got {n_rings}")
+    n_total = 1 + 4 * n_rings * (n_rings + 1)
+    n_rim = 8 * n_rings
+    k_half = (n_total - n_rim - 1) // 2
+    k = np.arange(1, k_half + 1)
+    r = (1.0 - _SPIRAL_RIM_GAP / n_rings) * np.sqrt((k - 0.5) / k_half)
+    th = k * np.pi * (3.0 - np.sqrt(5.0))
+    half = np.column_stack([r * np.cos(th), r * np.sin(th)])
+    tb = 2.0 * np.pi * np.arange(n_rim // 2) / n_rim
+    rim = np.column_stack([np.cos(tb), np.sin(tb)])
+    pts = np.vstack([[[0.0, 0.0]], half, -half, rim, -rim])
+    tris = np.array(Delaunay(pts).simplices, dtype=np.int64)
+    marker = 1 + 2 * k_half
+    return _finish(pts, tris, centre=0, marker=marker, kind="disk",
+                   shape={"n_rings": n_rings, "triangulation": "spiral"})
+
+
+def c2_partner(mesh: Mesh) -> np.ndarray:
+    """Index of each node's image under a rotation by 180 degrees about z, ``(N,)`` int64.
+
+    For a mesh whose reference nodes are symmetric under ``(x, y) -> (-x, -y)``
+    (the ring and spiral disks); the partner is the nearest node to ``-X_i``.
+
+    Raises
+    ------
+    ValueError
+        The node set is not symmetric (some ``-X_i`` has no node within 1e-9).
+    """
+    p = mesh.points[:, :2]
+    from scipy.spatial import cKDTree
+
+    d, j = cKDTree(p).query(-p)
+    if np.max(d) > 1e-9:
+        raise ValueError("the mesh's nodes are not symmetric under a rotation by 180 degrees")
+    return j.astype(np.int64)
 
 
 def rectangle_mesh(length: float = 2.0, width: float = 1.0, nx: int = 21, ny: int = 11) -> Mesh:
@@ -225,17 +302,23 @@ def rectangle_mesh(length: float = 2.0, width: float = 1.0, nx: int = 21, ny: in
                    shape={"length": float(length), "width": float(width), "nx": nx, "ny": ny})
 
 
-def sheet_mesh(shape: str = "disk", n_rings: int = 12, aspect_ratio: float = 2.0) -> Mesh:
-    """The mesh a :class:`sim.params.SimConfig` asks for (``shape``, ``n_rings``, ``aspect_ratio``).
+def sheet_mesh(shape: str = "disk", n_rings: int = 12, aspect_ratio: float = 2.0,
+               triangulation: str = "rings") -> Mesh:
+    """The mesh a :class:`sim.params.SimConfig` asks for (``shape``, ``n_rings``,
+    ``aspect_ratio``, ``triangulation``).
 
-    ``"disk"``: :func:`disk_mesh` ``(n_rings)``. ``"rectangle"``: length 2 (the
-    half-length is the unit *a*), width ``2 / aspect_ratio``, on a grid of
+    ``"disk"``: :func:`disk_mesh` ``(n_rings)`` for ``triangulation="rings"``,
+    :func:`spiral_disk_mesh` ``(n_rings)`` for ``"spiral"`` (ignored for the
+    rectangle). ``"rectangle"``: length 2 (the half-length is the unit *a*), width ``2 / aspect_ratio``, on a grid of
     ``2 n_rings + 1`` nodes along the length and ``2 round(n_rings / aspect_ratio) + 1``
     (at least 3) across, so the node spacing is about ``1 / n_rings`` like the
     disk's rings and there is a centre line of nodes along the length.
     """
+    if triangulation not in TRIANGULATIONS:
+        raise ValueError(f"triangulation must be one of {', '.join(TRIANGULATIONS)}, "
+                         f"got {triangulation!r}")
     if shape == "disk":
-        return disk_mesh(n_rings)
+        return disk_mesh(n_rings) if triangulation == "rings" else spiral_disk_mesh(n_rings)
     if shape != "rectangle":
         raise ValueError(f"shape must be 'disk' or 'rectangle', got {shape!r}")
     n_rings = int(n_rings)

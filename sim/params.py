@@ -124,6 +124,9 @@ class SimConfig:
         resolution, node spacing ``1 / n_rings`` in both cases).
     aspect_ratio : float
         Length over width of the rectangle (>= 1; ignored for the disk).
+    triangulation : {"rings", "spiral"}
+        How the disk is meshed (:func:`sim.mesh.sheet_mesh`): concentric rings
+        (default) or a Vogel spiral with the same node count; ignored for the rectangle.
     orientation : (3,) tuple of float or None
         Rigid rotation of the initial sheet, angles in degrees ``(rx, ry, rz)``
         about the lab x, then y, then z axes (:mod:`sim.orientation`);
@@ -145,6 +148,7 @@ class SimConfig:
     shape: str = "disk"
     aspect_ratio: float = 2.0
     orientation: tuple | None = None
+    triangulation: str = "rings"
 
     def __post_init__(self):
         # the integrator first: the defaults of dt and tol depend on it

@@ -83,6 +83,8 @@ _R = [
     Range("free_surface", "float", 0.0, 1e4, lo_open=True, optional=True,
           doc="height of a flat free surface above the sheet, units of a (None: free space)"),
     Range("shape", "choice", choices=("disk", "rectangle"), doc="the sheet"),
+    Range("triangulation", "choice", choices=("rings", "spiral"),
+          doc="how the disk is triangulated: concentric rings or a Vogel spiral"),
     Range("aspect_ratio", "float", 1.0, 1e3,
           doc="length over width of a rectangular sheet (ignored for the disk)"),
 ]

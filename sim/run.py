@@ -177,7 +177,8 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
                                   frames_in_memory=isinstance(writer, MemoryWriter)),
                      DEFAULT_LIMITS if limits == "default" else limits)
     if mesh is None:
-        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
+        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
+                          config.triangulation)
     model = SheetModel(mesh, params, epsilon=config.epsilon, precision=config.precision,
                        free_surface_z=config.free_surface)
     opts = dict(integrator_options or {})

@@ -10,11 +10,12 @@ from scipy.optimize import minimize_scalar
 
 from sim import _reference as ref
 from sim import elasticity as el
-from sim.mesh import Mesh, _finish, disk_mesh, rectangle_mesh
+from sim.mesh import Mesh, _finish, disk_mesh, rectangle_mesh, spiral_disk_mesh
 from sim.params import SheetParams
 
 MESHES = {
     "disk4": lambda: disk_mesh(4),
+    "spiral4": lambda: spiral_disk_mesh(4),
     "rect": lambda: rectangle_mesh(1.5, 1.0, 7, 5),
 }
 ENERGIES = {
