@@ -309,7 +309,8 @@ def sheet_mesh(shape: str = "disk", n_rings: int = 12, aspect_ratio: float = 2.0
 
     ``"disk"``: :func:`disk_mesh` ``(n_rings)`` for ``triangulation="rings"``,
     :func:`spiral_disk_mesh` ``(n_rings)`` for ``"spiral"`` (ignored for the
-    rectangle). ``"rectangle"``: length 2 (the half-length is the unit *a*), width ``2 / aspect_ratio``, on a grid of
+    rectangle). ``"rectangle"``: length 2 (the half-length is the unit *a*), width
+    ``2 / aspect_ratio``, on a grid of
     ``2 n_rings + 1`` nodes along the length and ``2 round(n_rings / aspect_ratio) + 1``
     (at least 3) across, so the node spacing is about ``1 / n_rings`` like the
     disk's rings and there is a centre line of nodes along the length.
