@@ -176,12 +176,13 @@ def main() -> int:
     if unstable is not None:
         un = ("\n\nUnstable branch (`python benchmarks/unstable_branch.py`, C start probed for "
               "at most `t_probe` strain units, \"flaps\" = max |aκ_y| > 0.5 with both signs "
-              "within 20 units; bisection to 10 % relative):\n\n"
-              "| E_V | Δz0 decays | Δz0 flaps | probes | wall (s) | note |\n"
-              "|---:|---:|---:|---:|---:|---|\n"
-              + "\n".join(f"| {r.ev:g} | {_fmt(r.dz0_low, '{:.4f}')} | "
-                          f"{_fmt(r.dz0_high, '{:.4f}')} | {r.n_probes} | {r.wall_s:.0f} | "
-                          f"{r.note if isinstance(r.note, str) else ''} |"
+              "within 20 units and not before `probe_t_min`; bisection to 10 % relative):\n\n"
+              "| E_V | Δz0 decays | Δz0 flaps | probes | probe_t_min | wall (s) | note |\n"
+              "|---:|---:|---:|---:|---:|---:|---|\n"
+              + "\n".join(f"| {r.ev:g} | {_fmt(r.dz0_low, '{:.2e}')} | "
+                          f"{_fmt(r.dz0_high, '{:.2e}')} | {r.n_probes} | "
+                          f"{_fmt(getattr(r, 'probe_t_min', np.nan), '{:g}')} | "
+                          f"{r.wall_s:.0f} | {r.note if isinstance(r.note, str) else ''} |"
                           for r in unstable.itertuples()))
     wall = df.wall_s.sum()
     body = f"""Command: `nice -n 5 sheetlab sweep docs/results/bifurcation.toml --out

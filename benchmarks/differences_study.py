@@ -74,6 +74,17 @@ class Case:
     def key(self) -> str:
         return "|".join(str(v) for v in asdict(self).values())
 
+    @property
+    def case_id(self) -> str:
+        """Short id of the case (links a row of the table to its series)."""
+        return case_id(self.key)
+
+
+def case_id(key: str) -> str:
+    import hashlib
+
+    return hashlib.sha1(key.encode()).hexdigest()[:8]
+
 
 def cases(group: str) -> list[Case]:
     C = Case
@@ -182,7 +193,7 @@ def run(case: Case) -> tuple[dict, pd.DataFrame]:
     ky = obs["kappa_y"]
     tilt = np.hypot(obs["normal_x"], obs["normal_y"])
     win = t >= T_WINDOW
-    row = asdict(case) | dict(key=case.key, status=status, wall_s=wall, n_rhs=n_rhs,
+    row = asdict(case) | dict(key=case.key, case_id=case.case_id, status=status, wall_s=wall, n_rhs=n_rhs,
                               n_nodes=mesh.n_nodes, h=mesh.spacing, epsilon=eps,
                               t_reached=float(t[-1]))
     # period over [T_WINDOW, t_end], and over the part before the tilt is visible
@@ -205,17 +216,20 @@ def run(case: Case) -> tuple[dict, pd.DataFrame]:
                sigma_t0=g.t_start, sigma_t1=g.t_stop, sigma_decades=g.decades,
                odd_max=float(np.nanmax(odd[win])) if np.isfinite(odd[win]).any() else np.nan)
     every = max(1, int(round(1.0 / 0.25)))
-    ser = pd.DataFrame(dict(key=case.key, t=t[::every], tilt=tilt[::every],
+    ser = pd.DataFrame(dict(case_id=case.case_id, t=t[::every], tilt=tilt[::every],
                             kappa_y=ky[::every], odd=odd[::every]))
     return row, ser
 
 
-def _append(path: Path, df: pd.DataFrame) -> None:
-    from sheetlab.sweep import save_table
+def _append(path: Path, df: pd.DataFrame, float_format: str | None = None) -> None:
+    """Append rows to a CSV, rewritten atomically (a killed run leaves it whole)."""
+    from sheetlab._atomic import atomic_output
 
     if path.exists():
         df = pd.concat([pd.read_csv(path), df], ignore_index=True)
-    save_table(df, path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output(path) as tmp:
+        df.to_csv(tmp, index=False, float_format=float_format)
 
 
 def done_keys() -> set[str]:
@@ -241,7 +255,7 @@ def main(argv=None) -> int:
             print(f"run {case.key} ...", file=sys.stderr, flush=True)
             row, ser = run(case)
             _append(OUT, pd.DataFrame([row]))
-            _append(SERIES, ser)
+            _append(SERIES, ser, float_format="%.5g")
             print(f"  {row['status']}, {row['wall_s']:.0f} s: T = {row['period']:.4f} "
                   f"± {row['period_err']:.4f}, marker {row['marker_period']:.3f}, "
                   f"sigma = {row['sigma']:.4f} ± {row['sigma_err']:.4f} ({row['sigma_reason']}), "

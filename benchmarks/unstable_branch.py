@@ -8,6 +8,10 @@ Usage::
 
     python benchmarks/unstable_branch.py                  # E_V 12 14 18 24 30 38 47 55
     python benchmarks/unstable_branch.py --ev 12,14,18,24 --jobs 1
+
+Rows are replaced per E_V (the others are kept); the ``probe_t_min`` column records
+the probe rule (:data:`sheetlab.unstable.PROBE_T_MIN`) each row was bisected with
+(empty: bisected before the rule existed).
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sheetlab.sweep import save_table  # noqa: E402
-from sheetlab.unstable import unstable_branch  # noqa: E402
+from sheetlab.unstable import PROBE_T_MIN, unstable_branch  # noqa: E402
 
 OUT = ROOT / "docs" / "results" / "unstable_branch.csv"
 
@@ -44,7 +48,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     rows = unstable_branch(evs, max_workers=a.jobs, t_probe=a.t_probe, rel=a.rel,
                            n_rings=a.n_rings, lo=a.lo, hi=a.hi)
-    table = pd.DataFrame([asdict(r) | {"dz0_mid": r.dz0_mid} for r in rows])
+    # probe_t_min: the probe rule the row was bisected with (no "flaps" verdict before it)
+    table = pd.DataFrame([asdict(r) | {"dz0_mid": r.dz0_mid, "probe_t_min": PROBE_T_MIN}
+                          for r in rows])
     if Path(a.out).exists():     # keep the other E_V of an earlier run
         old = pd.read_csv(a.out)
         table = pd.concat([old[~old.ev.isin(evs)], table]).sort_values("ev")

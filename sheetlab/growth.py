@@ -143,12 +143,19 @@ class Extrapolation:
         return asdict(self)
 
 
-def _fit_fixed(h, y, p, w, floor):
-    A = np.column_stack([np.ones_like(h), h ** p])
+def _design(h, p, groups):
+    if groups is None:
+        return np.column_stack([np.ones_like(h), h ** p])
+    cols = [np.ones_like(h)] + [np.where(groups == g, h ** p, 0.0) for g in np.unique(groups)]
+    return np.column_stack(cols)
+
+
+def _fit_fixed(h, y, p, w, floor, groups=None):
+    A = _design(h, p, groups)
     W = np.sqrt(w)
     coef, *_ = np.linalg.lstsq(A * W[:, None], y * W, rcond=None)
     r = (y - A @ coef) * W
-    dof = h.size - 2
+    dof = h.size - A.shape[1]
     cov = np.linalg.inv((A * W[:, None]).T @ (A * W[:, None]))
     # with known errors (weights 1/err^2) the reduced chi^2 only inflates the error
     s2 = float(r @ r) / dof if dof > 0 else np.inf
@@ -157,8 +164,12 @@ def _fit_fixed(h, y, p, w, floor):
     return coef, np.sqrt(np.diag(cov) * s2)
 
 
-def richardson(h, y, y_err=None, *, p_bounds=(0.5, 4.0)) -> Extrapolation:
+def richardson(h, y, y_err=None, *, groups=None, p_bounds=(0.5, 4.0)) -> Extrapolation:
     """Extrapolate ``y(h)`` to ``h = 0`` with ``y = T0 + c h^p``.
+
+    With ``groups`` (one label per point), several series share ``T0`` and ``p``
+    but each has its own ``c`` (e.g. mesh series at different epsilon/h, which
+    must converge to one limit); ``c`` is then the first group's.
 
     The order ``p`` is fitted (grid search over ``p_bounds``, weighted least
     squares in ``T0, c`` at each ``p``) when there are at least 4 points;
@@ -184,6 +195,11 @@ def richardson(h, y, y_err=None, *, p_bounds=(0.5, 4.0)) -> Extrapolation:
     y = np.asarray(y, dtype=np.float64)
     if h.size < 3 or h.shape != y.shape or np.any(h <= 0):
         raise ValueError("richardson needs >= 3 points with h > 0")
+    if groups is not None:
+        groups = np.asarray(groups)
+        if groups.shape != h.shape:
+            raise ValueError("groups must have one label per point")
+    n_par = 2 if groups is None else 1 + np.unique(groups).size
     if y_err is None:
         w = np.ones_like(h)
         floor = False
@@ -193,21 +209,21 @@ def richardson(h, y, y_err=None, *, p_bounds=(0.5, 4.0)) -> Extrapolation:
     floor = y_err is not None
     models = {}
     for p in (1.0, 2.0):
-        coef, _ = _fit_fixed(h, y, p, w, floor)
+        coef, _ = _fit_fixed(h, y, p, w, floor, groups)
         models[f"p={p:g}"] = float(coef[0])
-    if h.size >= 4:
+    if h.size >= n_par + 2:
         ps = np.linspace(*p_bounds, 351)
         rss = []
         for p in ps:
-            coef, _ = _fit_fixed(h, y, p, w, floor)
-            A = np.column_stack([np.ones_like(h), h ** p])
+            coef, _ = _fit_fixed(h, y, p, w, floor, groups)
+            A = _design(h, p, groups)
             rss.append(float((w * (y - A @ coef) ** 2).sum()))
         p_fit = float(ps[int(np.argmin(rss))])
-        coef, se = _fit_fixed(h, y, p_fit, w, floor)
+        coef, se = _fit_fixed(h, y, p_fit, w, floor, groups)
         models[f"p={p_fit:.2f} (fitted)"] = float(coef[0])
     else:
         p_fit = float("nan")
-        coef, se = _fit_fixed(h, y, 2.0, w, floor)
+        coef, se = _fit_fixed(h, y, 2.0, w, floor, groups)
     t0 = float(coef[0])
     spread = max(abs(v - t0) for v in models.values())
     return Extrapolation(t0=t0, t0_err=float(np.hypot(se[0], spread)), p=p_fit,

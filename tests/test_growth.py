@@ -90,3 +90,18 @@ def test_richardson_with_errors_and_three_points():
     assert np.isnan(ex.p) and abs(ex.t0 - 14.6) < 3 * ex.t0_err + 5e-3
     with pytest.raises(ValueError):
         richardson([0.1, 0.2], [1.0, 2.0])
+
+
+def test_richardson_joint_series_share_the_limit():
+    """Series at different epsilon/h converge to one T0 from both sides: the joint fit
+    (own c per series, common T0 and p) recovers T0 and p exactly."""
+    h1 = 1.0 / np.array([8, 10, 12, 16])
+    h = np.concatenate([h1, h1, h1])
+    g = np.repeat([0.2, 0.4, 0.8], 4)
+    c = np.select([g == 0.2, g == 0.4, g == 0.8], [6.0, -3.0, -9.0])
+    y = 14.6 + c * h ** 1.2
+    ex = richardson(h, y, groups=g)
+    assert ex.t0 == pytest.approx(14.6, abs=1e-6) and ex.p == pytest.approx(1.2, abs=0.02)
+    assert ex.c == pytest.approx(6.0, rel=1e-3)
+    with pytest.raises(ValueError, match="groups"):
+        richardson(h, y, groups=g[:-1])
