@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _docs import replace_section  # noqa: E402
 from differences_study import OUT, SERIES, T_WINDOW, TILT_FIT_MAX, tilt_fit  # noqa: E402
 
-from sheetlab.growth import richardson  # noqa: E402
+from sheetlab.growth import fit_growth_rate, richardson  # noqa: E402
 
 RESULTS = ROOT / "docs" / "results.md"
 SECTION = "## Explaining the differences"
@@ -37,6 +37,9 @@ def _refit(table: pd.DataFrame, series: pd.DataFrame) -> pd.DataFrame:
     for _, r in table.iterrows():
         s = by_key.get(r["case_id"])
         g = tilt_fit(s.t.to_numpy(), s.tilt.to_numpy()) if s is not None else None
+        if g is not None and g.n == 0:     # never above its plateau: the slope of it all
+            g = fit_growth_rate(s.t.to_numpy(), s.tilt.to_numpy(), t_min=T_WINDOW,
+                                a_min=1e-300, a_max=TILT_FIT_MAX)
         rows.append(dict(sigma=g.sigma if g else np.nan, sigma_err=g.sigma_err if g else np.nan,
                          sigma_ok=bool(g.ok) if g else False,
                          sigma_t0=g.t_start if g else np.nan, sigma_t1=g.t_stop if g else np.nan,
@@ -59,7 +62,7 @@ def _fmt_sigma(r) -> str:
     if not np.isfinite(r.sigma):
         return "—"
     s = f"{r.sigma:.4f} ± {r.sigma_err:.4f}"
-    return s if r.sigma_ok else s + " (< 0.5 decade)"
+    return s if r.sigma_ok else s + " (no growth: < 0.5 decade)"
 
 
 def period_part(t: pd.DataFrame) -> tuple[str, dict]:
@@ -210,7 +213,22 @@ def figures(t: pd.DataFrame, series: pd.DataFrame, facts: dict) -> None:
     plt.close(fig)
 
 
+def _ids(table: pd.DataFrame, series: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Fill ``case_id`` from ``key`` (rows written before the id existed)."""
+    from differences_study import case_id
+
+    table = table.copy()
+    ids = table["key"].map(case_id)
+    table["case_id"] = table["case_id"].fillna(ids) if "case_id" in table else ids
+    if "key" in series:
+        series = series.copy()
+        sid = series["key"].map(case_id)
+        series["case_id"] = series["case_id"].fillna(sid) if "case_id" in series else sid
+    return table, series
+
+
 def report(table: pd.DataFrame, series: pd.DataFrame, text=None) -> None:
+    table, series = _ids(table, series)
     table = _refit(table, series)
     per, facts = period_part(table)
     figures(table, series, facts)
@@ -224,8 +242,202 @@ def report(table: pd.DataFrame, series: pd.DataFrame, text=None) -> None:
           f"{FIG_TILT.name}")
 
 
+def _pick(t: pd.DataFrame, **kw) -> pd.Series | None:
+    """The one row of ``t`` matching ``kw`` (floats compared with isclose), or None."""
+    sel = np.ones(len(t), bool)
+    for k, v in kw.items():
+        col = t[k]
+        sel &= np.isclose(col, v, rtol=1e-9, atol=0.0) if isinstance(v, float) \
+            else (col == v).to_numpy()
+    rows = t[sel]
+    return rows.iloc[0] if len(rows) else None
+
+
+def _v(row, col, fmt="{:.2f}") -> str:
+    if row is None or not np.isfinite(row[col]):
+        return "—"
+    return fmt.format(row[col])
+
+
+def _pct(a, b) -> str:
+    if a is None or b is None:
+        return "—"
+    return f"{100 * (b.period / a.period - 1):+.1f} %"
+
+
 def _text(t: pd.DataFrame, facts: dict) -> str:
-    return ""
+    per = t[t.group == "period"]
+    pk = dict(group="period", ca=0.01, eps_fixed=0.0)
+    T = {(n, f): _pick(per, n_rings=n, eps_over_h=f, **pk) for n in (8, 10, 12, 16, 20)
+         for f in (0.2, 0.3, 0.4, 0.6, 0.8)}
+    fx = {n: _pick(per, n_rings=n, group="period", eps_fixed=0.4 * float(
+        T[(12, 0.4)].h) if T[(12, 0.4)] is not None else 0.0) for n in (8, 16)}
+    ca = {(n, c): _pick(per, n_rings=n, ca=c, eps_over_h=0.4, group="period", eps_fixed=0.0)
+          for n in (8, 12) for c in (0.005, 0.01, 0.02)}
+    m, e = facts.get("converged", (np.nan, np.nan))
+    ratio = per.period / per.marker_period
+    lines = [
+        "Command: `nice -n 19 python benchmarks/differences_study.py --group period --group "
+        "tilt --group end` (resumable: each case is appended to "
+        "`docs/results/differences.csv`, its tilt and κ_y every strain unit to "
+        "`docs/results/differences_series.csv`; a rerun skips finished cases), then "
+        "`python benchmarks/differences_report.py` (this section and the two figures). "
+        f"{len(t)} runs, {t.wall_s.sum() / 60:.0f} CPU-minutes on 2 shared cores, one "
+        "process, one numba thread. All runs: C start z = Δz0 y² (Δz0 = 0.1 unless said), "
+        "RKC tol 1e-3 (tol 1e-4 changes T by 0.04 %, \"Fidelity\"), frames every 0.25. "
+        "ε = (ε/h)·h with h the mean edge length (default ε/h = 0.4). Period: "
+        "`estimate_period` of κ_y over t ≥ 40 (up to the end, or to the first tilt > 0.01), "
+        "± its one-sigma error. Tilt seeds: the initial disk rotated rigidly by the seed "
+        "angle about x and about y (0: round-off only).",
+        "",
+        "**What the measurements say**",
+        "",
+        f"- **Period at E_V 47: converged T = {m:.2f} ± {e:.2f}** (joint extrapolation "
+        "h → 0 of three mesh series at ε/h = 0.2, 0.4, 0.8, n_rings 8–20, which all head to "
+        f"the same limit from both sides), {100 * (m / PAPER_T - 1):+.1f} % from the paper's "
+        f"15 (experiment 15.1). The discretization error is set mainly by ε/h: on n_rings 8, "
+        f"ε/h = 0.2, 0.3, 0.4, 0.6, 0.8 give T = {_v(T[(8, .2)], 'period')}, "
+        f"{_v(T[(8, .3)], 'period')}, {_v(T[(8, .4)], 'period')}, "
+        f"{_v(T[(8, .6)], 'period')}, {_v(T[(8, .8)], 'period')}; at fixed ε/h the mesh "
+        "moves T by much less (ε/h 0.4, n_rings 8 → 20: "
+        f"{_v(T[(8, .4)], 'period')} → {_v(T[(20, .4)], 'period')}; ε/h 0.2, 8 → 16: "
+        f"{_v(T[(8, .2)], 'period')} → {_v(T[(16, .2)], 'period')}). At one fixed ε "
+        f"(= 0.4 h of n_rings 12, {_v(fx[8], 'epsilon', '{:.4f}')} a) T falls with "
+        f"refinement: n_rings 8, 12, 16: {_v(fx[8], 'period')}, {_v(T[(12, .4)], 'period')}, "
+        f"{_v(fx[16], 'period')}. So the "
+        "default ε/h 0.4 approaches the converged period from below, ε/h 0.2 from above. The paper does not "
+        f"state its ε; at its 1152 triangles (n_rings 12) T = 15 lies between ε/h 0.2 "
+        f"({_v(T[(12, .2)], 'period')}) and 0.4 ({_v(T[(12, .4)], 'period')}).",
+        f"- **Ca** (n_rings 12, ε/h 0.4): Ca 0.005, 0.01, 0.02 give T = "
+        f"{_v(ca[(12, .005)], 'period')}, {_v(ca[(12, .01)], 'period')}, "
+        f"{_v(ca[(12, .02)], 'period')} (n_rings 8: {_v(ca[(8, .005)], 'period')}, "
+        f"{_v(ca[(8, .01)], 'period')}, {_v(ca[(8, .02)], 'period')}), max |aκ_y| "
+        f"{_v(ca[(12, .005)], 'kappa_max')}, {_v(ca[(12, .01)], 'kappa_max')}, "
+        f"{_v(ca[(12, .02)], 'kappa_max')}: per doubling of Ca the period grows by "
+        f"{_pct(ca[(12, .005)], ca[(12, .01)])} and {_pct(ca[(12, .01)], ca[(12, .02)])} "
+        "(the paper: a smaller Ca, same dynamics, smaller amplitude), less than the ε/h "
+        "error of one mesh.",
+        f"- **Material point.** The marked rim node turns once in "
+        f"{per.marker_period.min():.2f}–{per.marker_period.max():.2f} strain units (its "
+        "azimuth about the vorticity axis, unwrapped, over the period's window; a rigid "
+        "disk: 4π = 12.57) on every mesh, ε and Ca, while T/T_marker = "
+        f"{ratio.min():.3f}–{ratio.max():.3f}: the flapping period is **longer** than the "
+        "material point's rotation period on every run, the converged T included, "
+        "opposite to the paper's statement; refining does not change the sign "
+        f"(ε/h 0.4, n_rings 8 → 20: T_marker {_v(T[(8, .4)], 'marker_period')} → "
+        f"{_v(T[(20, .4)], 'marker_period')}).",
+    ]
+    return "\n".join(lines) + "\n" + _tilt_text(t) + "\n" + _end_text(t)
+
+
+def _sig(r) -> str:
+    return "—" if r is None else _fmt_sigma(r)
+
+
+def _tilt_text(t: pd.DataFrame) -> str:
+    q = t[(t.group == "tilt") & (t.ev == 47.0)]
+    ring = {n: _pick(q, n_rings=n, triangulation="rings", tilt_deg=0.0, dz0=0.1,
+                     eps_over_h=0.4, eps_fixed=0.0) for n in (8, 10, 12, 16)}
+    spir = {n: _pick(q, n_rings=n, triangulation="spiral", tilt_deg=0.0, dz0=0.1)
+            for n in (8, 10, 12, 16)}
+    seed = {d: _pick(q, n_rings=8, triangulation="rings", tilt_deg=d, dz0=0.1, eps_fixed=0.0,
+                     eps_over_h=0.4) for d in (1e-8, 1e-6, 1e-4)}
+    amp = {a: _pick(q, n_rings=8, triangulation="rings", tilt_deg=0.0, dz0=a,
+                    eps_over_h=0.4, eps_fixed=0.0) for a in (0.02, 0.1, 0.3)}
+    eps = {f: _pick(q, n_rings=8, triangulation="rings", tilt_deg=0.0, dz0=0.1,
+                    eps_over_h=f, eps_fixed=0.0) for f in (0.2, 0.4, 0.8)}
+    allsig = q[np.isfinite(q.sigma)]
+    vis = {d: (seed[d].t_tilt_visible if seed[d] is not None else np.nan) for d in seed}
+    dt_vis = vis[1e-8] - vis[1e-6]
+    s_vis = np.log(100.0) / dt_vis if np.isfinite(dt_vis) and dt_vis > 0 else np.nan
+    odd_ring = ring[8].odd_max if ring[8] is not None else np.nan
+    lines = [
+        "- **Tilt at E_V 47: a linear instability of the symmetric flapping, whose rate the "
+        "discretization sets.** Growth rate σ of the tilt |(n_x, n_y)| of the best-fit "
+        "normal (`sheetlab.growth.fit_growth_rate`, t ≥ 40, tilt between ten times its "
+        "seeded plateau and 3e-3, error corrected for the cycle-to-cycle correlation):",
+        f"  - *independent of the seed's size*: rings n_rings 8, round-off seed and C "
+        f"Δz0 = 0.02, 0.1, 0.3: σ = {_sig(amp[0.02])}, {_sig(amp[0.1])}, {_sig(amp[0.3])}; "
+        f"rigid tilt seeds 1e-8°, 1e-6°, 1e-4°: {_sig(seed[1e-8])}, {_sig(seed[1e-6])}, "
+        f"{_sig(seed[1e-4])}; the tilt becomes visible (> 0.01) at t = "
+        f"{_v(ring[8], 't_tilt_visible', '{:.0f}')} (round-off), "
+        f"{vis[1e-8]:.0f}, {vis[1e-6]:.0f}: a 100× larger seed advances it by "
+        f"{dt_vis:.0f} strain units = ln(100)/{s_vis:.4f}, the same σ. A linear mode, "
+        "then, and not a nonlinear response to the seed.",
+        f"  - *it is not a tilt alone*: the C2-odd share of the deflection (odd azimuthal "
+        f"modes, the S of the wiggling branch) grows with it (an energy share, like tilt², "
+        f"from 1e-30 to {odd_ring:.2f} at n_rings 8): the unstable mode is an odd S mode "
+        "riding on the flapping, which tilts the best-fit plane. It breaks the half-turn "
+        "symmetry about the disk's axis that both triangulations keep (the spiral exactly, "
+        "the rings to round-off: `sim.mesh.c2_partner`), so only round-off seeds it on "
+        "either mesh.",
+        f"  - *on other meshes*: rings n_rings 8, 10, 12, 16: σ = {_sig(ring[8])}, "
+        f"{_sig(ring[10])}, {_sig(ring[12])}, {_sig(ring[16])}; the spiral triangulation "
+        f"(same nodes per area, same ε as the rings) n_rings 8, 10, 12, 16: {_sig(spir[8])}, "
+        f"{_sig(spir[10])}, {_sig(spir[12])}, {_sig(spir[16])}; *other ε* (rings 8): "
+        f"ε/h = 0.2, 0.4, 0.8: {_sig(eps[0.2])}, {_sig(eps[0.4])}, {_sig(eps[0.8])}.",
+        f"  - **Verdict**: σ > 0 on all {len(allsig)} discretizations measured "
+        f"({allsig.sigma.min():.4f}–{allsig.sigma.max():.4f} per strain unit), so the "
+        "instability of the symmetric flapping at E_V 47 is not an artefact of the ring "
+        "mesh; but its rate changes by a factor "
+        f"{allsig.sigma.max() / allsig.sigma.min():.0f} between triangulations and ε/h at "
+        "these resolutions, so the rate, and with it the time and the E_V at which an "
+        "800-unit run shows the tilt, is not converged.",
+    ]
+    return "\n".join(lines)
+
+
+def _end_text(t: pd.DataFrame) -> str:
+    rings = t[(t.triangulation == "rings") & (t.tilt_deg == 0) & (t.dz0 == 0.1)
+              & (t.eps_fixed == 0) & np.isclose(t.eps_over_h, 0.4) & (t.ca == 0.01)
+              & t.group.isin(["end", "tilt"])]
+
+    def row(ev, n, tri="rings"):
+        src = rings if tri == "rings" else t[(t.triangulation == tri) & (t.group == "end")]
+        return _pick(src, ev=float(ev), n_rings=n)
+
+    def periodic(r) -> str:
+        if r is None:
+            return "—"
+        if r.period_ok and r.crossing_spread < 0.25:
+            return f"periodic (T {r.period:.2f})"
+        return f"irregular (crossing spread {r.crossing_spread:.2f})"
+
+    sig8 = ", ".join(f"{ev:g}: {_sig(row(ev, 8))}" for ev in (30, 38, 42, 47, 52))
+    sig12 = ", ".join(f"{ev:g}: {_sig(row(ev, 12))}" for ev in (47, 52, 56, 60))
+    sig16 = ", ".join(f"{ev:g}: {_sig(row(ev, 16))}" for ev in (47, 56, 64))
+    sym = "; ".join(
+        f"n_rings {n}: " + ", ".join(f"E_V {ev:g} {periodic(row(ev, n))}" for ev in evs)
+        for n, evs in ((8, (52, 56, 64)), (12, (52, 56, 60, 64)), (16, (56, 64))))
+    spi = ", ".join(f"E_V {ev:g} {periodic(row(ev, 8, 'spiral'))}" for ev in (52, 56, 64))
+    odd_sym = rings[(rings.ev >= 52) & (rings.tilt_max < 1e-6)]
+    lines = [
+        "- **End of flapping: two mechanisms, both measured with the tilt absent or tracked.**",
+        "  - *The symmetric flapping orbit itself* (tilt and odd share at round-off, "
+        f"max tilt ≤ {odd_sym.tilt_max.max():.0e} and max odd share ≤ "
+        f"{odd_sym.odd_max.max():.0e} in the runs below that stay symmetric): {sym}; "
+        f"spiral n_rings 8: {spi}. So the C starts' irregular flapping at E_V ≥ 52–56 "
+        "in the bifurcation table (n_rings 8) is a coarse-mesh property: the symmetric "
+        "orbit stays periodic to higher E_V as the mesh is refined (to at least 64 on "
+        "n_rings 16, the paper's end of flapping).",
+        "  - *The odd (S + tilt) mode growing on the flapping orbit*, from round-off: σ on "
+        f"rings n_rings 8 at E_V {sig8}; n_rings 12 at {sig12}; n_rings 16 at {sig16}. "
+        "It grows at every E_V ≥ 42 measured, faster with E_V. In an 800-unit run from a "
+        "round-off seed (~1e-14 at t = 40) the tilt reaches 0.01 before t = 800 when "
+        "σ > ln(1e12)/760 ≈ 0.036: between E_V 42 and 47 on n_rings 8 (where the "
+        "bifurcation table puts the end), but above 47 on n_rings 16 "
+        f"(σ = {_v(row(47, 16), 'sigma', '{:.3f}')}); a larger seed (noise, an "
+        "asymmetric mesh) ends it earlier by ln(seed ratio)/σ strain units.",
+        "  - **Answer**: the end of *periodic symmetric* flapping in an 800-unit run is "
+        "set by the odd mode's growth from its seed, i.e. by how the run is seeded and "
+        "how fast σ grows with E_V on the mesh, not by a bifurcation of the flapping "
+        "orbit; the orbit itself stays periodic up to at least E_V 64 once the mesh is "
+        "fine enough (n_rings 16). The paper's end at 64 is compatible with that orbit "
+        "if its runs did not seed the odd mode; on our meshes σ at E_V 64 is "
+        f"{_v(row(64, 16), 'sigma', '{:.3f}')} (n_rings 16), so the tilt shows by "
+        f"t ≈ {40 + np.log(1e12) / row(64, 16).sigma if row(64, 16) is not None else np.nan:.0f}.",
+    ]
+    return "\n".join(lines)
 
 
 def main() -> int:

@@ -69,10 +69,13 @@ class Case:
     tilt_deg: float = 1e-5
     t_end: float = 200.0
     tol: float = 1e-3
+    kb_ratio: float = 1.09        # dihedral constant over K_B (the paper's 1.09)
 
     @property
     def key(self) -> str:
-        return "|".join(str(v) for v in asdict(self).values())
+        d = asdict(self)
+        kb = d.pop("kb_ratio")     # in the key only when not the default (older rows)
+        return "|".join(str(v) for v in d.values()) + ("" if kb == 1.09 else f"|kb{kb:.4f}")
 
     @property
     def case_id(self) -> str:
@@ -111,6 +114,15 @@ def cases(group: str) -> list[Case]:
         out += [C("tilt", dz0=a, tilt_deg=0.0, t_end=800.0) for a in (0.02, 0.3)]
         out += [C("tilt", eps_over_h=f, tilt_deg=0.0, t_end=800.0) for f in (0.2, 0.8)]
         out += [C("tilt", n_rings=16, tilt_deg=0.0, t_end=800.0)]
+        # the growth rate differs between the triangulations: more resolutions
+        out += [C("tilt", n_rings=10, tilt_deg=0.0, t_end=800.0)]
+        out += [C("tilt", triangulation="spiral", n_rings=n, tilt_deg=0.0, t_end=800.0,
+                  eps_fixed=0.4 * _spacing(n)) for n in (10, 16)]
+        # the spiral's dihedral bending is stiffer than the rings' (cylinder calibration):
+        # the spiral with k_b scaled to give the rings' K_B
+        out += [C("tilt", triangulation="spiral", n_rings=n, tilt_deg=0.0, t_end=800.0,
+                  eps_fixed=0.4 * _spacing(n), kb_ratio=round(1.09 * bending_calibration(
+                      n, "spiral") / bending_calibration(n, "rings"), 4)) for n in (12, 16)]
         return out
     if group == "end":
         out = [C("end", ev=ev, tilt_deg=0.0, t_end=800.0)
@@ -119,8 +131,29 @@ def cases(group: str) -> list[Case]:
                 for ev in (52.0, 56.0, 64.0)]
         out += [C("end", ev=ev, triangulation="spiral", tilt_deg=0.0, t_end=300.0,
                   eps_fixed=0.4 * _spacing(8)) for ev in (52.0, 56.0, 64.0)]
+        # where the symmetric flapping itself stops being periodic, on finer meshes
+        out += [C("end", ev=60.0, n_rings=12, tilt_deg=0.0, t_end=300.0)]
+        out += [C("end", ev=ev, n_rings=16, tilt_deg=0.0, t_end=300.0) for ev in (56.0, 64.0)]
         return out
     raise ValueError(f"unknown group {group!r}")
+
+
+def bending_calibration(n_rings: int, triangulation: str, kappa: float = 0.05) -> float:
+    """k_b / K_B of the dihedral energy on a cylinder of curvature kappa, mean over 12
+    axis directions: ``k_b sum(1 - cos theta) = (K_B / 2) kappa^2 A``."""
+    from sim.elasticity import bending_energy
+    from sim.mesh import sheet_mesh
+
+    m = sheet_mesh("disk", n_rings, triangulation=triangulation)
+    out = []
+    for phi in np.linspace(0, np.pi, 12, endpoint=False):
+        c, s = np.cos(phi), np.sin(phi)
+        u = c * m.points[:, 0] + s * m.points[:, 1]
+        v = -s * m.points[:, 0] + c * m.points[:, 1]
+        Y, Z = np.sin(kappa * v) / kappa, (1 - np.cos(kappa * v)) / kappa
+        p = np.column_stack([c * u - s * Y, s * u + c * Y, Z])
+        out.append(kappa ** 2 * m.total_ref_area / (2 * bending_energy(p, m, 1.0)))
+    return float(np.mean(out))
 
 
 def _spacing(n_rings: int, triangulation: str = "rings") -> float:
@@ -184,7 +217,8 @@ def run(case: Case) -> tuple[dict, pd.DataFrame]:
     wall0 = time.perf_counter()
     status, n_rhs = "complete", float("nan")
     try:
-        res = run_simulation(SheetParams(ev=case.ev, ca=case.ca), cfg, writer=w, mesh=mesh)
+        res = run_simulation(SheetParams(ev=case.ev, ca=case.ca, kb_ratio=case.kb_ratio), cfg,
+                             writer=w, mesh=mesh)
         n_rhs = res.integrator.get("n_rhs", float("nan"))
     except SimulationBlowup as exc:
         status = f"blew-up: {exc.cause}"
