@@ -113,14 +113,14 @@ def period_part(t: pd.DataFrame) -> tuple[str, dict]:
 def tilt_part(t: pd.DataFrame) -> str:
     q = t[(t.ev == 47.0) & (t.group.isin(["tilt", "period"]))].copy()
     q = q[(q.group == "tilt") | ((q.ca == 0.01) & (q.eps_fixed == 0))]
-    lines = ["| group | triangulation | n_rings | ε/h | C Δz0 | tilt seed (deg) | tilt at t = 0 "
+    lines = ["| group | triangulation | n_rings | k_b/K_B | ε/h | C Δz0 | tilt seed (deg) | tilt at t = 0 "
              "| tilt at t = 40 | σ (1/strain) | fit window | decades | tilt > 0.01 from t | "
-             "t_end |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
+             "t_end |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
     q = q.sort_values(["group", "triangulation", "n_rings", "tilt_deg", "dz0"])
     for _, r in q.iterrows():
         vis = "—" if not np.isfinite(r.t_tilt_visible) else f"{r.t_tilt_visible:.0f}"
         win = "—" if not np.isfinite(r.sigma_t0) else f"{r.sigma_t0:.0f}–{r.sigma_t1:.0f}"
-        lines.append(f"| {r.group} | {r.triangulation} | {r.n_rings} | "
+        lines.append(f"| {r.group} | {r.triangulation} | {r.n_rings} | {r.kb_ratio:g} | "
                      f"{r.epsilon / r.h:.2f} | {r.dz0:g} | {r.tilt_deg:g} | {r.tilt_0:.1e} | "
                      f"{r.tilt_at_window:.1e} | {_fmt_sigma(r)} | {win} | "
                      f"{r.sigma_decades:.1f} | {vis} | {r.t_end:.0f} |")
@@ -198,11 +198,21 @@ def figures(t: pd.DataFrame, series: pd.DataFrame, facts: dict) -> None:
            & (t.eps_fixed == 0) & np.isclose(t.eps_over_h, 0.4) & (t.ca == 0.01)]
     for n, c in ((8, "C0"), (12, "C1"), (16, "C2")):
         s = ev[(ev.n_rings == n) & np.isfinite(ev.sigma)].sort_values("ev")
-        if len(s):
-            ax2.errorbar(s.ev, s.sigma, s.sigma_err, fmt="o-", color=c, label=f"rings {n}")
+        ok = s[s.sigma_ok.astype(bool)]
+        if len(ok):
+            ax2.errorbar(ok.ev, ok.sigma, ok.sigma_err, fmt="o-", color=c, label=f"rings {n}")
+        no = s[~s.sigma_ok.astype(bool)]
+        if len(no):
+            ax2.plot(no.ev, no.sigma, "o", mfc="none", color=c)
     sp = t[(t.triangulation == "spiral") & (t.tilt_deg == 0) & np.isfinite(t.sigma)]
-    if len(sp):
-        ax2.errorbar(sp.ev, sp.sigma, sp.sigma_err, fmt="s", color="C3", label="spiral")
+    for n, mk in ((8, "s"), (10, "v"), (12, "D"), (16, "^")):
+        s = sp[sp.n_rings == n]
+        if len(s):
+            ax2.errorbar(s.ev, s.sigma, s.sigma_err, fmt=mk, color="C3", mfc="none",
+                         label=f"spiral {n}" + (" (some k_b rescaled)"
+                                                if (s.kb_ratio != 1.09).any() else ""))
+    ax2.text(0.02, 0.97, "open circles: no growth over the run (irregular symmetric "
+             "flapping)", transform=ax2.transAxes, fontsize=6, va="top")
     ax2.axhline(0, color="k", lw=0.5)
     ax2.set_xlabel("E_V")
     ax2.set_ylabel("tilt growth rate σ γ̇⁻¹")
@@ -220,6 +230,7 @@ def _ids(table: pd.DataFrame, series: pd.DataFrame) -> tuple[pd.DataFrame, pd.Da
     table = table.copy()
     ids = table["key"].map(case_id)
     table["case_id"] = table["case_id"].fillna(ids) if "case_id" in table else ids
+    table["kb_ratio"] = table["kb_ratio"].fillna(1.09) if "kb_ratio" in table else 1.09
     if "key" in series:
         series = series.copy()
         sid = series["key"].map(case_id)
@@ -290,6 +301,22 @@ def _text(t: pd.DataFrame, facts: dict) -> str:
         "± its one-sigma error. Tilt seeds: the initial disk rotated rigidly by the seed "
         "angle about x and about y (0: round-off only).",
         "",
+        "| claim | paper | here |",
+        "|---|---|---|",
+        f"| flapping period at E_V 47 | ≈ 15 (experiment 15.1) | converged {m:.2f} ± {e:.2f}; "
+        f"n_rings 12 (the paper's 1152 triangles): {_v(T[(12, .4)], 'period')} at ε/h 0.4, "
+        f"{_v(T[(12, .2)], 'period')} at ε/h 0.2 |",
+        "| end of flapping | 64 | symmetric flapping periodic up to ≥ 64 on n_rings 16 "
+        "(n_rings 8: up to 52, n_rings 12: up to 60); the odd/tilt mode grows from round-off "
+        "at every E_V ≥ 42 and shows within 800 units from E_V 47 (n_rings 8) |",
+        f"| flapping period < rotation period of a material point | yes | no: T / T_marker = "
+        f"{ratio.min():.2f}–{ratio.max():.2f} on all {len(per)} period runs |",
+        f"| smaller Ca: same dynamics, smaller amplitude | yes | yes: Ca 0.005, 0.01, 0.02 "
+        f"(n_rings 12): max \\|aκ_y\\| {_v(ca[(12, .005)], 'kappa_max')}, "
+        f"{_v(ca[(12, .01)], 'kappa_max')}, {_v(ca[(12, .02)], 'kappa_max')}; T "
+        f"{_v(ca[(12, .005)], 'period')}, {_v(ca[(12, .01)], 'period')}, "
+        f"{_v(ca[(12, .02)], 'period')} |",
+        "",
         "**What the measurements say**",
         "",
         f"- **Period at E_V 47: converged T = {m:.2f} ± {e:.2f}** (joint extrapolation "
@@ -338,15 +365,34 @@ def _tilt_text(t: pd.DataFrame) -> str:
     q = t[(t.group == "tilt") & (t.ev == 47.0)]
     ring = {n: _pick(q, n_rings=n, triangulation="rings", tilt_deg=0.0, dz0=0.1,
                      eps_over_h=0.4, eps_fixed=0.0) for n in (8, 10, 12, 16)}
-    spir = {n: _pick(q, n_rings=n, triangulation="spiral", tilt_deg=0.0, dz0=0.1)
-            for n in (8, 10, 12, 16)}
+    spir = {n: _pick(q, n_rings=n, triangulation="spiral", tilt_deg=0.0, dz0=0.1,
+                     kb_ratio=1.09) for n in (8, 10, 12, 16)}
     seed = {d: _pick(q, n_rings=8, triangulation="rings", tilt_deg=d, dz0=0.1, eps_fixed=0.0,
                      eps_over_h=0.4) for d in (1e-8, 1e-6, 1e-4)}
     amp = {a: _pick(q, n_rings=8, triangulation="rings", tilt_deg=0.0, dz0=a,
                     eps_over_h=0.4, eps_fixed=0.0) for a in (0.02, 0.1, 0.3)}
     eps = {f: _pick(q, n_rings=8, triangulation="rings", tilt_deg=0.0, dz0=0.1,
                     eps_over_h=f, eps_fixed=0.0) for f in (0.2, 0.4, 0.8)}
-    allsig = q[np.isfinite(q.sigma)]
+    q = q[np.isfinite(q.sigma)]
+    n_pos = int(((q.sigma > 0) & q.sigma_ok).sum())
+    spir_kb = {n: _pick(t[t.group == "tilt"], n_rings=n, triangulation="spiral",
+                        tilt_deg=0.0, kb_ratio=float(kb))
+               for n, kb in ((12, 0.9325), (16, 0.8988))}
+    kbs = ", ".join(f"{r.kb_ratio:g}" for r in spir_kb.values() if r is not None)
+    kbper = ", ".join(_fmt_t(r) if r.period_ok else "none (irregular)"
+                      for r in spir_kb.values() if r is not None)
+    from differences_study import bending_calibration
+
+    calr = {n: bending_calibration(n, "rings", spread=True) for n in (8, 12, 16)}
+    cals = {n: bending_calibration(n, "spiral", spread=True) for n in (8, 12, 16)}
+    cal = "; ".join(f"n_rings {n}: rings {calr[n][0]:.3f}, spiral {cals[n][0]:.3f}"
+                    for n in (8, 12, 16))
+    stiff = [100 * (calr[n][0] / cals[n][0] - 1) for n in (12, 16)]
+    aniso = ", ".join(f"{100 * cals[n][1]:.1f} %" for n in (8, 12, 16))
+    aniso_r = max(100 * calr[n][1] for n in (8, 12, 16))
+    grow = q[(q.sigma > 0) & q.sigma_ok]
+    exc = ", ".join(f"{r.triangulation} n_rings {r.n_rings}"
+                    for _, r in q[~((q.sigma > 0) & q.sigma_ok)].iterrows()) or "none"
     vis = {d: (seed[d].t_tilt_visible if seed[d] is not None else np.nan) for d in seed}
     dt_vis = vis[1e-8] - vis[1e-6]
     s_vis = np.log(100.0) / dt_vis if np.isfinite(dt_vis) and dt_vis > 0 else np.nan
@@ -376,13 +422,31 @@ def _tilt_text(t: pd.DataFrame) -> str:
         f"(same nodes per area, same ε as the rings) n_rings 8, 10, 12, 16: {_sig(spir[8])}, "
         f"{_sig(spir[10])}, {_sig(spir[12])}, {_sig(spir[16])}; *other ε* (rings 8): "
         f"ε/h = 0.2, 0.4, 0.8: {_sig(eps[0.2])}, {_sig(eps[0.4])}, {_sig(eps[0.8])}.",
-        f"  - **Verdict**: σ > 0 on all {len(allsig)} discretizations measured "
-        f"({allsig.sigma.min():.4f}–{allsig.sigma.max():.4f} per strain unit), so the "
-        "instability of the symmetric flapping at E_V 47 is not an artefact of the ring "
-        "mesh; but its rate changes by a factor "
-        f"{allsig.sigma.max() / allsig.sigma.min():.0f} between triangulations and ε/h at "
-        "these resolutions, so the rate, and with it the time and the E_V at which an "
-        "800-unit run shows the tilt, is not converged.",
+        f"  - *the spiral's bending*: the dihedral energy's cylinder calibration "
+        f"k_b/K_B (mean over 12 axis directions, κ = 0.05) is {cal}; the spiral's drifts "
+        f"with resolution (its sheet is {stiff[0]:.0f} % and {stiff[1]:.0f} % stiffer at "
+        "n_rings 12 and 16 for the same k_b) and depends on the bending direction by "
+        f"{aniso} at n_rings 8, 12, 16 (max - min over directions; rings: "
+        f"{aniso_r:.1e} %): on this irregular mesh the dihedral energy's bending stiffness "
+        "does not settle with resolution (n_rings 8–16). With k_b rescaled to the rings' K_B "
+        f"(kb_ratio {kbs}), σ = {_sig(spir_kb[12])}, {_sig(spir_kb[16])} at n_rings 12, 16 "
+        f"(κ_y period over t ≥ 40: {kbper}). "
+        "On the spiral at n_rings 12 and 16 the symmetric flapping itself is less regular "
+        "(κ_y crossing intervals spread by > 100 % over t = 40–150 while the tilt is "
+        "< 1e-9; period estimates fail over t = 40–250), so the spiral is a weaker test "
+        "than the ring series.",
+        f"  - **Verdict**: the tilt grows (σ > 0 over ≥ 0.5 decade) in {n_pos} of {len(q)} "
+        f"runs at E_V 47 (σ = {grow.sigma.min():.4f} to {grow.sigma.max():.4f} per strain "
+        f"unit; no growth: {exc}); it is a linear mode, independent of the seed's size, and it grows on the "
+        "spiral triangulation too, so it is not a property of the ring mesh alone. Its "
+        "rate is not converged: on the rings it falls with refinement (n_rings 8 → 16: "
+        f"{_v(ring[8], 'sigma', '{:.4f}')} → {_v(ring[16], 'sigma', '{:.4f}')}) faster "
+        "at the finer meshes (not yet in an asymptotic regime, so no h → 0 value), it "
+        f"drops to {_v(eps[0.2], 'sigma', '{:.4f}')} at ε/h 0.2, and the spiral gives "
+        "other values. Whether the symmetric flapping at E_V 47 stays unstable at h → 0 "
+        "is therefore open; what is settled is that the tilt is physical in kind (an odd "
+        "mode of the flapping orbit, seeded by round-off) and that its growth rate, and "
+        "so the time it needs to show, is a discretization property at n_rings ≤ 16.",
     ]
     return "\n".join(lines)
 
@@ -411,12 +475,17 @@ def _end_text(t: pd.DataFrame) -> str:
         for n, evs in ((8, (52, 56, 64)), (12, (52, 56, 60, 64)), (16, (56, 64))))
     spi = ", ".join(f"E_V {ev:g} {periodic(row(ev, 8, 'spiral'))}" for ev in (52, 56, 64))
     odd_sym = rings[(rings.ev >= 52) & (rings.tilt_max < 1e-6)]
+    irr_rows = rings[(rings.ev >= 52) & ~(rings.period_ok.astype(bool)
+                                          & (rings.crossing_spread < 0.25))]
+    irr = ", ".join(f"n_rings {r.n_rings} E_V {r.ev:g}: max tilt {r.tilt_max:.0e}"
+                    for _, r in irr_rows.iterrows())
     lines = [
         "- **End of flapping: two mechanisms, both measured with the tilt absent or tracked.**",
         "  - *The symmetric flapping orbit itself* (tilt and odd share at round-off, "
         f"max tilt ≤ {odd_sym.tilt_max.max():.0e} and max odd share ≤ "
         f"{odd_sym.odd_max.max():.0e} in the runs below that stay symmetric): {sym}; "
-        f"spiral n_rings 8: {spi}. So the C starts' irregular flapping at E_V ≥ 52–56 "
+        f"spiral n_rings 8: {spi}. In the irregular runs the tilt does not grow "
+        f"({irr}). So the C starts' irregular flapping at E_V ≥ 52–56 "
         "in the bifurcation table (n_rings 8) is a coarse-mesh property: the symmetric "
         "orbit stays periodic to higher E_V as the mesh is refined (to at least 64 on "
         "n_rings 16, the paper's end of flapping).",

@@ -138,9 +138,11 @@ def cases(group: str) -> list[Case]:
     raise ValueError(f"unknown group {group!r}")
 
 
-def bending_calibration(n_rings: int, triangulation: str, kappa: float = 0.05) -> float:
+def bending_calibration(n_rings: int, triangulation: str, kappa: float = 0.05, *,
+                        spread: bool = False):
     """k_b / K_B of the dihedral energy on a cylinder of curvature kappa, mean over 12
-    axis directions: ``k_b sum(1 - cos theta) = (K_B / 2) kappa^2 A``."""
+    axis directions: ``k_b sum(1 - cos theta) = (K_B / 2) kappa^2 A``; with ``spread``
+    also its (max - min) / mean over the directions (the anisotropy)."""
     from sim.elasticity import bending_energy
     from sim.mesh import sheet_mesh
 
@@ -153,7 +155,8 @@ def bending_calibration(n_rings: int, triangulation: str, kappa: float = 0.05) -
         Y, Z = np.sin(kappa * v) / kappa, (1 - np.cos(kappa * v)) / kappa
         p = np.column_stack([c * u - s * Y, s * u + c * Y, Z])
         out.append(kappa ** 2 * m.total_ref_area / (2 * bending_energy(p, m, 1.0)))
-    return float(np.mean(out))
+    mean = float(np.mean(out))
+    return (mean, float(np.ptp(out) / mean)) if spread else mean
 
 
 def _spacing(n_rings: int, triangulation: str = "rings") -> float:
