@@ -9,14 +9,17 @@ cases already there), and its tilt and curvature every strain unit to
 Groups (``--group``, in priority order):
 
 - ``period``: E_V 47, Ca 0.01 (and 0.005, 0.02), the period of kappa_y over
-  t in [40, t_end] on n_rings 8-20 at epsilon = 0.4 h, at epsilon/h = 0.2 and
-  0.8, and at a fixed epsilon (that of n_rings 12) on other meshes;
-- ``tilt``: the growth rate of the tilt of the best-fit normal
-  (``hypot(n_x, n_y)``), seeded by a rigid rotation of the initial disk by
-  ``tilt_deg`` about x and about y (0: round-off only), fitted by
-  :func:`sheetlab.growth.fit_growth_rate` over t >= 40 up to tilt 3e-3, on the
-  ring and the spiral triangulation, for several seeds and C amplitudes;
-- ``end``: E_V 30-64 on n_rings 8 and 12, with and without a tilt seed.
+  t in [40, t_end] on n_rings 8-20 at epsilon/h = 0.2, 0.4 (the default) and
+  0.8, at epsilon/h 0.3 and 0.6 on n_rings 8, and at one fixed epsilon (that of
+  n_rings 12) on n_rings 8 and 16; a tilt seed of 1e-5 degrees;
+- ``tilt``: E_V 47, the growth rate of the tilt of the best-fit normal
+  (``hypot(n_x, n_y)``, :func:`tilt_fit`) over 500-800 strain units, seeded by
+  round-off (``tilt_deg = 0``) or by a rigid rotation of the initial disk by
+  ``tilt_deg`` about x and about y, on the ring and the spiral triangulation
+  (the spiral also with k_b rescaled to the rings' bending stiffness), for
+  several seeds, C amplitudes and epsilon/h;
+- ``end``: E_V 30-64 from round-off, n_rings 8 (800 strain units), 12 and 16
+  and the spiral (300 strain units).
 
 All runs: RKC tol 1e-3 (the time error is 0.04 % of the period, "Fidelity"),
 frames every 0.25 strain units, one numba thread.
@@ -30,7 +33,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -281,7 +283,6 @@ def main(argv=None) -> int:
     ap.add_argument("--max-nodes", type=int, default=10**9, help="skip bigger meshes")
     ap.add_argument("--report", action="store_true", help="figures and docs from the CSV")
     a = ap.parse_args(argv)
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     for group in a.group or ():
         for case in cases(group):
             if case.key in done_keys():

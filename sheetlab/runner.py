@@ -40,7 +40,8 @@ def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh 
         check_limits(estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes),
                      DEFAULT_LIMITS if limits == "default" else limits)
     if mesh is None:
-        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
+        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
+                          config.triangulation)
     writer = TrajectoryWriter(out, mesh, run_attrs(params, config, mesh, **(extra_attrs or {})),
                               overwrite=overwrite)
     bar = None

@@ -107,3 +107,25 @@ def test_paper_scheme_is_euler_at_its_default_step(tmp_path, capsys):
                  "--out", str(out)]) == 0
     a = read_trajectory(out)["attrs"]
     assert a["integrator"] == "euler" and a["dt"] == 6e-5 and a["integrator_n_rhs"] == 100
+
+
+@pytest.mark.parametrize("how", ["flag", "config"])
+def test_spiral_triangulation_reaches_the_file(tmp_path, capsys, how):
+    """--triangulation (or [run] triangulation) builds the spiral mesh, records the
+    choice and stores the spiral's reference nodes; a bad choice is refused."""
+    from sim.mesh import spiral_disk_mesh
+
+    out = tmp_path / "run.h5"
+    if how == "flag":
+        args = ["--ev", "5", "--triangulation", "spiral"]
+    else:
+        cfg = tmp_path / "run.toml"
+        cfg.write_text("[sheet]\nev = 5.0\n[run]\ntriangulation = 'spiral'\n")
+        args = ["--config", str(cfg)]
+    assert main(["simulate", *args, *FAST, "--out", str(out)]) == 0
+    d = read_trajectory(out)
+    assert d["attrs"]["triangulation"] == "spiral"
+    np.testing.assert_array_equal(d["points0"], spiral_disk_mesh(3).points)
+    capsys.readouterr()
+    assert main(["simulate", "--ev", "5", "--triangulation", "hex", *FAST,
+                 "--out", str(tmp_path / "bad.h5")]) == 2

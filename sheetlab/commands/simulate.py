@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from sim.mesh import TRIANGULATIONS
 from sim.params import INTEGRATOR_NAMES, PERTURBATIONS, SHAPES, SheetParams, SimConfig
 
 from .._cli_common import add_common_flags, check_outputs, info, ranged, summary
@@ -52,6 +53,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "rectangle of length 2a (a = half-length) and width 2a/aspect-ratio")
     p.add_argument("--aspect-ratio", type=ranged("aspect_ratio"),
                    help="rectangle length over width, >= 1 (default 2)")
+    p.add_argument("--triangulation", choices=TRIANGULATIONS,
+                   help="how the disk is meshed: concentric rings (default) or a Vogel "
+                   "spiral with the same node count (sim.mesh.spiral_disk_mesh)")
     p.add_argument("--orientation", type=_angles, metavar="RX,RY,RZ",
                    help="rotate the initial sheet about the lab x, then y, then z axes by "
                    "these angles in degrees (x flow, y gradient, z vorticity; e.g. 90,0,-10 "
@@ -66,7 +70,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 _SHEET = ("ev", "ca", "kb_ratio")
 _RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
         "save_every", "epsilon", "precision", "free_surface", "shape", "aspect_ratio",
-        "orientation")
+        "orientation", "triangulation")
 
 
 def _angles(text: str) -> tuple[float, float, float]:
@@ -116,7 +120,8 @@ def run(args) -> int:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
     check_outputs([args.out], overwrite=args.overwrite)
     limits = None if args.force_large else "default"
-    mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio) \
+    mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
+                      config.triangulation) \
         if config.shape != "disk" else None  # the disk's size is estimated before it is built
     est = estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes)
     if limits is not None:
@@ -130,7 +135,8 @@ def run(args) -> int:
             took = f", about {sec:.3g} s"
         info(args, f"sheetlab simulate: estimate: {est.text()}{took}")
     if mesh is None:
-        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio)
+        mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
+                          config.triangulation)
     try:
         result = simulate_to_file(params, config, args.out, mesh=mesh, overwrite=args.overwrite,
                                   progress=not args.quiet, limits=limits)
