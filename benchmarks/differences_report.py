@@ -154,14 +154,17 @@ def figures(t: pd.DataFrame, series: pd.DataFrame, facts: dict) -> None:
     colors = {0.2: "C0", 0.4: "C1", 0.8: "C2"}
     for f, (ex, s) in facts["fits"].items():
         ax1.errorbar(s.h, s.period, s.period_err, fmt="o", color=colors[f],
-                     label=f"ε/h = {f:g}: T0 = {ex.t0:.2f} ± {ex.t0_err:.2f}")
+                     label=f"ε/h = {f:g} (alone: T0 = {ex.t0:.2f} ± {ex.t0_err:.2f})")
         hh = np.linspace(0, s.h.max() * 1.05, 50)
-        p = ex.p if np.isfinite(ex.p) else 2.0
-        ax1.plot(hh, ex.t0 + ex.c * hh ** p, "-", color=colors[f], lw=1)
+        if "joint" in facts:    # the joint model: common T0 and p, this series' own c
+            jt = facts["joint"]
+            hp = s.h.to_numpy() ** jt.p
+            c = float(((s.period.to_numpy() - jt.t0) * hp).sum() / (hp * hp).sum())
+            ax1.plot(hh, jt.t0 + c * hh ** jt.p, "-", color=colors[f], lw=1)
     ax1.axhline(PAPER_T, color="k", ls="--", lw=1, label="paper T ≈ 15 (expt 15.1)")
     if "converged" in facts:
         m, e = facts["converged"]
-        ax1.axhspan(m - e, m + e, color="0.85", zorder=0, label=f"converged {m:.2f} ± {e:.2f}")
+        ax1.axhspan(m - e, m + e, color="0.85", zorder=0, label=f"joint fit (lines): T0 = {m:.2f} ± {e:.2f}")
     ax1.set_xlabel("mesh spacing h / a")
     ax1.set_ylabel("flapping period T γ̇")
     ax1.set_xlim(left=0)
