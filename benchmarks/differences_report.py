@@ -311,7 +311,8 @@ def _text(t: pd.DataFrame, facts: dict) -> str:
         f"{_v(T[(12, .2)], 'period')} at ε/h 0.2 |",
         "| end of flapping | 64 | symmetric flapping periodic up to ≥ 64 on n_rings 16 "
         "(n_rings 8: up to 52, n_rings 12: up to 60); the odd/tilt mode grows from round-off "
-        "on every periodic run (E_V 30–64) and shows within 800 units from E_V 47 "
+        "on every periodic ring-mesh run (E_V 30–64; on the spiral n_rings 8 at 52–56 it grows "
+        "< 0.5 decade in 300 units) and shows within 800 units from E_V 47 "
         "(n_rings 8) |",
         f"| flapping period < rotation period of a material point | yes | no: T / T_marker = "
         f"{ratio.min():.2f}–{ratio.max():.2f} on all {len(per)} period runs |",
@@ -495,7 +496,8 @@ def _end_text(t: pd.DataFrame) -> str:
         "n_rings 16, the paper's end of flapping).",
         "  - *The odd (S + tilt) mode growing on the flapping orbit*, from round-off: σ on "
         f"rings n_rings 8 at E_V {sig8}; n_rings 12 at {sig12}; n_rings 16 at {sig16}. "
-        "It grows wherever the symmetric flapping is periodic, slowly at E_V 30–38 and faster "
+        "On the ring meshes it grows wherever the symmetric flapping is periodic, slowly at E_V "
+        "30–38 and faster "
         "with E_V from 42 on. In an 800-unit run from a "
         "round-off seed (~1e-14 at t = 40) the tilt reaches 0.01 before t = 800 when "
         "σ > ln(1e12)/760 ≈ 0.036: between E_V 42 and 47 on n_rings 8 (where the "
