@@ -67,6 +67,7 @@ class TrajectoryWriter:
         self._mesh = mesh
         self._attrs = dict(attrs)
         self._f: h5py.File | None = None
+        self._ds: dict[str, h5py.Dataset] = {}
         self._n = 0
         self._placed = False
 
@@ -86,16 +87,17 @@ class TrajectoryWriter:
         untrack_temp(self._tmp)
 
     def _append(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None:
-        f = self._f
-        n = self._n
-        f["trajectory/t"].resize((n + 1,))
-        f["trajectory/t"][n] = t
-        f["trajectory/points"].resize((n + 1,) + points.shape)
-        f["trajectory/points"][n] = points
+        # datasets grow by doubling (readers take n_saved frames, written last);
+        # close() trims them to the frames saved
+        f, ds, n = self._f, self._ds, self._n
+        if n >= ds["t"].shape[0]:
+            cap = max(2 * ds["t"].shape[0], 64)
+            for d in ds.values():
+                d.resize(cap, axis=0)
+        ds["t"][n] = t
+        ds["points"][n] = points
         for k in OBSERVABLES:
-            d = f[f"observables/{k}"]
-            d.resize((n + 1,))
-            d[n] = obs[k]
+            ds[k][n] = obs[k]
         self._n = n + 1
         f.attrs["n_saved"] = self._n
         f.flush()
@@ -112,6 +114,8 @@ class TrajectoryWriter:
         if self._f is None:
             return
         f = self._f
+        for d in self._ds.values():        # trim the growth reserve
+            d.resize(self._n, axis=0)
         f.attrs["status"] = status
         f.attrs["status_message"] = message
         for k, v in (extra or {}).items():
@@ -161,6 +165,8 @@ class TrajectoryWriter:
         for k in OBSERVABLES:
             ob.create_dataset(k, shape=(0,), maxshape=(None,), dtype="f8", chunks=(256,))
         self._f = f
+        self._ds = {"t": tr["t"], "points": tr["points"],
+                    **{k: ob[k] for k in OBSERVABLES}}
 
 
 @contextlib.contextmanager
@@ -168,7 +174,9 @@ def open_trajectory(path):
     """Open a trajectory file for reading, checked: ``with open_trajectory(p) as (f, n):``.
 
     Yields the open :class:`h5py.File` and ``n``, the number of complete saved
-    frames (``n_saved``; a killed run's datasets may be one frame longer).
+    frames (``n_saved``, written after each frame's data; while a run is going, or
+    after it was killed, the datasets hold a growth reserve beyond it, trimmed when
+    the writer closes).
 
     Raises
     ------
