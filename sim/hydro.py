@@ -49,7 +49,10 @@ rounds positions and forces to float32, does the pair arithmetic in float32,
 sums blocks of at most 512 sources in float32 and the block sums in float64;
 it is 2--3x faster and its relative error against float64 is a few 1e-7
 (measured in docs/performance.md). Use it only where that error is acceptable
-(e.g. explicit time stepping whose own error is far larger).
+(e.g. explicit time stepping whose own error is far larger) and where nothing grows
+from round-off: a mode that is unstable on the trajectory (the tilt of the flapping
+disk at E_V = 47) starts from a seed ~1e9 times larger than in float64 and shows
+hundreds of strain units earlier.
 """
 
 from __future__ import annotations

@@ -112,8 +112,10 @@ class SimConfig:
         ``integrator_options={"rtol": None, "atol": None}`` to
         :func:`sim.run.run_simulation`.
     precision : {"float64", "float32"}
-        Arithmetic of the Stokeslet sum (float32: about 2x faster, relative
-        error ~3e-7 per evaluation, far below any step's error; docs/performance.md).
+        Arithmetic of the Stokeslet sum (float32: about 1.5x faster per run,
+        relative error ~3e-7 per evaluation, far below any step's error, but a
+        mode that grows from round-off, such as the tilt at E_V = 47, starts
+        from a far larger seed; docs/performance.md).
     free_surface : float or None
         Height (units of a, > 0) of a flat free surface above the initial sheet
         plane z = 0, modelled by image Stokeslets; ``None`` for free space.

@@ -47,7 +47,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="a flat free surface at height H (units of a) above the disk "
                    "plane, by image Stokeslets (default: free space)")
     p.add_argument("--precision", choices=("float64", "float32"),
-                   help="Stokeslet arithmetic (float32 is ~2x faster; default float64)")
+                   help="Stokeslet arithmetic (default float64; float32 is ~1.5x faster "
+                   "per run and as accurate over a flapping window, but its round-off seeds "
+                   "modes that grow from round-off, e.g. the tilt at E_V >~ 42, hundreds of "
+                   "strain units earlier: keep float64 for late-time regimes)")
     p.add_argument("--threads", type=int_at_least("--threads", 1), metavar="N",
                    help="numba threads (default: all cores numba sees; the Stokeslet sum "
                    "times serial against parallel and keeps the faster, with bit-identical "
