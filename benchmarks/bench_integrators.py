@@ -383,12 +383,14 @@ def fmt(x, spec=".3g"):
 def markdown(results: dict, window: float, total_s: float, full: bool,
              lever: list | None = None, longr: list | None = None) -> str:
     lines = [SECTION, "",
-             f"Produced by `python benchmarks/bench_integrators.py{'' if full else ' --quick'}` "
+             f"Produced by `python benchmarks/bench_integrators.py{'' if full else ' --quick'}"
+             f"{'' if numba.get_num_threads() == 1 else f' --threads {numba.get_num_threads()}'}` "
              f"({time.strftime('%Y-%m-%d')}, {total_s / 60:.1f} min in all). Machine: "
              f"{os.cpu_count()} cores, 24 GB, "
              f"{platform.processor() or platform.machine()}, no GPU, numba threads = "
              f"{numba.get_num_threads()}; load average {os.getloadavg()[0]:.1f} at the end "
-             "(above ~1 other jobs shared the cores and the timings are noisy). Stokeslet "
+             f"(the run's own threads count {numba.get_num_threads()}; above that other jobs "
+             "shared the cores and the timings are noisy). Stokeslet "
              "kernel: the pair-symmetric float64 default (issue 11; ≈ 1.6–1.9× faster per "
              "evaluation than the one-sided kernel of earlier versions of this table, same "
              "evaluation counts).", "",

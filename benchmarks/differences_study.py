@@ -50,6 +50,8 @@ SERIES = ROOT / "docs" / "results" / "differences_series.csv"
 #: start of the window over which the period and the growth rate are measured
 #: (the C start's transient into flapping is over by t ~ 30)
 T_WINDOW = 40.0
+#: numba threads per run (``--threads``)
+THREADS = [1]
 #: the tilt fit stops where the tilt first exceeds this (onset of saturation)
 TILT_FIT_MAX = 3e-3
 #: ... and ignores tilts below this (round-off)
@@ -126,6 +128,10 @@ def cases(group: str) -> list[Case]:
                   eps_fixed=0.4 * _spacing(n), kb_ratio=round(1.09 * bending_calibration(
                       n, "spiral") / bending_calibration(n, "rings"), 4)) for n in (12, 16)]
         return out
+    if group == "tilt-mesh":
+        # the tilt's growth rate on finer rings with one seed (1e-4 degrees): is it
+        # mesh-converged? (round-off seeds need 800 strain units; this seed ~300)
+        return [C("tilt", n_rings=n, tilt_deg=1e-4, t_end=500.0) for n in (8, 12, 16, 20)]
     if group == "end":
         out = [C("end", ev=ev, tilt_deg=0.0, t_end=800.0)
                for ev in (30.0, 38.0, 42.0, 52.0, 56.0, 64.0)]
@@ -211,7 +217,7 @@ def run(case: Case) -> tuple[dict, pd.DataFrame]:
     from sim.params import SheetParams, SimConfig
     from sim.run import SimulationBlowup, run_simulation
 
-    numba.set_num_threads(1)
+    numba.set_num_threads(THREADS[0])
     mesh = sheet_mesh("disk", case.n_rings, triangulation=case.triangulation)
     eps = case.eps_fixed if case.eps_fixed > 0 else case.eps_over_h * mesh.spacing
     cfg = SimConfig(n_rings=case.n_rings, t_end=case.t_end, integrator="rkc", tol=case.tol,
@@ -279,10 +285,13 @@ def done_keys() -> set[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--group", action="append", choices=("period", "tilt", "end"))
+    ap.add_argument("--group", action="append", choices=("period", "tilt", "tilt-mesh", "end"))
+    ap.add_argument("--threads", type=int, default=1,
+                    help="numba threads per run (results do not depend on it)")
     ap.add_argument("--max-nodes", type=int, default=10**9, help="skip bigger meshes")
     ap.add_argument("--report", action="store_true", help="figures and docs from the CSV")
     a = ap.parse_args(argv)
+    THREADS[0] = max(1, a.threads)
     for group in a.group or ():
         for case in cases(group):
             if case.key in done_keys():
