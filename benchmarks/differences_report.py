@@ -374,6 +374,8 @@ def _tilt_text(t: pd.DataFrame) -> str:
                      kb_ratio=1.09) for n in (8, 10, 12, 16)}
     seed = {d: _pick(q, n_rings=8, triangulation="rings", tilt_deg=d, dz0=0.1, eps_fixed=0.0,
                      eps_over_h=0.4) for d in (1e-8, 1e-6, 1e-4)}
+    seeded = {n: _pick(q, n_rings=n, triangulation="rings", tilt_deg=1e-4, dz0=0.1,
+                       eps_fixed=0.0, eps_over_h=0.4) for n in (8, 12, 16, 20)}
     amp = {a: _pick(q, n_rings=8, triangulation="rings", tilt_deg=0.0, dz0=a,
                     eps_over_h=0.4, eps_fixed=0.0) for a in (0.02, 0.1, 0.3)}
     eps = {f: _pick(q, n_rings=8, triangulation="rings", tilt_deg=0.0, dz0=0.1,
@@ -426,7 +428,10 @@ def _tilt_text(t: pd.DataFrame) -> str:
         f"{_sig(ring[10])}, {_sig(ring[12])}, {_sig(ring[16])}; the spiral triangulation "
         f"(same nodes per area, same ε as the rings) n_rings 8, 10, 12, 16: {_sig(spir[8])}, "
         f"{_sig(spir[10])}, {_sig(spir[12])}, {_sig(spir[16])}; *other ε* (rings 8): "
-        f"ε/h = 0.2, 0.4, 0.8: {_sig(eps[0.2])}, {_sig(eps[0.4])}, {_sig(eps[0.8])}.",
+        f"ε/h = 0.2, 0.4, 0.8: {_sig(eps[0.2])}, {_sig(eps[0.4])}, {_sig(eps[0.8])}; "
+        "the same seed on every mesh (a rigid tilt of 1e-4°, 500 strain units, "
+        "`--group tilt-mesh`), rings n_rings 8, 12, 16, 20: "
+        + ", ".join(_sig(seeded[n]) for n in (8, 12, 16, 20)) + ".",
         f"  - *the spiral's bending*: the dihedral energy's cylinder calibration "
         f"k_b/K_B (mean over 12 axis directions, κ = 0.05) is {cal}; the spiral's drifts "
         f"with resolution (its sheet is {stiff[0]:.0f} % and {stiff[1]:.0f} % stiffer at "
