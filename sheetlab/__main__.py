@@ -1,9 +1,11 @@
 import sys
 
 try:
-    from .cli import main
+    from .cli import entry
 except KeyboardInterrupt:  # Ctrl-C while the command line itself is imported
-    print("sheetlab: interrupted", file=sys.stderr)
-    sys.exit(130)
+    import os
 
-sys.exit(main())
+    print("sheetlab: interrupted", file=sys.stderr, flush=True)
+    os._exit(130)  # as cli.entry: finalization must not deliver the interrupt again
+
+entry()

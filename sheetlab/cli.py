@@ -96,6 +96,29 @@ def _on_retry(signum, frame):
     _raise_for(_SIGNAL["signum"])  # it was dropped: raise it again
 
 
+def entry() -> None:
+    """The process entry point (``sheetlab``, ``python -m sheetlab``): exit with main's code.
+
+    After Ctrl-C or SIGTERM (codes 130 and 143) the streams are flushed and the
+    process ends at once (``os._exit``): main has already removed its temporary
+    files and stopped its workers, and the interpreter's own finalization can
+    deliver the interrupt a second time, which ended ~6 % of Ctrl-Cs sent 0.1 s
+    into start-up with "killed by SIGINT" instead of 130 (measured with the
+    extract command, ``tests/test_signals.py``).
+    """
+    import os
+
+    code = main()
+    if code in (130, 143):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    sys.exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; returns the exit code (0 ok, 2 bad input, 3 blow-up,
     130 Ctrl-C, 143 SIGTERM). Never a traceback; no temporary file is left."""
