@@ -96,26 +96,29 @@ def _on_retry(signum, frame):
     _raise_for(_SIGNAL["signum"])  # it was dropped: raise it again
 
 
-def entry() -> None:
-    """The process entry point (``sheetlab``, ``python -m sheetlab``): exit with main's code.
+def _forget_unhandled_interrupt() -> None:
+    """Clear CPython's "unhandled KeyboardInterrupt" flag (it makes the process kill
+    itself with SIGINT at exit, whatever the exit code).
 
-    After Ctrl-C or SIGTERM (codes 130 and 143) the streams are flushed and the
-    process ends at once (``os._exit``): main has already removed its temporary
-    files and stopped its workers, and the interpreter's own finalization can
-    deliver the interrupt a second time, which ended ~6 % of Ctrl-Cs sent 0.1 s
-    into start-up with "killed by SIGINT" instead of 130 (measured with the
-    extract command, ``tests/test_signals.py``).
+    The flag is set when a KeyboardInterrupt leaves code run through
+    ``PyRun_String`` (an extension module's import does that), even if Python code
+    further up catches it, as :func:`main` does; evaluating anything through the
+    same path clears it. Measured: 5 of 80 Ctrl-Cs sent 0.1 s into
+    ``extract --jobs 2`` ended "killed by SIGINT" instead of exiting 130.
     """
-    import os
+    try:
+        import ctypes
 
+        ctypes.pythonapi.PyRun_SimpleString(b"pass")
+    except (ImportError, AttributeError, OSError):  # not CPython: no such flag
+        pass
+
+
+def entry() -> None:
+    """The process entry point (``sheetlab``, ``python -m sheetlab``): exit with main's code."""
     code = main()
     if code in (130, 143):
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except (OSError, ValueError):
-                pass
-        os._exit(code)
+        _forget_unhandled_interrupt()
     sys.exit(code)
 
 
