@@ -292,12 +292,14 @@ def _text(t: pd.DataFrame, facts: dict) -> str:
     ratio = per.period / per.marker_period
     lines = [
         "Command: `nice -n 19 python benchmarks/differences_study.py --group period --group "
-        "tilt --group end` (resumable: each case is appended to "
+        "tilt --group end` and `python benchmarks/differences_study.py --group tilt-mesh "
+        "--threads 2` (resumable: each case is appended to "
         "`docs/results/differences.csv`, its tilt and κ_y every strain unit to "
         "`docs/results/differences_series.csv`; a rerun skips finished cases), then "
         "`python benchmarks/differences_report.py` (this section and the two figures). "
-        f"{len(t)} runs, {t.wall_s.sum() / 60:.0f} CPU-minutes on 2 shared cores, one "
-        "process, one numba thread. All runs: C start z = Δz0 y² (Δz0 = 0.1 unless said), "
+        f"{len(t)} runs, {t.wall_s.sum() / 60:.0f} minutes of wall time on 2 cores, one "
+        "process at a time, one numba thread (two for the tilt-mesh group: the results do "
+        "not depend on it). All runs: C start z = Δz0 y² (Δz0 = 0.1 unless said), "
         "RKC tol 1e-3 (tol 1e-4 changes T by 0.04 %, \"Fidelity\"), frames every 0.25. "
         "ε = (ε/h)·h with h the mean edge length (default ε/h = 0.4). Period: "
         "`estimate_period` of κ_y over t ≥ 40 (up to the end, or to the first tilt > 0.01), "

@@ -22,7 +22,7 @@ Groups (``--group``, in priority order):
   and the spiral (300 strain units).
 
 All runs: RKC tol 1e-3 (the time error is 0.04 % of the period, "Fidelity"),
-frames every 0.25 strain units, one numba thread.
+frames every 0.25 strain units, one numba thread unless ``--threads``.
 
 Usage::
 
