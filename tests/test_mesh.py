@@ -7,9 +7,11 @@ from sim.mesh import c2_partner, disk_mesh, rectangle_mesh, sheet_mesh, spiral_d
 from sim.params import SimConfig
 
 
+@pytest.mark.parametrize("build", [disk_mesh, spiral_disk_mesh])
 @pytest.mark.parametrize("n", [2, 3, 6, 12])
-def test_disk_counts_and_topology(n):
-    m = disk_mesh(n)
+def test_disk_counts_and_topology(n, build):
+    """Both triangulations: the same node and triangle counts, a topological disk, 8n rim nodes."""
+    m = build(n)
     assert m.n_nodes == 1 + 4 * n * (n + 1)
     assert m.n_triangles == 8 * n * n
     # a disk is a topological disk: V - E + F = 1
@@ -69,16 +71,9 @@ def test_disk_rejects_too_few_rings(bad):
 
 # ------------------------------------------------------------------ spiral triangulation
 @pytest.mark.parametrize("n", [2, 3, 6, 12])
-def test_spiral_counts_topology_and_rim(n):
-    """Same node and triangle counts as the ring mesh, a topological disk, 8n rim nodes."""
+def test_spiral_centre_marker_and_kind(n):
+    """The spiral keeps the ring mesh's centre node, rim marker and records its kind."""
     m = spiral_disk_mesh(n)
-    assert m.n_nodes == 1 + 4 * n * (n + 1)
-    assert m.n_triangles == 8 * n * n
-    assert m.n_nodes - len(m.edges) + m.n_triangles == 1
-    boundary = m.boundary_nodes
-    assert len(boundary) == 8 * n
-    np.testing.assert_allclose(np.hypot(*m.points[boundary, :2].T), 1.0)
-    assert len(m.hinges) == len(m.edges) - 8 * n
     assert np.allclose(m.points[m.centre], 0) and np.allclose(m.points[m.marker], [1, 0, 0])
     assert m.shape["triangulation"] == "spiral"
 
