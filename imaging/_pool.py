@@ -75,7 +75,9 @@ def _signals_deferred() -> Iterator[None]:
     finally:
         for sig, handler in old_handlers.items():
             signal.signal(sig, handler)
-        for sig in dict.fromkeys(held):
+        # SIGTERM first: the first raise ends this block (its handler raises), and
+        # the command line gives SIGTERM precedence over SIGINT
+        for sig in sorted(dict.fromkeys(held), key=lambda g: g != signal.SIGTERM):
             signal.raise_signal(sig)
 
 

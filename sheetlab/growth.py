@@ -102,7 +102,7 @@ def fit_growth_rate(t, a, *, t_min: float = -np.inf, a_min: float = 0.0,
     n = int(sel.sum())
     if n < max(3, min_samples):
         return Growth(nan, nan, nan, nan, nan, n, False,
-                      f"only {n} samples in the window (< {min_samples})")
+                      f"only {n} samples in the window (< {max(3, min_samples)})")
     tt, ya = t[sel], np.log(a[sel])
     A = np.column_stack([np.ones(n), tt - tt.mean()])
     coef, *_ = np.linalg.lstsq(A, ya, rcond=None)
@@ -202,7 +202,6 @@ def richardson(h, y, y_err=None, *, groups=None, p_bounds=(0.5, 4.0)) -> Extrapo
     n_par = 2 if groups is None else 1 + np.unique(groups).size
     if y_err is None:
         w = np.ones_like(h)
-        floor = False
     else:
         e = np.asarray(y_err, dtype=np.float64)
         w = 1.0 / np.maximum(e, 1e-12 * np.abs(y).max()) ** 2

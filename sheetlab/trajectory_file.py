@@ -15,6 +15,11 @@ Layout::
     /trajectory/points    (T, N, 3) float64 chunked one frame per chunk, gzip
     /observables/<name>   (T,) float64      see sim.observables.OBSERVABLES
 
+T is the number of saved frames once the run has ended. While it runs (and in a
+killed run's file) the datasets are longer, a growth reserve of zero rows: the
+saved frames are the first ``n_saved`` (the root attribute, written after each
+frame's data); :func:`open_trajectory` and :func:`read_trajectory` read only those.
+
 The file is first written under a temporary name holding the header and the
 first frame, then renamed into place; every later save appends and flushes, so
 a killed run leaves a readable file holding every frame up to the last save
@@ -113,15 +118,16 @@ class TrajectoryWriter:
             return
         if self._f is None:
             return
-        f = self._f
-        for d in self._ds.values():        # trim the growth reserve
-            d.resize(self._n, axis=0)
-        f.attrs["status"] = status
-        f.attrs["status_message"] = message
-        for k, v in (extra or {}).items():
-            f.attrs[k] = _attr(v)
-        f.close()
-        self._f = None
+        f, self._f = self._f, None
+        try:
+            for d in self._ds.values():    # trim the growth reserve
+                d.resize(self._n, axis=0)
+            f.attrs["status"] = status
+            f.attrs["status_message"] = message
+            for k, v in (extra or {}).items():
+                f.attrs[k] = _attr(v)
+        finally:
+            f.close()
 
     def discard(self):
         """Remove the temporary file (a run that fails before its first save)."""

@@ -319,8 +319,11 @@ def _sym_chunk_f32(x, y, z, fx, fy, fz, eps2, work32, work, c, i0, i1):
         r1 = min(r0 + F32_BLOCK, i1)
         for j0 in range(r0, n, F32_BLOCK):
             j1 = min(j0 + F32_BLOCK, n)
-            lo = min(r0, j0)
-            for k in range(lo, j1):
+            for k in range(r0, r1):         # the rows' and the columns' ranges (they
+                v[0, k] = 0.0                # overlap on the diagonal tile only)
+                v[1, k] = 0.0
+                v[2, k] = 0.0
+            for k in range(max(j0, r1), j1):
                 v[0, k] = 0.0
                 v[1, k] = 0.0
                 v[2, k] = 0.0

@@ -264,8 +264,8 @@ class _TimedChoice:
     parallel, and keeps the kernel with the smaller total time: totals over
     blocks, not the fastest call, because on a loaded machine two threads are
     fast on most calls and ~20x slower on the few where a worker was
-    descheduled; a parallel block 1.5x slower per call than serial ends the
-    probe early. The next probe comes ``period`` calls later (the load of a
+    descheduled; a whole parallel block 1.5x slower per call than serial ends
+    the probe early. The next probe comes ``period`` calls later (the load of a
     shared machine changes); each probe that confirms the choice doubles the
     wait, up to ``max_period``. Both kernels give bit-identical results, so the
     choice changes only the speed. ``choices`` counts the calls run each way.
@@ -284,19 +284,28 @@ class _TimedChoice:
         self.choices = {"serial": 0, "parallel": 0}
 
     def run(self, fn) -> None:
-        """Call ``fn(parallel)`` with the current choice (timed while probing)."""
+        """Call ``fn(parallel)`` with the current choice (timed while probing).
+
+        The first call of every block is run untimed: the first call of each kind
+        in a process loads compiled code (~0.3 s against ~0.3 ms) and would decide
+        the comparison by itself.
+        """
         n_probe = 2 * self.rounds * self.block
         k = self._k
         self._k += 1
         if k < n_probe:
             par = bool((k // self.block) % 2)
-            t0 = time.perf_counter()
-            fn(par)
-            self._tot[par] += time.perf_counter() - t0
-            self._n[par] += 1
-            if par and self._n[1] >= 4 and (self._tot[1] / self._n[1]
-                                            > 1.5 * self._tot[0] / self._n[0]):
-                self._k = k = n_probe - 1    # clearly slower: stop paying for it
+            if k % self.block == 0:
+                fn(par)                      # warm-up: not timed
+            else:
+                t0 = time.perf_counter()
+                fn(par)
+                self._tot[par] += time.perf_counter() - t0
+                self._n[par] += 1
+            end_of_block = k % self.block == self.block - 1
+            if par and end_of_block and (self._tot[1] / self._n[1]
+                                         > 1.5 * self._tot[0] / self._n[0]):
+                self._k = k = n_probe - 1    # a whole block clearly slower: stop paying
             if k == n_probe - 1:
                 self._decide(self._tot[1] / self._n[1] < self._tot[0] / self._n[0])
         else:
@@ -376,7 +385,7 @@ class StokesletEvaluator:
 
     @property
     def current_parallel(self) -> bool:
-        """Whether the kernel now in use (forced or chosen by timing) is the parallel one."""
+        """Whether the kernel forced or last chosen by timing is the parallel one."""
         return self._choice.parallel if self._choice is not None else bool(self.parallel)
 
     @property

@@ -106,9 +106,15 @@ class ElasticForces:
     def write_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
         """Write (not add) the forces into ``out``: the first term of a sum uses this."""
         m, p = self.mesh, self.params
-        if y.dtype != np.float64 or not y.flags.c_contiguous or y.shape != out.shape:
-            elastic_forces(y, m, p, out=out)   # validates, and raises in its own words
-            return
+        shape = (m.n_nodes, 3)
+        if (not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != np.float64
+                or not out.flags.c_contiguous or not out.flags.writeable):
+            raise ValueError(f"out must be a writeable C-contiguous float64 array of shape "
+                             f"{shape}")
+        if not isinstance(y, np.ndarray) or y.dtype != np.float64 or not y.flags.c_contiguous:
+            y = np.ascontiguousarray(y, dtype=np.float64)
+        if y.shape != shape:
+            raise ValueError(f"y must have shape {shape}, got {y.shape}")
         par = self._evaluator is not None and self._evaluator.current_parallel
         kern = (_ek.elastic_forces_chunked_parallel if par
                 else _ek.elastic_forces_chunked_serial)

@@ -417,3 +417,28 @@ def test_model_chunked_forces_match_reference_serial_equals_parallel(n_rings):
     assert np.abs(np.cross(y, a).sum(axis=0)).max() < 1e-12 * scale
     model_forces = SheetModel(mesh, params).forces(y)
     assert np.array_equal(model_forces, a)
+
+
+def test_model_elastic_forces_any_layout_same_forces_bad_out_refused():
+    """A non-contiguous or float32 state gives the same chunked forces; a wrong ``out``
+    or node count is a ValueError, not an out-of-bounds read."""
+    from sim.model import SheetModel
+
+    mesh = disk_mesh(4)
+    rng = np.random.default_rng(3)
+    y = mesh.points + 0.05 * rng.standard_normal(mesh.points.shape)
+    model = SheetModel(mesh, SheetParams(ev=20.0, ca=0.02))
+    want = model.forces(y)
+    out = np.empty_like(y)
+    model.elastic.write_forces(0.0, np.asfortranarray(y), out)
+    assert np.array_equal(out, want)
+    for bad_out in (np.empty(y.shape, np.float32), np.empty((3, mesh.n_nodes)).T,
+                    np.empty((mesh.n_nodes + 1, 3))):
+        with pytest.raises(ValueError, match="out"):
+            model.elastic.write_forces(0.0, y, bad_out)
+    ro = np.empty_like(y)
+    ro.flags.writeable = False
+    with pytest.raises(ValueError, match="out"):
+        model.elastic.write_forces(0.0, y, ro)
+    with pytest.raises(ValueError, match="shape"):
+        model.elastic.write_forces(0.0, y[:-1], out)

@@ -126,8 +126,25 @@ def test_symmetric_float32_parallel_matches_reference(n):
     assert _rel(u, ref_rounded) > 1e-3 * F32_EPS
 
 
+@pytest.mark.parametrize("n", [1, 2, 4200])
+def test_symmetric_float32_chunks_of_several_tiles(n):
+    """N = 4200: chunks of more than one 512-row block (the last one 1485 rows) and tiles
+    off multiples of 512; N = 1, 2: empty chunks. Against the float64 pair-symmetric sum
+    of the same float32-rounded inputs (itself tested against the NumPy reference)."""
+    rng = np.random.default_rng(n)
+    p, f = _cloud(rng, n)
+    eps = 0.05
+    r32 = [a.astype(np.float32).astype(np.float64) for a in (p, f)]
+    ref = stokeslet_velocity(*r32, eps, parallel=False)
+    for parallel in (False, True):
+        u = stokeslet_velocity(p, f, eps, precision="float32", parallel=parallel)
+        assert _rel(u, ref) < 20 * F32_EPS
+        np.testing.assert_allclose(u, ref, rtol=0, atol=50 * F32_EPS * np.abs(ref).max())
+
+
 def test_timed_choice_keeps_the_faster_and_times_again():
-    """Blocks alternate, the smaller total wins, confirmed choices wait twice as long."""
+    """Blocks alternate (first call of each untimed), the faster wins, a clearly slower
+    parallel block ends the probe, confirmed choices wait twice as long."""
     import time
 
     from sim.hydro import _TimedChoice
@@ -140,19 +157,39 @@ def test_timed_choice_keeps_the_faster_and_times_again():
         time.sleep(slow[par])
 
     ch = _TimedChoice(block=2, rounds=2, period=10, max_period=40)
-    for _ in range(18):                 # probe (8 calls) + 10 serial calls
+    for _ in range(14):                 # probe stopped after one parallel block + 10 serial
         ch.run(fn)
-    assert calls[:8] == [False, False, True, True] * 2 and calls[8:] == [False] * 10
+    assert calls[:4] == [False, False, True, True] and calls[4:] == [False] * 10
     assert not ch.parallel
     slow.update({True: 0.0, False: 0.003})
-    for _ in range(18):
+    for _ in range(18):                 # a whole probe (8 calls), then 10 parallel
         ch.run(fn)
-    assert calls[18:26] == [False, False, True, True] * 2 and all(calls[26:36])
+    assert calls[14:22] == [False, False, True, True] * 2 and all(calls[22:32])
     assert ch.parallel and ch._wait == 10  # a changed choice waits the base period
     for _ in range(8 + 10 + 8):
         ch.run(fn)
     assert ch._wait == 20                   # confirmed: twice the wait
     assert ch.choices == {"serial": calls.count(False), "parallel": calls.count(True)}
+
+
+def test_timed_choice_ignores_the_first_calls_cost():
+    """The first call of each kind loads compiled code (here 50 ms); it must not decide."""
+    import time
+
+    from sim.hydro import _TimedChoice
+
+    seen = set()
+
+    def fn(par):
+        time.sleep(0.002 if par else 0.0)
+        if par not in seen:
+            seen.add(par)
+            time.sleep(0.05)
+
+    ch = _TimedChoice(block=5, rounds=2, period=100)
+    for _ in range(20):
+        ch.run(fn)
+    assert ch._chosen and not ch.parallel
 
 
 def test_evaluator_parallel_argument():
@@ -417,5 +454,5 @@ def test_timed_choice_stops_timing_a_clearly_slower_parallel_kernel():
     ch = _TimedChoice(block=10, rounds=2, period=50)
     for _ in range(30):
         ch.run(fn)
-    # one serial block, four parallel calls (clearly slower), then serial only
-    assert calls[:14] == [False] * 10 + [True] * 4 and not any(calls[14:])
+    # one serial block, one parallel block (clearly slower), then serial only
+    assert calls[:20] == [False] * 10 + [True] * 10 and not any(calls[20:])

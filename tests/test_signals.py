@@ -225,18 +225,20 @@ def test_signals_deferred_until_the_pool_is_started():
 
     old = signal.signal(signal.SIGTERM, on_term)
     try:
-        reached = False
-        with pytest.raises(KeyboardInterrupt):
-            with _signals_deferred():
-                signal.raise_signal(signal.SIGTERM)
-                signal.raise_signal(signal.SIGINT)
-                signal.raise_signal(signal.SIGINT)
-                assert got == []
-                reached = True
-        assert reached  # nothing was raised inside the block
-        assert got == [signal.SIGTERM]
-        assert signal.getsignal(signal.SIGTERM) is on_term
-        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        for order in ((signal.SIGTERM, signal.SIGINT, signal.SIGINT),
+                      (signal.SIGINT, signal.SIGTERM)):   # SIGTERM acts even when second
+            got.clear()
+            reached = False
+            with pytest.raises(KeyboardInterrupt):
+                with _signals_deferred():
+                    for sig in order:
+                        signal.raise_signal(sig)
+                    assert got == []
+                    reached = True
+            assert reached  # nothing was raised inside the block
+            assert got == [signal.SIGTERM]
+            assert signal.getsignal(signal.SIGTERM) is on_term
+            assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGTERM, old)
 

@@ -154,3 +154,30 @@ def test_spiral_triangulation_reaches_the_file(tmp_path, capsys, how):
     capsys.readouterr()
     assert main(["simulate", "--ev", "5", "--triangulation", "hex", *FAST,
                  "--out", str(tmp_path / "bad.h5")]) == 2
+
+
+def test_killed_writer_leaves_only_saved_frames_readable(tmp_path):
+    """A writer that never closes (a killed run) leaves its growth reserve in the file;
+    readers see exactly the n_saved frames, and a closed file has no reserve."""
+    from sheetlab.trajectory_file import TrajectoryWriter
+    from sim.mesh import disk_mesh
+    from sim.observables import observables
+
+    mesh = disk_mesh(3)
+    obs = observables(mesh.points, mesh)
+    for close in (False, True):
+        path = tmp_path / f"run_{close}.h5"
+        w = TrajectoryWriter(path, mesh, {"ev": 5.0})
+        for i in range(3):
+            w.save(0.5 * i, mesh.points + 0.01 * i, obs)
+        if close:
+            w.close()
+        else:
+            w._f.close()                       # as if killed: no trim, status "running"
+        d = read_trajectory(path)
+        assert d["points"].shape[0] == 3 and list(d["t"]) == [0.0, 0.5, 1.0]
+        np.testing.assert_array_equal(d["points"][2], mesh.points + 0.02)
+        with h5py.File(path, "r") as f:
+            rows = f["trajectory/points"].shape[0]
+            assert (rows == 3) if close else (rows > 3)
+            assert f.attrs["status"] == ("complete" if close else "running")
