@@ -31,7 +31,6 @@ import numpy as np
 
 from . import _elastic_kernels as _ek
 from ._validate import finite_positive
-from .elasticity import elastic_forces
 from .hydro import StokesletEvaluator, default_epsilon
 from .mesh import Mesh
 from .params import SheetParams
