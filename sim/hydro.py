@@ -115,9 +115,13 @@ def _as_epsilon(epsilon) -> float:
     return eps
 
 
-def _check_precision(precision: str) -> str:
+def _check_precision(precision: str, eps: float | None = None) -> str:
     if precision not in _PRECISIONS:
         raise ValueError(f"precision must be one of {_PRECISIONS}, got {precision!r}")
+    if precision == "float32" and eps is not None and not 1e-15 <= eps <= 1e15:
+        # epsilon**2 (and the self term 2/epsilon) must stay normal float32 numbers
+        raise ValueError(f"epsilon must be in [1e-15, 1e15] for float32 arithmetic, "
+                         f"got {eps!r}")
     return precision
 
 
@@ -215,7 +219,7 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
     p = _as_points("points", points)
     f = _as_points("forces", forces, p.shape[0])
     eps = _as_epsilon(epsilon)
-    _check_precision(precision)
+    _check_precision(precision, eps)
     n = p.shape[0]
     out = _check_out(out, n)
     ps = _soa(p, precision)
@@ -250,7 +254,7 @@ def stokeslet_velocity_at(targets, sources, forces, epsilon: float, *,
     s = _as_points("sources", sources)
     f = _as_points("forces", forces, s.shape[0])
     eps = _as_epsilon(epsilon)
-    _check_precision(precision)
+    _check_precision(precision, eps)
     out = _check_out(out, t.shape[0])
     _run(_soa(t, precision), _soa(s, precision), _soa(f, precision), eps, precision,
          _use_parallel(parallel, t.shape[0], s.shape[0]), out)
@@ -359,7 +363,7 @@ class StokesletEvaluator:
             raise ValueError(f"n_nodes must be >= 1, got {n_nodes}")
         self.n_nodes = n
         self.epsilon = _as_epsilon(epsilon)
-        self.precision = _check_precision(precision)
+        self.precision = _check_precision(precision, self.epsilon)
         if parallel is None:
             parallel = "timed" if _use_parallel(None, n, n) else False
         if isinstance(parallel, str):

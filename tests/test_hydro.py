@@ -398,6 +398,17 @@ def test_far_field_approaches_oseen_tensor_as_eps2_over_r2():
 
 # ----------------------------------------------------------------------------- bad input
 
+@pytest.mark.parametrize("eps", [1e-20, 1e20])
+def test_float32_refuses_an_epsilon_it_cannot_square(eps):
+    """float32 eps**2 would underflow (or overflow): a ValueError, not an inf self term."""
+    p = np.zeros((2, 3))
+    assert np.isfinite(stokeslet_velocity(p, p, eps)).all()          # float64 is fine
+    with pytest.raises(ValueError, match="float32"):
+        stokeslet_velocity(p, p, eps, precision="float32")
+    with pytest.raises(ValueError, match="float32"):
+        StokesletEvaluator(2, eps, precision="float32")
+
+
 @pytest.mark.parametrize("eps", [0.0, -1.0, np.nan, np.inf, "x"])
 def test_bad_epsilon(eps):
     with pytest.raises(ValueError, match="epsilon"):
