@@ -287,8 +287,8 @@ class _TimedChoice:
         self._chosen = False                 # no probe finished yet
         self.choices = {"serial": 0, "parallel": 0}
 
-    def run(self, fn) -> None:
-        """Call ``fn(parallel)`` with the current choice (timed while probing).
+    def run(self, fn, *args) -> None:
+        """Call ``fn(parallel, *args)`` with the current choice (timed while probing).
 
         The first call of every block is run untimed: the first call of each kind
         in a process loads compiled code (~0.3 s against ~0.3 ms) and would decide
@@ -300,10 +300,10 @@ class _TimedChoice:
         if k < n_probe:
             par = bool((k // self.block) % 2)
             if k % self.block == 0:
-                fn(par)                      # warm-up: not timed
+                fn(par, *args)               # warm-up: not timed
             else:
                 t0 = time.perf_counter()
-                fn(par)
+                fn(par, *args)
                 self._tot[par] += time.perf_counter() - t0
                 self._n[par] += 1
             end_of_block = k % self.block == self.block - 1
@@ -314,7 +314,7 @@ class _TimedChoice:
                 self._decide(self._tot[1] / self._n[1] < self._tot[0] / self._n[0])
         else:
             par = self.parallel
-            fn(par)
+            fn(par, *args)
             if self._k >= n_probe + self._wait:
                 self._k, self._tot, self._n = 0, [0.0, 0.0], [0, 0]
         self.choices["parallel" if par else "serial"] += 1
@@ -416,7 +416,7 @@ class StokesletEvaluator:
         if self._choice is None:
             self._sum(self.parallel, out)
         else:
-            self._choice.run(lambda par: self._sum(par, out))
+            self._choice.run(self._sum, out)
         return out
 
     def _sum(self, parallel: bool, out: np.ndarray) -> None:
