@@ -156,7 +156,8 @@ def _fit_fixed(h, y, p, w, floor, groups=None):
     coef, *_ = np.linalg.lstsq(A * W[:, None], y * W, rcond=None)
     r = (y - A @ coef) * W
     dof = h.size - A.shape[1]
-    cov = np.linalg.inv((A * W[:, None]).T @ (A * W[:, None]))
+    _, sv, vt = np.linalg.svd(A * W[:, None], full_matrices=False)
+    cov = (vt.T / sv**2) @ vt       # = inv(A^T W A), positive semi-definite by construction
     # with known errors (weights 1/err^2) the reduced chi^2 only inflates the error
     s2 = float(r @ r) / dof if dof > 0 else np.inf
     if floor:
@@ -184,17 +185,26 @@ def richardson(h, y, y_err=None, *, groups=None, p_bounds=(0.5, 4.0)) -> Extrapo
     y : (n,) array_like
         Values (e.g. periods).
     y_err : (n,) array_like, optional
-        One-sigma errors of ``y`` (weights; default equal).
+        One-sigma errors of ``y`` (weights; default equal), finite and >= 0; an
+        error of 0 is taken as a millionth of the smallest positive error (an
+        exact value, not a zero weight).
 
     Raises
     ------
     ValueError
-        Fewer than 3 points, or non-positive ``h``.
+        Fewer than 3 points, non-positive ``h``, non-finite ``h`` or ``y``, or
+        ``y_err`` of another shape, negative or not finite.
     """
     h = np.asarray(h, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     if h.size < 3 or h.shape != y.shape or np.any(h <= 0):
         raise ValueError("richardson needs >= 3 points with h > 0")
+    if not (np.isfinite(h).all() and np.isfinite(y).all()):
+        raise ValueError("richardson needs finite h and y")
+    if y_err is not None:
+        y_err = np.asarray(y_err, dtype=np.float64)
+        if y_err.shape != y.shape or not np.isfinite(y_err).all() or np.any(y_err < 0):
+            raise ValueError("y_err must be finite, >= 0 and have one value per point")
     if groups is not None:
         groups = np.asarray(groups)
         if groups.shape != h.shape:
@@ -203,8 +213,9 @@ def richardson(h, y, y_err=None, *, groups=None, p_bounds=(0.5, 4.0)) -> Extrapo
     if y_err is None:
         w = np.ones_like(h)
     else:
-        e = np.asarray(y_err, dtype=np.float64)
-        w = 1.0 / np.maximum(e, 1e-12 * np.abs(y).max()) ** 2
+        pos = y_err[y_err > 0]
+        floor_err = 1e-6 * pos.min() if pos.size else 1.0
+        w = 1.0 / np.maximum(y_err, floor_err) ** 2
     floor = y_err is not None
     models = {}
     for p in (1.0, 2.0):

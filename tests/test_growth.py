@@ -92,6 +92,27 @@ def test_richardson_with_errors_and_three_points():
         richardson([0.1, 0.2], [1.0, 2.0])
 
 
+@pytest.mark.parametrize("y_err, match", [([1e-3, -1e-3, 1e-3], "y_err"),
+                                          ([1e-3, np.nan, 1e-3], "y_err"),
+                                          ([1e-3, 1e-3], "y_err")])
+def test_richardson_refuses_bad_errors(y_err, match):
+    h = 1.0 / np.array([8, 12, 16])
+    with pytest.raises(ValueError, match=match):
+        richardson(h, 14.6 - 2.0 * h ** 2, y_err)
+    with pytest.raises(ValueError, match="finite"):
+        richardson(h, [14.0, np.inf, 14.5])
+
+
+def test_richardson_zero_error_is_an_exact_point():
+    # a zero error pins the fit through that point (it is not dropped)
+    h = 1.0 / np.array([8, 12, 16, 20])
+    y = 14.6 - 2.0 * h ** 2
+    y_noisy = y + np.array([0.0, 2e-3, -2e-3, 1e-3])
+    ex = richardson(h, y_noisy, [0.0, 1e-3, 1e-3, 1e-3])
+    coef_at_h0 = ex.t0 + ex.c * h[0] ** ex.p if np.isfinite(ex.p) else None
+    assert coef_at_h0 is not None and abs(coef_at_h0 - y_noisy[0]) < 1e-6
+
+
 def test_richardson_joint_series_share_the_limit():
     """Series at different epsilon/h converge to one T0 from both sides: the joint fit
     (own c per series, common T0 and p) recovers T0 and p exactly."""
