@@ -40,7 +40,6 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from _docs import replace_section  # noqa: E402
 from bench_stokeslet import time_call  # noqa: E402
-
 from numba import njit  # noqa: E402
 
 from sim import _elastic_kernels as _ek  # noqa: E402

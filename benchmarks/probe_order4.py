@@ -193,7 +193,7 @@ class Order4:
 
     def linear_stages(self, z):
         """Stage polynomials at real z (array): max over z of |Y_k|, |K_i| and R."""
-        f = lambda _t, y, out: np.multiply(z, y, out=out)  # noqa: E731
+        f = lambda _t, y, out: np.multiply(z, y, out=out)
         stages = []
 
         def rec(t, y, out):
