@@ -399,6 +399,18 @@ class StokesletEvaluator:
             return dict(self._choice.choices)
         return {"serial": 0, "parallel": 0}
 
+    def run_with_choice(self, fn, *args) -> None:
+        """Call ``fn(parallel, *args)`` with this evaluator's serial/parallel choice.
+
+        For a caller that fuses other work with the Stokeslet sum into one kernel
+        call (:class:`sim.model.SheetModel`'s one-call right-hand side): the choice
+        (timed if ``"timed"``) is then made, and counted, for the whole call.
+        """
+        if self._choice is None:
+            fn(bool(self.parallel), *args)
+        else:
+            self._choice.run(fn, *args)
+
     def __call__(self, points: np.ndarray, forces: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the node velocities for ``points``, ``forces`` (N, 3) into ``out`` (N, 3)."""
         n = self.n_nodes

@@ -18,7 +18,10 @@ object, not an edit of the core:
   sheet through the same Stokeslets.
 
 Parts and force terms *add* into preallocated arrays: ``rhs(t, y, out)``
-allocates nothing. Nondimensional (a, 1/gamma_dot, eta = 1).
+allocates nothing. The default model (elastic forces only, free space, simple
+shear) runs its right-hand side as one compiled call (:mod:`sim._rhs_kernels`),
+bit-identical to the parts called one by one. Nondimensional (a, 1/gamma_dot,
+eta = 1).
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ from typing import Protocol
 import numpy as np
 
 from . import _elastic_kernels as _ek
+from . import _rhs_kernels as _rk
 from ._validate import finite_positive
-from .hydro import StokesletEvaluator, default_epsilon
+from .hydro import SYM_CHUNKS, StokesletEvaluator, default_epsilon
 from .mesh import Mesh
 from .params import SheetParams
 
@@ -166,6 +170,56 @@ class StokesletForces:
         out += self._u
 
 
+class _OneCallRhs:
+    """The default model's right-hand side as one compiled call (:mod:`sim._rhs_kernels`).
+
+    Elastic forces, the pair-symmetric Stokeslet sum and the shear, with the
+    evaluator's serial/parallel choice made for the whole call; the same kernels
+    as the parts, in the same order, so the velocities are bit-identical.
+    """
+
+    def __init__(self, mesh: Mesh, params: SheetParams, evaluator: StokesletEvaluator,
+                 elastic: ElasticForces, rate: float):
+        n = mesh.n_nodes
+        self.mesh, self.params, self.evaluator = mesh, params, evaluator
+        self.rate = float(rate)
+        self.precision = evaluator.precision
+        dt = np.float32 if self.precision == "float32" else np.float64
+        eps = evaluator.epsilon
+        self._eps2 = np.float32(eps * eps) if self.precision == "float32" else eps * eps
+        self._f = np.zeros((n, 3))
+        self._p = np.empty((3, n), dtype=dt)
+        self._fs = np.empty((3, n), dtype=dt)
+        self._ework = elastic._work
+        self._swork = np.empty((SYM_CHUNKS, 3, n))
+        self._swork32 = np.empty((SYM_CHUNKS, 3, n), dtype=np.float32)
+        self._shape = (n, 3)
+
+    def __call__(self, y: np.ndarray, out: np.ndarray) -> None:
+        shape = self._shape
+        if (not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != np.float64
+                or not out.flags.c_contiguous or not out.flags.writeable):
+            raise ValueError(f"out must be a writeable C-contiguous float64 array of shape "
+                             f"{shape}")
+        if not isinstance(y, np.ndarray) or y.dtype != np.float64 or not y.flags.c_contiguous:
+            y = np.ascontiguousarray(y, dtype=np.float64)
+        if y.shape != shape:
+            raise ValueError(f"y must have shape {shape}, got {y.shape}")
+        self.evaluator.run_with_choice(self._run, y, out)
+
+    def _run(self, parallel: bool, y: np.ndarray, out: np.ndarray) -> None:
+        m, p = self.mesh, self.params
+        if self.precision == "float32":
+            _rk.sheet_rhs_f32(y, m.triangles, m.ref_inv, m.ref_area, m.hinges, p.stretch_coeff,
+                              p.bend_coeff, self._ework, self._f, self._p, self._fs,
+                              self._eps2, self._swork32, self._swork, parallel, out)
+        else:
+            _rk.sheet_rhs_f64(y, m.triangles, m.ref_inv, m.ref_area, m.hinges, p.stretch_coeff,
+                              p.bend_coeff, self._ework, self._f, self._p, self._fs,
+                              self._eps2, self._swork, parallel, out)
+        out[:, 0] += self.rate * y[:, 1]       # the shear, as SimpleShear.add_velocity adds it
+
+
 class SheetModel:
     """Right-hand side of the sheet dynamics: the sum of its velocity parts.
 
@@ -193,7 +247,10 @@ class SheetModel:
     -----
     ``rhs(t, y, out)`` is the hot path: the first part writes ``out`` (the
     Stokeslet velocity of the elastic forces, written into a preallocated
-    buffer), the others add into it; no allocation per call.
+    buffer), the others add into it; no allocation per call. With no extra
+    forces or parts, in free space and simple shear (the default), it is one
+    compiled call instead (``one_call``), bit-identical to :meth:`rhs_by_parts`;
+    the choice is made here, from the arguments.
     """
 
     def __init__(self, mesh: Mesh, params: SheetParams, *, epsilon: float | None = None,
@@ -216,6 +273,12 @@ class SheetModel:
         self.parts: tuple = (self.stokeslets, self.background, *parts)
         self._rest = self.parts[1:]
         self.n_rhs = 0
+        #: the one-call right-hand side, for the default composition only
+        self.one_call = None
+        ev = self.stokeslets.evaluator
+        if (not forces and not parts and free_surface_z is None and ev.symmetric
+                and type(self.flow) is SimpleShear):
+            self.one_call = _OneCallRhs(mesh, params, ev, self.elastic, self.flow.rate)
 
     def forces(self, y: np.ndarray) -> np.ndarray:
         """All forces on the fluid at configuration ``y`` (a fresh array)."""
@@ -223,10 +286,18 @@ class SheetModel:
 
     def rhs(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Node velocities at configuration ``y`` (N, 3), written into ``out``."""
+        if self.one_call is not None:
+            self.one_call(y, out)
+        else:
+            self.rhs_by_parts(t, y, out)
+        self.n_rhs += 1
+        return out
+
+    def rhs_by_parts(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`rhs` through the parts one by one (the reference of the one-call path)."""
         self.stokeslets.write_velocity(t, y, out)
         for part in self._rest:
             part.add_velocity(t, y, out)
-        self.n_rhs += 1
         return out
 
     def velocity(self, y: np.ndarray, t: float = 0.0) -> np.ndarray:
