@@ -3,7 +3,7 @@
 Case: E_V = 47, Ca = 0.01, n_rings = 12 (625 nodes), C-shape start Δz0 = 0.1 a, so the
 disk flaps from the start. Every run goes through the simulator's own loop
 (:func:`sim.run.run_simulation`, saves every 0.5 strain units, ``SimConfig``'s
-defaults: RKC at tol 1e-4).
+defaults: RKC at tol 7.5e-5, damping 2).
 
 1. Error over a flapping window of ``--window`` strain units (default 20): Δz(t) and
    the centre κ_y(t) against a tight RKC reference (tol 1e-7), as the largest deviation
@@ -43,7 +43,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from _docs import publish  # noqa: E402
 
-from sim.params import SheetParams, SimConfig  # noqa: E402
+from sim.params import DEFAULT_DAMPING, DEFAULT_TOL, SheetParams, SimConfig  # noqa: E402
 from sim.run import MemoryWriter, run_simulation  # noqa: E402
 
 DOC = ROOT / "docs" / "performance.md"
@@ -132,7 +132,8 @@ def main(argv=None) -> int:
         f"of {args.rounds} interleaved rounds; with other jobs on the cores two threads gain "
         "less and the evaluator falls back to serial).", "",
         "Case: E_V = 47, Ca = 0.01, n_rings = 12 (625 nodes), C-shape Δz0 = 0.1 a (flapping "
-        "from the start), `SimConfig` defaults (RKC, tol 1e-4, saves every 0.5) through "
+        f"from the start), `SimConfig` defaults (RKC, tol {DEFAULT_TOL['rkc']:g}, damping "
+        f"{DEFAULT_DAMPING:g}, saves every 0.5) through "
         f"`sim.run.run_simulation`. Error over the first {args.window:g} strain units: largest "
         "deviation of Δz(t) and κ_y(t) from an RKC run at tol 1e-7 (float64), over the "
         "reference's range. 'Parallel share': Stokeslet sums the evaluator ran on two "

@@ -149,6 +149,8 @@ def sweep(n_rings: int, window: float, full: bool, detail: bool = False) -> dict
         for tol in (1e-3, 1e-4, 1e-5):
             add("rkc eps=2/13", f"tol {tol:.0e}",
                 run(n_rings, "rkc", window, tol=tol, damping=2 / 13))
+        for tol in (1e-3, 3e-4, 1e-4, 7.5e-5, 3e-5, 1e-5):   # the default's damping
+            add("rkc eps=2", f"tol {tol:.1e}", run(n_rings, "rkc", window, tol=tol, damping=2.0))
     if detail:  # fixed steps, no error control: the damping's effect on stiff transients
         for damping, label in ((10.0, "rkc fixed"), (2 / 13, "rkc fixed eps=2/13")):
             for dt in (0.05, 0.125, 0.25):
@@ -259,7 +261,7 @@ def mesh_table(results: dict) -> list[dict]:
 
 def targets(res12: dict) -> dict:
     rows = res12["rows"]
-    rkc_ok = [r for r in rows if r["method"] == "rkc" and r["status"] == "ok"
+    rkc_ok = [r for r in rows if r["method"] in ("rkc", "rkc eps=2") and r["status"] == "ok"
               and r["error"] <= 0.01]
     # cheapest by evaluation count: wall times on the shared machine are noisy, while
     # the cost of one evaluation is the same for every method
@@ -282,7 +284,7 @@ def plot(results: dict, ax=None, x: str = "wall_per_unit"):
     """Error against cost per strain unit (``x``: wall time or rhs count), per method and mesh."""
     if ax is None:
         _, ax = plt.subplots(figsize=(7.5, 5.2))
-    colours = {"rkc": "C0", "rkc eps=2/13": "C2", "rkc fixed": "C4",
+    colours = {"rkc": "C0", "rkc eps=2": "C6", "rkc eps=2/13": "C2", "rkc fixed": "C4",
                "rkc fixed eps=2/13": "C5", "euler": "C3", "heun": "C1"}
     styles = {6: ":", 8: "-.", 12: "-", 16: "--"}
     for n, res in sorted(results.items()):
@@ -340,8 +342,11 @@ NOTES = [
     "error-against-cost curve (compare rows at equal error, not equal tolerance). At fixed "
     "steps without error control (rows `rkc fixed`) damping 10 is far more accurate, as the "
     "issue's prototype found: the textbook damping leaves the stiff in-plane modes ringing. "
-    "Damping 10 is the default because it stays accurate when a step is forced (`--dt` "
-    "with RKC, or steps the controller has not yet shrunk).",
+    "Damping 10 stays the default with an explicit tolerance: it stays accurate when a step "
+    "is forced (`--dt` with RKC, or steps the controller has not yet shrunk), and every "
+    "stored result was made with it. Damping 2 (rows `rkc eps=2`) lies 6–10 % below it at "
+    "equal error over 20 strain units at E_V 10, 47 and 200 (section \"Fewer evaluations: "
+    "fourth order and damping\") and is the default's damping.",
     "- Forward Euler at its largest stable step is already accurate to ~1e-3 of the range, "
     "ten times better than the 1 % asked for; going down to the paper's 6e-5 buys "
     "accuracy nobody asked for at ~10× the cost.",
@@ -356,11 +361,12 @@ NOTES = [
     "most ~10 % of the evaluations, and RKC with 2/13 already costs the same as damping 10 "
     "at equal error: the cost here is set by the accuracy of the smooth dynamics, not by "
     "the stiff modes. The lever that pays is a cheaper evaluation (float32 table).",
-    "- Default (issue 11): `SimConfig()` and `sheetlab simulate` run RKC at tol 1e-4, the "
-    "cheapest point above with error ≤ 1 %; over 20 strain units of flapping from a "
-    "C-shape of 0.1 a at n_rings 12 it stays within 0.3 % of the range of Δz and κ_y "
-    "against RKC at tol 1e-7 (slow test in tests/test_rkc_sheet.py; section \"800 strain "
-    "units at the paper's mesh\"). `--integrator euler --dt 6e-5` is the paper's scheme.",
+    "- Default (issue 11): `SimConfig()` and `sheetlab simulate` run RKC at tol 7.5e-5 with "
+    "damping 2 (an explicit `--tol` keeps damping 10), the pair with the error of the earlier "
+    "default (tol 1e-4, damping 10) and 6–10 % fewer evaluations; over 20 strain units of "
+    "flapping from a C-shape of 0.1 a at n_rings 12 it stays within 0.3 % of the range of Δz "
+    "and κ_y against RKC at tol 1e-7 (slow test in tests/test_rkc_sheet.py; section \"800 "
+    "strain units at the paper's mesh\"). `--integrator euler --dt 6e-5` is the paper's scheme.",
     "- Fewer evaluations (IMEX / Rosenbrock-W with the stretching implicit, ROCK4, an "
     "exponential Rosenbrock scheme): measured, not built; sections \"Fewer evaluations: "
     "implicit stretching\" and \"Fewer evaluations: exponential Rosenbrock\".",
@@ -400,7 +406,7 @@ def markdown(results: dict, window: float, total_s: float, full: bool,
              "(local error per step 1e-10; its own error is ~2e-6 on this measure), divided by the reference's range over the window. "
              "Euler/Heun steps are fractions of their stability limit 2/ρ (ρ by power "
              "iteration at t = 0); `1.1 x 2/rho` rows show where they stop being stable (the "
-             "guard or the run loop stops them). RKC: damping 10 unless marked ε = 2/13; "
+             "guard or the run loop stops them). RKC: damping 10 unless marked ε = 2 or 2/13; "
              "`tol` = rtol = atol, local error per strain unit. Euler at the paper's "
              "dt = 6e-5: cost from a 400-step timed run, error extrapolated at first order "
              "from the finest measured Euler point. Runs under 5 s are timed best of 3.", "",

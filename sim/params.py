@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, fields
 from .ranges import RANGES, check, check_relations
 
 __all__ = ["SheetParams", "SimConfig", "PERTURBATIONS", "SHAPES", "INTEGRATOR_NAMES",
-           "DEFAULT_DT", "DEFAULT_TOL"]
+           "DEFAULT_DT", "DEFAULT_TOL", "DEFAULT_DAMPING", "EXPLICIT_TOL_DAMPING"]
 
 PERTURBATIONS = RANGES["perturbation"].choices
 SHAPES = RANGES["shape"].choices
@@ -28,9 +28,19 @@ INTEGRATOR_NAMES = RANGES["integrator"].choices
 #: Step (first step for adaptive integrators) when ``SimConfig.dt`` is None.
 DEFAULT_DT = {"euler": 6e-5, "heun": 6e-5, "rkc": 1e-3}
 
-#: Tolerance when ``SimConfig.tol`` is None: RKC at 1e-4 keeps Δz and κ within
-#: 1 % of their range over flapping (tests/test_rkc_sheet.py, slow test).
-DEFAULT_TOL = {"rkc": 1e-4}
+#: Tolerance when ``SimConfig.tol`` is None: RKC at 7.5e-5 with damping 2 keeps Δz
+#: and κ within 0.31 % of their range over flapping (tests/test_rkc_sheet.py, slow test).
+DEFAULT_TOL = {"rkc": 7.5e-5}
+
+#: RKC's damping with the default tolerance: the pair (7.5e-5, 2) has the error of
+#: (1e-4, 10), the earlier default, at E_V = 10, 47 and 200 with 6-10 % fewer
+#: evaluations (docs/performance.md, "Fewer evaluations: fourth order and damping").
+DEFAULT_DAMPING = 2.0
+
+#: RKC's damping with an explicit tolerance: the value every stored result
+#: (docs/results/) and every resumable sweep table was made with, and the robust
+#: one when a step is forced (it damps the stiff in-plane modes far more).
+EXPLICIT_TOL_DAMPING = 10.0
 
 
 @dataclass(frozen=True)
@@ -86,11 +96,11 @@ class SimConfig:
         ``euler`` and ``heun``, a first step of 1e-3 for ``rkc``).
     integrator : str
         Name of a registered integrator (see :data:`sim.integrators.INTEGRATORS`).
-        Default ``"rkc"`` at ``tol = 1e-4``: the fastest integrator measured
-        that keeps Δz and κ within 1 % of their range against a tight reference
-        over flapping (docs/performance.md, "Time integration"), ~50x fewer
-        evaluations than ``euler`` at the paper's ``dt = 6e-5``, which
-        ``integrator="euler", dt=6e-5`` reproduces.
+        Default ``"rkc"`` at ``tol = 7.5e-5`` and damping 2: the fastest integrator
+        measured that keeps Δz and κ within 1 % of their range against a tight
+        reference over flapping (0.30 %; docs/performance.md, "Time integration"
+        and "800 strain units"), ~50x fewer evaluations than ``euler`` at the
+        paper's ``dt = 6e-5``, which ``integrator="euler", dt=6e-5`` reproduces.
     perturbation : str
         ``"flat"``, ``"random"`` (random out-of-plane node displacements of size
         ``amplitude``), ``"c-shape"`` (``z = amplitude * y**2``) or
@@ -111,6 +121,12 @@ class SimConfig:
         fixed-step ``euler`` and ``heun``. Fixed-step RKC: pass
         ``integrator_options={"rtol": None, "atol": None}`` to
         :func:`sim.run.run_simulation`.
+    damping : float or None
+        RKC's damping ``epsilon`` (:class:`sim.rkc.RKC`; rkc only). ``None``
+        (default): :data:`DEFAULT_DAMPING` (2) when ``tol`` is defaulted too, the
+        measured fastest pair at equal error; :data:`EXPLICIT_TOL_DAMPING` (10)
+        with an explicit ``tol``, the setting of every stored result. Resolved
+        here, so it is recorded.
     precision : {"float64", "float32"}
         Arithmetic of the Stokeslet sum (float32: about 1.5x faster per run,
         relative error ~3e-7 per evaluation, far below any step's error, but a
@@ -145,6 +161,7 @@ class SimConfig:
     save_every: float = 0.5
     epsilon: float | None = None
     tol: float | None = None
+    damping: float | None = None
     precision: str = "float64"
     free_surface: float | None = None
     shape: str = "disk"
@@ -157,8 +174,16 @@ class SimConfig:
         object.__setattr__(self, "integrator", check("integrator", self.integrator))
         if self.dt is None:
             object.__setattr__(self, "dt", DEFAULT_DT.get(self.integrator, 1e-3))
+        tol_defaulted = self.tol is None
         if self.tol is None and self.integrator in DEFAULT_TOL:
             object.__setattr__(self, "tol", DEFAULT_TOL[self.integrator])
+        if self.integrator == "rkc":
+            if self.damping is None:
+                object.__setattr__(self, "damping", DEFAULT_DAMPING if tol_defaulted
+                                   else EXPLICIT_TOL_DAMPING)
+        elif self.damping is not None:
+            raise ValueError(f"damping applies to the rkc integrator only, not "
+                             f"{self.integrator!r}")
         for f in fields(self):  # ranges declared once, in sim.ranges
             if f.name in RANGES:
                 object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))

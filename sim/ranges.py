@@ -78,6 +78,9 @@ _R = [
           doc="Stokeslet regularization, units of a (None: default_epsilon of the mesh)"),
     Range("tol", "float", 1e-12, 1.0, optional=True,
           doc="error tolerance of an adaptive integrator"),
+    Range("damping", "float", 0.0, 1e3, lo_open=True, optional=True,
+          doc="RKC damping epsilon (w0 = 1 + epsilon / s^2; None: 2 with the default tol, "
+              "10 with an explicit tol; sim.params.DEFAULT_DAMPING)"),
     Range("precision", "choice", choices=("float64", "float32"),
           doc="arithmetic of the Stokeslet sum"),
     Range("free_surface", "float", 0.0, 1e4, lo_open=True, optional=True,

@@ -142,7 +142,8 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         Called with the strain advanced since the previous call.
     integrator_options : dict, optional
         Extra keyword options for the integrator (``rtol``... ); ``config.tol``
-        is passed as ``rtol = atol = tol`` to adaptive integrators.
+        is passed as ``rtol = atol = tol`` to adaptive integrators and
+        ``config.damping`` as RKC's ``damping`` (an option given here wins).
     y0 : (N, 3) array, optional
         Start from this configuration instead of ``config``'s perturbation
         (continuations, period maps); ``t0`` is its time and the run ends at
@@ -187,6 +188,8 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
     if config.tol is not None:
         opts.setdefault("rtol", config.tol)
         opts.setdefault("atol", config.tol)
+    if config.damping is not None:
+        opts.setdefault("damping", config.damping)
     integ = make_integrator(config.integrator, **opts)
     if y0 is None:
         y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)

@@ -169,7 +169,7 @@ def test_same_physics_rkc_tol_1e4_matches_euler_6e5():
 
 @pytest.mark.slow
 def test_default_settings_within_one_percent_over_flapping():
-    """SimConfig's defaults (RKC, tol 1e-4) against a tight RKC reference (tol 1e-7).
+    """SimConfig's defaults (RKC, tol 7.5e-5, damping 2) against a tight RKC reference (tol 1e-7).
 
     The paper's mesh (n_rings 12), E_V = 47, Ca = 0.01, a C-shape of 0.1 a that flaps
     from the start (kappa_y changes sign): Delta z and kappa_y within 1 % of their
@@ -178,7 +178,7 @@ def test_default_settings_within_one_percent_over_flapping():
     from sim.run import MemoryWriter, run_simulation
 
     cfg = SimConfig(n_rings=12, t_end=20.0, perturbation="c-shape", amplitude=0.1)
-    assert cfg.integrator == "rkc" and cfg.tol == 1e-4
+    assert cfg.integrator == "rkc" and cfg.tol == 7.5e-5 and cfg.damping == 2.0
     out = {}
     for name, c in (("default", cfg), ("reference", SimConfig(**{**cfg.as_dict(), "tol": 1e-7}))):
         w = MemoryWriter()

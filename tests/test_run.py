@@ -82,3 +82,37 @@ def test_a_new_force_is_a_new_object_moving_the_sheet_through_the_stokeslets(tin
     drift = type("Drift", (), {"add_velocity": lambda self, t, y, out: out.__iadd__(0.25)})()
     moved = SheetModel(tiny_mesh, PARAMS, parts=[drift])
     np.testing.assert_allclose(moved.velocity(y) - base.velocity(y), 0.25, rtol=0, atol=1e-15)
+
+
+def test_the_default_tolerance_comes_with_damping_2_an_explicit_one_with_10():
+    """The default pair (tol 7.5e-5, damping 2) and the stored results' damping 10."""
+    from sim.params import DEFAULT_DAMPING, DEFAULT_TOL, EXPLICIT_TOL_DAMPING
+
+    assert SimConfig().damping == DEFAULT_DAMPING == 2.0
+    assert SimConfig().tol == DEFAULT_TOL["rkc"]
+    assert SimConfig(tol=1e-3).damping == EXPLICIT_TOL_DAMPING == 10.0
+    assert SimConfig(tol=1e-3, damping=0.5).damping == 0.5
+    assert SimConfig(integrator="euler").damping is None
+    with pytest.raises(ValueError, match="damping applies to the rkc integrator only"):
+        SimConfig(integrator="heun", damping=2.0)
+    with pytest.raises(ValueError, match="damping"):
+        SimConfig(damping=0.0)
+    with pytest.raises(ValueError, match="damping"):
+        SimConfig(damping=float("nan"))
+
+
+def test_run_passes_the_damping_to_rkc():
+    """The configured damping reaches the integrator: a different stability polynomial,
+    so a different (equally accurate) trajectory; the option given directly wins."""
+    params = SheetParams(ev=47.0, ca=0.01)
+    base = dict(n_rings=4, t_end=2.0, perturbation="c-shape", amplitude=0.1, tol=1e-4)
+    r2 = run_simulation(params, SimConfig(damping=2.0, **base))
+    r10 = run_simulation(params, SimConfig(damping=10.0, **base))
+    assert r2.integrator["damping"] == 2.0 and r10.integrator["damping"] == 10.0
+    # weaker damping: a longer stability interval per stage, so fewer stages per step
+    assert r2.integrator["stages_mean"] < r10.integrator["stages_mean"]
+    assert 0 < np.abs(r2.points - r10.points).max() < 50 * 1e-4
+    forced = run_simulation(params, SimConfig(damping=2.0, **base),
+                            integrator_options={"damping": 10.0})
+    assert forced.integrator["damping"] == 10.0
+    np.testing.assert_array_equal(forced.points, r10.points)

@@ -68,8 +68,10 @@ def test_file_layout_and_parameters_recorded(tmp_path, capsys):
     a = d["attrs"]
     assert a["status"] == "complete" and a["ev"] == 5.0 and a["ca"] == 0.02
     assert a["seed"] == 11 and a["perturbation"] == "random" and a["n_rings"] == 3
-    # the default integrator, with its default tolerance recorded
-    assert a["epsilon"] > 0 and a["integrator"] == "rkc" and a["tol"] == 1e-4
+    # the default integrator, with its default tolerance and damping recorded
+    from sim.params import DEFAULT_DAMPING, DEFAULT_TOL
+    assert a["epsilon"] > 0 and a["integrator"] == "rkc" and a["tol"] == DEFAULT_TOL["rkc"]
+    assert a["damping"] == DEFAULT_DAMPING and a["integrator_damping"] == DEFAULT_DAMPING
     assert a["integrator_adaptive"] == 1 and a["integrator_n_rhs"] > 0
     np.testing.assert_allclose(d["t"], [0, 0.1, 0.2], atol=1e-12)
     assert d["points"].shape == (3, d["points0"].shape[0], 3)

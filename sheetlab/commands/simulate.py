@@ -30,12 +30,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--dt", type=ranged("dt"), help="time step, strain units (default: 6e-5, "
                    "the paper's, for euler and heun; the first step, 1e-3, for rkc)")
     p.add_argument("--integrator", choices=sorted(INTEGRATOR_NAMES),
-                   help="time integrator (default rkc at --tol 1e-4: the fastest measured "
-                   "that keeps delta_z and kappa within 1%% of their range over flapping, "
-                   "~50x fewer evaluations than the paper's scheme, which is "
-                   "--integrator euler --dt 6e-5)")
+                   help="time integrator (default rkc at --tol 7.5e-5 and --damping 2: the "
+                   "fastest measured that keeps delta_z and kappa within 1%% of their range "
+                   "over flapping (0.3%%), ~50x fewer evaluations than the paper's scheme, "
+                   "which is --integrator euler --dt 6e-5)")
     p.add_argument("--tol", type=ranged("tol"), help="error tolerance of rkc, local error per "
-                   "strain unit (default 1e-4)")
+                   "strain unit (default 7.5e-5)")
+    p.add_argument("--damping", type=ranged("damping"), help="rkc damping (default 2 with the "
+                   "default --tol, 10 with an explicit --tol: the setting of the stored results "
+                   "and the robust one for forced steps)")
     p.add_argument("--perturbation", choices=PERTURBATIONS, help="initial shape")
     p.add_argument("--amplitude", type=ranged("amplitude"), help="perturbation size in units of a")
     p.add_argument("--seed", type=ranged("seed"), help="seed of the random perturbation")
@@ -75,8 +78,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 _SHEET = ("ev", "ca", "kb_ratio")
-_RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "perturbation", "amplitude", "seed",
-        "save_every", "epsilon", "precision", "free_surface", "shape", "aspect_ratio",
+_RUN = ("n_rings", "t_end", "dt", "integrator", "tol", "damping", "perturbation", "amplitude",
+        "seed", "save_every", "epsilon", "precision", "free_surface", "shape", "aspect_ratio",
         "orientation", "triangulation")
 
 
