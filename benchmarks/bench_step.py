@@ -5,10 +5,10 @@ n_rings = 12 (625 nodes, 1152 triangles), E_V = 47, Ca = 0.01, a C-shape
 (:class:`sim.hydro.StokesletEvaluator`, float64 and float32), the whole
 right-hand side (:meth:`sim.model.SheetModel.rhs`) and one
 :class:`sim.integrators.ForwardEuler` step (rhs + guard + update), on one and
-two numba threads. The row "fused right-hand side (probe)" measures issue 11's
-"fused elastic-force + velocity pass": the same kernels called from one numba
-function (elastic forces, struct-of-arrays copy, pair-symmetric Stokeslet sum,
-shear), defined here and checked bit for bit against ``SheetModel.rhs``. Also the cost of 800 strain units at the paper's
+two numba threads. "right-hand side" is the default model's one compiled call
+(:mod:`sim._rhs_kernels`, issue 11's "fused elastic-force + velocity pass");
+"right-hand side by parts" the same sum through the parts one by one
+(:meth:`sim.model.SheetModel.rhs_by_parts`, bit-identical). Also the cost of 800 strain units at the paper's
 Delta t = 6e-5 that this implies.
 
 Prints a table and writes it into the "## One time step at the paper's
@@ -40,10 +40,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from _docs import replace_section  # noqa: E402
 from bench_stokeslet import time_call  # noqa: E402
-from numba import njit  # noqa: E402
 
-from sim import _elastic_kernels as _ek  # noqa: E402
-from sim import _hydro_kernels as _hk  # noqa: E402
 from sim.elasticity import elastic_forces  # noqa: E402
 from sim.hydro import StokesletEvaluator  # noqa: E402
 from sim.initial import initial_shape  # noqa: E402
@@ -53,51 +50,6 @@ from sim.model import SheetModel  # noqa: E402
 from sim.params import SheetParams  # noqa: E402
 
 TITLE = "## One time step at the paper's resolution"
-
-
-@njit(fastmath=True, error_model="numpy")
-def _to_soa(y, f, p, fs):
-    for i in range(y.shape[0]):
-        for k in range(3):
-            p[k, i] = y[i, k]
-            fs[k, i] = f[i, k]
-
-
-@njit(fastmath=True, error_model="numpy")
-def _fused(y, tri, ref_inv, ref_area, hinges, sc, bc, ework, f, p, fs, eps2, swork, rate,
-           parallel, out):
-    if parallel:
-        _ek.elastic_forces_chunked_parallel(y, tri, ref_inv, ref_area, hinges, sc, bc, ework, f)
-    else:
-        _ek.elastic_forces_chunked_serial(y, tri, ref_inv, ref_area, hinges, sc, bc, ework, f)
-    _to_soa(y, f, p, fs)
-    if parallel:
-        _hk.stokeslet_sym_parallel(p[0], p[1], p[2], fs[0], fs[1], fs[2], eps2, swork, out)
-    else:
-        _hk.stokeslet_sym_serial(p[0], p[1], p[2], fs[0], fs[1], fs[2], eps2, swork, out)
-    for i in range(y.shape[0]):
-        out[i, 0] += rate * y[i, 1]
-
-
-def fused_rhs(model, parallel: bool):
-    """``fn(y, out)``: the probe's one-call right-hand side for ``model`` (default parts)."""
-    m, prm, n = model.mesh, model.params, model.mesh.n_nodes
-    bufs = (np.empty((n, 3)), np.empty((3, n)), np.empty((3, n)))
-    ework = np.empty_like(model.elastic._work)
-    swork = np.empty((_hk_chunks(), 3, n))
-
-    def fn(y, out):
-        _fused(y, m.triangles, m.ref_inv, m.ref_area, m.hinges, prm.stretch_coeff,
-               prm.bend_coeff, ework, bufs[0], bufs[1], bufs[2], model.epsilon ** 2, swork,
-               model.flow.rate, parallel, out)
-        return out
-
-    return fn
-
-
-def _hk_chunks() -> int:
-    from sim.hydro import SYM_CHUNKS
-    return SYM_CHUNKS
 
 
 def measure() -> list[tuple[str, int, float]]:
@@ -114,10 +66,9 @@ def measure() -> list[tuple[str, int, float]]:
         ev64 = StokesletEvaluator(mesh.n_nodes, model.epsilon)
         ev32 = StokesletEvaluator(mesh.n_nodes, model.epsilon, precision="float32")
         euler = ForwardEuler()
-        fused = fused_rhs(model, threads > 1)
-        ref, got = model.rhs(0.0, y, np.empty_like(y)), fused(y, np.empty_like(y))
+        ref, got = model.rhs(0.0, y, np.empty_like(y)), model.rhs_by_parts(0.0, y, out)
         if not np.array_equal(ref, got):
-            raise RuntimeError("the fused probe differs from SheetModel.rhs")
+            raise RuntimeError("the one-call right-hand side differs from the parts")
         for _ in range(400):  # let the evaluator's timed choice settle (parallel when faster)
             model.rhs(0.0, y, out)
         cases = [
@@ -127,7 +78,7 @@ def measure() -> list[tuple[str, int, float]]:
             ("elastic forces, chunked (the time stepper's)",
              lambda: model.elastic.write_forces(0.0, y, out)),
             ("right-hand side, float64", lambda: model.rhs(0.0, y, out)),
-            ("fused right-hand side (probe), float64", lambda: fused(y, out)),
+            ("right-hand side by parts, float64", lambda: model.rhs_by_parts(0.0, y, out)),
             ("right-hand side, float32", lambda: model32.rhs(0.0, y, out)),
             ("forward Euler step, float64", lambda: euler.advance(model.rhs, 0.0, y, 6e-5)),
         ]
