@@ -187,7 +187,7 @@ def richardson(h, y, y_err=None, *, groups=None, p_bounds=(0.5, 4.0)) -> Extrapo
     y_err : (n,) array_like, optional
         One-sigma errors of ``y`` (weights; default equal), finite and >= 0; an
         error of 0 is taken as a millionth of the smallest positive error (an
-        exact value, not a zero weight).
+        exact value, not a zero weight); all 0 is the same as none given.
 
     Raises
     ------
@@ -210,13 +210,12 @@ def richardson(h, y, y_err=None, *, groups=None, p_bounds=(0.5, 4.0)) -> Extrapo
         if groups.shape != h.shape:
             raise ValueError("groups must have one label per point")
     n_par = 2 if groups is None else 1 + np.unique(groups).size
-    if y_err is None:
+    pos = np.empty(0) if y_err is None else y_err[y_err > 0]
+    if y_err is not None and pos.size:
+        w = 1.0 / np.maximum(y_err, 1e-6 * pos.min()) ** 2
+    else:  # no errors, or all exactly 0: equal weights, the scatter sets the error
         w = np.ones_like(h)
-    else:
-        pos = y_err[y_err > 0]
-        floor_err = 1e-6 * pos.min() if pos.size else 1.0
-        w = 1.0 / np.maximum(y_err, floor_err) ** 2
-    floor = y_err is not None
+    floor = y_err is not None and pos.size > 0
     models = {}
     for p in (1.0, 2.0):
         coef, _ = _fit_fixed(h, y, p, w, floor, groups)

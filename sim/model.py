@@ -176,12 +176,21 @@ class _OneCallRhs:
     Elastic forces, the pair-symmetric Stokeslet sum and the shear, with the
     evaluator's serial/parallel choice made for the whole call; the same kernels
     as the parts, in the same order, so the velocities are bit-identical.
+
+    The first call checks that: numba's on-disk cache of the compiled call does not
+    notice edits to the kernel files it calls (a stale cache after an upgrade), so
+    the first call also runs ``reference`` (the parts) and, if the two differ in
+    any bit, warns (``RuntimeWarning``) and sets ``disabled``: the model then uses
+    the parts.
     """
 
     def __init__(self, mesh: Mesh, params: SheetParams, evaluator: StokesletEvaluator,
-                 elastic: ElasticForces, rate: float):
+                 elastic: ElasticForces, rate: float, reference):
         n = mesh.n_nodes
         self.mesh, self.params, self.evaluator = mesh, params, evaluator
+        self._reference = reference
+        self.checked = False
+        self.disabled = False
         self.rate = float(rate)
         self.precision = evaluator.precision
         dt = np.float32 if self.precision == "float32" else np.float64
@@ -206,6 +215,18 @@ class _OneCallRhs:
         if y.shape != shape:
             raise ValueError(f"y must have shape {shape}, got {y.shape}")
         self.evaluator.run_with_choice(self._run, y, out)
+        if not self.checked:
+            self.checked = True
+            ref = self._reference(0.0, y, np.empty_like(out))
+            if not np.array_equal(ref, out):
+                import warnings
+
+                warnings.warn("sim: the compiled one-call right-hand side differs from its "
+                              "parts (a stale numba cache of sim._rhs_kernels?); using the "
+                              "parts. Deleting sim/__pycache__ refreshes the cache.",
+                              RuntimeWarning, stacklevel=3)
+                self.disabled = True
+                out[...] = ref
 
     def _run(self, parallel: bool, y: np.ndarray, out: np.ndarray) -> None:
         m, p = self.mesh, self.params
@@ -249,8 +270,11 @@ class SheetModel:
     Stokeslet velocity of the elastic forces, written into a preallocated
     buffer), the others add into it; no allocation per call. With no extra
     forces or parts, in free space and simple shear (the default), it is one
-    compiled call instead (``one_call``), bit-identical to :meth:`rhs_by_parts`;
-    the choice is made here, from the arguments.
+    compiled call instead (``one_call``), bit-identical to :meth:`rhs_by_parts`
+    for float64 ``y`` (a float32 ``y`` is cast to float64 first, where the parts
+    would add the shear in float32). The choice is made here, from the
+    arguments: the parts, the flow and the precision are fixed once the model is
+    built (changing ``background.flow`` afterwards is not seen by ``one_call``).
     """
 
     def __init__(self, mesh: Mesh, params: SheetParams, *, epsilon: float | None = None,
@@ -278,7 +302,8 @@ class SheetModel:
         ev = self.stokeslets.evaluator
         if (not forces and not parts and free_surface_z is None and ev.symmetric
                 and type(self.flow) is SimpleShear):
-            self.one_call = _OneCallRhs(mesh, params, ev, self.elastic, self.flow.rate)
+            self.one_call = _OneCallRhs(mesh, params, ev, self.elastic, self.flow.rate,
+                                        self.rhs_by_parts)
 
     def forces(self, y: np.ndarray) -> np.ndarray:
         """All forces on the fluid at configuration ``y`` (a fresh array)."""
@@ -286,7 +311,7 @@ class SheetModel:
 
     def rhs(self, t: float, y: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Node velocities at configuration ``y`` (N, 3), written into ``out``."""
-        if self.one_call is not None:
+        if self.one_call is not None and not self.one_call.disabled:
             self.one_call(y, out)
         else:
             self.rhs_by_parts(t, y, out)

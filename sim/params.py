@@ -126,7 +126,10 @@ class SimConfig:
         (default): :data:`DEFAULT_DAMPING` (2) when ``tol`` is defaulted too, the
         measured fastest pair at equal error; :data:`EXPLICIT_TOL_DAMPING` (10)
         with an explicit ``tol``, the setting of every stored result. Resolved
-        here, so it is recorded.
+        here, so it is recorded; a copy through :meth:`as_dict` keeps the
+        resolved value (pass ``damping=None`` with a new ``tol`` to resolve it
+        again). Fixed-step RKC (``integrator_options={"rtol": None, "atol": None}``)
+        is most robust at damping 10: pass it (``damping=10``) when steps are forced.
     precision : {"float64", "float32"}
         Arithmetic of the Stokeslet sum (float32: about 1.5x faster per run,
         relative error ~3e-7 per evaluation, far below any step's error, but a

@@ -99,8 +99,18 @@ def test_richardson_refuses_bad_errors(y_err, match):
     h = 1.0 / np.array([8, 12, 16])
     with pytest.raises(ValueError, match=match):
         richardson(h, 14.6 - 2.0 * h ** 2, y_err)
+
+
+def test_richardson_refuses_non_finite_values():
     with pytest.raises(ValueError, match="finite"):
-        richardson(h, [14.0, np.inf, 14.5])
+        richardson(1.0 / np.array([8, 12, 16]), [14.0, np.inf, 14.5])
+
+
+def test_richardson_all_zero_errors_are_no_errors():
+    h = 1.0 / np.array([8, 12, 16, 20])
+    y = 14.6 - 2.0 * h ** 2 + np.array([0.0, 2e-3, -2e-3, 1e-3])
+    a, b = richardson(h, y), richardson(h, y, np.zeros(4))
+    assert a.t0 == b.t0 and a.t0_err == b.t0_err
 
 
 def test_richardson_zero_error_is_an_exact_point():

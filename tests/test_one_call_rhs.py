@@ -87,14 +87,38 @@ def test_one_call_validates_out_and_takes_any_layout_of_y(mesh):
 
 
 def test_one_call_counts_its_kernel_calls(mesh):
-    # the evaluator's serial/parallel account covers the one-call path too
+    # the evaluator's serial/parallel account covers the one-call path too; the first
+    # call also runs the parts once (its bit-identity check)
+    from sim.hydro import _TimedChoice
+
     model = SheetModel(mesh, PARAMS)
+    ev = model.stokeslets.evaluator
+    ev._choice, ev.parallel = _TimedChoice(), "timed"
     y = initial_shape(mesh, "c-shape", 0.2, rng=0)
     out = np.empty_like(y)
-    ev = model.stokeslets.evaluator
-    before = sum(ev.choices.values())
     for _ in range(5):
         model.rhs(0.0, y, out)
     assert model.n_rhs == 5
-    if ev.parallel == "timed":
-        assert sum(ev.choices.values()) - before == 5
+    assert sum(ev.choices.values()) == 5 + 1
+
+
+def test_a_one_call_that_disagrees_with_its_parts_is_dropped(mesh, monkeypatch):
+    """A stale compiled call (here: a kernel that is off by one ulp) is caught on the
+    first call: a RuntimeWarning, the parts' result, and the parts from then on."""
+    import sim._rhs_kernels as rk
+
+    good = rk.sheet_rhs_f64
+
+    def stale(*args):
+        good(*args)
+        args[-1][0, 0] = np.nextafter(args[-1][0, 0], np.inf)
+
+    monkeypatch.setattr(rk, "sheet_rhs_f64", stale)
+    model = SheetModel(mesh, PARAMS)
+    y = initial_shape(mesh, "c-shape", 0.2, rng=0)
+    with pytest.warns(RuntimeWarning, match="differs from its parts"):
+        a = model.rhs(0.0, y, np.empty_like(y))
+    assert model.one_call.disabled
+    b = model.rhs(0.0, y, np.empty_like(y))
+    ref = model.rhs_by_parts(0.0, y, np.empty_like(y))
+    assert np.array_equal(a, ref) and np.array_equal(b, ref)

@@ -180,7 +180,8 @@ def test_default_settings_within_one_percent_over_flapping():
     cfg = SimConfig(n_rings=12, t_end=20.0, perturbation="c-shape", amplitude=0.1)
     assert cfg.integrator == "rkc" and cfg.tol == 7.5e-5 and cfg.damping == 2.0
     out = {}
-    for name, c in (("default", cfg), ("reference", SimConfig(**{**cfg.as_dict(), "tol": 1e-7}))):
+    ref_cfg = SimConfig(**{**cfg.as_dict(), "tol": 1e-7, "damping": None})
+    for name, c in (("default", cfg), ("reference", ref_cfg)):
         w = MemoryWriter()
         run_simulation(PARAMS, c, writer=w)
         out[name] = w.arrays()

@@ -183,3 +183,22 @@ def test_killed_writer_leaves_only_saved_frames_readable(tmp_path):
             rows = f["trajectory/points"].shape[0]
             assert (rows == 3) if close else (rows > 3)
             assert f.attrs["status"] == ("complete" if close else "running")
+
+
+def test_damping_flag(tmp_path, capsys):
+    """--damping reaches the integrator and is recorded; an explicit --tol keeps damping 10;
+    a damping for a fixed-step integrator, or out of range, is a one-line error (exit 2)."""
+    out = tmp_path / "d.h5"
+    assert main(["simulate", "--ev", "47", *FAST, "--damping", "3", "--out", str(out)]) == 0
+    a = read_trajectory(out)["attrs"]
+    assert a["damping"] == 3.0 and a["integrator_damping"] == 3.0
+    out2 = tmp_path / "t.h5"
+    assert main(["simulate", "--ev", "47", *FAST, "--tol", "1e-3", "--out", str(out2)]) == 0
+    assert read_trajectory(out2)["attrs"]["integrator_damping"] == 10.0
+    capsys.readouterr()
+    for bad in (["--damping", "0"], ["--integrator", "euler", "--damping", "2"]):
+        assert main(["simulate", "--ev", "47", *FAST, *bad,
+                     "--out", str(tmp_path / "x.h5")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "damping" in err[0] and "Traceback" not in err[0]
+        assert not (tmp_path / "x.h5").exists()
