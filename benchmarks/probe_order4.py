@@ -18,7 +18,7 @@ measures it:
 Part ``order4`` measures its interval and damping, its order on a nonlinear
 reaction-diffusion problem against an independent Radau reference, and single steps on
 the sheet (E_V = 47, Ca = 0.01) from a state on the slow manifold (t = 2 of a tight run)
-against RKC and against the same steps on the linearized sheet. Part ``damping`` charts
+against RKC and against the same steps on the sheet linearized at that state. Part ``damping`` charts
 RKC's own frontier: error against evaluations for damping 1, 2 and 10 at E_V 10, 47 and
 200 (n_rings 12, C-shape 0.1, 20 strain units, error as in docs/performance.md).
 
@@ -204,6 +204,18 @@ class Order4:
         return max(stages), r
 
 
+def _jacobian(model, y, d=1e-7):
+    """Dense Jacobian of ``model.velocity`` at ``y`` by central differences, (3N, 3N)."""
+    n = y.size
+    jac = np.empty((n, n))
+    for k in range(n):
+        dy = np.zeros(n)
+        dy[k] = d
+        jac[:, k] = (model.velocity(y + dy.reshape(-1, 3))
+                     - model.velocity(y - dy.reshape(-1, 3))).ravel() / (2 * d)
+    return jac
+
+
 def stages_for(h_rho: float) -> int:
     m = max(int(math.ceil(math.sqrt(h_rho / 0.30))) - 4, 2)
     while interval_factor(m) * (m + 4) ** 2 < h_rho:
@@ -253,10 +265,12 @@ def part_order4(lines):
         errs.append(float(np.abs(u - ref).max()))
         evals.append(round(1 / h) * (meth.m + 4))
     order = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    last = math.log2(errs[-2] / errs[-1])
     lines += [f"On u_t = 0.5 u_xx + u²(1 - u) + 0.1 sin t (50 nodes, ρ = {rho:.0f}, t ≤ 1, "
               "error against Radau at 1e-13): h = " + ", ".join(f"1/{round(1 / h)}" for h in hs)
               + ": error " + ", ".join(f"{e:.1e}" for e in errs) + ", evaluations "
-              + ", ".join(map(str, evals)) + f"; **fitted order {order:.2f}**.", ""]
+              + ", ".join(map(str, evals)) + f"; **fitted slope {order:.2f}** ({last:.2f} on the "
+              "last halving: fourth order, pre-asymptotic above).", ""]
     print(lines[-2], flush=True)
 
     # the sheet, from the slow manifold
@@ -268,7 +282,13 @@ def part_order4(lines):
                                           perturbation="c-shape", tol=1e-8)).points
     f2 = model.velocity(y2)
     rho_s = estimate_spectral_radius(model.rhs, 2.0, y2, safety=1.2, rng=0).rho
-    srows = []
+    jac12 = _jacobian(model, y2)
+
+    def lin12(t, y, out):
+        out[:] = (f2.ravel() + jac12 @ (y - y2).ravel()).reshape(y.shape)
+        return out
+
+    srows, lin_steps = [], []
     for h in (0.05, 0.125, 0.25, 0.5):
         ref = run_simulation(params, SimConfig(n_rings=12, t_end=h, save_every=h, tol=1e-9),
                              y0=y2, t0=2.0).points
@@ -284,6 +304,9 @@ def part_order4(lines):
         jd = (model.velocity(y2 + e * d) - model.velocity(y2 - e * d)) / (2 * e)
         nl = model.velocity(y2 + d) - f2 - jd
         e4 = np.abs(y4 - ref).max()
+        with np.errstate(all="ignore"):  # the same step on the sheet linearized at y2
+            yl = meth.step(lin12, 2.0, y2.copy(), h)
+        lin_steps.append(f"h {h:g}: {np.abs(yl - y2).max():.3f}")
         srows.append(f"| {h:g} | {meth.m + 4} | {e4:.2e} | {rkc.stages_max} | "
                      f"{np.abs(yr - ref).max():.2e} | {np.abs(ref - y2).max():.3f} | "
                      f"{np.abs(nl).max():.2e} |")
@@ -293,13 +316,7 @@ def part_order4(lines):
     mod8 = SheetModel(m8, params)
     y8 = initial_shape(m8, "c-shape", 0.1, rng=0)
     f8 = mod8.velocity(y8)
-    n = y8.size
-    jac = np.empty((n, n))
-    for k in range(n):
-        dy = np.zeros(n)
-        dy[k] = 1e-7
-        jac[:, k] = (mod8.velocity(y8 + dy.reshape(-1, 3))
-                     - mod8.velocity(y8 - dy.reshape(-1, 3))).ravel() / 2e-7
+    jac = _jacobian(mod8, y8)
 
     def lin(t, y, out):
         out[:] = (f8.ravel() + jac @ (y - y8).ravel()).reshape(y.shape)
@@ -324,6 +341,10 @@ def part_order4(lines):
               "| h | stages (order 4) | error (order 4) | stages (RKC) | error (RKC) | "
               "\\|step\\| | nonlinear remainder |", "|---:|---:|---:|---:|---:|---:|---:|",
               *srows, "",
+              "The same order-4 steps on the sheet linearized at that state (dense Jacobian by "
+              "differences, y' = f(y2) + J (y - y2)) stay bounded, largest node displacement "
+              + "; ".join(lin_steps) + ": the linear stability covers the spectrum, and what "
+              "breaks the method is the nonlinear remainder of the last column.", "",
               f"Largest node displacement of one order-4 step from the C-shape start at "
               f"n_rings 8 (ρ = {rho8:.0f} from the dense Jacobian; its eigenvalues above 50 have "
               f"|Im/Re| ≤ {im_re:.3f}): " + "; ".join(lrows) + ".", ""]
@@ -348,12 +369,15 @@ def part_damping(lines):
         front = {}
         for damping in (1.0, 2.0, 10.0):
             pts = []
-            for tol in (1e-4, 3e-4):
+            for tol in ((7.5e-5, 1e-4, 3e-4) if damping == 2.0 else (1e-4, 3e-4)):
                 nr, obs = run(tol, damping=damping)
                 err = max(float(np.max(np.abs(obs[k] - ref[k])) / np.ptp(ref[k]))
                           for k in keys)
-                pts.append((err, nr))
-                rows.append(f"| {ev:g} | {damping:g} | {tol:.0e} | {nr:.0f} | {100 * err:.3f} % |")
+                if tol != 7.5e-5:
+                    pts.append((err, nr))
+                else:
+                    default = (err, nr)
+                rows.append(f"| {ev:g} | {damping:g} | {tol:.2g} | {nr:.0f} | {100 * err:.3f} % |")
                 print(rows[-1], flush=True)
             front[damping] = pts
         (e0, n0), _ = front[10.0]
@@ -361,11 +385,15 @@ def part_damping(lines):
             (ea, na), (eb, nb) = front[damping]
             slope = math.log(na / nb) / math.log(ea / eb)
             at = na * (e0 / ea) ** slope
-            rows.append(f"| {ev:g} | {damping:g} | at damping 10's error | {at:.0f} | "
-                        f"{100 * e0:.3f} % ({at / n0 - 1:+.0%} evaluations) |")
+            rows.append(f"| {ev:g} | {damping:g} | at damping 10's error (extrapolated) | "
+                        f"{at:.0f} | {100 * e0:.3f} % ({at / n0 - 1:+.0%} evaluations) |")
+        rows.append(f"| {ev:g} | **default: 2 at tol 7.5e-5 against 10 at tol 1e-4** | | "
+                    f"{default[1]:.0f} against {n0:.0f} ({default[1] / n0 - 1:+.1%}) | "
+                    f"{100 * default[0]:.3f} % against {100 * e0:.3f} % |")
     lines += ["**RKC's damping** (n_rings 12, C-shape 0.1, 20 strain units; error = largest "
               "deviation of Δz and κ_y from tol 1e-7 over the reference's range; the 'at "
-              "damping 10's error' rows interpolate the two tolerances log-log):", "",
+              "damping 10's error' rows extrapolate log-log from tol 1e-4 and 3e-4, the "
+              "'default' rows are measured):", "",
               "| E_V | damping | tol | rhs/strain unit | error |",
               "|---:|---:|---|---:|---:|", *rows, ""]
 
