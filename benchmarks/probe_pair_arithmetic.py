@@ -8,7 +8,7 @@ operations plus a divide and a square root. On two 256-bit FMA ports that is ~4 
 pair. This script times, at N = 625 (one thread, all N (N - 1) / 2 pairs, best of
 ``--rounds`` interleaved rounds):
 
-- ``current``: the library's loop (compiled here from the same source, without cache);
+- ``current``: the library's loop (its source, ``inspect``-ed and compiled here without cache);
 - ``rsqrt f32 + 1 Newton`` / ``+ 2 Newton``: ``1 / sqrt(d2)`` from a float32 reciprocal
   square root (LLVM's vrsqrtps) refined in float64 (relative error 2e-14 / 1e-16), which
   removes the division and the float64 square root;
@@ -45,42 +45,10 @@ DOC = ROOT / "docs" / "performance.md"
 SECTION = "## The float64 pair loop against the CPU (measured)"
 N = 625
 
-_LOOP = '''
-def rows(x, y, z, fx, fy, fz, eps2, ux, uy, uz, i0, i1):
-    n = x.shape[0]
-    for i in range(i0, i1):
-        xi = x[i]
-        yi = y[i]
-        zi = z[i]
-        fxi = fx[i]
-        fyi = fy[i]
-        fzi = fz[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        for k in range(np.uint64(n - i - 1)):
-            j = np.uint64(i + 1) + k
-            dx = xi - x[j]
-            dy = yi - y[j]
-            dz = zi - z[j]
-            d2 = dx * dx + dy * dy + dz * dz + eps2
-@INV@
-            a = (d2 + eps2) * h3
-            bj = (fx[j] * dx + fy[j] * dy + fz[j] * dz) * h3
-            bi = (fxi * dx + fyi * dy + fzi * dz) * h3
-            ax += a * fx[j] + bj * dx
-            ay += a * fy[j] + bj * dy
-            az += a * fz[j] + bj * dz
-            ux[j] += a * fxi + bi * dx
-            uy[j] += a * fyi + bi * dy
-            uz[j] += a * fzi + bi * dz
-        ux[i] += ax
-        uy[i] += ay
-        uz[i] += az
-'''
-_IND = "            "
+#: the two lines of the library's loop that compute h3 = (r**2 + eps**2)**-1.5
+_H3 = ("inv = 1.0 / d2", "h3 = inv * np.sqrt(inv)")
 VARIANTS = {
-    "current": ["inv = 1.0 / d2", "h3 = inv * np.sqrt(inv)"],
+    "current": list(_H3),
     "rsqrt f32 + 1 Newton": ["s = np.float64(np.float32(1.0) / np.sqrt(np.float32(d2)))",
                              "s = s * (1.5 - 0.5 * d2 * s * s)", "h3 = s * s * s"],
     "rsqrt f32 + 2 Newton": ["s = np.float64(np.float32(1.0) / np.sqrt(np.float32(d2)))",
@@ -89,10 +57,31 @@ VARIANTS = {
 }
 
 
+def _library_loop() -> tuple[str, str]:
+    """Source of ``sim._hydro_kernels._sym_rows`` (undecorated) and the indent of its h3 lines."""
+    import inspect
+    import textwrap
+
+    from sim import _hydro_kernels
+
+    src = textwrap.dedent(inspect.getsource(_hydro_kernels._sym_rows.py_func))
+    src = src[src.index("def "):]                      # drop the decorator
+    line = next(ln for ln in src.splitlines() if ln.strip() == _H3[0])
+    indent = line[: len(line) - len(line.lstrip())]
+    if f"{indent}{_H3[0]}\n{indent}{_H3[1]}" not in src:
+        raise RuntimeError("sim._hydro_kernels._sym_rows no longer computes h3 as this probe "
+                           "expects; update _H3")
+    return src, indent
+
+
 def compile_variant(name: str):
+    """The library's pair loop with its h3 lines replaced by the variant's (no cache)."""
+    src, indent = _library_loop()
+    body = "\n".join(indent + ln for ln in VARIANTS[name])
+    src = src.replace(f"{indent}{_H3[0]}\n{indent}{_H3[1]}", body)
     ns = {"np": np}
-    exec(_LOOP.replace("@INV@", "\n".join(_IND + ln for ln in VARIANTS[name])), ns)
-    return njit(fastmath=True, error_model="numpy")(ns["rows"])
+    exec(src, ns)
+    return njit(fastmath=True, error_model="numpy")(ns["_sym_rows"])
 
 
 def inputs(seed: int = 0):
@@ -174,9 +163,11 @@ def main(argv=None) -> int:
     lines += ["", "Removing the divide and the square root (more operations, no divider) and "
               f"doubling the vector width both run {min(alt):.2f}–{max(alt):.2f}× the current "
               "time. The current loop's ~31 vector operations per pair, 4 pairs per 256-bit "
-              "register, on two FMA ports make 31 / 4 / 2 ≈ 3.9 cycles per pair, the measured "
-              f"{ghz * 1e9 * cur / pairs:.1f}: it is bound by its arithmetic, not by the "
-              "divider or the memory. Halving the pairs (the symmetric loop, done) and two "
+              "register, on two FMA ports make 31 / 4 / 2 ≈ 3.9 cycles per pair, close to the "
+              f"measured {ghz * 1e9 * cur / pairs:.1f} (cycles at the nominal clock "
+              "/proc/cpuinfo states; a virtual machine's real clock may differ): the loop "
+              "behaves as bound by its arithmetic — taking the divider out does not speed "
+              "it up, and its 15 kB of inputs sit in L1. Halving the pairs (the symmetric loop, done) and two "
               "threads (done) were the levers; float32 pair terms double the lanes "
               "(`--precision float32`).", ""]
     publish(DOC, SECTION, "\n".join(lines) + "\n", write=not args.no_write)

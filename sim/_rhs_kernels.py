@@ -35,6 +35,17 @@ def _to_soa(y, f, p, fs):
 
 
 @njit(**_JIT)
+def _elastic(y, triangles, ref_inv, ref_area, hinges, stretch_coeff, bend_coeff, ework, f,
+             parallel):
+    if parallel:
+        _ek.elastic_forces_chunked_parallel(y, triangles, ref_inv, ref_area, hinges,
+                                            stretch_coeff, bend_coeff, ework, f)
+    else:
+        _ek.elastic_forces_chunked_serial(y, triangles, ref_inv, ref_area, hinges,
+                                          stretch_coeff, bend_coeff, ework, f)
+
+
+@njit(**_JIT)
 def sheet_rhs_f64(y, triangles, ref_inv, ref_area, hinges, stretch_coeff, bend_coeff, ework,
                   f, p, fs, eps2, swork, parallel, out):
     """Stokeslet velocities ``out`` (N, 3) of the elastic forces at ``y``; float64 pairs.
@@ -42,12 +53,8 @@ def sheet_rhs_f64(y, triangles, ref_inv, ref_area, hinges, stretch_coeff, bend_c
     ``parallel`` selects the threaded elastic and Stokeslet kernels (bit-identical
     to the serial ones). ``f`` receives the elastic forces.
     """
-    if parallel:
-        _ek.elastic_forces_chunked_parallel(y, triangles, ref_inv, ref_area, hinges,
-                                            stretch_coeff, bend_coeff, ework, f)
-    else:
-        _ek.elastic_forces_chunked_serial(y, triangles, ref_inv, ref_area, hinges,
-                                          stretch_coeff, bend_coeff, ework, f)
+    _elastic(y, triangles, ref_inv, ref_area, hinges, stretch_coeff, bend_coeff, ework, f,
+             parallel)
     _to_soa(y, f, p, fs)
     if parallel:
         _hk.stokeslet_sym_parallel(p[0], p[1], p[2], fs[0], fs[1], fs[2], eps2, swork, out)
@@ -60,12 +67,8 @@ def sheet_rhs_f32(y, triangles, ref_inv, ref_area, hinges, stretch_coeff, bend_c
                   f, p, fs, eps2, swork32, swork, parallel, out):
     """As :func:`sheet_rhs_f64` with float32 pair terms (``p``, ``fs`` float32,
     ``eps2`` a float32) and float64 sums."""
-    if parallel:
-        _ek.elastic_forces_chunked_parallel(y, triangles, ref_inv, ref_area, hinges,
-                                            stretch_coeff, bend_coeff, ework, f)
-    else:
-        _ek.elastic_forces_chunked_serial(y, triangles, ref_inv, ref_area, hinges,
-                                          stretch_coeff, bend_coeff, ework, f)
+    _elastic(y, triangles, ref_inv, ref_area, hinges, stretch_coeff, bend_coeff, ework, f,
+             parallel)
     _to_soa(y, f, p, fs)
     if parallel:
         _hk.stokeslet_sym_f32_parallel(p[0], p[1], p[2], fs[0], fs[1], fs[2], eps2, swork32,

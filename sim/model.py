@@ -87,6 +87,19 @@ class BackgroundFlow:
         self.flow.add_velocity(y, out)
 
 
+def _state_and_out(y, out, n: int) -> np.ndarray:
+    """Check ``out`` (writeable C-contiguous float64, (n, 3)); ``y`` as such an array."""
+    shape = (n, 3)
+    if (not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != np.float64
+            or not out.flags.c_contiguous or not out.flags.writeable):
+        raise ValueError(f"out must be a writeable C-contiguous float64 array of shape {shape}")
+    if not isinstance(y, np.ndarray) or y.dtype != np.float64 or not y.flags.c_contiguous:
+        y = np.ascontiguousarray(y, dtype=np.float64)
+    if y.shape != shape:
+        raise ValueError(f"y must have shape {shape}, got {y.shape}")
+    return y
+
+
 class ElasticForces:
     """Stretching and bending forces of the sheet (:func:`sim.elasticity.elastic_forces`).
 
@@ -109,15 +122,7 @@ class ElasticForces:
     def write_forces(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
         """Write (not add) the forces into ``out``: the first term of a sum uses this."""
         m, p = self.mesh, self.params
-        shape = (m.n_nodes, 3)
-        if (not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != np.float64
-                or not out.flags.c_contiguous or not out.flags.writeable):
-            raise ValueError(f"out must be a writeable C-contiguous float64 array of shape "
-                             f"{shape}")
-        if not isinstance(y, np.ndarray) or y.dtype != np.float64 or not y.flags.c_contiguous:
-            y = np.ascontiguousarray(y, dtype=np.float64)
-        if y.shape != shape:
-            raise ValueError(f"y must have shape {shape}, got {y.shape}")
+        y = _state_and_out(y, out, m.n_nodes)
         par = self._evaluator is not None and self._evaluator.current_parallel
         kern = (_ek.elastic_forces_chunked_parallel if par
                 else _ek.elastic_forces_chunked_serial)
@@ -205,15 +210,7 @@ class _OneCallRhs:
         self._shape = (n, 3)
 
     def __call__(self, y: np.ndarray, out: np.ndarray) -> None:
-        shape = self._shape
-        if (not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != np.float64
-                or not out.flags.c_contiguous or not out.flags.writeable):
-            raise ValueError(f"out must be a writeable C-contiguous float64 array of shape "
-                             f"{shape}")
-        if not isinstance(y, np.ndarray) or y.dtype != np.float64 or not y.flags.c_contiguous:
-            y = np.ascontiguousarray(y, dtype=np.float64)
-        if y.shape != shape:
-            raise ValueError(f"y must have shape {shape}, got {y.shape}")
+        y = _state_and_out(y, out, self._shape[0])
         self.evaluator.run_with_choice(self._run, y, out)
         if not self.checked:
             self.checked = True
