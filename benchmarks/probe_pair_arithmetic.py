@@ -167,7 +167,7 @@ def main(argv=None) -> int:
               f"measured {ghz * 1e9 * cur / pairs:.1f} (cycles at the nominal clock "
               "/proc/cpuinfo states; a virtual machine's real clock may differ): the loop "
               "behaves as bound by its arithmetic — taking the divider out does not speed "
-              "it up, and its 15 kB of inputs sit in L1. Halving the pairs (the symmetric loop, done) and two "
+              "it up, and its 45 kB of inputs and accumulators fit the 48 kB L1 cache. Halving the pairs (the symmetric loop, done) and two "
               "threads (done) were the levers; float32 pair terms double the lanes "
               "(`--precision float32`).", ""]
     publish(DOC, SECTION, "\n".join(lines) + "\n", write=not args.no_write)
