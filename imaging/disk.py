@@ -36,6 +36,9 @@ class Disk:
         Equivalent radius ``sqrt(area/pi)``, px.
     dark_level, bright_level : float
         Mean grey levels (8-bit scale) of the disk and of the background.
+    cut_by_edge : bool
+        The disk runs off the frame (or region of interest): its circle was
+        fitted to the visible part of the rim only.
     """
     ok: bool
     reason: str = ""
@@ -44,6 +47,7 @@ class Disk:
     r_px: float = math.nan
     dark_level: float = math.nan
     bright_level: float = math.nan
+    cut_by_edge: bool = False
 
 
 def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
@@ -103,7 +107,7 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     ksz = max(3, int(round(close_px / step)) | 1)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ksz, ksz))
     closed = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)
-    contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return Disk(False, "no disk: no dark region")
     areas = [cv2.contourArea(c) for c in contours]
@@ -113,25 +117,83 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
         return Disk(False, "no disk: no dark region")
     if A > max_area_frac * sub.size:
         return Disk(False, "no disk: dark region fills the frame")
-    P = cv2.arcLength(contours[i], True)
-    roundness = 4 * math.pi * A / max(P * P, 1e-12)
-    r = math.sqrt(A / math.pi) * step
-    if r < min_radius_px:
-        return Disk(False, f"no disk: dark region too small (r = {r:.1f} px)")
-    if roundness < min_roundness:
-        return Disk(False, f"no disk: dark region not round (roundness {roundness:.2f})")
-    m = cv2.moments(contours[i])
-    # contour vertices are pixel centres of the subsampled grid (offset 0 -> full-res 0)
-    cx = m["m10"] / m["m00"] * step
-    cy = m["m01"] / m["m00"] * step
-    # the contour runs through the outermost dark pixel centres: add half a subsampled pixel
-    r = r + 0.5 * step
+    cut = _edge_circle(contours[i].reshape(-1, 2), sub.shape)
+    if cut is not None:
+        # the disk runs off the frame: area and centroid are those of the visible
+        # part; the circle through the visible rim is the disk
+        if isinstance(cut, str):
+            return Disk(False, f"no disk: {cut}")
+        cx, cy, r = (v * step for v in cut)
+        r = r + 0.5 * step
+        if r < min_radius_px:
+            return Disk(False, f"no disk: dark region too small (r = {r:.1f} px)")
+    else:
+        P = cv2.arcLength(contours[i], True)
+        roundness = 4 * math.pi * A / max(P * P, 1e-12)
+        r = math.sqrt(A / math.pi) * step
+        if r < min_radius_px:
+            return Disk(False, f"no disk: dark region too small (r = {r:.1f} px)")
+        if roundness < min_roundness:
+            return Disk(False, f"no disk: dark region not round (roundness {roundness:.2f})")
+        m = cv2.moments(contours[i])
+        # contour vertices are pixel centres of the subsampled grid (offset 0 -> full-res 0)
+        cx = m["m10"] / m["m00"] * step
+        cy = m["m01"] / m["m00"] * step
+        # the contour runs through the outermost dark pixel centres: add half a
+        # subsampled pixel
+        r = r + 0.5 * step
     if refine:
         ref = refine_rim(frame, cx, cy, r)
         if ref is not None:
             cx, cy, r = ref
     return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r),
-                dark_level=float(dark_mean), bright_level=float(bright_mean))
+                dark_level=float(dark_mean), bright_level=float(bright_mean),
+                cut_by_edge=bool(cx - r < -0.5 or cy - r < -0.5
+                                 or cx + r > frame.shape[1] - 0.5
+                                 or cy + r > frame.shape[0] - 0.5))
+
+
+def _edge_circle(pts: np.ndarray, shape: tuple[int, int], *, min_rim_frac: float = 0.4,
+                 max_rms_frac: float = 0.06):
+    """Circle through the part of a dark region's outline that is not on the frame edge.
+
+    Parameters
+    ----------
+    pts : ndarray of int, shape (n, 2)
+        The outline's (x, y) points (subsampled px).
+    shape : (h, w)
+        Subsampled frame size.
+
+    Returns
+    -------
+    None when the outline does not touch the frame edge; else ``(cx, cy, r)``
+    (subsampled px; the centre may lie outside the frame) or a reason string
+    when the visible rim is too short or not a circle.
+    """
+    h, w = shape
+    x, y = pts[:, 0].astype(np.float64), pts[:, 1].astype(np.float64)
+    edge = (x <= 0) | (y <= 0) | (x >= w - 1) | (y >= h - 1)
+    if not edge.any():
+        return None
+    rim = ~edge
+    if rim.sum() < 12:
+        return "disk cut by the frame edge (too little of its rim visible)"
+    fit = circle_fit(x, y, rim, float(x[rim].mean()), float(y[rim].mean()), n_iter=3,
+                     min_pts=12)
+    cx, cy, r = fit
+    if not (math.isfinite(cx) and r > 0):
+        return "disk cut by the frame edge (its visible rim is not a circle)"
+    d = np.hypot(x[rim] - cx, y[rim] - cy) - r
+    if float(np.sqrt(np.mean(d * d))) > max_rms_frac * r + 0.5:
+        return "disk cut by the frame edge (its visible rim is not a circle)"
+    # how much of the circle lies inside the frame
+    t = np.linspace(0.0, 2.0 * np.pi, 360, endpoint=False)
+    cxs, cys = cx + r * np.cos(t), cy + r * np.sin(t)
+    inside = float(np.mean((cxs >= 0) & (cys >= 0) & (cxs <= w - 1) & (cys <= h - 1)))
+    if inside < min_rim_frac:
+        return (f"disk cut by the frame edge (only {100 * inside:.0f} % of its rim "
+                "visible)")
+    return cx, cy, r
 
 
 def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int = 72,
@@ -155,11 +217,14 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     r0 = max(r - half, 0.0)
     m = int(2 * half) + 1
     rr, peak = rim_points(frame, cx, cy, r0, m, n_rays)
-    ok = np.isfinite(rr)
+    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    H, W = frame.shape
+    xe, ye = cx + np.cos(th) * (r0 + m), cy + np.sin(th) * (r0 + m)
+    # a ray that leaves the frame before its end may take a spurious rise inside
+    ok = np.isfinite(rr) & (xe >= 0) & (ye >= 0) & (xe <= W - 1) & (ye <= H - 1)
     if ok.sum() < max(12, 0.25 * n_rays):
         return None
     ok &= peak > 0.3 * float(np.median(peak[ok]))
-    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
     px = cx + np.cos(th) * np.where(ok, rr, 0.0)
     py = cy + np.sin(th) * np.where(ok, rr, 0.0)
     fit = circle_fit(px, py, ok, cx, cy, n_iter=3, min_pts=max(12, int(0.25 * n_rays)))

@@ -37,7 +37,8 @@ __all__ = ["ExtractOptions", "FrameMeasurement", "measure_frame", "extract_kappa
 
 #: columns of :func:`extract_kappa`'s table, always present
 COLUMNS = ("frame", "time_s", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", "height_m",
-           "height_err_m", "fit_rms_px", "n_points", "ok", "reason", "orientation",
+           "height_err_m", "fit_rms_px", "line_angle_deg", "n_points", "ok", "reason",
+           "orientation",
            "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
 
 
@@ -117,7 +118,11 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         fitted line's curvature in the image, 1/px, after undistortion; needs
         neither pixel size nor sheet angle), ``height_m`` (m, height at
         the centre, see ``reference_across_px``), ``height_err_m``,
-        ``fit_rms_px`` (RMS residual of the kept points, px), ``n_points``
+        ``fit_rms_px`` (RMS residual of the kept points, px),
+        ``line_angle_deg`` (direction of the fitted line at the centre in the
+        image, degrees from the along axis, positive when across grows along
+        +along; on a flat target or a disk at rest it is the camera roll
+        ``roll_deg``), ``n_points``
         (points kept by the fit; points found for failures), ``ok`` (bool),
         ``reason`` (empty when ok), ``orientation``, ``disk_cx_px``,
         ``disk_cy_px``, ``disk_r_px`` (disk found, px), ``bit_depth``. Every

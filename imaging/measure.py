@@ -23,7 +23,7 @@ from .geometry import undistort_points
 from .line import detect_orientation, line_window, row_line_points, steger_line_points
 from .options import ExtractOptions, check_roi
 
-__all__ = ["FrameMeasurement", "measure_frame", "DISK_HINT"]
+__all__ = ["FrameMeasurement", "measure_frame", "DISK_HINT", "to_sheet_frame", "from_sheet_frame"]
 
 
 @dataclass(frozen=True)
@@ -47,14 +47,18 @@ class FrameMeasurement:
         Curvature of the fitted line in the image, ``sign * 2 c2 / (1 + c1^2)^(3/2)``
         with ``across = c0 + c1 s + c2 s^2`` in px (1/px; NaN unless ok).
         Needs neither the pixel size nor the sheet angle.
-    centre_along_px : float
-        Where the fit is centred along the line (px, undistorted).
+    centre_along_px, centre_across_px : float
+        Where the fit is centred along and across the line (px, undistorted;
+        the centre of the roll's rotation).
     image_along_px, image_across_px : ndarray, shape (m,)
         All candidate line points as found in the image (before the
         amplitude cut and undistortion), full-frame px, for overlays.
     bit_depth : int or None
         Effective bit depth the frame was measured with.
     roi : (row0, row1, col0, col1) or None
+    roll_deg : float
+        Camera roll the points were rotated by before the fit
+        (:func:`to_sheet_frame`; ``fit.coeffs`` are in the rotated frame).
     """
     fit: LineFit
     disk: Disk
@@ -67,6 +71,8 @@ class FrameMeasurement:
     image_across_px: np.ndarray = field(default_factory=lambda: np.empty(0))
     bit_depth: int | None = None
     roi: tuple[int, int, int, int] | None = None
+    roll_deg: float = 0.0
+    centre_across_px: float = math.nan
 
     @property
     def ok(self) -> bool:
@@ -79,6 +85,25 @@ class FrameMeasurement:
 
 #: appended to every failed disk detection (the library names no CLI options)
 DISK_HINT = "set a region of interest, a fixed disk, or measure without a disk"
+
+
+def to_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Rotate image points (px) about the centre by the camera roll into the sheet's frame.
+
+    With ``t = tan(roll)`` the sheet's trace on a flat surface,
+    ``across = centre_across + t (along - centre_along)``, becomes
+    ``across' = centre_across``. Returns ``(along', across')``, px.
+    """
+    th = math.radians(roll_deg)
+    c, s_ = math.cos(th), math.sin(th)
+    s = np.asarray(along, float) - centre_along
+    d = np.asarray(across, float) - centre_across
+    return centre_along + c * s + s_ * d, centre_across - s_ * s + c * d
+
+
+def from_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Inverse of :func:`to_sheet_frame`."""
+    return to_sheet_frame(along, across, centre_along, centre_across, -roll_deg)
 
 
 def _fail(reason, disk, orientation="", along=None, across=None, n=0, **kw):
@@ -297,7 +322,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     if gap > opts.max_gap_frac * R:
         return failed(f"broken line: gap of {gap:.0f} px", along, across, n)
     if srt[0] > ca - opts.min_span_frac * Rm or srt[-1] < ca + opts.min_span_frac * Rm:
-        return failed(f"line does not span the {'region' if opts.no_disk else 'disk'}",
+        cut = " (the disk runs off the frame)" if disk.cut_by_edge else ""
+        return failed(f"line does not span the {'region' if opts.no_disk else 'disk'}{cut}",
                       along, across, n)
 
     if opts.fit_halfwidth_frac < 1.0:
@@ -319,20 +345,28 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
                                                 geo.camera_matrix, geo.dist_coeffs)
     px = geo.px_m
     ref = cc_f if opts.reference_across_px is None else float(opts.reference_across_px)
+    roll = float(opts.roll_deg)
+    img_along_f, img_across_f = along_f, across_f
+    if roll:
+        kw["roll_deg"] = roll
+        along_f, across_f = to_sheet_frame(along_f, across_f, ca_f, cc_f, roll)
+        ref = cc_f + (ref - cc_f) * math.cos(math.radians(roll))
     fit = fit_laser_line(along_f * px, across_f * px, tan_alpha=geo.tan_alpha,
                          centre_along_m=ca_f * px, reference_across_m=ref * px,
                          method=opts.fit_method, sign=geo.sign, min_points=opts.min_points)
     kw["centre_along_px"] = float(ca_f)
+    kw["centre_across_px"] = float(cc_f)
     if not fit.ok:
         return FrameMeasurement(LineFit(False, fit.reason, n_total=fit.n_total), disk, orient,
-                                along_f, across_f, **kw)
+                                img_along_f, img_across_f, **kw)
     why = _judge_fit(fit, along_f, across_f, ca_f, px, opts)
     if why:
         fit = LineFit(False, why, n_points=fit.n_points, n_total=fit.n_total, coeffs=fit.coeffs)
-        return FrameMeasurement(fit, disk, orient, along_f, across_f, **kw)
+        return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f, **kw)
     c1 = fit.coeffs[1]
     kpx = geo.sign * 2.0 * fit.coeffs[2] * px / (1.0 + c1 * c1) ** 1.5
-    return FrameMeasurement(fit, disk, orient, along_f, across_f, kappa_per_px=float(kpx), **kw)
+    return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f,
+                            kappa_per_px=float(kpx), **kw)
 
 
 

@@ -71,6 +71,17 @@ class ExtractOptions:
         Across position (full-frame px) of the line on the plane z = 0; the
         default is the disk centre's, so ``height_m`` is the height above the
         level where the sheet meets the disk-centre column (row).
+    roll_deg : float
+        Camera roll: angle (degrees, |roll| < 45) between the sheet's trace
+        on a flat surface and the image's along axis (the rows' direction of
+        a vertical line, the columns' of a horizontal one), positive when the
+        trace's across position grows along +along. The line points are
+        rotated by it about the disk centre before the fit, so the parabola
+        is fitted in the sheet's own frame. A straight line on a flat target
+        (``sheetlab inspect`` reports its slope) gives it: roll =
+        atan(slope). Left at 0 on a rolled camera, a parabola is fitted to a
+        rotated curve: a·kappa off by ~0.02 at 5 degrees, ~0.09 at 10 (a
+        C-shape with a·kappa = 1.5), with an error bar that does not cover it.
     """
     geometry: Geometry
     method: str = "centroid"
@@ -90,6 +101,7 @@ class ExtractOptions:
     min_points: int = 20
     fit_halfwidth_frac: float = 1.0
     reference_across_px: float | None = None
+    roll_deg: float = 0.0
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -100,6 +112,9 @@ class ExtractOptions:
             raise ValueError("orientation must be auto, vertical or horizontal, "
                              f"got {self.orientation!r}")
         line_window(self.line_sigma_px)
+        if not (isinstance(self.roll_deg, (int, float)) and abs(float(self.roll_deg)) < 45.0):
+            raise ValueError(f"roll_deg must be a number in (-45, 45) degrees, got "
+                             f"{self.roll_deg!r}")
         if not 0.0 < self.fit_halfwidth_frac <= 1.0:
             raise ValueError(f"fit_halfwidth_frac must be in (0, 1], got {self.fit_halfwidth_frac}")
         if self.disk_px is not None:

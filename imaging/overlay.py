@@ -19,6 +19,7 @@ import numpy as np
 
 from ._cv import cv2
 from .bitdepth import to_uint8
+from .measure import from_sheet_frame, to_sheet_frame
 
 __all__ = ["draw_overlay", "write_overlay"]
 
@@ -72,15 +73,20 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
     if al.size:
         c0_, c1_, c2_ = f.coeffs
         if all(math.isfinite(c) for c in f.coeffs) and math.isfinite(m.centre_along_px):
-            s = (al - m.centre_along_px) * px_m
-            res = (ac * px_m - (c0_ + c1_ * s + c2_ * s * s)) / px_m
+            roll = float(getattr(m, "roll_deg", 0.0))
+            ca, cc = m.centre_along_px, m.centre_across_px
+            ral, rac = to_sheet_frame(al, ac, ca, cc, roll) if roll else (al, ac)
+            s = (ral - ca) * px_m
+            res = (rac * px_m - (c0_ + c1_ * s + c2_ * s * s)) / px_m
             rms = float(np.sqrt(np.median(res ** 2))) if res.size else 0.0
             far = np.abs(res) > max(4.0 * rms, 1.0)
             _dots(img, *_xy(al[~far], ac[~far], o), _GREEN)
             _dots(img, *_xy(al[far], ac[far], o), _ORANGE)
-            a = np.linspace(al.min(), al.max(), 200)
-            sa = (a - m.centre_along_px) * px_m
+            a = np.linspace(ral.min(), ral.max(), 200)
+            sa = (a - ca) * px_m
             b = (c0_ + c1_ * sa + c2_ * sa * sa) / px_m
+            if roll:
+                a, b = from_sheet_frame(a, b, ca, cc, roll)
             x, y = _xy(a, b, o)
             pts = np.rint(np.stack([x, y], -1) * 16).astype(np.int32).reshape(-1, 1, 2)
             cv2.polylines(img, [pts], False, _MAGENTA, 1, cv2.LINE_AA, 4)

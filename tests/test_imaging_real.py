@@ -331,7 +331,10 @@ def test_disk_under_strong_uneven_light():
     f, _tr = _small(1.0, gradient=(0.35, -0.25), disk_centre_px=(130.2, 125.6))
     raw = find_disk(f, refine=False)
     d = find_disk(f)
-    assert math.hypot(raw.cx_px - 130.2, raw.cy_px - 125.6) > 3  # the threshold's bias
+    # the threshold's dark region runs into the dim corner and off the frame; the
+    # circle through its visible outline (not its centroid) is within a px or so
+    assert raw.ok and math.hypot(raw.cx_px - 130.2, raw.cy_px - 125.6) < 2
+    assert not d.cut_by_edge
     assert math.hypot(d.cx_px - 130.2, d.cy_px - 125.6) < 0.3
     assert d.r_px == pytest.approx(114, abs=0.3)
 

@@ -102,6 +102,11 @@ def add_measure_options(p: argparse.ArgumentParser) -> None:
                         "other two (red-excess = R - (G+B)/2: a red line on a white target)")
     p.add_argument("--flip-sign", action="store_true",
                    help="mirrored set-up: flip the sign of kappa and height")
+    p.add_argument("--roll", type=in_range("--roll", -44.9, 44.9), default=0.0, metavar="DEG",
+                   help="camera roll, degrees: angle of the laser line on a flat target (or "
+                        "the disk at rest: the table's line_angle_deg) from the image's "
+                        "vertical (horizontal) axis; the line is fitted in the sheet's frame "
+                        "(default 0)")
     add_footage_options(p)
 
 
@@ -115,6 +120,8 @@ def footage_kwargs(args, frames) -> dict:
     kw = {"roi": getattr(args, "roi", None), "disk_px": getattr(args, "disk", None),
           "no_disk": bool(getattr(args, "no_disk", False)),
           "bit_depth": getattr(args, "bit_depth", None)}
+    if getattr(args, "roll", 0.0):
+        kw["roll_deg"] = float(args.roll)
     cam = getattr(args, "camera", None)
     if cam:
         from imaging.calibration import read_camera_file

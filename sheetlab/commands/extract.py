@@ -23,7 +23,8 @@ def add_parser(subparsers):
         description="Measure the curvature kappa (1/m) and height of a dark disk along a "
                     "laser line, frame by frame, and write a CSV (or HDF5) table with "
                     "columns frame, time_s, [strain], kappa_per_m, kappa_err_per_m, "
-                    "[a_kappa], kappa_per_px, height_m, height_err_m, fit_rms_px, n_points, ok, "
+                    "[a_kappa], kappa_per_px, height_m, height_err_m, fit_rms_px, "
+                    "line_angle_deg, n_points, ok, "
                     "reason, ..., bit_depth. For real footage: --roi, --disk or --no-disk "
                     "say where to look; --camera and --laser take the files of sheetlab "
                     "calibrate; sheetlab inspect tunes the options on one frame.")

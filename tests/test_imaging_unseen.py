@@ -1,0 +1,131 @@
+"""Inputs the earlier imaging validation did not cover (adversarial pass over real
+footage): a disk running off the frame, a rolled camera, ... Each test asserts the
+synthetic ground truth (kappa within the budget and inside its error bar) or the exact
+reason a frame is flagged."""
+
+import math
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from imaging import ArrayFrames, extract_kappa, measure_frame
+from imaging import synthetic as S
+from imaging.disk import find_disk
+from imaging.extract import ExtractOptions
+from imaging.geometry import Geometry
+from sheetlab.cli import main
+
+A = 11.4e-3
+UM = 100.0
+GEO = Geometry.from_degrees(UM, 45.0)
+
+
+def _tol(kappa):
+    """The imaging budget: 2 % of kappa or 0.01/a."""
+    return max(0.02 * abs(kappa), 0.01 / A)
+
+
+def _small(ak=0.8, seed=1, **kw):
+    args = {"shape": (256, 256), "um_per_px": UM, "disk_radius_px": 114, "noise_sigma": 3,
+            "rng": np.random.default_rng(seed)}
+    args.update(kw)
+    return S.render_frame(S.c_shape(ak / A), **args)
+
+
+def _rolled(ak, deg, seed=1):
+    """A frame seen by a camera rolled by ``deg`` about the disk centre (the frame's)."""
+    f, tr = _small(ak, seed)
+    M = cv2.getRotationMatrix2D((127.5, 127.5), deg, 1.0)
+    return cv2.warpAffine(f, M, (256, 256), flags=cv2.INTER_CUBIC,
+                          borderMode=cv2.BORDER_REPLICATE), tr
+
+
+def _check(m, tr, z_max=4.0):
+    assert m.ok, m.reason
+    dk = m.fit.kappa_per_m - tr.kappa_per_m
+    assert abs(dk) <= _tol(tr.kappa_per_m)
+    assert abs(dk) <= z_max * m.fit.kappa_err_per_m  # the error bar covers the error
+
+
+# ------------------------------------------------------------------ a disk running off the frame
+@pytest.mark.parametrize("centre", [(60.0, 127.5), (127.5, 100.0), (200.0, 150.0)])
+def test_disk_running_off_the_frame_is_the_circle_through_its_visible_rim(centre):
+    """The area and centroid of the visible part are not the disk's (before: centre 17 px
+    off, a*kappa off by 0.24 with an error bar of 3e-4 where the disk's top was cut)."""
+    f, tr = _small(1.0, disk_centre_px=centre)
+    d = find_disk(f)
+    assert d.ok and d.cut_by_edge
+    assert math.hypot(d.cx_px - centre[0], d.cy_px - centre[1]) < 0.3
+    assert d.r_px == pytest.approx(114, abs=0.3)
+    m = measure_frame(f, ExtractOptions(GEO))
+    _check(m, tr)
+    # height at the centre (true 0): the centre column is right to a fraction of a px
+    assert abs(m.fit.height_m) < 0.3 * UM * 1e-6 * GEO.tan_alpha
+
+
+def test_disk_whose_centre_leaves_the_frame_is_flagged_with_the_cause():
+    for centre in ((127.5, 40.0), (127.5, -20.0)):
+        f, _ = _small(1.0, disk_centre_px=centre)
+        m = measure_frame(f, ExtractOptions(GEO))
+        assert not m.ok
+        assert m.reason == "line does not span the disk (the disk runs off the frame)"
+        assert m.disk.cy_px == pytest.approx(centre[1], abs=0.5)
+    f, _ = _small(1.0, disk_centre_px=(20.0, 20.0))  # a quarter of the disk in view
+    m = measure_frame(f, ExtractOptions(GEO))
+    assert not m.ok and m.reason.startswith(
+        "no disk: disk cut by the frame edge (only 31 % of its rim visible)")
+
+
+def test_a_disk_inside_the_frame_is_not_cut():
+    f, _ = _small(1.0)
+    d = find_disk(f)
+    assert d.ok and not d.cut_by_edge
+
+
+# ------------------------------------------------------------------ camera roll
+@pytest.mark.parametrize("deg", [10.0, -20.0, 25.0])
+def test_camera_roll_is_undone_before_the_fit(deg):
+    """A rolled camera turns the parabola: fitted as x(y) it is read wrong (a*kappa = 1.5
+    off by ~0.09 at 10 degrees, error bar 0.01); rotating the points by the roll first
+    gives the truth, and the line's angle on a flat disk is the roll."""
+    f0, _ = _rolled(0.0, deg)
+    m0 = measure_frame(f0, ExtractOptions(GEO))
+    assert m0.ok
+    assert math.degrees(math.atan(m0.fit.coeffs[1])) == pytest.approx(deg, abs=0.05)
+    for ak in (1.0, -1.5):
+        f, tr = _rolled(ak, deg, seed=2)
+        _check(measure_frame(f, ExtractOptions(GEO, roll_deg=deg)), tr)
+    if deg == 10.0:
+        f, tr = _rolled(-1.5, deg, seed=2)
+        m = measure_frame(f, ExtractOptions(GEO))
+        assert m.ok and abs(m.fit.kappa_per_m - tr.kappa_per_m) > 3 * _tol(tr.kappa_per_m)
+
+
+def test_roll_must_be_below_45_degrees():
+    with pytest.raises(ValueError, match="roll_deg"):
+        ExtractOptions(GEO, roll_deg=50.0)
+
+
+def test_extract_reports_the_line_angle_and_the_cli_takes_the_roll(tmp_path, capsys):
+    stack, truth = [], []
+    for i, ak in enumerate((0.0, 0.7, -1.2)):
+        f, tr = _rolled(ak, 15.0, seed=i)
+        stack.append(f)
+        truth.append(tr.kappa_per_m)
+    df = extract_kappa(ArrayFrames(np.stack(stack)), um_per_px=UM, laser_angle_deg=45)
+    assert df["line_angle_deg"].iloc[0] == pytest.approx(15.0, abs=0.05)
+    for i, name in enumerate(("a.png", "b.png", "c.png")):
+        cv2.imwrite(str(tmp_path / name), stack[i])
+    out = tmp_path / "k.csv"
+    rc = main(["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45",
+               "--roll", "15", "--out", str(out), "--quiet"])
+    assert rc == 0
+    t = pd.read_csv(out)
+    assert t["ok"].all()
+    assert np.all(np.abs(t["kappa_per_m"] - truth) <= [_tol(k) for k in truth])
+    assert t["line_angle_deg"].iloc[0] == pytest.approx(15.0, abs=0.05)
+    assert main(["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45",
+                 "--roll", "60", "--out", str(tmp_path / "x.csv"), "--quiet"]) == 2
+    assert "--roll must be in" in capsys.readouterr().err
