@@ -219,17 +219,62 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     rr, peak = rim_points(frame, cx, cy, r0, m, n_rays)
     th = 2.0 * np.pi * np.arange(n_rays) / n_rays
     H, W = frame.shape
-    xe, ye = cx + np.cos(th) * (r0 + m), cy + np.sin(th) * (r0 + m)
-    # a ray that leaves the frame before its end may take a spurious rise inside
+    # a ray that leaves the frame before the rim takes a spurious rise at its last
+    # samples: keep a ray only if the frame goes on a few px past its rim
+    re = np.where(np.isfinite(rr), rr, 0.0) + 3.0
+    xe, ye = cx + np.cos(th) * re, cy + np.sin(th) * re
     ok = np.isfinite(rr) & (xe >= 0) & (ye >= 0) & (xe <= W - 1) & (ye <= H - 1)
     if ok.sum() < max(12, 0.25 * n_rays):
         return None
     ok &= peak > 0.3 * float(np.median(peak[ok]))
     px = cx + np.cos(th) * np.where(ok, rr, 0.0)
     py = cy + np.sin(th) * np.where(ok, rr, 0.0)
+    # a bright object over part of the rim (a reflection, a glare patch) moves a
+    # third of the rays' rims together: keep the least-median-of-squares circle's
+    # inliers before the refit (robust up to half the rays)
+    ok &= _lmeds_inliers(px, py, ok)
     fit = circle_fit(px, py, ok, cx, cy, n_iter=3, min_pts=max(12, int(0.25 * n_rays)))
     if not math.isfinite(fit[0]):
         return None
     if abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
         return None
     return fit
+
+
+def _lmeds_inliers(px: np.ndarray, py: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Inliers of the least-median-of-squares circle through rim points ``(px, py)[ok]``.
+
+    Candidate circles pass through deterministic triples of points spread over
+    the rim (spacings n/6, n/4 and n/3 of the ``n`` good points); the one with the
+    smallest median distance wins, and points within ``max(1.5 px, 3 x 1.48
+    median)`` of it are inliers. All ``ok`` points are returned when there are
+    too few to choose from.
+    """
+    idx = np.flatnonzero(ok)
+    n = idx.size
+    if n < 12:
+        return ok.copy()
+    x, y = px[idx], py[idx]
+    i = np.arange(n)
+    tri = np.concatenate([np.stack([i, (i + k) % n, (i + 2 * k) % n], -1)
+                          for k in sorted({max(1, n // 6), max(1, n // 4), max(1, n // 3)})])
+    ax, ay = x[tri[:, 0]], y[tri[:, 0]]
+    bx, by = x[tri[:, 1]], y[tri[:, 1]]
+    qx, qy = x[tri[:, 2]], y[tri[:, 2]]
+    d = 2.0 * (ax * (by - qy) + bx * (qy - ay) + qx * (ay - by))
+    good = np.abs(d) > 1e-9
+    if not good.any():
+        return ok.copy()
+    a2, b2, q2 = ax * ax + ay * ay, bx * bx + by * by, qx * qx + qy * qy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux = (a2 * (by - qy) + b2 * (qy - ay) + q2 * (ay - by)) / d
+        uy = (a2 * (qx - bx) + b2 * (ax - qx) + q2 * (bx - ax)) / d
+    ux, uy = ux[good], uy[good]
+    rad = np.hypot(ax[good] - ux, ay[good] - uy)
+    res = np.abs(np.hypot(x[None, :] - ux[:, None], y[None, :] - uy[:, None]) - rad[:, None])
+    med = np.median(res, axis=1)
+    j = int(np.argmin(med))
+    inl = res[j] <= max(1.5, 3.0 * 1.4826 * float(med[j]))
+    out = np.zeros_like(ok)
+    out[idx[inl]] = True
+    return out

@@ -165,6 +165,33 @@ def _judge_fit(fit: LineFit, along_px, across_px, ca_px, px, opts) -> str:
     return ""
 
 
+def _correlation_factor(r: np.ndarray, max_lag: int = 30) -> float:
+    """Variance inflation ``1 + 2 sum_k rho_k`` of a fit from residuals correlated along the line.
+
+    The fit's standard errors assume independent points; laser speckle,
+    JPEG blocks and blur make neighbouring rows' errors alike. The sum runs
+    over the lags whose autocorrelation ``rho_k`` of the residuals (in order
+    along the line) is significant (``> 2/sqrt(n)``), stopping at the first
+    that is not, so uncorrelated residuals give 1 (almost always).
+    """
+    r = np.asarray(r, float)
+    n = r.size
+    if n < 20:
+        return 1.0
+    r = r - r.mean()
+    var = float(r @ r) / n
+    if not var > 0:
+        return 1.0
+    sig = 2.0 / math.sqrt(n)
+    f = 1.0
+    for k in range(1, min(max_lag, n // 4) + 1):
+        rho = float(r[:-k] @ r[k:]) / (n * var)
+        if rho <= sig:
+            break
+        f += 2.0 * rho
+    return f
+
+
 def _saturated_frac(g, rows, lo, hi, full) -> float:
     """Fraction of the searched rows whose brightest pixel is at full scale."""
     if not math.isfinite(full) or rows.size == 0:
@@ -363,7 +390,15 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     if why:
         fit = LineFit(False, why, n_points=fit.n_points, n_total=fit.n_total, coeffs=fit.coeffs)
         return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f, **kw)
-    c1 = fit.coeffs[1]
+    c0, c1, c2 = fit.coeffs
+    sa = (along_f - ca_f) * px
+    res = (across_f * px - (c0 + c1 * sa + c2 * sa * sa)) / px
+    res = res[np.argsort(along_f)]
+    res = res[np.abs(res) <= max(4.0 * fit.rms_m / px, 1.0)]
+    infl = math.sqrt(_correlation_factor(res))
+    if infl > 1.0:
+        fit = replace(fit, kappa_err_per_m=fit.kappa_err_per_m * infl,
+                      height_err_m=fit.height_err_m * infl)
     kpx = geo.sign * 2.0 * fit.coeffs[2] * px / (1.0 + c1 * c1) ** 1.5
     return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f,
                             kappa_per_px=float(kpx), **kw)

@@ -129,3 +129,55 @@ def test_extract_reports_the_line_angle_and_the_cli_takes_the_roll(tmp_path, cap
     assert main(["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45",
                  "--roll", "60", "--out", str(tmp_path / "x.csv"), "--quiet"]) == 2
     assert "--roll must be in" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ a bright object over the rim
+def test_bright_patch_over_part_of_the_disk_does_not_move_it():
+    """A reflection brighter than the line covers a third of the rim (and the line
+    there): the threshold's region and a least-squares circle through the rim are
+    pulled 3 px (a*kappa off 3e-3 at 15 error bars); the least-median circle is not."""
+    for ak in (1.0, -1.5):
+        f, tr = _small(ak)
+        f[:, 230:] = 255
+        f[:40, :] = 250
+        d = find_disk(f)
+        assert math.hypot(d.cx_px - 127.5, d.cy_px - 127.5) < 0.3
+        assert d.r_px == pytest.approx(114, abs=0.3)
+        _check(measure_frame(f, ExtractOptions(GEO)), tr)
+
+
+# ------------------------------------------------------------- correlated errors along the line
+def _speckled(ak, seed, grain=1.5):
+    """Fully developed laser speckle: the line's light times an exponential random field
+    of ``grain`` px (the disk and background unaffected), then camera noise 3."""
+    rng = np.random.default_rng(100 + seed)
+    f, tr = _small(ak, seed, noise_sigma=0)
+    base, _ = _small(ak, seed, noise_sigma=0, line_peak=0, background_line_peak=0)
+    sp = cv2.GaussianBlur(rng.exponential(1.0, f.shape), (0, 0), grain)
+    sp /= sp.mean()
+    img = base + (f.astype(float) - base) * sp + rng.normal(0, 3, f.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8), tr
+
+
+def test_speckle_error_bars_cover_the_error():
+    """Speckle makes neighbouring rows' errors alike; the error bar counts the
+    residuals' correlation (independent points gave rms z = 2.4 over these frames)."""
+    z = []
+    for i in range(15):
+        ak = (0.0, 0.8, -1.2)[i % 3]
+        f, tr = _speckled(ak, i)
+        m = measure_frame(f, ExtractOptions(GEO))
+        assert m.ok, m.reason
+        dk = m.fit.kappa_per_m - tr.kappa_per_m
+        assert abs(dk) <= 0.5 * _tol(tr.kappa_per_m)  # worst 0.34 of the budget here
+        z.append(dk / m.fit.kappa_err_per_m)
+    assert 0.6 < float(np.sqrt(np.mean(np.square(z)))) < 1.5
+
+
+def test_correlation_factor_is_one_for_white_residuals_and_the_block_length_for_blocks():
+    from imaging.measure import _correlation_factor
+    rng = np.random.default_rng(0)
+    assert _correlation_factor(rng.normal(size=400)) == pytest.approx(1.0, abs=0.3)
+    # residuals constant over blocks of 4 rows: variance of a mean 4x larger
+    blocks = np.repeat(rng.normal(size=200), 4)
+    assert _correlation_factor(blocks) == pytest.approx(4.0, rel=0.25)
