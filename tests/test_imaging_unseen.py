@@ -181,3 +181,42 @@ def test_correlation_factor_is_one_for_white_residuals_and_the_block_length_for_
     # residuals constant over blocks of 4 rows: variance of a mean 4x larger
     blocks = np.repeat(rng.normal(size=200), 4)
     assert _correlation_factor(blocks) == pytest.approx(4.0, rel=0.25)
+
+
+def test_extract_warns_of_a_leaning_line_without_roll(tmp_path, capsys):
+    for i, ak in enumerate((0.0, 0.7, -1.2)):
+        cv2.imwrite(str(tmp_path / f"r{i}.png"), _rolled(ak, 8.0, seed=i)[0])
+    argv = ["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45", "--quiet"]
+    assert main(argv + ["--out", str(tmp_path / "a.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: the laser line leans +8." in err and "--roll" in err
+    assert main(argv + ["--roll", "8", "--out", str(tmp_path / "b.csv")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    t = pd.read_csv(tmp_path / "b.csv")
+    assert t["line_angle_deg"].to_numpy() == pytest.approx(8.0, abs=0.05)
+
+
+# ------------------------------------------------------------------ colour: red laser, grey scene
+def test_red_laser_on_a_grey_scene(tmp_path, capsys):
+    """A colour camera, a red line on a dark disk and a light grey background: the red
+    channel measures it; red-excess shows only the laser (no disk), and says so."""
+    truth = []
+    for i, ak in enumerate((0.5, -1.0)):
+        f, tr = _small(ak, seed=i, noise_sigma=0)
+        base, _ = _small(ak, seed=i, noise_sigma=0, line_peak=0, background_line_peak=0)
+        bgr = np.stack([base] * 3, -1).astype(float)
+        bgr[..., 2] += f.astype(float) - base
+        bgr += np.random.default_rng(i).normal(0, 3, bgr.shape)
+        cv2.imwrite(str(tmp_path / f"c{i}.png"), np.clip(np.rint(bgr), 0, 255).astype(np.uint8))
+        truth.append(tr.kappa_per_m)
+    argv = ["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45", "--quiet"]
+    assert main(argv + ["--channel", "red", "--out", str(tmp_path / "a.csv")]) == 0
+    t = pd.read_csv(tmp_path / "a.csv")
+    assert t["ok"].all()
+    assert np.all(np.abs(t["kappa_per_m"] - truth) <= [_tol(k) for k in truth])
+    assert main(argv + ["--channel", "red-excess", "--out", str(tmp_path / "b.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "the red-excess channel shows only the laser" in out
+    t = pd.read_csv(tmp_path / "b.csv")
+    assert not t["ok"].any()
+    assert t["reason"].str.startswith("no disk: dark region fills the frame").all()

@@ -16,6 +16,7 @@ from .._cli_common import at_most, in_range, laser_angle, physical, positive
 from ..errors import UsageError
 
 __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "add_measure_options", "disk_type",
+           "excess_hint", "roll_warning",
            "footage_kwargs", "roi_type"]
 
 #: what the command line adds to a failed disk detection
@@ -147,3 +148,29 @@ def _first_shape(frames):
         except UnreadableFrame:
             continue
     return None
+
+
+def excess_hint(channel: str) -> str:
+    """What to add to a failed disk detection on a ``*-excess`` channel ("" otherwise)."""
+    if channel.endswith("-excess"):
+        return (f"; the {channel} channel shows only the laser, not a dark disk on a light "
+                f"background: give --disk, or use --channel {channel[:-7]} or luminance")
+    return ""
+
+
+#: median |line angle| at the disk centre (degrees) above which extract suspects a roll
+ROLL_WARN_DEG = 2.0
+
+
+def roll_warning(df, roll_deg: float) -> str:
+    """A warning when the line leans at the disk centre in most frames while no roll is
+    set: a camera roll makes a parabola fitted across the image rows read the wrong
+    curvature (a*kappa off ~0.02 at 5 degrees). "" when there is nothing to say."""
+    if roll_deg or "line_angle_deg" not in df or not df["ok"].any():
+        return ""
+    med = float(df.loc[df["ok"], "line_angle_deg"].median())
+    if abs(med) <= ROLL_WARN_DEG:
+        return ""
+    return (f"the laser line leans {med:+.1f} degrees at the disk centre (median over the "
+            "measured frames); if the camera is rolled, not the disk tilted, pass --roll "
+            "with the line's angle on a flat target or the disk at rest")

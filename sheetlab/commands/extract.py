@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from .._cli_common import (
@@ -12,7 +13,13 @@ from .._cli_common import (
     summary,
 )
 from ..errors import UsageError
-from ._footage import DISK_FLAGS_HINT, add_measure_options, footage_kwargs
+from ._footage import (
+    DISK_FLAGS_HINT,
+    add_measure_options,
+    excess_hint,
+    footage_kwargs,
+    roll_warning,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -110,7 +117,10 @@ def run(args) -> int:
                   .str.replace(r"[:].*$", "", regex=True).value_counts())
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
     if bad.str.startswith("no disk").any():
-        why += f" [no disk: {DISK_FLAGS_HINT}]"
+        why += f" [no disk: {DISK_FLAGS_HINT}{excess_hint(args.channel)}]"
+    lean = roll_warning(df, args.roll)
+    if lean:
+        print(f"sheetlab extract: warning: {lean}", file=sys.stderr, flush=True)
     cal = "".join(f", {k} {v}" for k, v in (("camera", args.camera), ("laser", args.laser)) if v)
     summary("extract", f"{len(df)} frames, {n_ok} measured, {len(bad)} flagged{why}"
             f" (bit depth {df.attrs.get('bit_depth')}{cal}) -> {out}")

@@ -8,7 +8,7 @@ import tempfile
 
 from .._cli_common import add_common_flags, check_outputs, int_at_least, summary
 from ..errors import UsageError
-from ._footage import DISK_FLAGS_HINT, add_measure_options, footage_kwargs
+from ._footage import DISK_FLAGS_HINT, add_measure_options, excess_hint, footage_kwargs
 
 __all__ = ["add_parser", "run"]
 
@@ -61,11 +61,12 @@ def run(args) -> int:
                 f"+- {_fmt(r['kappa_err_per_m'], '1/m', '.2g')}, "
                 f"kappa_per_px {_fmt(r['kappa_per_px'], '1/px', '.4g')}, height "
                 f"{_fmt(r['height_m'] * 1e3, 'mm', '.4g')}, rms {r['fit_rms_px']:.2f} px, "
-                f"{r['n_points']} points, {r['orientation']}")
+                f"{r['n_points']} points, {r['orientation']}, line angle "
+                f"{r['line_angle_deg']:+.2f} deg")
     else:
         what = f"flagged: {r['reason']}"
         if str(r["reason"]).startswith("no disk"):
-            what += f" [{DISK_FLAGS_HINT}]"
+            what += f" [{DISK_FLAGS_HINT}{excess_hint(args.channel)}]"
     disk = ""
     if math.isfinite(r["disk_r_px"]):
         disk = f", disk ({r['disk_cx_px']:.1f}, {r['disk_cy_px']:.1f}) r {r['disk_r_px']:.1f} px"
