@@ -20,9 +20,8 @@ __all__ = ["ROW_FIELDS", "frames_ahead", "measure_range"]
 
 #: the fields of a row of :func:`measure_range`, in order
 ROW_FIELDS = ("frame", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", "height_m",
-              "height_err_m", "fit_rms_px", "line_angle_deg", "n_points", "ok", "reason",
-              "orientation",
-              "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
+              "height_err_m", "fit_rms_px", "line_angle_deg", "line_sigma_est_px", "n_points",
+              "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
 
 
 def frames_ahead(frames: FrameSource, start: int, stop: int):
@@ -50,7 +49,7 @@ def frames_ahead(frames: FrameSource, start: int, stop: int):
             yield i, f, err
 
 
-_NAN_ROW = (math.nan,) * 7
+_NAN_ROW = (math.nan,) * 8
 
 
 def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptions,
@@ -90,7 +89,7 @@ def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptio
         nums = ((f.kappa_per_m, f.kappa_err_per_m, m.kappa_per_px, f.height_m, f.height_err_m,
                  f.rms_m / opts.geometry.px_m,
                  math.degrees(math.atan(f.coeffs[1])) + float(opts.roll_deg))
-                if f.ok else (math.nan,) * 7)
+                if f.ok else (math.nan,) * 7) + (m.line_sigma_est_px,)
         out.append((i, *nums, f.n_points if f.ok else f.n_total,
                     bool(f.ok), f.reason, m.orientation, d.cx_px, d.cy_px, d.r_px,
                     -1 if m.bit_depth is None else int(m.bit_depth)))

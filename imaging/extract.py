@@ -37,9 +37,8 @@ __all__ = ["ExtractOptions", "FrameMeasurement", "measure_frame", "extract_kappa
 
 #: columns of :func:`extract_kappa`'s table, always present
 COLUMNS = ("frame", "time_s", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", "height_m",
-           "height_err_m", "fit_rms_px", "line_angle_deg", "n_points", "ok", "reason",
-           "orientation",
-           "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
+           "height_err_m", "fit_rms_px", "line_angle_deg", "line_sigma_est_px", "n_points",
+           "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
 
 
 def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: float | None = None,
@@ -122,11 +121,15 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         ``line_angle_deg`` (direction of the fitted line at the centre in the
         image, degrees from the along axis, positive when across grows along
         +along; on a flat target or a disk at rest it is the camera roll
-        ``roll_deg``), ``n_points``
+        ``roll_deg``), ``line_sigma_est_px`` (the line's sigma across it
+        measured from its FWHM, px, also on flagged frames where found: a
+        line much wider than ``line_sigma_px`` is measured with too narrow a
+        window), ``n_points``
         (points kept by the fit; points found for failures), ``ok`` (bool),
         ``reason`` (empty when ok), ``orientation``, ``disk_cx_px``,
         ``disk_cy_px``, ``disk_r_px`` (disk found, px), ``bit_depth``. Every
-        measured number is NaN where ``ok`` is False. A frame that cannot be
+        measured number (kappa to ``line_angle_deg``) is NaN where ``ok`` is
+        False. A frame that cannot be
         read is a row with ``ok = False`` and reason ``unreadable frame: ...``.
 
     Raises

@@ -47,6 +47,7 @@ from ._parabola import solve_normal3
 from ._validate import finite_positive
 
 __all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points",
+           "estimate_line_sigma",
            "detect_orientation",
            "line_window"]
 
@@ -572,3 +573,58 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
     if mo["m00"] < 3:
         return ""
     return "vertical" if mo["mu02"] >= mo["mu20"] else "horizontal"
+
+
+def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        *, n_rows: int = 16) -> float:
+    """Gaussian sigma of the line across it (px), from its full width at half maximum.
+
+    On up to ``n_rows`` rows spread over the middle half of ``rows`` (searched in
+    ``[lo, hi)``), the profile's brightest pixel, the row's median as the
+    background and the half-maximum crossings (interpolated) on both sides
+    give the FWHM; ``sigma = FWHM / 2.355``, the median over the rows. Needs
+    no prior width, so it tells a line wider than the window assumed.
+
+    Parameters
+    ----------
+    img : ndarray, shape (H, W)
+    rows, lo, hi : ndarray of int, shape (n,)
+        Row indices of ``img`` and their search intervals.
+
+    Returns
+    -------
+    float
+        NaN when no row has a peak above its median whose half-maximum
+        crossings both lie inside the interval.
+    """
+    n = rows.size
+    if n == 0:
+        return math.nan
+    pick = np.unique(np.linspace(n // 4, max(3 * n // 4 - 1, n // 4), n_rows).astype(int))
+    out = []
+    for i in pick:
+        a, b = int(lo[i]), int(hi[i])
+        if b - a < 8:
+            continue
+        p = img[int(rows[i]), a:b].astype(np.float64)
+        p = np.convolve(p, np.ones(3) / 3.0, mode="same")
+        j = int(np.argmax(p[1:-1])) + 1
+        base = float(np.median(p))
+        amp = p[j] - base
+        if not amp > 0:
+            continue
+        half = base + 0.5 * amp
+        left = j
+        while left > 0 and p[left] > half:
+            left -= 1
+        right = j
+        while right < p.size - 1 and p[right] > half:
+            right += 1
+        if p[left] > half or p[right] > half:
+            continue
+        xl = left + (half - p[left]) / (p[left + 1] - p[left])
+        xr = right - (half - p[right]) / (p[right - 1] - p[right])
+        out.append((xr - xl) / 2.3548)
+    if not out:
+        return math.nan
+    return float(np.median(out))

@@ -20,7 +20,13 @@ from .disk import Disk, find_disk
 from .fit import LineFit, fit_laser_line
 from .frames import to_grey
 from .geometry import undistort_points
-from .line import detect_orientation, line_window, row_line_points, steger_line_points
+from .line import (
+    detect_orientation,
+    estimate_line_sigma,
+    line_window,
+    row_line_points,
+    steger_line_points,
+)
 from .options import ExtractOptions, check_roi
 
 __all__ = ["FrameMeasurement", "measure_frame", "DISK_HINT", "to_sheet_frame", "from_sheet_frame"]
@@ -56,6 +62,9 @@ class FrameMeasurement:
     bit_depth : int or None
         Effective bit depth the frame was measured with.
     roi : (row0, row1, col0, col1) or None
+    line_sigma_est_px : float
+        The line's Gaussian sigma across it as measured in this frame from its
+        FWHM (:func:`imaging.line.estimate_line_sigma`; NaN if not found).
     roll_deg : float
         Camera roll the points were rotated by before the fit
         (:func:`to_sheet_frame`; ``fit.coeffs`` are in the rotated frame).
@@ -73,6 +82,7 @@ class FrameMeasurement:
     roi: tuple[int, int, int, int] | None = None
     roll_deg: float = 0.0
     centre_across_px: float = math.nan
+    line_sigma_est_px: float = math.nan
 
     @property
     def ok(self) -> bool:
@@ -82,6 +92,9 @@ class FrameMeasurement:
     def reason(self) -> str:
         return self.fit.reason
 
+
+#: a line whose measured sigma exceeds this many times the line sigma assumed is "wide"
+WIDE_LINE_FACTOR = 2.0
 
 #: appended to every failed disk detection (the library names no CLI options)
 DISK_HINT = "set a region of interest, a fixed disk, or measure without a disk"
@@ -260,7 +273,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
         disk = replace(d, cx_px=d.cx_px + c0, cy_px=d.cy_px + r0)
         cx, cy, R = d.cx_px, d.cy_px, d.r_px
     if not opts.no_disk:
-        margin = opts.margin_px if opts.margin_px is not None else max(3.0 * k, 0.03 * R)
+        margin = (opts.margin_px if opts.margin_px is not None
+                  else max(min(3.0 * k, k + 10.0), 0.03 * R))
         Rm = R - margin
         if Rm < 2 * k + 2:
             return _fail(f"no disk: radius {R:.0f} px too small for the margin; {DISK_HINT}",
@@ -321,11 +335,16 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
                                line_sigma_px=opts.line_sigma_px, track=True,
                                min_amp=opts.min_contrast * scale, saturation=full)
     fin = np.isfinite(pos)
-    kw.update(image_along_px=rows[fin] + float(off_al), image_across_px=pos[fin] + off_ac)
+    sig_est = estimate_line_sigma(g, rows, lo, hi)
+    kw.update(image_along_px=rows[fin] + float(off_al), image_across_px=pos[fin] + off_ac,
+              line_sigma_est_px=sig_est)
 
     def failed(reason, along=None, across=None, n=0):
         if _saturated_frac(g, rows, lo, hi, full) > 0.5:
             reason = f"saturated line (most rows at full scale {full:.0f}): {reason}"
+        elif sig_est > WIDE_LINE_FACTOR * opts.line_sigma_px:
+            reason = (f"line wider than assumed (sigma about {sig_est:.1f} px, line sigma "
+                      f"{opts.line_sigma_px:g} px): {reason}")
         return _fail(reason, disk, orient,
                      None if along is None else along + off_al,
                      None if across is None else across + off_ac, n, **kw)

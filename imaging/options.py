@@ -46,7 +46,9 @@ class ExtractOptions:
         scale with it.
     margin_px : float, optional
         Points closer than this to the rim are not used (default
-        ``max(3 k, 0.03 r)``, ``k`` the window half-width).
+        ``max(min(3 k, k + 10), 0.03 r)``, ``k`` the window half-width: 15 px
+        for the default line sigma; a wide line's window no longer eats the
+        disk).
     min_contrast : float
         Smallest line peak above background, 8-bit grey levels (scaled to
         the frame's effective bit depth).

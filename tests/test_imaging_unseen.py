@@ -220,3 +220,43 @@ def test_red_laser_on_a_grey_scene(tmp_path, capsys):
     t = pd.read_csv(tmp_path / "b.csv")
     assert not t["ok"].any()
     assert t["reason"].str.startswith("no disk: dark region fills the frame").all()
+
+
+# ------------------------------------------------------------------ defocus: a wide line
+def test_line_sigma_is_measured_from_the_fwhm():
+    from imaging.line import estimate_line_sigma
+    rows = np.arange(20, 236)
+    lo, hi = np.full(rows.size, 40), np.full(rows.size, 216)
+    for blur in (2.0, 4.0, 8.0):
+        f, _ = _small(1.0, blur_sigma_px=blur)
+        assert estimate_line_sigma(f, rows, lo, hi) == pytest.approx(math.hypot(1.5, blur),
+                                                                     rel=0.1)
+
+
+def test_defocused_line_is_flagged_as_wide_or_measured_with_its_sigma(tmp_path, capsys):
+    """Blur 8 px: sigma 8.1 px, FWHM 19 px. With the default line sigma (1.5 px) the
+    window sees only the core: each frame is flagged with the cause; with the measured
+    sigma the line is within the budget (the rim margin no longer grows as 9 sigma)."""
+    stack, truth = [], []
+    for i, ak in enumerate((1.0, -1.5, 0.5)):
+        f, tr = _small(ak, seed=i, blur_sigma_px=8.0)
+        m = measure_frame(f, ExtractOptions(GEO))
+        assert not m.ok and m.reason.startswith("line wider than assumed (sigma about ")
+        assert m.line_sigma_est_px == pytest.approx(8.1, rel=0.1)
+        assert f"sigma about {m.line_sigma_est_px:.1f} px, line sigma 1.5 px" in m.reason
+        m = measure_frame(f, ExtractOptions(GEO, line_sigma_px=8.1))
+        assert m.ok, m.reason
+        assert abs(m.fit.kappa_per_m - tr.kappa_per_m) <= _tol(tr.kappa_per_m)
+        stack.append(f)
+        truth.append(tr.kappa_per_m)
+    for i, f in enumerate(stack):
+        cv2.imwrite(str(tmp_path / f"w{i}.png"), f)
+    argv = ["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45", "--quiet"]
+    assert main(argv + ["--out", str(tmp_path / "a.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: the laser line is wider than --line-sigma 1.5: its sigma is about" in err
+    assert main(argv + ["--line-sigma", "8.1", "--out", str(tmp_path / "b.csv")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    t = pd.read_csv(tmp_path / "b.csv")
+    assert t["ok"].all()
+    assert np.all(np.abs(t["kappa_per_m"] - truth) <= [_tol(k) for k in truth])

@@ -16,7 +16,7 @@ from .._cli_common import at_most, in_range, laser_angle, physical, positive
 from ..errors import UsageError
 
 __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "add_measure_options", "disk_type",
-           "excess_hint", "roll_warning",
+           "excess_hint", "roll_warning", "width_warning",
            "footage_kwargs", "roi_type"]
 
 #: what the command line adds to a failed disk detection
@@ -174,3 +174,21 @@ def roll_warning(df, roll_deg: float) -> str:
     return (f"the laser line leans {med:+.1f} degrees at the disk centre (median over the "
             "measured frames); if the camera is rolled, not the disk tilted, pass --roll "
             "with the line's angle on a flat target or the disk at rest")
+
+
+def width_warning(df, line_sigma: float) -> str:
+    """A warning when the line is much wider than ``--line-sigma`` in most frames: the
+    window (3 sigma) then cuts the line's profile (a*kappa error 0.3 of the budget at
+    a measured sigma of 4 px with the default 1.5, frames lost beyond 6 px)."""
+    from imaging.measure import WIDE_LINE_FACTOR
+
+    if "line_sigma_est_px" not in df:
+        return ""
+    est = df["line_sigma_est_px"].dropna()
+    if est.empty:
+        return ""
+    med = float(est.median())
+    if not med > WIDE_LINE_FACTOR * line_sigma:
+        return ""
+    return (f"the laser line is wider than --line-sigma {line_sigma:g}: its sigma is about "
+            f"{med:.1f} px (median over the frames); pass --line-sigma {med:.1f}")

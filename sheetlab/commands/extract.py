@@ -19,6 +19,7 @@ from ._footage import (
     excess_hint,
     footage_kwargs,
     roll_warning,
+    width_warning,
 )
 
 __all__ = ["add_parser", "run"]
@@ -31,7 +32,7 @@ def add_parser(subparsers):
                     "laser line, frame by frame, and write a CSV (or HDF5) table with "
                     "columns frame, time_s, [strain], kappa_per_m, kappa_err_per_m, "
                     "[a_kappa], kappa_per_px, height_m, height_err_m, fit_rms_px, "
-                    "line_angle_deg, n_points, ok, "
+                    "line_angle_deg, line_sigma_est_px, n_points, ok, "
                     "reason, ..., bit_depth. For real footage: --roi, --disk or --no-disk "
                     "say where to look; --camera and --laser take the files of sheetlab "
                     "calibrate; sheetlab inspect tunes the options on one frame.")
@@ -118,9 +119,9 @@ def run(args) -> int:
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
     if bad.str.startswith("no disk").any():
         why += f" [no disk: {DISK_FLAGS_HINT}{excess_hint(args.channel)}]"
-    lean = roll_warning(df, args.roll)
-    if lean:
-        print(f"sheetlab extract: warning: {lean}", file=sys.stderr, flush=True)
+    for w in (roll_warning(df, args.roll), width_warning(df, args.line_sigma)):
+        if w:
+            print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
     cal = "".join(f", {k} {v}" for k, v in (("camera", args.camera), ("laser", args.laser)) if v)
     summary("extract", f"{len(df)} frames, {n_ok} measured, {len(bad)} flagged{why}"
             f" (bit depth {df.attrs.get('bit_depth')}{cal}) -> {out}")
