@@ -8,7 +8,10 @@ threshold of the pipeline is given in 8-bit grey levels and multiplied by
 the largest value over a few frames, rounded up to a standard depth) or set
 by the user.
 
-Float frames are taken to be in [0, 1] (depth ``None``).
+Float frames are taken to be in [0, 1] (depth ``None``), unless their largest
+value exceeds 1: then they hold counts (a 32-bit float TIFF of a 12-bit camera,
+an averaged or background-subtracted export), and :func:`float_full_scale` is
+the smallest standard full scale that holds them.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ __all__ = [
     "check_bit_depth",
     "depth_of_value",
     "detect_bit_depth",
+    "float_full_scale",
     "full_scale",
     "grey_scale",
     "to_uint8",
@@ -119,6 +123,20 @@ def detect_bit_depth(frames, *, n_frames: int = 8, start: int = 0,
     return depth_of_value(hi, dtype)
 
 
+def float_full_scale(img: np.ndarray) -> float:
+    """Full scale of a float frame: 1 if its finite values are at most 1, else the
+    smallest ``2**b - 1`` (b in :data:`STANDARD_DEPTHS`) that holds its maximum
+    (beyond 16 bit: the maximum itself)."""
+    fin = img[np.isfinite(img)] if not np.isfinite(img).all() else img
+    m = float(fin.max()) if fin.size else 0.0
+    if m <= 1.0:
+        return 1.0
+    for b in STANDARD_DEPTHS:
+        if m <= 2 ** b - 1:
+            return float(2 ** b - 1)
+    return m
+
+
 def full_scale(bit_depth: int | None) -> float:
     """Saturation level: ``2**bit_depth - 1`` (1.0 for float frames, depth None)."""
     return 1.0 if bit_depth is None else float(2 ** int(bit_depth) - 1)
@@ -147,7 +165,7 @@ def to_uint8(img: np.ndarray, bit_depth: int | None = None) -> np.ndarray:
     if img.dtype == np.uint8 and bit_depth in (None, 8):
         return img
     if img.dtype.kind == "f":
-        return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+        return np.clip(np.rint(img * (255.0 / float_full_scale(img))), 0, 255).astype(np.uint8)
     if img.dtype.kind not in "ui":
         raise ValueError(f"unsupported image dtype {img.dtype}")
     if bit_depth is not None:

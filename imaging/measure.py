@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ._cv import cv2
-from .bitdepth import depth_of_value, full_scale, grey_scale, to_uint8
+from .bitdepth import depth_of_value, float_full_scale, full_scale, grey_scale, to_uint8
 from .disk import Disk, find_disk
 from .fit import LineFit, fit_laser_line
 from .frames import to_grey
@@ -222,7 +222,9 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     Parameters
     ----------
     frame : ndarray, shape (H, W) or (H, W, C)
-        uint8, uint16 or float (0..1) frame; colour is reduced to luminance.
+        uint8, uint16 or float frame (0..1, or counts when its maximum exceeds
+        1: :func:`imaging.bitdepth.float_full_scale`); colour is reduced to
+        luminance.
     opts : ExtractOptions
 
     Returns
@@ -240,6 +242,10 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
                          f"got dtype {frame.dtype}")
     if frame.dtype == np.float16:  # kernels take float32/float64
         frame = frame.astype(np.float32)
+    if frame.dtype.kind == "f":
+        fs = float_full_scale(frame)
+        if fs != 1.0:  # float frames in counts, not in [0, 1]
+            frame = (frame / fs).astype(frame.dtype)
     if frame.ndim == 3:
         frame = to_grey(frame)
     if frame.ndim != 2:

@@ -260,3 +260,24 @@ def test_defocused_line_is_flagged_as_wide_or_measured_with_its_sigma(tmp_path, 
     t = pd.read_csv(tmp_path / "b.csv")
     assert t["ok"].all()
     assert np.all(np.abs(t["kappa_per_m"] - truth) <= [_tol(k) for k in truth])
+
+
+# ------------------------------------------------------------------ float frames in counts
+def test_float_tiffs_in_camera_counts(tmp_path):
+    """32-bit float TIFFs holding a 12-bit camera's counts (or a background-subtracted
+    export) were read as 0..1, clipped flat, and flagged 'no disk: frame has no
+    contrast'; their full scale is now found from the data."""
+    from imaging.bitdepth import float_full_scale
+    truth = []
+    for i, ak in enumerate((0.5, -1.0)):
+        f, tr = _small(ak, seed=i, bit_depth=12)
+        g = f.astype(np.float32) - (100.0 if i else 0.0)  # the second one bg-subtracted
+        cv2.imwrite(str(tmp_path / f"x{i}.tif"), g)
+        truth.append(tr.kappa_per_m)
+        assert float_full_scale(g) == 4095.0
+    assert float_full_scale(np.array([[0.2, np.nan, 0.9]])) == 1.0
+    assert main(["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45",
+                 "--quiet", "--out", str(tmp_path / "a.csv")]) == 0
+    t = pd.read_csv(tmp_path / "a.csv")
+    assert t["ok"].all(), list(t["reason"])
+    assert np.all(np.abs(t["kappa_per_m"] - truth) <= [_tol(k) for k in truth])
