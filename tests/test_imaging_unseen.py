@@ -281,3 +281,24 @@ def test_float_tiffs_in_camera_counts(tmp_path):
     t = pd.read_csv(tmp_path / "a.csv")
     assert t["ok"].all(), list(t["reason"])
     assert np.all(np.abs(t["kappa_per_m"] - truth) <= [_tol(k) for k in truth])
+
+
+def test_roll_of_a_horizontal_line_is_its_line_angle():
+    """The roll is defined in the line's own (along, across) axes: for a horizontal line
+    a counter-clockwise camera roll is a negative angle; the flat frame's line angle,
+    passed back as the roll, gives the truth either way."""
+    def frame(ak, seed):
+        f, tr = S.render_frame(S.c_shape(ak / A, axis="x"), shape=(256, 256), um_per_px=UM,
+                               disk_radius_px=114, noise_sigma=3, orientation="horizontal",
+                               rng=np.random.default_rng(seed))
+        M = cv2.getRotationMatrix2D((127.5, 127.5), 15.0, 1.0)
+        return cv2.warpAffine(f, M, (256, 256), flags=cv2.INTER_CUBIC,
+                              borderMode=cv2.BORDER_REPLICATE), tr
+    f0, _ = frame(0.0, 0)
+    df = extract_kappa(ArrayFrames(f0[None]), um_per_px=UM, laser_angle_deg=45)
+    roll = float(df["line_angle_deg"].iloc[0])
+    assert df["orientation"].iloc[0] == "horizontal"
+    assert roll == pytest.approx(-15.0, abs=0.05)
+    for ak in (1.0, -1.5):
+        f, tr = frame(ak, 3)
+        _check(measure_frame(f, ExtractOptions(GEO, roll_deg=roll)), tr)
