@@ -39,6 +39,9 @@ class Disk:
     cut_by_edge : bool
         The disk runs off the frame (or region of interest): its circle was
         fitted to the visible part of the rim only.
+    light : bool
+        A light disk on a darker background (looked for when no round dark
+        region is found); ``dark_level`` is then the disk's (brighter) level.
     """
     ok: bool
     reason: str = ""
@@ -48,6 +51,7 @@ class Disk:
     dark_level: float = math.nan
     bright_level: float = math.nan
     cut_by_edge: bool = False
+    light: bool = False
 
 
 def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
@@ -104,19 +108,39 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     if bright_mean - dark_mean < min_contrast:
         return Disk(False, f"no disk: contrast {bright_mean - dark_mean:.0f} below "
                            f"{min_contrast:.0f} grey levels")
+    kw = dict(step=step, min_radius_px=min_radius_px, max_area_frac=max_area_frac,
+              min_roundness=min_roundness, close_px=close_px, refine=refine)
+    d = _region_disk(frame, sub, dark, dark_mean, bright_mean, light=False, **kw)
+    if not d.ok and d.reason.startswith(_TRY_LIGHT):
+        # no round dark region: a light disk on a dark background?
+        light = _region_disk(frame, sub, 255 - dark, bright_mean, dark_mean, light=True, **kw)
+        if light.ok:
+            return light
+    return d
+
+
+#: failures of the dark-region search after which a light disk is looked for
+_TRY_LIGHT = ("no disk: dark region fills the frame", "no disk: dark region not round",
+              "no disk: disk cut by the frame edge")
+
+
+def _region_disk(frame, sub, mask, disk_mean, other_mean, *, light, step, min_radius_px,
+                 max_area_frac, min_roundness, close_px, refine) -> Disk:
+    """The disk as the largest region of ``mask`` (dark, or light with ``light``)."""
+    what = "light" if light else "dark"
     ksz = max(3, int(round(close_px / step)) | 1)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ksz, ksz))
-    closed = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)
+    closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
     contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
-        return Disk(False, "no disk: no dark region")
+        return Disk(False, f"no disk: no {what} region")
     areas = [cv2.contourArea(c) for c in contours]
     i = int(np.argmax(areas))
     A = areas[i]
     if A <= 0:
-        return Disk(False, "no disk: no dark region")
+        return Disk(False, f"no disk: no {what} region")
     if A > max_area_frac * sub.size:
-        return Disk(False, "no disk: dark region fills the frame")
+        return Disk(False, f"no disk: {what} region fills the frame")
     cut = _edge_circle(contours[i].reshape(-1, 2), sub.shape)
     if cut is not None:
         # the disk runs off the frame: area and centroid are those of the visible
@@ -126,15 +150,15 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
         cx, cy, r = (v * step for v in cut)
         r = r + 0.5 * step
         if r < min_radius_px:
-            return Disk(False, f"no disk: dark region too small (r = {r:.1f} px)")
+            return Disk(False, f"no disk: {what} region too small (r = {r:.1f} px)")
     else:
         P = cv2.arcLength(contours[i], True)
         roundness = 4 * math.pi * A / max(P * P, 1e-12)
         r = math.sqrt(A / math.pi) * step
         if r < min_radius_px:
-            return Disk(False, f"no disk: dark region too small (r = {r:.1f} px)")
+            return Disk(False, f"no disk: {what} region too small (r = {r:.1f} px)")
         if roundness < min_roundness:
-            return Disk(False, f"no disk: dark region not round (roundness {roundness:.2f})")
+            return Disk(False, f"no disk: {what} region not round (roundness {roundness:.2f})")
         m = cv2.moments(contours[i])
         # contour vertices are pixel centres of the subsampled grid (offset 0 -> full-res 0)
         cx = m["m10"] / m["m00"] * step
@@ -143,11 +167,12 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
         # subsampled pixel
         r = r + 0.5 * step
     if refine:
-        ref = refine_rim(frame, cx, cy, r)
+        # the rim is a rise from the disk outwards: a light disk's is one of -frame
+        ref = refine_rim(-frame.astype(np.float32) if light else frame, cx, cy, r)
         if ref is not None:
             cx, cy, r = ref
     return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r),
-                dark_level=float(dark_mean), bright_level=float(bright_mean),
+                dark_level=float(disk_mean), bright_level=float(other_mean), light=light,
                 cut_by_edge=bool(cx - r < -0.5 or cy - r < -0.5
                                  or cx + r > frame.shape[1] - 0.5
                                  or cy + r > frame.shape[0] - 0.5))

@@ -534,11 +534,12 @@ def steger_line_points(img: np.ndarray, *, sigma: float, mask: np.ndarray | None
     return r + py, c + px, st
 
 
-def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
+def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None, *,
+                       tophat_px: int = 9) -> str:
     """Whether a bright line runs closer to the vertical or the horizontal.
 
-    The brightest pixels (above halfway between the median and the maximum of
-    the masked region) are taken as the line; the axis of their larger
+    After a white top-hat, the brightest pixels (above halfway between the
+    median and the maximum of the masked region) are taken as the line; the axis of their larger
     second moment is its direction.
 
     Parameters
@@ -547,6 +548,9 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
         Grey image (a subsampled one is enough).
     mask : ndarray of uint8 or bool, shape (H, W), optional
         Where to look (e.g. the disk).
+    tophat_px : int
+        Kernel of the white top-hat applied first (px of ``img``): features
+        narrower than it (the line) stay, the scene's slow variations go.
 
     Returns
     -------
@@ -561,6 +565,11 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
     m = None if mask is None else np.ascontiguousarray(mask, dtype=np.uint8)
     if m is not None and not m.any():
         return ""
+    # a white top-hat keeps what is narrower than its kernel (the line) and drops the
+    # slowly varying scene: a light disk under uneven light has bright parts as bright
+    # as the line
+    u8 = cv2.morphologyEx(u8, cv2.MORPH_TOPHAT,
+                          cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (tophat_px, tophat_px)))
     lo_v, hi_v, _, _ = cv2.minMaxLoc(u8, mask=m)
     med = cv2.mean(u8, mask=m)[0] if m is not None else float(u8.mean())
     level = med + 0.5 * (hi_v - med)
@@ -580,10 +589,12 @@ def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: n
     """Gaussian sigma of the line across it (px), from its full width at half maximum.
 
     On up to ``n_rows`` rows spread over the middle half of ``rows`` (searched in
-    ``[lo, hi)``), the profile's brightest pixel, the row's median as the
-    background and the half-maximum crossings (interpolated) on both sides
-    give the FWHM; ``sigma = FWHM / 2.355``, the median over the rows. Needs
-    no prior width, so it tells a line wider than the window assumed.
+    ``[lo, hi)``), detrended by a straight line, the profile's brightest pixel
+    (at least 6 robust noise sigmas above the row's median, the background)
+    and the half-maximum crossings (interpolated) on both sides give the
+    FWHM; ``sigma = FWHM / 2.355``, the median over the rows (NaN unless a
+    third of them give one). Needs no prior width, so it tells a line wider
+    than the window assumed.
 
     Parameters
     ----------
@@ -607,11 +618,14 @@ def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: n
         if b - a < 8:
             continue
         p = img[int(rows[i]), a:b].astype(np.float64)
+        u = np.arange(p.size, dtype=np.float64)
+        p = p - np.polyval(np.polyfit(u, p, 1), u)  # uneven light: a sloping row
         p = np.convolve(p, np.ones(3) / 3.0, mode="same")
         j = int(np.argmax(p[1:-1])) + 1
         base = float(np.median(p))
+        noise = 1.4826 * float(np.median(np.abs(p - base)))
         amp = p[j] - base
-        if not amp > 0:
+        if not amp > max(6.0 * noise, 0.0) or amp <= 0:
             continue
         half = base + 0.5 * amp
         left = j
@@ -625,6 +639,6 @@ def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: n
         xl = left + (half - p[left]) / (p[left + 1] - p[left])
         xr = right - (half - p[right]) / (p[right - 1] - p[right])
         out.append((xr - xl) / 2.3548)
-    if not out:
+    if len(out) < max(3, pick.size // 3):
         return math.nan
     return float(np.median(out))

@@ -302,3 +302,26 @@ def test_roll_of_a_horizontal_line_is_its_line_angle():
     for ak in (1.0, -1.5):
         f, tr = frame(ak, 3)
         _check(measure_frame(f, ExtractOptions(GEO, roll_deg=roll)), tr)
+
+
+# ------------------------------------------------------------------ a light disk, dark background
+@pytest.mark.parametrize("orientation", ["vertical", "horizontal"])
+def test_light_disk_on_a_dark_background(orientation):
+    """A light disk (180) on a dark background (30) under uneven light, the line 70
+    above the disk: no round dark region (the background's outline is the frame), so
+    the light region is the disk, its rim the fall from it; the orientation is found on
+    the white top-hat (the disk's bright side was as bright as the line: 'horizontal',
+    then 'line does not span the disk'). Before: 'no disk: dark region fills the frame'."""
+    for i, ak in enumerate((0.0, 1.0, -1.5)):
+        f, tr = S.render_frame(S.c_shape(ak / A, axis="y" if orientation == "vertical" else "x"),
+                               shape=(256, 256), um_per_px=UM, disk_radius_px=114,
+                               noise_sigma=3, rng=np.random.default_rng(i), disk_level=180,
+                               background_level=30, line_peak=70, gradient=(0.2, -0.2),
+                               orientation=orientation)
+        d = find_disk(f)
+        assert d.ok and d.light
+        assert math.hypot(d.cx_px - 127.5, d.cy_px - 127.5) < 0.3
+        assert d.r_px == pytest.approx(114, abs=0.3)
+        m = measure_frame(f, ExtractOptions(GEO))
+        assert m.orientation == orientation
+        _check(m, tr)
