@@ -219,6 +219,9 @@ def kinds():
          lambda ak, s: small(ak, s, disk_centre_px=(20, 20)), None, {}),
         ("line fading along (Gaussian sheet, 0.35 R)", fading(0.35), None, {}),
         ("doubled line 6 px apart, 0.9 as bright", doubled(6, 0.9), None, {}),
+        ("light disk (180) on a dark background (30), uneven light",
+         lambda ak, s: small(ak, s, disk_level=180, background_level=30, line_peak=70,
+                             gradient=(0.2, -0.2)), None, {}),
         ("BGR, red laser, luminance", colour(2), None, {}),
         ("BGR, green laser, luminance", colour(1), None, {}),
         ("float32 in counts 0..255", as_float(1.0), None, {}),
@@ -347,6 +350,11 @@ NOTES = """\
 * *Float frames in counts* (a 32-bit TIFF of a 12-bit camera, background-subtracted)
   were read as 0..1, clipped flat and flagged `no disk: frame has no contrast`; their
   full scale is now the smallest standard one that holds their maximum.
+* *A light disk on a dark background* was `no disk: dark region fills the frame` (the
+  background's outline is the frame's); when no round dark region is found the light
+  region is tried (`Disk.light`, its rim refined as a fall). Its bright side under
+  uneven light outshone the line in the orientation test, which now runs on a white
+  top-hat of the frame.
 * `--channel red-excess` on a grey scene (a red line on a dark disk, grey background)
   shows only the laser, so no disk is found; the flag's hint now says so and points
   to `--channel red` (measured as above).
