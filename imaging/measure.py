@@ -412,6 +412,11 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
         return FrameMeasurement(LineFit(False, fit.reason, n_total=fit.n_total), disk, orient,
                                 img_along_f, img_across_f, **kw)
     why = _judge_fit(fit, along_f, across_f, ca_f, px, opts)
+    lean = math.degrees(math.atan(fit.coeffs[1]))
+    if why.startswith("kink or step") and abs(lean) > 5.0:
+        # a rotated parabola is not a parabola x(y): structured residuals
+        why += (f" (the line leans {lean + float(opts.roll_deg):+.0f} degrees: a camera "
+                "roll? set the roll)")
     if why:
         fit = LineFit(False, why, n_points=fit.n_points, n_total=fit.n_total, coeffs=fit.coeffs)
         return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f, **kw)

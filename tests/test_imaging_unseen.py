@@ -325,3 +325,13 @@ def test_light_disk_on_a_dark_background(orientation):
         m = measure_frame(f, ExtractOptions(GEO))
         assert m.orientation == orientation
         _check(m, tr)
+
+
+def test_a_rolled_line_flagged_as_kinked_says_it_leans():
+    import re
+    f, _ = _rolled(1.0, 20.0, seed=2)
+    m = measure_frame(f, ExtractOptions(GEO))
+    assert not m.ok and m.reason.startswith("kink or step: structured residuals")
+    assert re.search(r"\(the line leans \+(19|20|21) degrees: a camera roll\? set the roll\)$",
+                     m.reason), m.reason
+    _check(measure_frame(f, ExtractOptions(GEO, roll_deg=20.0)), _rolled(1.0, 20.0, seed=2)[1])
