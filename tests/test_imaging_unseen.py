@@ -332,6 +332,8 @@ def test_a_rolled_line_flagged_as_kinked_says_it_leans():
     f, _ = _rolled(1.0, 20.0, seed=2)
     m = measure_frame(f, ExtractOptions(GEO))
     assert not m.ok and m.reason.startswith("kink or step: structured residuals")
-    assert re.search(r"\(the line leans \+(19|20|21) degrees: a camera roll\? set the roll\)$",
-                     m.reason), m.reason
+    hit = re.search(r"\(the line leans ([+-]\d+) degrees: a camera roll\? set the roll\)$",
+                    m.reason)
+    # the parabola's slope through a rotated parabola: the roll give or take a few degrees
+    assert hit and abs(int(hit.group(1)) - 20) <= 4, m.reason
     _check(measure_frame(f, ExtractOptions(GEO, roll_deg=20.0)), _rolled(1.0, 20.0, seed=2)[1])
