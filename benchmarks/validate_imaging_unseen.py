@@ -190,6 +190,7 @@ def kinds():
         ("camera roll 5 deg, no --roll", rolled(5), None, {}),
         ("camera roll 10 deg, no --roll", rolled(10), None, {}),
         ("camera roll 10 deg, --roll 10", rolled(10), ExtractOptions(G, roll_deg=10), {}),
+        ("camera roll 20 deg, no --roll", rolled(20), None, {}),
         ("camera roll -20 deg, --roll -20", rolled(-20), ExtractOptions(G, roll_deg=-20), {}),
         ("camera roll 30 deg, --roll 30", rolled(30), ExtractOptions(G, roll_deg=30), {}),
         ("defocus: blur 4 px (sigma 4.3)", lambda ak, s: small(ak, s, blur_sigma_px=4), None,
@@ -334,7 +335,9 @@ NOTES = """\
   the wrong curvature (rows above). `roll_deg` / `--roll` rotates the points into the
   sheet's frame before the fit; the table's new `line_angle_deg` of a flat target (or
   the disk at rest) gives the roll, `sheetlab inspect` prints it, and `extract` warns
-  when the median line angle exceeds 2° with no roll set.
+  when the median line angle exceeds 2° with no roll set. From about 20° the rotated
+  parabola's residuals fail the runs test: such frames are flagged `kink or step: …
+  (the line leans +23 degrees: a camera roll? set the roll)`.
 * *Correlated errors along the line* (speckle, JPEG blocks): the fit's error bar
   assumed independent rows; RMS z over 24 frames was 2.35 (speckle, grain 1.5 px)
   and 1.60 (JPEG 75). The error bars now carry the variance inflation
