@@ -254,11 +254,17 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     ok &= peak > 0.3 * float(np.median(peak[ok]))
     px = cx + np.cos(th) * np.where(ok, rr, 0.0)
     py = cy + np.sin(th) * np.where(ok, rr, 0.0)
-    # a bright object over part of the rim (a reflection, a glare patch) moves a
-    # third of the rays' rims together: keep the least-median-of-squares circle's
-    # inliers before the refit (robust up to half the rays)
-    ok &= _lmeds_inliers(px, py, ok)
     fit = circle_fit(px, py, ok, cx, cy, n_iter=3, min_pts=max(12, int(0.25 * n_rays)))
+    if math.isfinite(fit[0]):
+        d = np.abs(np.hypot(px - fit[0], py - fit[1]) - fit[2])[ok]
+        if np.mean(d > 1.5) > 0.1:
+            # a bright object over part of the rim (a reflection, a glare patch)
+            # moves a third of the rays' rims together and pulls the least-squares
+            # circle: refit the least-median-of-squares circle's inliers (robust
+            # up to half the rays)
+            ok &= _lmeds_inliers(px, py, ok)
+            fit = circle_fit(px, py, ok, cx, cy, n_iter=3,
+                             min_pts=max(12, int(0.25 * n_rays)))
     if not math.isfinite(fit[0]):
         return None
     if abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
@@ -270,7 +276,7 @@ def _lmeds_inliers(px: np.ndarray, py: np.ndarray, ok: np.ndarray) -> np.ndarray
     """Inliers of the least-median-of-squares circle through rim points ``(px, py)[ok]``.
 
     Candidate circles pass through deterministic triples of points spread over
-    the rim (spacings n/6, n/4 and n/3 of the ``n`` good points); the one with the
+    the rim (spacings n/6 and n/3 of the ``n`` good points); the one with the
     smallest median distance wins, and points within ``max(1.5 px, 3 x 1.48
     median)`` of it are inliers. All ``ok`` points are returned when there are
     too few to choose from.
@@ -282,7 +288,7 @@ def _lmeds_inliers(px: np.ndarray, py: np.ndarray, ok: np.ndarray) -> np.ndarray
     x, y = px[idx], py[idx]
     i = np.arange(n)
     tri = np.concatenate([np.stack([i, (i + k) % n, (i + 2 * k) % n], -1)
-                          for k in sorted({max(1, n // 6), max(1, n // 4), max(1, n // 3)})])
+                          for k in sorted({max(1, n // 6), max(1, n // 3)})])
     ax, ay = x[tri[:, 0]], y[tri[:, 0]]
     bx, by = x[tri[:, 1]], y[tri[:, 1]]
     qx, qy = x[tri[:, 2]], y[tri[:, 2]]

@@ -585,16 +585,19 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None, *,
 
 
 def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                        *, n_rows: int = 16) -> float:
+                        *, n_rows: int = 8, half_window: int = 60) -> float:
     """Gaussian sigma of the line across it (px), from its full width at half maximum.
 
     On up to ``n_rows`` rows spread over the middle half of ``rows`` (searched in
-    ``[lo, hi)``), detrended by a straight line, the profile's brightest pixel
-    (at least 6 robust noise sigmas above the row's median, the background)
-    and the half-maximum crossings (interpolated) on both sides give the
-    FWHM; ``sigma = FWHM / 2.355``, the median over the rows (NaN unless a
-    third of them give one). Needs no prior width, so it tells a line wider
-    than the window assumed.
+    ``[lo, hi)``), a window of ``half_window`` px either side of the row's
+    brightest pixel (lines up to a FWHM of about ``half_window`` px) is
+    detrended by the straight line through the means of its end eighths,
+    smoothed over 3 px; its maximum (at least 6 noise sigmas of the end
+    eighths above their mean, the background) and the half-maximum crossings
+    (interpolated) give the FWHM, ``sigma^2 = (FWHM / 2.355)^2 - 3/4`` (less
+    the smoothing's and the pixels' own variance), the median over the rows
+    (NaN unless a third of them give one). Needs no prior width, so it tells a
+    line wider than the window assumed.
 
     Parameters
     ----------
@@ -617,13 +620,20 @@ def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: n
         a, b = int(lo[i]), int(hi[i])
         if b - a < 8:
             continue
-        p = img[int(rows[i]), a:b].astype(np.float64)
-        u = np.arange(p.size, dtype=np.float64)
-        p = p - np.polyval(np.polyfit(u, p, 1), u)  # uneven light: a sloping row
-        p = np.convolve(p, np.ones(3) / 3.0, mode="same")
+        row = img[int(rows[i]), a:b]
+        j0 = int(np.argmax(row))
+        # a window of +-half_window px about the brightest pixel: the line's
+        # surroundings (and a cheap median)
+        p = row[max(j0 - half_window, 0):j0 + half_window + 1].astype(np.float64)
+        if p.size < 8:
+            continue
+        e = max(3, p.size // 8)  # uneven light: the straight line through both ends
+        p -= np.linspace(p[:e].mean(), p[-e:].mean(), p.size)
+        p[1:-1] = (p[:-2] + p[1:-1] + p[2:]) / 3.0
         j = int(np.argmax(p[1:-1])) + 1
-        base = float(np.median(p))
-        noise = 1.4826 * float(np.median(np.abs(p - base)))
+        ends = np.concatenate([p[1:e], p[-e:-1]])
+        base = float(ends.mean())  # the background, about 0 after the detrending
+        noise = float(ends.std())
         amp = p[j] - base
         if not amp > max(6.0 * noise, 0.0) or amp <= 0:
             continue
@@ -638,7 +648,8 @@ def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: n
             continue
         xl = left + (half - p[left]) / (p[left + 1] - p[left])
         xr = right - (half - p[right]) / (p[right - 1] - p[right])
-        out.append((xr - xl) / 2.3548)
+        # less the 3-px smoothing's and the pixels' own variance (2/3 + 1/12 px^2)
+        out.append(math.sqrt(max(((xr - xl) / 2.3548) ** 2 - 0.75, 0.0)))
     if len(out) < max(3, pick.size // 3):
         return math.nan
     return float(np.median(out))
