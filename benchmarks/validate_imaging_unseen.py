@@ -330,7 +330,8 @@ NOTES = """\
   the disk (the disk runs off the frame)`, one with under 40 % of the rim in view
   `no disk: disk cut by the frame edge (…)`.
 * *A bright patch over a third of the rim* pulled the least-squares rim circle 2.8 px
-  (a·κ off 3e-3 at z = 15); the rim points now go through a least-median circle first.
+  (a·κ off 3e-3 at z = 15); when more than a tenth of the rim points lie over 1.5 px
+  off the least-squares circle, they now go through a least-median circle first.
 * *Camera roll* is not a disk tilt: a parabola x(y) through a rotated parabola reads
   the wrong curvature (rows above). `roll_deg` / `--roll` rotates the points into the
   sheet's frame before the fit; the table's new `line_angle_deg` of a flat target (or
