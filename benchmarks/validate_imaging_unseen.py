@@ -247,6 +247,34 @@ def kinds():
     ]
 
 
+def jpeg(quality):
+    def fn(ak, s):
+        f, tr = small(ak, s)
+        _, buf = cv2.imencode(".jpg", f, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        return cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE), tr
+    return fn
+
+
+def coverage_rows(n=24):
+    """RMS and largest |z| = |delta kappa| / error bar over ``n`` frames per kind."""
+    out = []
+    for name, fn in (("independent noise (sigma 3)", lambda ak, s: small(ak, s)),
+                     ("laser speckle, grain 1.5 px", speckle(1.5)),
+                     ("laser speckle, grain 0.7 px", speckle(0.7)),
+                     ("JPEG quality 75", jpeg(75)),
+                     ("blur 4 px", lambda ak, s: small(ak, s, blur_sigma_px=4))):
+        z = []
+        for i in range(n):
+            ak = (0.0, 0.8, -1.2)[i % 3]
+            f, tr = fn(ak, 1000 + i)
+            m = measure_frame(f, ExtractOptions(GEO))
+            if m.ok:
+                z.append((m.fit.kappa_per_m - tr.kappa_per_m) / m.fit.kappa_err_per_m)
+        z = np.asarray(z)
+        out.append((name, z.size, float(np.sqrt(np.mean(z * z))), float(np.abs(z).max())))
+    return out
+
+
 def file_rows(tmp: Path):
     """Files through :func:`open_frames` and :func:`extract_kappa`: (kind, worst, fps)."""
     aks = (0.0, 0.8, -1.2, 1.5)
@@ -302,6 +330,11 @@ def main(argv=None):
         n_ok, n, worst, ratio, zmax, flags = measure_kind(fn, opts, **kw)
         num = (f"{worst:.1e} | {ratio:.2f} | {zmax:.1f}" if n_ok else "— | — | —")
         lines.append(f"| {name} | {n_ok}/{n} | {num} | {'; '.join(flags) or '—'} |")
+    lines += ["", "Error-bar coverage (24 frames each, a·κ ∈ {0, 0.8, −1.2}; RMS z ≈ 1 when the",
+              "reported `kappa_err_per_m` is the actual scatter):", "",
+              "| frames | measured | RMS z | max \\|z\\| |", "|---|---|---|---|"]
+    for name, n, rms, zmax in coverage_rows():
+        lines.append(f"| {name} | {n}/24 | {rms:.2f} | {zmax:.1f} |")
     lines += ["", "Files (a·κ ∈ {0, 0.8, −1.2, 1.5}, through `open_frames` and `extract_kappa`):",
               "", "| source | measured | worst \\|Δ(a·κ)\\| | fps read | bit depth |",
               "|---|---|---|---|---|"]
@@ -318,12 +351,26 @@ def main(argv=None):
 
 
 NOTES = """\
-**What this pass fixed** (figures before the fix measured on the same frames at commit
-7cbea88):
+**What this pass fixed.** Figures before: this script's frames measured by the
+`imaging/` of commit 7cbea88 (`git archive 7cbea88 imaging | tar -x -C OLD`, then
+`measure_kind` / `coverage_rows` imported from this script with `PYTHONPATH=OLD`;
+kinds that need no new option).
+
+| input kind (before) | measured | worst \\|Δ(a·κ)\\| | / budget | max z | flagged as |
+|---|---|---|---|---|---|
+| disk centre near the top (row 40) | 3/3 | 2.4e-01 | 8.1 | 780 | — |
+| a quarter of the disk in view | 2/3 | 1.1e-01 | 5.7 | 145 | line does not span the disk |
+| bright patch over a third of the rim | 3/3 | 2.9e-03 | 0.10 | 15 | — |
+| camera roll 10 deg | 3/3 | 9.4e-02 | 3.1 | 9.4 | — |
+| laser speckle, grain 1.5 px (5 seeds) | 15/15 | 4.3e-03 | 0.21 | 5.4 | — |
+| blur 8 px, line sigma 8.1 | 0/3 | — | — | — | no disk: radius 114 px too small for the margin |
+| float32 in counts 0..255 | 0/3 | — | — | — | no disk: frame has no contrast |
+| light disk on a dark background | 0/3 | — | — | — | no disk: dark region fills the frame |
 
 * *A disk running off the frame* was the centroid and area of its visible part: with
   the centre at row 40 the line was measured at a centre 27 px off, a·κ off by 0.24
-  with an error bar of 3e-4 (z = 780); with the disk cut at the left edge κ survived
+  with an error bar of 3e-4 (z = 780), with a quarter of the disk in view by 0.11
+  (z = 145); with the disk cut at the left edge κ survived
   but the centre column, hence the height, was 17.5 px off. Now the circle through the
   visible outline (`imaging.disk`, `cut_by_edge`), rays leaving the frame before the
   rim dropped; a frame whose line cannot reach both sides says `line does not span
@@ -340,10 +387,10 @@ NOTES = """\
   parabola's residuals fail the runs test: such frames are flagged `kink or step: …
   (the line leans +23 degrees: a camera roll? set the roll)`.
 * *Correlated errors along the line* (speckle, JPEG blocks): the fit's error bar
-  assumed independent rows; RMS z over 24 frames was 2.35 (speckle, grain 1.5 px)
-  and 1.60 (JPEG 75). The error bars now carry the variance inflation
-  1 + 2 Σ ρ_k of the residuals' significant autocorrelations: 1.19 and 1.28
-  (independent noise: 1.1 before and after).
+  assumed independent rows; RMS z over the 24 frames of the coverage table was 2.46
+  (speckle, grain 1.5 px), 1.78 (grain 0.7 px) and 1.60 (JPEG 75). The error bars now carry the variance inflation
+  1 + 2 Σ ρ_k of the residuals' significant autocorrelations (coverage table above;
+  independent noise: 1.11 before and after).
 * *A defocused line* (sigma 8 px) with the default `line_sigma_px` was flagged `too few
   line points` / `no line on the disk`; it now says `line wider than assumed (sigma
   about 8.1 px, line sigma 1.5 px): …` (the line's sigma is measured from its FWHM in
