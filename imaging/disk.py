@@ -36,6 +36,12 @@ class Disk:
         Equivalent radius ``sqrt(area/pi)``, px.
     dark_level, bright_level : float
         Mean grey levels (8-bit scale) of the disk and of the background.
+    cut_by_edge : bool
+        The disk runs off the frame (or region of interest): its circle was
+        fitted to the visible part of the rim only.
+    light : bool
+        A light disk on a darker background (looked for when no round dark
+        region is found); ``dark_level`` is then the disk's (brighter) level.
     """
     ok: bool
     reason: str = ""
@@ -44,6 +50,8 @@ class Disk:
     r_px: float = math.nan
     dark_level: float = math.nan
     bright_level: float = math.nan
+    cut_by_edge: bool = False
+    light: bool = False
 
 
 def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
@@ -100,38 +108,117 @@ def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
     if bright_mean - dark_mean < min_contrast:
         return Disk(False, f"no disk: contrast {bright_mean - dark_mean:.0f} below "
                            f"{min_contrast:.0f} grey levels")
+    kw = dict(step=step, min_radius_px=min_radius_px, max_area_frac=max_area_frac,
+              min_roundness=min_roundness, close_px=close_px, refine=refine)
+    d = _region_disk(frame, sub, dark, dark_mean, bright_mean, light=False, **kw)
+    if not d.ok and d.reason.startswith(_TRY_LIGHT):
+        # no round dark region: a light disk on a dark background?
+        light = _region_disk(frame, sub, 255 - dark, bright_mean, dark_mean, light=True, **kw)
+        if light.ok:
+            return light
+    return d
+
+
+#: failures of the dark-region search after which a light disk is looked for
+_TRY_LIGHT = ("no disk: dark region fills the frame", "no disk: dark region not round",
+              "no disk: disk cut by the frame edge")
+
+
+def _region_disk(frame, sub, mask, disk_mean, other_mean, *, light, step, min_radius_px,
+                 max_area_frac, min_roundness, close_px, refine) -> Disk:
+    """The disk as the largest region of ``mask`` (dark, or light with ``light``)."""
+    what = "light" if light else "dark"
     ksz = max(3, int(round(close_px / step)) | 1)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ksz, ksz))
-    closed = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)
-    contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
+    contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
-        return Disk(False, "no disk: no dark region")
+        return Disk(False, f"no disk: no {what} region")
     areas = [cv2.contourArea(c) for c in contours]
     i = int(np.argmax(areas))
     A = areas[i]
     if A <= 0:
-        return Disk(False, "no disk: no dark region")
+        return Disk(False, f"no disk: no {what} region")
     if A > max_area_frac * sub.size:
-        return Disk(False, "no disk: dark region fills the frame")
-    P = cv2.arcLength(contours[i], True)
-    roundness = 4 * math.pi * A / max(P * P, 1e-12)
-    r = math.sqrt(A / math.pi) * step
-    if r < min_radius_px:
-        return Disk(False, f"no disk: dark region too small (r = {r:.1f} px)")
-    if roundness < min_roundness:
-        return Disk(False, f"no disk: dark region not round (roundness {roundness:.2f})")
-    m = cv2.moments(contours[i])
-    # contour vertices are pixel centres of the subsampled grid (offset 0 -> full-res 0)
-    cx = m["m10"] / m["m00"] * step
-    cy = m["m01"] / m["m00"] * step
-    # the contour runs through the outermost dark pixel centres: add half a subsampled pixel
-    r = r + 0.5 * step
+        return Disk(False, f"no disk: {what} region fills the frame")
+    cut = _edge_circle(contours[i].reshape(-1, 2), sub.shape)
+    if cut is not None:
+        # the disk runs off the frame: area and centroid are those of the visible
+        # part; the circle through the visible rim is the disk
+        if isinstance(cut, str):
+            return Disk(False, f"no disk: {cut}")
+        cx, cy, r = (v * step for v in cut)
+        r = r + 0.5 * step
+        if r < min_radius_px:
+            return Disk(False, f"no disk: {what} region too small (r = {r:.1f} px)")
+    else:
+        P = cv2.arcLength(contours[i], True)
+        roundness = 4 * math.pi * A / max(P * P, 1e-12)
+        r = math.sqrt(A / math.pi) * step
+        if r < min_radius_px:
+            return Disk(False, f"no disk: {what} region too small (r = {r:.1f} px)")
+        if roundness < min_roundness:
+            return Disk(False, f"no disk: {what} region not round (roundness {roundness:.2f})")
+        m = cv2.moments(contours[i])
+        # contour vertices are pixel centres of the subsampled grid (offset 0 -> full-res 0)
+        cx = m["m10"] / m["m00"] * step
+        cy = m["m01"] / m["m00"] * step
+        # the contour runs through the outermost dark pixel centres: add half a
+        # subsampled pixel
+        r = r + 0.5 * step
     if refine:
-        ref = refine_rim(frame, cx, cy, r)
+        # the rim is a rise from the disk outwards: a light disk's is one of -frame
+        ref = refine_rim(-frame.astype(np.float32) if light else frame, cx, cy, r)
         if ref is not None:
             cx, cy, r = ref
     return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r),
-                dark_level=float(dark_mean), bright_level=float(bright_mean))
+                dark_level=float(disk_mean), bright_level=float(other_mean), light=light,
+                cut_by_edge=bool(cx - r < -0.5 or cy - r < -0.5
+                                 or cx + r > frame.shape[1] - 0.5
+                                 or cy + r > frame.shape[0] - 0.5))
+
+
+def _edge_circle(pts: np.ndarray, shape: tuple[int, int], *, min_rim_frac: float = 0.4,
+                 max_rms_frac: float = 0.06):
+    """Circle through the part of a dark region's outline that is not on the frame edge.
+
+    Parameters
+    ----------
+    pts : ndarray of int, shape (n, 2)
+        The outline's (x, y) points (subsampled px).
+    shape : (h, w)
+        Subsampled frame size.
+
+    Returns
+    -------
+    None when the outline does not touch the frame edge; else ``(cx, cy, r)``
+    (subsampled px; the centre may lie outside the frame) or a reason string
+    when the visible rim is too short or not a circle.
+    """
+    h, w = shape
+    x, y = pts[:, 0].astype(np.float64), pts[:, 1].astype(np.float64)
+    edge = (x <= 0) | (y <= 0) | (x >= w - 1) | (y >= h - 1)
+    if not edge.any():
+        return None
+    rim = ~edge
+    if rim.sum() < 12:
+        return "disk cut by the frame edge (too little of its rim visible)"
+    fit = circle_fit(x, y, rim, float(x[rim].mean()), float(y[rim].mean()), n_iter=3,
+                     min_pts=12)
+    cx, cy, r = fit
+    if not (math.isfinite(cx) and r > 0):
+        return "disk cut by the frame edge (its visible rim is not a circle)"
+    d = np.hypot(x[rim] - cx, y[rim] - cy) - r
+    if float(np.sqrt(np.mean(d * d))) > max_rms_frac * r + 0.5:
+        return "disk cut by the frame edge (its visible rim is not a circle)"
+    # how much of the circle lies inside the frame
+    t = np.linspace(0.0, 2.0 * np.pi, 360, endpoint=False)
+    cxs, cys = cx + r * np.cos(t), cy + r * np.sin(t)
+    inside = float(np.mean((cxs >= 0) & (cys >= 0) & (cxs <= w - 1) & (cys <= h - 1)))
+    if inside < min_rim_frac:
+        return (f"disk cut by the frame edge (only {100 * inside:.0f} % of its rim "
+                "visible)")
+    return cx, cy, r
 
 
 def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int = 72,
@@ -155,16 +242,70 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     r0 = max(r - half, 0.0)
     m = int(2 * half) + 1
     rr, peak = rim_points(frame, cx, cy, r0, m, n_rays)
-    ok = np.isfinite(rr)
+    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    H, W = frame.shape
+    # a ray that leaves the frame before the rim takes a spurious rise at its last
+    # samples: keep a ray only if the frame goes on a few px past its rim
+    re = np.where(np.isfinite(rr), rr, 0.0) + 3.0
+    xe, ye = cx + np.cos(th) * re, cy + np.sin(th) * re
+    ok = np.isfinite(rr) & (xe >= 0) & (ye >= 0) & (xe <= W - 1) & (ye <= H - 1)
     if ok.sum() < max(12, 0.25 * n_rays):
         return None
     ok &= peak > 0.3 * float(np.median(peak[ok]))
-    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
     px = cx + np.cos(th) * np.where(ok, rr, 0.0)
     py = cy + np.sin(th) * np.where(ok, rr, 0.0)
     fit = circle_fit(px, py, ok, cx, cy, n_iter=3, min_pts=max(12, int(0.25 * n_rays)))
+    if math.isfinite(fit[0]):
+        d = np.abs(np.hypot(px - fit[0], py - fit[1]) - fit[2])[ok]
+        if np.mean(d > 1.5) > 0.1:
+            # a bright object over part of the rim (a reflection, a glare patch)
+            # moves a third of the rays' rims together and pulls the least-squares
+            # circle: refit the least-median-of-squares circle's inliers (robust
+            # up to half the rays)
+            ok &= _lmeds_inliers(px, py, ok)
+            fit = circle_fit(px, py, ok, cx, cy, n_iter=3,
+                             min_pts=max(12, int(0.25 * n_rays)))
     if not math.isfinite(fit[0]):
         return None
     if abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
         return None
     return fit
+
+
+def _lmeds_inliers(px: np.ndarray, py: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Inliers of the least-median-of-squares circle through rim points ``(px, py)[ok]``.
+
+    Candidate circles pass through deterministic triples of points spread over
+    the rim (spacings n/6 and n/3 of the ``n`` good points); the one with the
+    smallest median distance wins, and points within ``max(1.5 px, 3 x 1.48
+    median)`` of it are inliers. All ``ok`` points are returned when there are
+    too few to choose from.
+    """
+    idx = np.flatnonzero(ok)
+    n = idx.size
+    if n < 12:
+        return ok.copy()
+    x, y = px[idx], py[idx]
+    i = np.arange(n)
+    tri = np.concatenate([np.stack([i, (i + k) % n, (i + 2 * k) % n], -1)
+                          for k in sorted({max(1, n // 6), max(1, n // 3)})])
+    ax, ay = x[tri[:, 0]], y[tri[:, 0]]
+    bx, by = x[tri[:, 1]], y[tri[:, 1]]
+    qx, qy = x[tri[:, 2]], y[tri[:, 2]]
+    d = 2.0 * (ax * (by - qy) + bx * (qy - ay) + qx * (ay - by))
+    good = np.abs(d) > 1e-9
+    if not good.any():
+        return ok.copy()
+    a2, b2, q2 = ax * ax + ay * ay, bx * bx + by * by, qx * qx + qy * qy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux = (a2 * (by - qy) + b2 * (qy - ay) + q2 * (ay - by)) / d
+        uy = (a2 * (qx - bx) + b2 * (ax - qx) + q2 * (bx - ax)) / d
+    ux, uy = ux[good], uy[good]
+    rad = np.hypot(ax[good] - ux, ay[good] - uy)
+    res = np.abs(np.hypot(x[None, :] - ux[:, None], y[None, :] - uy[:, None]) - rad[:, None])
+    med = np.median(res, axis=1)
+    j = int(np.argmin(med))
+    inl = res[j] <= max(1.5, 3.0 * 1.4826 * float(med[j]))
+    out = np.zeros_like(ok)
+    out[idx[inl]] = True
+    return out

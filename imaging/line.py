@@ -47,6 +47,7 @@ from ._parabola import solve_normal3
 from ._validate import finite_positive
 
 __all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points",
+           "estimate_line_sigma",
            "detect_orientation",
            "line_window"]
 
@@ -533,11 +534,12 @@ def steger_line_points(img: np.ndarray, *, sigma: float, mask: np.ndarray | None
     return r + py, c + px, st
 
 
-def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
+def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None, *,
+                       tophat_px: int = 9) -> str:
     """Whether a bright line runs closer to the vertical or the horizontal.
 
-    The brightest pixels (above halfway between the median and the maximum of
-    the masked region) are taken as the line; the axis of their larger
+    After a white top-hat, the brightest pixels (above halfway between the
+    median and the maximum of the masked region) are taken as the line; the axis of their larger
     second moment is its direction.
 
     Parameters
@@ -546,6 +548,9 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
         Grey image (a subsampled one is enough).
     mask : ndarray of uint8 or bool, shape (H, W), optional
         Where to look (e.g. the disk).
+    tophat_px : int
+        Kernel of the white top-hat applied first (px of ``img``): features
+        narrower than it (the line) stay, the scene's slow variations go.
 
     Returns
     -------
@@ -560,6 +565,11 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
     m = None if mask is None else np.ascontiguousarray(mask, dtype=np.uint8)
     if m is not None and not m.any():
         return ""
+    # a white top-hat keeps what is narrower than its kernel (the line) and drops the
+    # slowly varying scene: a light disk under uneven light has bright parts as bright
+    # as the line
+    u8 = cv2.morphologyEx(u8, cv2.MORPH_TOPHAT,
+                          cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (tophat_px, tophat_px)))
     lo_v, hi_v, _, _ = cv2.minMaxLoc(u8, mask=m)
     med = cv2.mean(u8, mask=m)[0] if m is not None else float(u8.mean())
     level = med + 0.5 * (hi_v - med)
@@ -572,3 +582,74 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None) -> str:
     if mo["m00"] < 3:
         return ""
     return "vertical" if mo["mu02"] >= mo["mu20"] else "horizontal"
+
+
+def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        *, n_rows: int = 8, half_window: int = 60) -> float:
+    """Gaussian sigma of the line across it (px), from its full width at half maximum.
+
+    On up to ``n_rows`` rows spread over the middle half of ``rows`` (searched in
+    ``[lo, hi)``), a window of ``half_window`` px either side of the row's
+    brightest pixel (lines up to a FWHM of about ``half_window`` px) is
+    detrended by the straight line through the means of its end eighths,
+    smoothed over 3 px; its maximum (at least 6 noise sigmas of the end
+    eighths above their mean, the background) and the half-maximum crossings
+    (interpolated) give the FWHM, ``sigma^2 = (FWHM / 2.355)^2 - 3/4`` (less
+    the smoothing's and the pixels' own variance), the median over the rows
+    (NaN unless a third of them give one). Needs no prior width, so it tells a
+    line wider than the window assumed.
+
+    Parameters
+    ----------
+    img : ndarray, shape (H, W)
+    rows, lo, hi : ndarray of int, shape (n,)
+        Row indices of ``img`` and their search intervals.
+
+    Returns
+    -------
+    float
+        NaN when no row has a peak above its median whose half-maximum
+        crossings both lie inside the interval.
+    """
+    n = rows.size
+    if n == 0:
+        return math.nan
+    pick = np.unique(np.linspace(n // 4, max(3 * n // 4 - 1, n // 4), n_rows).astype(int))
+    out = []
+    for i in pick:
+        a, b = int(lo[i]), int(hi[i])
+        if b - a < 8:
+            continue
+        row = img[int(rows[i]), a:b]
+        j0 = int(np.argmax(row))
+        # a window of +-half_window px about the brightest pixel: the line's
+        # surroundings (and a cheap median)
+        p = row[max(j0 - half_window, 0):j0 + half_window + 1].astype(np.float64)
+        if p.size < 8:
+            continue
+        e = max(3, p.size // 8)  # uneven light: the straight line through both ends
+        p -= np.linspace(p[:e].mean(), p[-e:].mean(), p.size)
+        p[1:-1] = (p[:-2] + p[1:-1] + p[2:]) / 3.0
+        j = int(np.argmax(p[1:-1])) + 1
+        ends = np.concatenate([p[1:e], p[-e:-1]])
+        base = float(ends.mean())  # the background, about 0 after the detrending
+        noise = float(ends.std())
+        amp = p[j] - base
+        if not amp > max(6.0 * noise, 0.0) or amp <= 0:
+            continue
+        half = base + 0.5 * amp
+        left = j
+        while left > 0 and p[left] > half:
+            left -= 1
+        right = j
+        while right < p.size - 1 and p[right] > half:
+            right += 1
+        if p[left] > half or p[right] > half:
+            continue
+        xl = left + (half - p[left]) / (p[left + 1] - p[left])
+        xr = right - (half - p[right]) / (p[right - 1] - p[right])
+        # less the 3-px smoothing's and the pixels' own variance (2/3 + 1/12 px^2)
+        out.append(math.sqrt(max(((xr - xl) / 2.3548) ** 2 - 0.75, 0.0)))
+    if len(out) < max(3, pick.size // 3):
+        return math.nan
+    return float(np.median(out))

@@ -15,15 +15,21 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ._cv import cv2
-from .bitdepth import depth_of_value, full_scale, grey_scale, to_uint8
+from .bitdepth import depth_of_value, float_full_scale, full_scale, grey_scale, to_uint8
 from .disk import Disk, find_disk
 from .fit import LineFit, fit_laser_line
 from .frames import to_grey
 from .geometry import undistort_points
-from .line import detect_orientation, line_window, row_line_points, steger_line_points
+from .line import (
+    detect_orientation,
+    estimate_line_sigma,
+    line_window,
+    row_line_points,
+    steger_line_points,
+)
 from .options import ExtractOptions, check_roi
 
-__all__ = ["FrameMeasurement", "measure_frame", "DISK_HINT"]
+__all__ = ["FrameMeasurement", "measure_frame", "DISK_HINT", "to_sheet_frame", "from_sheet_frame"]
 
 
 @dataclass(frozen=True)
@@ -47,14 +53,21 @@ class FrameMeasurement:
         Curvature of the fitted line in the image, ``sign * 2 c2 / (1 + c1^2)^(3/2)``
         with ``across = c0 + c1 s + c2 s^2`` in px (1/px; NaN unless ok).
         Needs neither the pixel size nor the sheet angle.
-    centre_along_px : float
-        Where the fit is centred along the line (px, undistorted).
+    centre_along_px, centre_across_px : float
+        Where the fit is centred along and across the line (px, undistorted;
+        the centre of the roll's rotation).
     image_along_px, image_across_px : ndarray, shape (m,)
         All candidate line points as found in the image (before the
         amplitude cut and undistortion), full-frame px, for overlays.
     bit_depth : int or None
         Effective bit depth the frame was measured with.
     roi : (row0, row1, col0, col1) or None
+    line_sigma_est_px : float
+        The line's Gaussian sigma across it as measured in this frame from its
+        FWHM (:func:`imaging.line.estimate_line_sigma`; NaN if not found).
+    roll_deg : float
+        Camera roll the points were rotated by before the fit
+        (:func:`to_sheet_frame`; ``fit.coeffs`` are in the rotated frame).
     """
     fit: LineFit
     disk: Disk
@@ -67,6 +80,9 @@ class FrameMeasurement:
     image_across_px: np.ndarray = field(default_factory=lambda: np.empty(0))
     bit_depth: int | None = None
     roi: tuple[int, int, int, int] | None = None
+    roll_deg: float = 0.0
+    centre_across_px: float = math.nan
+    line_sigma_est_px: float = math.nan
 
     @property
     def ok(self) -> bool:
@@ -77,8 +93,30 @@ class FrameMeasurement:
         return self.fit.reason
 
 
+#: a line whose measured sigma exceeds this many times the line sigma assumed is "wide"
+WIDE_LINE_FACTOR = 2.0
+
 #: appended to every failed disk detection (the library names no CLI options)
 DISK_HINT = "set a region of interest, a fixed disk, or measure without a disk"
+
+
+def to_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Rotate image points (px) about the centre by the camera roll into the sheet's frame.
+
+    With ``t = tan(roll)`` the sheet's trace on a flat surface,
+    ``across = centre_across + t (along - centre_along)``, becomes
+    ``across' = centre_across``. Returns ``(along', across')``, px.
+    """
+    th = math.radians(roll_deg)
+    c, s_ = math.cos(th), math.sin(th)
+    s = np.asarray(along, float) - centre_along
+    d = np.asarray(across, float) - centre_across
+    return centre_along + c * s + s_ * d, centre_across - s_ * s + c * d
+
+
+def from_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Inverse of :func:`to_sheet_frame`."""
+    return to_sheet_frame(along, across, centre_along, centre_across, -roll_deg)
 
 
 def _fail(reason, disk, orientation="", along=None, across=None, n=0, **kw):
@@ -140,6 +178,33 @@ def _judge_fit(fit: LineFit, along_px, across_px, ca_px, px, opts) -> str:
     return ""
 
 
+def _correlation_factor(r: np.ndarray, max_lag: int = 30) -> float:
+    """Variance inflation ``1 + 2 sum_k rho_k`` of a fit from residuals correlated along the line.
+
+    The fit's standard errors assume independent points; laser speckle,
+    JPEG blocks and blur make neighbouring rows' errors alike. The sum runs
+    over the lags whose autocorrelation ``rho_k`` of the residuals (in order
+    along the line) is significant (``> 2/sqrt(n)``), stopping at the first
+    that is not, so uncorrelated residuals give 1 (almost always).
+    """
+    r = np.asarray(r, float)
+    n = r.size
+    if n < 20:
+        return 1.0
+    r = r - r.mean()
+    var = float(r @ r) / n
+    if not var > 0:
+        return 1.0
+    sig = 2.0 / math.sqrt(n)
+    f = 1.0
+    for k in range(1, min(max_lag, n // 4) + 1):
+        rho = float(r[:-k] @ r[k:]) / (n * var)
+        if rho <= sig:
+            break
+        f += 2.0 * rho
+    return f
+
+
 def _saturated_frac(g, rows, lo, hi, full) -> float:
     """Fraction of the searched rows whose brightest pixel is at full scale."""
     if not math.isfinite(full) or rows.size == 0:
@@ -157,7 +222,9 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     Parameters
     ----------
     frame : ndarray, shape (H, W) or (H, W, C)
-        uint8, uint16 or float (0..1) frame; colour is reduced to luminance.
+        uint8, uint16 or float frame (0..1, or counts when its maximum exceeds
+        1: :func:`imaging.bitdepth.float_full_scale`); colour is reduced to
+        luminance.
     opts : ExtractOptions
 
     Returns
@@ -175,6 +242,10 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
                          f"got dtype {frame.dtype}")
     if frame.dtype == np.float16:  # kernels take float32/float64
         frame = frame.astype(np.float32)
+    if frame.dtype.kind == "f":
+        fs = float_full_scale(frame)
+        if fs != 1.0:  # float frames in counts, not in [0, 1]
+            frame = (frame / fs).astype(frame.dtype)
     if frame.ndim == 3:
         frame = to_grey(frame)
     if frame.ndim != 2:
@@ -208,7 +279,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
         disk = replace(d, cx_px=d.cx_px + c0, cy_px=d.cy_px + r0)
         cx, cy, R = d.cx_px, d.cy_px, d.r_px
     if not opts.no_disk:
-        margin = opts.margin_px if opts.margin_px is not None else max(3.0 * k, 0.03 * R)
+        margin = (opts.margin_px if opts.margin_px is not None
+                  else max(min(3.0 * k, k + 10.0), 0.03 * R))
         Rm = R - margin
         if Rm < 2 * k + 2:
             return _fail(f"no disk: radius {R:.0f} px too small for the margin; {DISK_HINT}",
@@ -269,11 +341,16 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
                                line_sigma_px=opts.line_sigma_px, track=True,
                                min_amp=opts.min_contrast * scale, saturation=full)
     fin = np.isfinite(pos)
-    kw.update(image_along_px=rows[fin] + float(off_al), image_across_px=pos[fin] + off_ac)
+    sig_est = estimate_line_sigma(g, rows, lo, hi)
+    kw.update(image_along_px=rows[fin] + float(off_al), image_across_px=pos[fin] + off_ac,
+              line_sigma_est_px=sig_est)
 
     def failed(reason, along=None, across=None, n=0):
         if _saturated_frac(g, rows, lo, hi, full) > 0.5:
             reason = f"saturated line (most rows at full scale {full:.0f}): {reason}"
+        elif sig_est > WIDE_LINE_FACTOR * opts.line_sigma_px:
+            reason = (f"line wider than assumed (sigma about {sig_est:.1f} px, line sigma "
+                      f"{opts.line_sigma_px:g} px): {reason}")
         return _fail(reason, disk, orient,
                      None if along is None else along + off_al,
                      None if across is None else across + off_ac, n, **kw)
@@ -297,7 +374,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     if gap > opts.max_gap_frac * R:
         return failed(f"broken line: gap of {gap:.0f} px", along, across, n)
     if srt[0] > ca - opts.min_span_frac * Rm or srt[-1] < ca + opts.min_span_frac * Rm:
-        return failed(f"line does not span the {'region' if opts.no_disk else 'disk'}",
+        cut = " (the disk runs off the frame)" if disk.cut_by_edge else ""
+        return failed(f"line does not span the {'region' if opts.no_disk else 'disk'}{cut}",
                       along, across, n)
 
     if opts.fit_halfwidth_frac < 1.0:
@@ -319,20 +397,41 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
                                                 geo.camera_matrix, geo.dist_coeffs)
     px = geo.px_m
     ref = cc_f if opts.reference_across_px is None else float(opts.reference_across_px)
+    roll = float(opts.roll_deg)
+    img_along_f, img_across_f = along_f, across_f
+    if roll:
+        kw["roll_deg"] = roll
+        along_f, across_f = to_sheet_frame(along_f, across_f, ca_f, cc_f, roll)
+        ref = cc_f + (ref - cc_f) * math.cos(math.radians(roll))
     fit = fit_laser_line(along_f * px, across_f * px, tan_alpha=geo.tan_alpha,
                          centre_along_m=ca_f * px, reference_across_m=ref * px,
                          method=opts.fit_method, sign=geo.sign, min_points=opts.min_points)
     kw["centre_along_px"] = float(ca_f)
+    kw["centre_across_px"] = float(cc_f)
     if not fit.ok:
         return FrameMeasurement(LineFit(False, fit.reason, n_total=fit.n_total), disk, orient,
-                                along_f, across_f, **kw)
+                                img_along_f, img_across_f, **kw)
     why = _judge_fit(fit, along_f, across_f, ca_f, px, opts)
+    lean = math.degrees(math.atan(fit.coeffs[1]))
+    if why.startswith("kink or step") and abs(lean) > 5.0:
+        # a rotated parabola is not a parabola x(y): structured residuals
+        why += (f" (the line leans {lean + float(opts.roll_deg):+.0f} degrees: a camera "
+                "roll? set the roll)")
     if why:
         fit = LineFit(False, why, n_points=fit.n_points, n_total=fit.n_total, coeffs=fit.coeffs)
-        return FrameMeasurement(fit, disk, orient, along_f, across_f, **kw)
-    c1 = fit.coeffs[1]
+        return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f, **kw)
+    c0, c1, c2 = fit.coeffs
+    sa = (along_f - ca_f) * px
+    res = (across_f * px - (c0 + c1 * sa + c2 * sa * sa)) / px
+    res = res[np.argsort(along_f)]
+    res = res[np.abs(res) <= max(4.0 * fit.rms_m / px, 1.0)]
+    infl = math.sqrt(_correlation_factor(res))
+    if infl > 1.0:
+        fit = replace(fit, kappa_err_per_m=fit.kappa_err_per_m * infl,
+                      height_err_m=fit.height_err_m * infl)
     kpx = geo.sign * 2.0 * fit.coeffs[2] * px / (1.0 + c1 * c1) ** 1.5
-    return FrameMeasurement(fit, disk, orient, along_f, across_f, kappa_per_px=float(kpx), **kw)
+    return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f,
+                            kappa_per_px=float(kpx), **kw)
 
 
 

@@ -16,6 +16,7 @@ from .._cli_common import at_most, in_range, laser_angle, physical, positive
 from ..errors import UsageError
 
 __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "add_measure_options", "disk_type",
+           "excess_hint", "roll_warning", "width_warning",
            "footage_kwargs", "roi_type"]
 
 #: what the command line adds to a failed disk detection
@@ -102,6 +103,11 @@ def add_measure_options(p: argparse.ArgumentParser) -> None:
                         "other two (red-excess = R - (G+B)/2: a red line on a white target)")
     p.add_argument("--flip-sign", action="store_true",
                    help="mirrored set-up: flip the sign of kappa and height")
+    p.add_argument("--roll", type=in_range("--roll", -44.9, 44.9), default=0.0, metavar="DEG",
+                   help="camera roll, degrees: angle of the laser line on a flat target (or "
+                        "the disk at rest: the table's line_angle_deg) from the image's "
+                        "vertical (horizontal) axis; the line is fitted in the sheet's frame "
+                        "(default 0)")
     add_footage_options(p)
 
 
@@ -115,6 +121,8 @@ def footage_kwargs(args, frames) -> dict:
     kw = {"roi": getattr(args, "roi", None), "disk_px": getattr(args, "disk", None),
           "no_disk": bool(getattr(args, "no_disk", False)),
           "bit_depth": getattr(args, "bit_depth", None)}
+    if getattr(args, "roll", 0.0):
+        kw["roll_deg"] = float(args.roll)
     cam = getattr(args, "camera", None)
     if cam:
         from imaging.calibration import read_camera_file
@@ -140,3 +148,47 @@ def _first_shape(frames):
         except UnreadableFrame:
             continue
     return None
+
+
+def excess_hint(channel: str) -> str:
+    """What to add to a failed disk detection on a ``*-excess`` channel ("" otherwise)."""
+    if channel.endswith("-excess"):
+        return (f"; the {channel} channel shows only the laser, not a dark disk on a light "
+                f"background: give --disk, or use --channel {channel[:-7]} or luminance")
+    return ""
+
+
+#: median |line angle| at the disk centre (degrees) above which extract suspects a roll
+ROLL_WARN_DEG = 2.0
+
+
+def roll_warning(df, roll_deg: float) -> str:
+    """A warning when the line leans at the disk centre in most frames while no roll is
+    set: a camera roll makes a parabola fitted across the image rows read the wrong
+    curvature (a*kappa off ~0.02 at 5 degrees). "" when there is nothing to say."""
+    if roll_deg or "line_angle_deg" not in df or not df["ok"].any():
+        return ""
+    med = float(df.loc[df["ok"], "line_angle_deg"].median())
+    if abs(med) <= ROLL_WARN_DEG:
+        return ""
+    return (f"the laser line leans {med:+.1f} degrees at the disk centre (median over the "
+            "measured frames); if the camera is rolled, not the disk tilted, pass --roll "
+            "with the line's angle on a flat target or the disk at rest")
+
+
+def width_warning(df, line_sigma: float) -> str:
+    """A warning when the line is much wider than ``--line-sigma`` in most frames: the
+    window (3 sigma) then cuts the line's profile (a*kappa error 0.3 of the budget at
+    a measured sigma of 4 px with the default 1.5, frames lost beyond 6 px)."""
+    from imaging.measure import WIDE_LINE_FACTOR
+
+    if "line_sigma_est_px" not in df:
+        return ""
+    est = df["line_sigma_est_px"].dropna()
+    if est.empty:
+        return ""
+    med = float(est.median())
+    if not med > WIDE_LINE_FACTOR * line_sigma:
+        return ""
+    return (f"the laser line is wider than --line-sigma {line_sigma:g}: its sigma is about "
+            f"{med:.1f} px (median over the frames); pass --line-sigma {med:.1f}")

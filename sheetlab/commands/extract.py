@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from .._cli_common import (
@@ -12,7 +13,14 @@ from .._cli_common import (
     summary,
 )
 from ..errors import UsageError
-from ._footage import DISK_FLAGS_HINT, add_measure_options, footage_kwargs
+from ._footage import (
+    DISK_FLAGS_HINT,
+    add_measure_options,
+    excess_hint,
+    footage_kwargs,
+    roll_warning,
+    width_warning,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -23,7 +31,8 @@ def add_parser(subparsers):
         description="Measure the curvature kappa (1/m) and height of a dark disk along a "
                     "laser line, frame by frame, and write a CSV (or HDF5) table with "
                     "columns frame, time_s, [strain], kappa_per_m, kappa_err_per_m, "
-                    "[a_kappa], kappa_per_px, height_m, height_err_m, fit_rms_px, n_points, ok, "
+                    "[a_kappa], kappa_per_px, height_m, height_err_m, fit_rms_px, "
+                    "line_angle_deg, line_sigma_est_px, n_points, ok, "
                     "reason, ..., bit_depth. For real footage: --roi, --disk or --no-disk "
                     "say where to look; --camera and --laser take the files of sheetlab "
                     "calibrate; sheetlab inspect tunes the options on one frame.")
@@ -109,7 +118,10 @@ def run(args) -> int:
                   .str.replace(r"[:].*$", "", regex=True).value_counts())
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
     if bad.str.startswith("no disk").any():
-        why += f" [no disk: {DISK_FLAGS_HINT}]"
+        why += f" [no disk: {DISK_FLAGS_HINT}{excess_hint(args.channel)}]"
+    for w in (roll_warning(df, args.roll), width_warning(df, args.line_sigma)):
+        if w:
+            print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
     cal = "".join(f", {k} {v}" for k, v in (("camera", args.camera), ("laser", args.laser)) if v)
     summary("extract", f"{len(df)} frames, {n_ok} measured, {len(bad)} flagged{why}"
             f" (bit depth {df.attrs.get('bit_depth')}{cal}) -> {out}")
