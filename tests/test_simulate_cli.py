@@ -124,9 +124,11 @@ def test_thread_count_does_not_change_the_trajectory(tmp_path, capsys):
     """Serial and parallel kernels are bit-identical, so 1 and 2 threads write the same run."""
     import numba
 
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads (NUMBA_NUM_THREADS caps them at 1)")
     before = numba.get_num_threads()
     runs = []
-    for threads in ("1", str(min(2, numba.config.NUMBA_NUM_THREADS))):
+    for threads in ("1", "2"):
         out = tmp_path / f"t{threads}.h5"
         assert main(["simulate", "--ev", "30", "--n-rings", "6", "--t-end", "0.5",
                      "--perturbation", "c-shape", "--amplitude", "0.1", "--threads", threads,
