@@ -16,7 +16,7 @@ resolution" section of docs/performance.md.
 
 Usage (from the repository root; ~15 s)::
 
-    python benchmarks/bench_step.py [--no-write]
+    python benchmarks/bench_step.py [--sustained 30] [--no-write]
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import argparse
 import os
 import platform
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,7 +90,32 @@ def measure() -> list[tuple[str, int, float]]:
     return rows
 
 
-def section(rows) -> str:
+def sustained(seconds: float, block: float = 5.0) -> dict[int, list[float]]:
+    """Right-hand side (float64) called back to back for ``seconds`` per thread count:
+    ms per call in each ``block``-second block (what a long run sees, against the
+    best-of timings above, which a short burst sees)."""
+    mesh = disk_mesh(12)
+    y = initial_shape(mesh, "c-shape", 0.1)
+    out = {}
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        model = SheetModel(mesh, SheetParams(ev=47.0, ca=0.01))
+        buf = np.empty_like(y)
+        for _ in range(400):
+            model.rhs(0.0, y, buf)
+        blocks, t_start = [], time.perf_counter()
+        while time.perf_counter() - t_start < seconds:
+            t0, n = time.perf_counter(), 0
+            while time.perf_counter() - t0 < block:
+                model.rhs(0.0, y, buf)
+                n += 1
+            blocks.append(1e3 * (time.perf_counter() - t0) / n)
+        out[threads] = blocks
+    numba.set_num_threads(1)
+    return out
+
+
+def section(rows, sus: dict | None = None) -> str:
     load = os.getloadavg()[0]
     lines = [
         "n_rings = 12 (625 nodes, 1152 triangles), E_V = 47, Ca = 0.01, C-shape dz0 = 0.1, "
@@ -105,15 +131,25 @@ def section(rows) -> str:
               f"800 strain units at Δt = 6e-5 ({steps:.3g} steps) would take "
               f"{steps * step / 3.6e6:.1f} hours; the default RKC does the same run at 0.3 % error "
               "in under two minutes (\"800 strain units at the paper's mesh\" below)."]
+    if sus:
+        lines += ["", "Sustained (`--sustained S`: the float64 right-hand side back to back for S "
+                  "seconds per thread count, ms per call in 5-second blocks; a long run sees "
+                  "these, a short burst the medians above):", "",
+                  "| numba threads | blocks | median ms | min ms | max ms |",
+                  "|---:|---:|---:|---:|---:|"]
+        for t, b in sus.items():
+            lines.append(f"| {t} | {len(b)} | {np.median(b):.3f} | {min(b):.3f} | {max(b):.3f} |")
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-write", action="store_true", help="print only")
+    ap.add_argument("--sustained", type=float, default=0.0, metavar="S",
+                    help="also time S seconds of back-to-back calls per thread count")
     args = ap.parse_args(argv)
     rows = measure()
-    text = section(rows)
+    text = section(rows, sustained(args.sustained) if args.sustained > 0 else None)
     print(text)
     if not args.no_write:
         replace_section(ROOT / "docs" / "performance.md", TITLE, text)
