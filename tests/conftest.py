@@ -15,6 +15,22 @@ from sim.mesh import disk_mesh
 from sim.observables import observables as _observables
 from sim.threads import apply_thread_settings
 
+#: The imaging tests' synthetic scene: disk radius a (m) and image scale (µm per pixel).
+IMAGING_A = 11.4e-3
+IMAGING_UM_PER_PX = 100.0
+
+
+def imaging_budget(kappa_per_m: float) -> float:
+    """The imaging accuracy budget (1/m): 2 % of kappa or 0.01/a, whichever is larger."""
+    return max(0.02 * abs(kappa_per_m), 0.01 / IMAGING_A)
+
+
+def imaging_geometry():
+    """The scene's geometry: 100 µm/px, laser sheet at 45 degrees."""
+    from imaging.geometry import Geometry
+
+    return Geometry.from_degrees(IMAGING_UM_PER_PX, 45.0)
+
 
 def pytest_configure(config):
     """The test run is an entry point, like the command line: passive OpenMP waiting."""

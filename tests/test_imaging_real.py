@@ -8,6 +8,10 @@ import math
 import cv2
 import numpy as np
 import pytest
+from conftest import IMAGING_A as A
+from conftest import IMAGING_UM_PER_PX as UM
+from conftest import imaging_budget as _tol
+from conftest import imaging_geometry
 
 from imaging import ArrayFrames, extract_kappa, measure_frame, open_frames
 from imaging import synthetic as S
@@ -16,14 +20,7 @@ from imaging.extract import ExtractOptions
 from imaging.frames import to_grey
 from imaging.geometry import Geometry
 
-A = 11.4e-3
-UM = 100.0
-GEO = Geometry.from_degrees(UM, 45.0)
-
-
-def _tol(kappa):
-    """The imaging budget: 2 % of kappa or 0.01/a."""
-    return max(0.02 * abs(kappa), 0.01 / A)
+GEO = imaging_geometry()
 
 
 def _small(ak=0.8, seed=1, **kw):
