@@ -26,6 +26,7 @@ eta = 1).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -216,8 +217,6 @@ class _OneCallRhs:
             self.checked = True
             ref = self._reference(0.0, y, np.empty_like(out))
             if not np.array_equal(ref, out):
-                import warnings
-
                 warnings.warn("sim: the compiled one-call right-hand side differs from its "
                               "parts (a stale numba cache of sim._rhs_kernels?); using the "
                               "parts. Deleting sim/__pycache__ refreshes the cache.",
