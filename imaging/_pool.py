@@ -135,8 +135,15 @@ def run_in_pool(fn: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int,
     except BaseException:  # Ctrl-C, SIGTERM or an error: stop now, not after the queue
         if ex is not None:
             procs = list((getattr(ex, "_processes", None) or {}).values())  # shutdown drops them
+            manager = getattr(ex, "_executor_manager_thread", None)      # and this one
             ex.shutdown(wait=False, cancel_futures=True)
             for proc in procs:
                 proc.terminate()
+            # let the pool's manager thread see its workers gone and close its wakeup
+            # pipe now: if it did so during interpreter exit, CPython 3.11's exit hook
+            # could write to the pipe as it closes ("Exception ignored ... Bad file
+            # descriptor", a traceback after the one-line message)
+            if manager is not None and manager.is_alive():
+                manager.join(timeout=5.0)
         raise
     ex.shutdown()
