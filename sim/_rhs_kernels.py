@@ -7,7 +7,8 @@ the pair-symmetric Stokeslet sum (:mod:`sim._hydro_kernels`), so both paths give
 bit-identical velocities (the shear is added by the caller, in NumPy, as the
 general path does: a compiled ``out += rate * y`` may fuse into one multiply-add
 and round differently). One call instead of three saves the Python glue between
-them (~4 % of a right-hand side at N = 625, docs/performance.md "One time step").
+them (~2 % of a right-hand side at N = 625, docs/performance.md "One time step");
+:class:`sim.model.SheetModel` checks the call against the parts on its first use.
 
 Layouts: ``y``, ``f``, ``out`` ``(N, 3)`` float64; ``p``, ``fs`` ``(3, N)`` float64
 (or float32 for the float32 pair terms); ``ework`` ``(C_e, N, 3)`` float64;

@@ -36,7 +36,7 @@ import numpy as np
 from . import _elastic_kernels as _ek
 from . import _rhs_kernels as _rk
 from ._validate import finite_positive
-from .hydro import SYM_CHUNKS, StokesletEvaluator, default_epsilon
+from .hydro import StokesletEvaluator, _sym_work, default_epsilon
 from .mesh import Mesh
 from .params import SheetParams
 
@@ -206,8 +206,7 @@ class _OneCallRhs:
         self._p = np.empty((3, n), dtype=dt)
         self._fs = np.empty((3, n), dtype=dt)
         self._ework = elastic._work
-        self._swork = np.empty((SYM_CHUNKS, 3, n))
-        self._swork32 = np.empty((SYM_CHUNKS, 3, n), dtype=np.float32)
+        self._swork, self._swork32 = _sym_work(n, self.precision)  # as the evaluator's
         self._shape = (n, 3)
 
     def __call__(self, y: np.ndarray, out: np.ndarray) -> None:
