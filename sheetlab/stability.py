@@ -17,6 +17,7 @@ crosses zero.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from threadpoolctl import threadpool_limits
 
 from sim.floquet import leading_multipliers
 from sim.mesh import disk_mesh
@@ -46,7 +48,11 @@ __all__ = [
 
 TABLE_COLUMNS = ("ev", "mode", "growth_rate", "multiplier_abs", "multiplier_re",
                  "multiplier_im", "shape", "m_dominant", "odd_fraction", "n_rings", "ca",
-                 "tau", "period", "n_steps", "n_matvec", "base_defect", "wall_s")
+                 "tau", "period", "n_steps", "n_matvec", "base_defect", "wall_s",
+                 "eps_over_h", "epsilon", "h", "propagator", "residual")
+
+#: The regularization of the stored tables when none is recorded (sim.hydro's default).
+DEFAULT_EPS_OVER_H = 0.4
 
 #: Leading modes per E_V whose shapes are saved.
 N_SAVED_MODES = 4
@@ -61,17 +67,33 @@ def real_shape(v: np.ndarray) -> np.ndarray:
     return z / np.abs(z).max()
 
 
-def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: int = 16
-                   ) -> tuple[list[dict], np.ndarray]:
+def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: int = 16,
+                   propagator: str = "rational") -> tuple[list[dict], np.ndarray]:
     """Rows of the table for one E_V and the shapes of its leading modes.
 
-    Returns ``(rows, shapes)``: one row per distinct mode (a conjugate pair
-    once), ranked by growth rate, and ``shapes`` (N_SAVED_MODES, N) complex.
+    Parameters
+    ----------
+    base : RollingBase
+    ev : float
+    n_modes : int
+        Distinct modes kept (a conjugate pair counts once).
+    n_steps : int
+        Exponential-midpoint steps per T/8.
+    propagator : {"rational", "dense"}
+        The step's exponential (:func:`sim.floquet.exponential_midpoint_steps`);
+        ``"rational"`` also selects the block eigensolver.
+
+    Returns ``(rows, shapes)``: one row per distinct mode, ranked by growth
+    rate, and ``shapes`` (N_SAVED_MODES, N) complex.
     """
     t = time.perf_counter()
     params = SheetParams(ev=ev, ca=base.params.ca, kb_ratio=base.params.kb_ratio)
-    pmap = rolling_period_map(base, params, n_steps=n_steps)
-    res = leading_multipliers(pmap, k=2 * n_modes + 1)
+    pmap = rolling_period_map(base, params, n_steps=n_steps, propagator=propagator)
+    res = leading_multipliers(pmap, k=2 * n_modes + 1, tol=1e-10 if propagator == "dense"
+                              else 1e-8)
+    if not res.converged:
+        raise RuntimeError(f"E_V {ev:g}: the eigensolver did not converge "
+                           f"(residual {res.residual:.1e})")
     keep = res.multipliers.imag >= -1e-12 * np.abs(res.multipliers)
     mu, vec, sig = res.multipliers[keep], res.vectors[:, keep], res.growth_rates[keep]
     order = np.argsort(-sig, kind="stable")[:n_modes]
@@ -85,7 +107,10 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
                      "m_dominant": sc.m_dominant, "odd_fraction": round(sc.odd_fraction, 4),
                      "n_rings": int(base.mesh.shape["n_rings"]), "ca": base.params.ca,
                      "tau": base.tau, "period": base.period, "n_steps": int(n_steps),
-                     "n_matvec": res.n_matvec, "base_defect": base.defect, "wall_s": wall})
+                     "n_matvec": res.n_matvec, "base_defect": base.defect, "wall_s": wall,
+                     "eps_over_h": round(base.epsilon / base.mesh.spacing, 6),
+                     "epsilon": base.epsilon, "h": base.mesh.spacing,
+                     "propagator": propagator, "residual": res.residual})
         if rank <= N_SAVED_MODES:
             shapes[rank - 1] = vec[:, q]
     return rows, shapes
@@ -101,20 +126,23 @@ def _atomic_npz(path: Path, **arrays) -> None:
         np.savez_compressed(tmp, **arrays)
 
 
-def _load_or_compute_base(path: Path, n_rings: int, ca: float) -> tuple[RollingBase, str]:
-    """The base state cached in ``path`` (same mesh and Ca), or computed and cached."""
+def _load_or_compute_base(path: Path, n_rings: int, ca: float,
+                          eps_over_h: float = DEFAULT_EPS_OVER_H) -> tuple[RollingBase, str]:
+    """The base state cached in ``path`` (same mesh, Ca and epsilon), or computed and cached."""
     mesh = disk_mesh(n_rings)
     params = SheetParams(ev=1.0, ca=ca)
+    epsilon = float(eps_over_h) * mesh.spacing
     if path.exists():
         with np.load(path) as z:
-            if int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca):
+            if (int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca)
+                    and abs(float(z["epsilon"]) - epsilon) <= 1e-12 * epsilon):
                 base = RollingBase(mesh=mesh, params=params, epsilon=float(z["epsilon"]),
                                    t0=float(z["t0"]), tau=float(z["tau"]),
                                    n_sectors=int(z["n_sectors"]), times=z["times"],
                                    states=z["states"], perm=z["perm"],
                                    defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
                 return base, "cached"
-    base = rolling_base_state(params, mesh)
+    base = rolling_base_state(params, mesh, epsilon=epsilon)
     _atomic_npz(path, n_rings=n_rings, ca=ca, epsilon=base.epsilon, t0=base.t0, tau=base.tau,
                 n_sectors=base.n_sectors, times=base.times, states=base.states, perm=base.perm,
                 defect=base.defect, n_rhs=base.n_rhs)
@@ -122,21 +150,43 @@ def _load_or_compute_base(path: Path, n_rings: int, ca: float) -> tuple[RollingB
 
 
 def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca: float = 0.01,
-                  n_modes: int = 6, n_steps: int = 16,
+                  n_modes: int = 6, n_steps: int = 16, eps_over_h: float = DEFAULT_EPS_OVER_H,
+                  propagator: str = "rational", threads: int | None = 1,
                   log: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Compute (or resume) the stability table for ``evs`` in ``out_dir``.
 
     Writes ``stability.csv`` and ``modes.npz`` (``ev`` (E,), ``shapes`` (E,
     N_SAVED_MODES, N) complex, ``points`` (N, 3): the base state at ``t0``,
     where the shapes live) after every E_V, and caches the base state in
-    ``base.npz`` (reused by a resumed run). Existing rows for other n_rings or
-    Ca raise ``ValueError``.
+    ``base.npz`` (reused by a resumed run). Existing rows for another n_rings,
+    Ca or ``eps_over_h`` raise ``ValueError``.
+
+    Parameters
+    ----------
+    eps_over_h : float
+        Stokeslet regularization over the mean edge length (the simulator's
+        default 0.4).
+    propagator : {"rational", "dense"}
+        See :func:`stability_rows`.
+    threads : int or None
+        BLAS threads of the factorizations (``None``: the library's default,
+        all cores). One thread is the default: the per-step factorizations
+        gain little from a second thread on small meshes and lose on a busy
+        machine.
     """
+    if not (np.isfinite(eps_over_h) and eps_over_h > 0):
+        raise ValueError(f"eps_over_h must be finite and > 0, got {eps_over_h!r}")
+    if threads is not None and int(threads) < 1:
+        raise ValueError(f"threads must be >= 1, got {threads!r}")
     out_dir = Path(out_dir)
     table_path, modes_path = out_dir / "stability.csv", out_dir / "modes.npz"
     old = pd.read_csv(table_path) if table_path.exists() else pd.DataFrame(columns=TABLE_COLUMNS)
-    if len(old) and (set(old["n_rings"]) != {n_rings} or not np.allclose(old["ca"], ca)):
-        raise ValueError(f"{table_path} holds another n_rings or Ca; use another directory")
+    if len(old) and "eps_over_h" not in old:
+        old["eps_over_h"] = DEFAULT_EPS_OVER_H
+    if len(old) and (set(old["n_rings"]) != {n_rings} or not np.allclose(old["ca"], ca)
+                     or not np.allclose(old["eps_over_h"], eps_over_h)):
+        raise ValueError(f"{table_path} holds another n_rings, Ca or eps/h; "
+                         "use another directory")
     saved_ev, saved = [], []
     if modes_path.exists() and len(old):
         with np.load(modes_path) as z:
@@ -148,14 +198,18 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
     if not todo:
         return old
     t = time.perf_counter()
-    base, how = _load_or_compute_base(out_dir / "base.npz", n_rings, ca)
+    base, how = _load_or_compute_base(out_dir / "base.npz", n_rings, ca, eps_over_h)
     if log:
-        log(f"base state ({how}): n_rings {n_rings}, Ca {ca:g}, T/8 = {base.tau:.6f} "
-            f"(rigid pi/2), defect {base.defect:.1e}, {base.n_rhs} rhs, "
+        log(f"base state ({how}): n_rings {n_rings}, Ca {ca:g}, eps/h {eps_over_h:g}, "
+            f"T/8 = {base.tau:.6f} (rigid pi/2), defect {base.defect:.1e}, {base.n_rhs} rhs, "
             f"{time.perf_counter() - t:.0f} s")
     table = old
     for i, ev in enumerate(todo, start=1):
-        rows, shapes = stability_rows(base, ev, n_modes=n_modes, n_steps=n_steps)
+        # threadpool_limits applies its limit when made, so one per E_V
+        with (threadpool_limits(limits=threads, user_api="blas") if threads is not None
+              else contextlib.nullcontext()):
+            rows, shapes = stability_rows(base, ev, n_modes=n_modes, n_steps=n_steps,
+                                          propagator=propagator)
         new = pd.DataFrame(rows, columns=TABLE_COLUMNS)
         table = new if not len(table) else pd.concat([table, new], ignore_index=True)
         table = table.sort_values(["ev", "mode"], kind="stable").reset_index(drop=True)

@@ -40,6 +40,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse
 from scipy.interpolate import CubicSpline
 
 from .elasticity import elastic_forces
@@ -242,8 +243,9 @@ def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: flo
     base = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
     d = base[None] @ mesh.ref_inv                            # (M, 3, 2): z_tri -> F_z
     ht = params.stretch_coeff * mesh.ref_area[:, None, None] * (d @ s @ np.swapaxes(d, 1, 2))
-    hess = np.zeros((n, n))
-    np.add.at(hess, (tri[:, :, None], tri[:, None, :]), ht)
+    rows = [np.broadcast_to(tri[:, :, None], ht.shape).ravel()]
+    cols = [np.broadcast_to(tri[:, None, :], ht.shape).ravel()]
+    vals = [ht.ravel()]
     # ... and bending: jump of the gradient of z across each hinge
     hg = mesh.hinges
     i, j, k, l_ = hg[:, 0], hg[:, 1], hg[:, 2], hg[:, 3]
@@ -258,9 +260,14 @@ def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: flo
     g[:, 1] += g1[:, 1] - g2[:, 0]
     g[:, 2] += g1[:, 2]
     g[:, 3] -= g2[:, 2]
-    nodes = hg
     hb = params.bend_coeff * (g @ np.swapaxes(g, 1, 2))
-    np.add.at(hess, (nodes[:, :, None], nodes[:, None, :]), hb)
+    rows.append(np.broadcast_to(hg[:, :, None], hb.shape).ravel())
+    cols.append(np.broadcast_to(hg[:, None, :], hb.shape).ravel())
+    vals.append(hb.ravel())
+    # sparse (a node couples to its neighbours and theirs): the product with the dense
+    # mobility costs O(n nnz), not O(n^3)
+    hess = scipy.sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows),
+                                    np.concatenate(cols))), shape=(n, n)).tocsr()
     # mobility and the prestress term of the Stokeslet
     r = xy[:, None, :] - xy[None, :, :]
     r2 = (r ** 2).sum(axis=2)
@@ -269,7 +276,8 @@ def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: flo
     mzz = (r2 + 2.0 * eps2) * inv
     fxy = elastic_forces(p, mesh, params)[:, :2]
     gij = np.einsum("ijk,jk->ij", r, fxy) * inv
-    jac = -mzz @ hess - gij
+    # M H = (H M)^T: both symmetric
+    jac = -(hess @ mzz).T - gij
     jac[np.diag_indices(n)] += gij.sum(axis=1)
     return jac
 
@@ -299,7 +307,7 @@ def rigid_modes(points: np.ndarray) -> np.ndarray:
 
 def rolling_period_map(base: RollingBase, params: SheetParams | None = None, *,
                        n_steps: int = 16, jacobian: str = "analytic", delta: float = 1e-6,
-                       project: bool = True) -> PeriodMap:
+                       project: bool = True, propagator: str = "rational") -> PeriodMap:
     """The out-of-plane period map over the base state's window.
 
     Over one sector the map ends with the relabelling ``z -> z[perm^-1]``
@@ -317,6 +325,9 @@ def rolling_period_map(base: RollingBase, params: SheetParams | None = None, *,
         :func:`z_jacobian`, or :func:`z_jacobian_fd` with ``delta``.
     project : bool
         Project out the rigid modes at ``t0`` (:func:`rigid_modes`).
+    propagator : {"rational", "dense"}
+        How each step's exponential is applied (:func:`sim.floquet.exponential_midpoint_steps`):
+        ``"rational"`` (an LU per step, the default) or ``"dense"`` (``expm``, the reference).
     """
     params = base.params if params is None else params
     if params.ca != base.params.ca or params.kb_ratio != base.params.kb_ratio:
@@ -333,7 +344,8 @@ def rolling_period_map(base: RollingBase, params: SheetParams | None = None, *,
         return z_jacobian_fd(x, model, delta)
 
     n_tot = int(n_steps) * base.n_sectors
-    steps = exponential_midpoint_steps(jac, base.t0, base.tau * base.n_sectors, n_tot)
+    steps = exponential_midpoint_steps(jac, base.t0, base.tau * base.n_sectors, n_tot,
+                                       propagator=propagator)
     relabel = None
     if base.n_sectors % SECTORS:
         # X(t0 + tau)[i] = X(t0)[perm[i]]: the value at node i belongs to old node perm[i]

@@ -92,3 +92,87 @@ def test_bad_input():
         PeriodMap([np.eye(3)], 1.0, relabel=np.array([0, 0, 1]))
     with pytest.raises(ValueError):
         exponential_midpoint_steps(lambda t: np.eye(2), 0.0, -1.0, 4)
+
+
+# ------------------------------------------------------- the rational propagator
+
+def test_rational_approximation_is_order_5_and_l_stable():
+    from sim.floquet import rational_exp_coefficients
+
+    gamma, a = rational_exp_coefficients(5)
+
+    def r(z):
+        w = 1.0 / (1.0 - gamma * z)
+        return sum(c * w ** (k + 1) for k, c in enumerate(a))
+
+    # r(z) - e^z = O(z^6): the fitted slope of the error against |z|
+    zs = np.array([0.04, 0.08, 0.16])
+    err = np.abs([r(-z) - np.exp(-z) for z in zs])
+    slope = np.polyfit(np.log(zs), np.log(err), 1)[0]
+    assert abs(slope - 6.0) < 0.15
+    assert abs(r(0.0) - 1.0) < 1e-14                       # consistency
+    y = np.logspace(-3, 6, 500)
+    assert np.abs(r(1j * y)).max() <= 1.0 + 1e-9         # A-stable on the imaginary axis
+    assert abs(r(-1e9)) < 1e-8                            # L-stable: r(-inf) = 0
+    x = -np.logspace(-3, 8, 500)
+    assert np.all(np.abs(r(x)) <= 1.0)                    # damped on the negative axis
+
+
+def test_rational_step_matches_expm_on_a_stiff_matrix():
+    from sim.floquet import RationalStep
+
+    rng = np.random.default_rng(1)
+    n = 40
+    q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    lam = np.concatenate([[-0.2, 0.1], -np.logspace(0, 4, n - 2)])   # slow + stiff
+    a = q @ np.diag(lam) @ q.T + 0.3 * (q[:, [0]] @ q[:, [1]].T - q[:, [1]] @ q[:, [0]].T)
+    dt = 0.1
+    exact = scipy.linalg.expm(a * dt)
+    step = RationalStep(a, dt)
+    # on the slow (invariant) subspace: the exponential to O((|lambda| dt)^6)
+    slow = q[:, :2] @ rng.standard_normal((2, 3))
+    assert np.abs(step @ slow - exact @ slow).max() < 1e-8 * np.abs(exact @ slow).max()
+    assert np.allclose(step @ slow[:, 0], (step @ slow)[:, 0], rtol=1e-13, atol=1e-15)
+    # the stiff modes are damped (r(z) ~ a_1 / (-gamma z) as z -> -inf): by > 10x per step
+    # where |lambda| dt > 100, so 16 steps of a period map leave < 1e-16 of them
+    stiff = q[:, lam * dt < -100]
+    assert np.linalg.norm(step @ stiff, axis=0).max() < 0.1
+    with pytest.raises(ValueError):
+        RationalStep(np.ones((3, 4)), 0.1)
+    with pytest.raises(ValueError):
+        RationalStep(np.full((3, 3), np.nan), 0.1)
+
+
+def test_rational_period_map_equals_the_dense_one():
+    jac, exact = _rotating_system(BLOCKS, OMEGAS)
+    dense = PeriodMap(exponential_midpoint_steps(jac, 0.0, 2 * np.pi, 64), 2 * np.pi).matrix()
+    rat = PeriodMap(exponential_midpoint_steps(jac, 0.0, 2 * np.pi, 64, propagator="rational"),
+                    2 * np.pi).matrix()
+    assert np.abs(rat - dense).max() < 1e-7 * np.abs(dense).max()
+    with pytest.raises(ValueError):
+        exponential_midpoint_steps(jac, 0.0, 1.0, 4, propagator="pade")
+
+
+def test_block_iteration_agrees_with_arnoldi():
+    rng = np.random.default_rng(5)
+    n = 120
+    # a non-normal map with a few leading multipliers (a complex pair among them)
+    q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    t = np.triu(0.05 * rng.standard_normal((n, n)), 1)
+    d = np.concatenate([[1.1, 0.9], 0.5 * 0.9 ** np.arange(n - 2)])
+    t[np.diag_indices(n)] = d
+    t[0, 1], t[1, 0] = 0.4, -0.4                                  # 1.0 +- 0.4 i
+    pm = PeriodMap([q @ t @ q.T], 1.0)
+    want = np.linalg.eigvals(q @ t @ q.T)
+    want = want[np.argsort(-np.abs(want))][:6]
+    for method in ("arpack", "block"):
+        res = leading_multipliers(pm, k=6, method=method, tol=1e-10)
+        assert res.converged
+        for mu in want:
+            assert np.min(np.abs(res.multipliers - mu)) < 1e-8
+        # the vectors are eigenvectors
+        a = q @ t @ q.T
+        for mu, v in zip(res.multipliers, res.vectors.T):
+            assert np.linalg.norm(a @ v - mu * v) < 1e-6
+    with pytest.raises(ValueError):
+        leading_multipliers(pm, k=6, method="lanczos")

@@ -1,0 +1,175 @@
+"""Continuum limits of mesh series, with an error bar from the fit forms and meshes used.
+
+A quantity ``y(h)`` computed on meshes of spacing ``h`` (a threshold, a growth
+rate, a period) is extrapolated to ``h = 0`` by ``y = y0 + c h^p``. One fit's
+formal error says little when the order ``p`` is not known (the disk's
+edge-singular traction, smoothed over ``eps ~ h``, gives orders near 1/2, the
+elastic discretization 1 or 2) or when the coarse meshes are not yet in the
+asymptotic range. :func:`continuum_limit` therefore fits every admissible
+*form* -- ``p`` fixed at 1/2, 1 and 2, and ``p`` fitted (at least 4 points) --
+on every *subset* of the finest meshes (the finest ``k`` for ``k`` from 2 or 3
+up to all), and reports
+
+- ``value``: the fit with the fitted order on all points where there are 4 or
+  more, else the median of the candidates;
+- ``error``: the largest distance of a candidate from ``value``, combined with
+  that fit's formal error (so the interval spans the fit forms and the choice of
+  meshes, not only one fit's noise);
+- ``candidates``: every (form, meshes) -> limit, for the record.
+
+A candidate is admissible when its residual is consistent with the others:
+fits of 3 or more points are dropped when their RMS residual exceeds 10 times
+that of the best form on the same points plus the RMS of ``y_err``; two-point
+extrapolations (no residual) are kept for the fixed orders the finest three
+points admit (all of them when there are only two points). A form the data
+contradict does not widen the bar.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+__all__ = ["ContinuumLimit", "continuum_limit"]
+
+#: Fixed orders tried by :func:`continuum_limit`.
+FIXED_ORDERS = (0.5, 1.0, 2.0)
+#: A fit whose RMS residual exceeds this multiple of the best form's (plus the noise) is rejected.
+REJECT = 10.0
+
+
+@dataclass(frozen=True)
+class ContinuumLimit:
+    """A value extrapolated to ``h -> 0`` (see the module docstring).
+
+    Attributes
+    ----------
+    value, error : float
+        The limit and its error bar (half-width; the spread over fit forms and
+        meshes combined with the central fit's formal error).
+    order : float
+        The fitted order ``p`` of the central fit (NaN with fewer than 4 points).
+    h_min : float
+        The finest spacing used.
+    n_points : int
+        Meshes in the series.
+    candidates : dict
+        ``"p=<p> on <k> finest" -> limit`` for every admissible candidate.
+    """
+
+    value: float
+    error: float
+    order: float
+    h_min: float
+    n_points: int
+    candidates: dict = field(default_factory=dict)
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """``(value - error, value + error)``."""
+        return (self.value - self.error, self.value + self.error)
+
+
+def _fit(h, y, w, p):
+    """Weighted least squares of ``y = y0 + c h^p``: (y0, formal error of y0, rms residual)."""
+    a = np.column_stack([np.ones_like(h), h ** p])
+    sw = np.sqrt(w)
+    coef, *_ = np.linalg.lstsq(a * sw[:, None], y * sw, rcond=None)
+    res = y - a @ coef
+    dof = len(h) - 2
+    rms = float(np.sqrt(np.mean(res ** 2))) if len(h) else 0.0
+    if dof > 0:
+        s2 = float((w * res ** 2).sum() / dof)
+        cov = np.linalg.pinv((a * w[:, None]).T @ a) * s2
+        se = float(np.sqrt(max(cov[0, 0], 0.0)))
+    else:
+        se = 0.0
+    return float(coef[0]), se, rms
+
+
+def _fit_order(h, y, w, bounds=(0.4, 3.0)):
+    """The order that minimises the weighted residual; (y0, se, rms, p)."""
+    ps = np.linspace(*bounds, 131)
+    rms = [_fit(h, y, w, p)[2] for p in ps]
+    i = int(np.argmin(rms))
+    lo, hi = ps[max(i - 1, 0)], ps[min(i + 1, ps.size - 1)]
+    p = float(minimize_scalar(lambda q: _fit(h, y, w, q)[2], bounds=(lo, hi),
+                              method="bounded", options={"xatol": 1e-6}).x)
+    if rms[i] < _fit(h, y, w, p)[2]:
+        p = float(ps[i])
+    return (*_fit(h, y, w, p), p)
+
+
+def continuum_limit(h: Sequence[float], y: Sequence[float], *,
+                    y_err: Sequence[float] | None = None,
+                    orders: Sequence[float] = FIXED_ORDERS) -> ContinuumLimit:
+    """Extrapolate ``y(h)`` to ``h = 0`` over fit forms and mesh subsets.
+
+    Parameters
+    ----------
+    h : (n,) array_like
+        Mesh spacings (> 0, distinct), n >= 2.
+    y : (n,) array_like
+        Values on those meshes.
+    y_err : (n,) array_like, optional
+        One-sigma errors of ``y`` (>= 0): weights, and the floor of the
+        residual test that admits a form.
+    orders : sequence of float
+        Fixed orders to try (besides the fitted one).
+
+    Returns
+    -------
+    ContinuumLimit
+
+    Raises
+    ------
+    ValueError
+        Fewer than 2 points, non-positive or repeated ``h``, non-finite values.
+    """
+    h = np.asarray(h, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if h.ndim != 1 or h.shape != y.shape or h.size < 2:
+        raise ValueError("continuum_limit needs >= 2 points, one y per h")
+    if not (np.isfinite(h).all() and np.isfinite(y).all()) or np.any(h <= 0):
+        raise ValueError("continuum_limit needs finite y and finite h > 0")
+    if np.unique(h).size != h.size:
+        raise ValueError("continuum_limit needs distinct h")
+    err = np.zeros_like(h) if y_err is None else np.asarray(y_err, dtype=np.float64)
+    if err.shape != h.shape or not np.isfinite(err).all() or np.any(err < 0):
+        raise ValueError("y_err must be finite, >= 0, one per point")
+    order = np.argsort(h)
+    h, y, err = h[order], y[order], err[order]
+    pos = err[err > 0]
+    w = 1.0 / np.maximum(err, 1e-6 * pos.min()) ** 2 if pos.size else np.ones_like(h)
+    cand: dict[str, float] = {}
+    central = None
+    n = h.size
+    admitted = {f"p={p:g}" for p in orders}   # fixed orders the 3+ point fits do not reject
+    for k in range(n, 1, -1):
+        hk, yk, wk, ek = h[:k], y[:k], w[:k], err[:k]
+        fits = {f"p={p:g}": _fit(hk, yk, wk, p) for p in orders}
+        if k >= 4:
+            y0, se, rms, p = _fit_order(hk, yk, wk)
+            fits[f"p={p:.2f} (fitted)"] = (y0, se, rms)
+            if k == n:
+                central = (y0, se, p)
+        if k >= 3:
+            best = min(f[2] for f in fits.values())
+            floor = float(np.sqrt(np.mean(ek ** 2)))
+            fits = {lab: f for lab, f in fits.items() if f[2] <= REJECT * best + floor}
+            if k == 3:
+                admitted = {lab for lab in fits if "fitted" not in lab}
+        else:  # two points fit any order exactly: keep the orders the finest three allow
+            fits = {lab: f for lab, f in fits.items() if lab in admitted}
+        for lab, f in fits.items():
+            cand[f"{lab} on {k} finest"] = f[0]
+    if central is None:
+        value, se, p_fit = float(np.median(list(cand.values()))), 0.0, float("nan")
+    else:
+        value, se, p_fit = central
+    spread = max(abs(v - value) for v in cand.values())
+    return ContinuumLimit(value=float(value), error=float(np.hypot(spread, se)), order=p_fit,
+                          h_min=float(h[0]), n_points=int(n), candidates=cand)

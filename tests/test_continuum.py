@@ -1,0 +1,74 @@
+"""Continuum limits of mesh series (sheetlab.continuum) on series of known limit and order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sheetlab.continuum import continuum_limit
+
+H = 1.0 / np.array([8.0, 12.0, 16.0, 20.0, 24.0])
+
+
+@pytest.mark.parametrize("p", [0.5, 1.0, 2.0])
+def test_exact_power_series_recovers_limit_and_order(p):
+    y = 5.0 + 2.0 * H ** p
+    res = continuum_limit(H, y)
+    assert abs(res.value - 5.0) < 1e-9
+    assert abs(res.order - p) < 0.011
+    assert res.error < 1e-6                     # the data reject every other form
+    assert res.h_min == pytest.approx(H.min()) and res.n_points == 5
+
+
+@pytest.mark.parametrize("terms", [(2.0, 0.5, 3.0, 1.0), (1.0, 1.0, 1.0, 2.0),
+                                   (2.0, 1.0, -6.0, 2.0), (2.0, 2.0, 1.0, 3.0)])
+def test_two_term_series_is_inside_the_bar(terms):
+    # y = y0 + a h^p + b h^q (monotone on these meshes): no single power fits exactly,
+    # and the bar must still hold the limit
+    a, p, b, q = terms
+    y = 5.0 + a * H ** p + b * H ** q
+    res = continuum_limit(H, y)
+    lo, hi = res.interval
+    assert lo <= 5.0 <= hi
+    assert res.error < 3.0 * abs(y[-1] - 5.0)
+
+
+def test_a_higher_order_series_beats_the_finest_mesh():
+    y = 5.0 + 2.0 * H ** 2 + H ** 3
+    res = continuum_limit(H, y)
+    assert res.interval[0] <= 5.0 <= res.interval[1]
+    assert res.error < 0.1 * abs(y[-1] - 5.0)
+
+
+def test_two_points_give_the_spread_of_the_fixed_orders():
+    y = 5.0 + 2.0 * H[-2:] ** 0.5
+    res = continuum_limit(H[-2:], y)
+    assert len(res.candidates) == 3
+    assert res.interval[0] <= 5.0 <= res.interval[1]
+    vals = list(res.candidates.values())
+    assert res.error >= (max(vals) - min(vals)) / 2 - 1e-12
+
+
+def test_noisy_series_coverage():
+    rng = np.random.default_rng(2)
+    hits, n = 0, 100
+    for _ in range(n):
+        p = rng.uniform(0.5, 2.0)
+        sig = 0.01
+        y = 3.0 + rng.uniform(0.5, 2.0) * H ** p + sig * rng.standard_normal(H.size)
+        res = continuum_limit(H, y, y_err=np.full(H.size, sig))
+        hits += res.interval[0] <= 3.0 <= res.interval[1]
+    assert hits / n >= 0.85
+
+
+def test_bad_input():
+    with pytest.raises(ValueError):
+        continuum_limit([0.1], [1.0])
+    with pytest.raises(ValueError):
+        continuum_limit([0.1, -0.2], [1.0, 2.0])
+    with pytest.raises(ValueError):
+        continuum_limit([0.1, 0.1, 0.2], [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError):
+        continuum_limit([0.1, 0.2], [1.0, np.nan])
+    with pytest.raises(ValueError):
+        continuum_limit([0.1, 0.2], [1.0, 2.0], y_err=[0.1, -1.0])
