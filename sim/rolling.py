@@ -176,7 +176,11 @@ def rolling_base_state(params: SheetParams, mesh: Mesh, *, n_sectors: int = 1,
     ----------
     params : SheetParams
     mesh : Mesh
-        A disk mesh (8-fold symmetric).
+        A disk mesh. On one with the ring mesh's 8-fold symmetry ``tau`` is the
+        time of the 1/8 turn that relabels it onto itself; on any other (e.g.
+        :func:`sim.mesh.spiral_disk_mesh`) only ``n_sectors = 8`` is possible,
+        ``perm`` is the identity and ``tau`` is an eighth of the time the marker
+        takes for a full turn.
     n_sectors : int
         1 for the symmetry-reduced map, 8 for the full period.
     relax : float
@@ -192,7 +196,14 @@ def rolling_base_state(params: SheetParams, mesh: Mesh, *, n_sectors: int = 1,
     if int(n_sectors) != n_sectors or not 1 <= n_sectors <= SECTORS:
         raise ValueError(f"n_sectors must be an integer in 1..{SECTORS}, got {n_sectors!r}")
     eps = float(default_epsilon(mesh) if epsilon is None else epsilon)
-    perm = sector_permutation(mesh)
+    try:
+        perm = sector_permutation(mesh)
+        symmetric = True
+    except ValueError:
+        if n_sectors != SECTORS:
+            raise ValueError("this mesh has no 1/8-turn symmetry: use n_sectors = 8 "
+                             "(the full-period map)") from None
+        perm, symmetric = np.arange(mesh.n_nodes), False
     # 1. transient
     _, pts, n1 = _integrate(params, mesh, mesh.points, 0.0, relax, relax, tol, eps)
     t0, y0 = relax, pts[-1]
@@ -202,14 +213,21 @@ def rolling_base_state(params: SheetParams, mesh: Mesh, *, n_sectors: int = 1,
     t, pts, n2 = _integrate(params, mesh, y0, t0, (n_sectors + 0.1) * guess, save_every, tol, eps)
     m = mesh.marker
     ang = np.unwrap([_angle(p[m]) for p in pts])
-    tgt = ang[0] + ((_angle(y0[perm[m]]) - ang[0] + np.pi) % (2 * np.pi) - np.pi)
+    if symmetric:
+        tgt = ang[0] + ((_angle(y0[perm[m]]) - ang[0] + np.pi) % (2 * np.pi) - np.pi)
+    else:  # no relabelling: the marker's own full turn is the period
+        tgt = ang[0] - 2.0 * np.pi
     if not ang[-1] < tgt:
-        raise ValueError("the disk did not turn by 1/8 within 1.1 rigid-disk sectors")
+        raise ValueError(f"the disk did not turn by {n_sectors}/8 within 1.1 rigid-disk "
+                         "sectors per eighth")
     tau = float(CubicSpline(t - t0, ang - tgt).solve(0.0, extrapolate=False)[0])
+    if not symmetric:
+        tau /= SECTORS
     base = RollingBase(mesh=mesh, params=params, epsilon=eps, t0=t0, tau=tau,
                        n_sectors=int(n_sectors), times=t, states=pts, perm=perm, defect=0.0,
                        n_rhs=int(n1 + n2))
-    defect = float(np.abs(base.state(t0 + tau) - y0[perm]).max())
+    span = tau * (1 if symmetric else SECTORS)
+    defect = float(np.abs(base.state(t0 + span) - y0[perm]).max())
     object.__setattr__(base, "defect", defect)
     return base
 

@@ -189,3 +189,21 @@ def test_leading_mode_matches_a_direct_integration(base4, ev):
     span = u[:, sv > 1e-6 * sv[0]]  # the real fields Re(v e^{i phi})
     z = pm._project(z)
     assert np.linalg.norm(span.T @ z) / np.linalg.norm(z) > 0.99
+
+
+def test_a_mesh_without_the_eighth_symmetry_takes_the_full_period_map():
+    from sim.mesh import spiral_disk_mesh
+
+    mesh = spiral_disk_mesh(3)
+    params = SheetParams(ev=30.0, ca=CA)
+    with pytest.raises(ValueError, match="n_sectors = 8"):
+        rolling_base_state(params, mesh)
+    base = rolling_base_state(params, mesh, n_sectors=SECTORS)
+    ring = rolling_base_state(params, disk_mesh(3))
+    # the state repeats after the marker's full turn, with no relabelling
+    assert np.array_equal(base.perm, np.arange(mesh.n_nodes))
+    assert base.defect < 1e-6
+    assert abs(base.tau - ring.tau) < 2e-3 * ring.tau        # both roll at ~ the rigid rate
+    pm = rolling_period_map(base, params, project=False)
+    one = np.ones(mesh.n_nodes) / np.sqrt(mesh.n_nodes)
+    assert np.allclose(pm.apply(one, project=False), one, atol=1e-9)   # z-translation

@@ -1,0 +1,84 @@
+"""Floquet thresholds of the rolling disk towards the continuum limit (issue: converged stability).
+
+Runs (or resumes) :func:`sheetlab.stability.run_stability` on a series of meshes
+and regularizations, in a work directory outside the repository (one folder per
+case, ``nr<n>_e<eps/h>``; each resumes), then (``--report``) writes
+
+- docs/results/stability.csv (every case, one row per E_V and mode),
+- docs/results/stability_thresholds.csv (per case, and per shape the value
+  extrapolated to h -> 0 with its error, :func:`sheetlab.continuum.continuum_limit`),
+- docs/results_stability.png (growth rates of S, M, C on every mesh),
+- the "## Floquet stability of the rolling disk" section of docs/results.md and
+  the "## Floquet stability: cost" section of docs/performance.md.
+
+Usage::
+
+    python benchmarks/stability_continuum.py --cases mesh          # eps/h 0.4, n_rings 8..24
+    python benchmarks/stability_continuum.py --cases eps           # eps/h 0.2, 0.8 at n_rings 12, 16
+    python benchmarks/stability_continuum.py --cases fixed-eps     # eps fixed, h refined
+    python benchmarks/stability_continuum.py --report
+    python benchmarks/stability_continuum.py --quick               # tiny check of the script
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sheetlab.stability import run_stability
+from sim.mesh import disk_mesh
+
+ROOT = Path(__file__).resolve().parents[1]
+EVS = [float(e) for e in np.arange(10.0, 70.1, 2.0)]
+#: eps of n_rings 12 at eps/h 0.4: the fixed regularization of the h-refinement at fixed eps
+EPS12 = 0.4 * disk_mesh(12).spacing
+CASES = {
+    "mesh": [(n, 0.4, EVS) for n in (8, 12, 16, 20, 24)],
+    "mesh32": [(32, 0.4, EVS)],
+    "eps": [(n, e, EVS) for n in (12, 16) for e in (0.2, 0.8)],
+    "fixed-eps": [(n, round(EPS12 / disk_mesh(n).spacing, 6), [20.0, 30.0, 40.0, 50.0])
+                  for n in (8, 16, 20)],
+}
+
+
+def case_dir(work: Path, n: int, eps: float) -> Path:
+    return work / f"nr{n}_e{eps:g}"
+
+
+def compute(work: Path, cases, *, threads: int | None) -> None:
+    for n, eps, evs in cases:
+        d = case_dir(work, n, eps)
+        d.mkdir(parents=True, exist_ok=True)
+        t = time.perf_counter()
+        run_stability(evs, out_dir=d, n_rings=n, ca=0.01, eps_over_h=eps, threads=threads,
+                      log=lambda m, n=n, eps=eps: print(f"[n{n} e{eps:g}] {m}", file=sys.stderr,
+                                                        flush=True))
+        print(f"n_rings {n} eps/h {eps:g}: {time.perf_counter() - t:.0f} s", file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", default="/work/stab", help="work directory")
+    ap.add_argument("--cases", action="append", choices=sorted(CASES), default=[])
+    ap.add_argument("--threads", type=int, default=1, help="BLAS threads")
+    ap.add_argument("--report", action="store_true")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    work = Path(args.work)
+    if args.quick:
+        compute(work / "quick", [(3, 0.4, [5.0, 30.0]), (4, 0.4, [5.0, 30.0])], threads=1)
+        return 0
+    for c in args.cases:
+        compute(work, CASES[c], threads=args.threads)
+    if args.report:
+        from stability_report import report
+        report(work, CASES)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
