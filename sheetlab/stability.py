@@ -142,10 +142,11 @@ def _load_or_compute_base(path: Path, n_rings: int, ca: float,
                                    states=z["states"], perm=z["perm"],
                                    defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
                 return base, "cached"
+    t = time.perf_counter()
     base = rolling_base_state(params, mesh, epsilon=epsilon)
     _atomic_npz(path, n_rings=n_rings, ca=ca, epsilon=base.epsilon, t0=base.t0, tau=base.tau,
                 n_sectors=base.n_sectors, times=base.times, states=base.states, perm=base.perm,
-                defect=base.defect, n_rhs=base.n_rhs)
+                defect=base.defect, n_rhs=base.n_rhs, wall_s=time.perf_counter() - t)
     return base, "computed"
 
 

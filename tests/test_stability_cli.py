@@ -90,3 +90,23 @@ def test_out_must_not_be_a_file(tmp_path, capsys):
     f.write_text("x")
     assert main(["stability", "--ev", "10", "--out", str(f), "--quiet"]) == 2
     assert f.read_text() == "x"
+
+
+def test_rational_and_dense_propagators_give_one_table(tmp_path, capsys):
+    """The factored (rational) map and the dense-exponential one: the same growth rates."""
+    tabs = {}
+    for prop in ("dense", "rational"):
+        out = tmp_path / prop
+        assert main(["stability", "--ev", "30", "--n-rings", "3", "--modes", "4",
+                     "--propagator", prop, "--eps-over-h", "0.5", "--out", str(out),
+                     "--quiet"]) == 0
+        tabs[prop] = pd.read_csv(out / "stability.csv")
+    d, r = tabs["dense"], tabs["rational"]
+    assert (d.propagator == "dense").all() and (r.propagator == "rational").all()
+    assert np.allclose(d.eps_over_h, 0.5) and np.allclose(d.epsilon, 0.5 * d.h)
+    assert np.allclose(d.growth_rate, r.growth_rate, rtol=0, atol=1e-7)
+    assert list(d["shape"]) == list(r["shape"])
+    # another eps/h in the same folder is refused
+    rc = main(["stability", "--ev", "40", "--n-rings", "3", "--out", str(tmp_path / "dense"),
+               "--quiet", "--resume"])
+    assert rc == 2 and "eps/h" in capsys.readouterr().err

@@ -53,6 +53,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="modes per E_V, 1..20 (default 6)")
     p.add_argument("--steps", type=int_at_least("--steps", 1), default=16,
                    help="exponential-midpoint steps per T/8 (default 16)")
+    p.add_argument("--eps-over-h", type=positive("--eps-over-h"), default=0.4,
+                   help="Stokeslet regularization over the mean edge length (default 0.4)")
+    p.add_argument("--propagator", choices=("rational", "dense"), default="rational",
+                   help="each step's exponential: 'rational' (an LU per step, default) or "
+                        "'dense' (expm, the reference)")
+    p.add_argument("--threads", type=int_at_least("--threads", 1), default=1,
+                   help="BLAS threads of the factorizations (default 1)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--resume", action="store_true",
                    help="continue the table in an existing --out (skip its E_V)")
@@ -89,7 +96,9 @@ def run(args) -> int:
 
     try:
         table = run_stability(args.ev, out_dir=out, n_rings=args.n_rings, ca=args.ca,
-                              n_modes=args.modes, n_steps=args.steps, log=log)
+                              n_modes=args.modes, n_steps=args.steps,
+                              eps_over_h=args.eps_over_h, propagator=args.propagator,
+                              threads=args.threads, log=log)
     except BaseException:
         # a folder this run created and that holds no finished E_V is removed; a
         # table with finished rows stays, for --resume

@@ -1,0 +1,238 @@
+"""Report of benchmarks/stability_continuum.py: tables, continuum limits, figure, docs sections.
+
+Called by ``python benchmarks/stability_continuum.py --report``; reads the case
+folders of the work directory (whatever has been computed) and rewrites
+
+- docs/results/stability.csv, docs/results/stability_thresholds.csv,
+- docs/results_stability.png,
+- the "## Floquet stability of the rolling disk" section of docs/results.md,
+- the "## Floquet stability: cost" section of docs/performance.md.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _docs import replace_section
+
+from sheetlab.continuum import continuum_limit
+from sheetlab.stability import thresholds
+from sim.mesh import disk_mesh
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results.md"
+PERF = ROOT / "docs" / "performance.md"
+SECTION = "## Floquet stability of the rolling disk"
+PERF_SECTION = "## Floquet stability: cost"
+SHAPES = {"S": 22.0, "M": 38.0, "C": 48.0}   # the paper's M1, M2, M3
+
+
+def load(work: Path) -> dict[tuple[int, float], pd.DataFrame]:
+    out = {}
+    for d in sorted(work.glob("nr*_e*")):
+        f = d / "stability.csv"
+        if f.exists():
+            t = pd.read_csv(f)
+            if len(t):
+                out[(int(t.n_rings.iloc[0]), float(t.eps_over_h.iloc[0]))] = t
+    return out
+
+
+def base_cost(work: Path, n: int, eps: float) -> tuple[float, int]:
+    f = work / f"nr{n}_e{eps:g}" / "base.npz"
+    if not f.exists():
+        return np.nan, 0
+    with np.load(f) as z:
+        return (float(z["wall_s"]) if "wall_s" in z else np.nan), int(z["n_rhs"])
+
+
+def shape_sigma(t: pd.DataFrame, lab: str) -> pd.Series:
+    """The fastest growth rate of shape ``lab`` per E_V (NaN where absent)."""
+    evs = np.sort(t.ev.unique())
+    s = t[t["shape"] == lab].groupby("ev")["growth_rate"].max()
+    return s.reindex(evs)
+
+
+def crossing(ev: np.ndarray, sig: np.ndarray) -> float:
+    ok = np.isfinite(sig)
+    ev, sig = ev[ok], sig[ok]
+    for a in range(len(ev) - 1):
+        if sig[a] < 0 <= sig[a + 1]:
+            return float(ev[a] + (ev[a + 1] - ev[a]) * (-sig[a]) / (sig[a + 1] - sig[a]))
+    return np.nan
+
+
+def sigma_limit(tables: dict, lab: str, meshes: list[int]):
+    """sigma extrapolated to h -> 0 at each E_V common to ``meshes`` (eps/h 0.4)."""
+    sig = {n: shape_sigma(tables[(n, 0.4)], lab) for n in meshes}
+    evs = sorted(set.intersection(*[set(s.dropna().index) for s in sig.values()]))
+    rows = []
+    for ev in evs:
+        h = [disk_mesh(n).spacing for n in meshes]
+        y = [sig[n][ev] for n in meshes]
+        lim = continuum_limit(h, y)
+        rows.append((ev, lim.value, lim.error, lim.order))
+    return pd.DataFrame(rows, columns=["ev", "sigma", "err", "order"])
+
+
+def _fmt(x, nd=1):
+    return f"{x:.{nd}f}" if np.isfinite(x) else "—"
+
+
+def report(work: Path, cases: dict) -> None:
+    tables = load(work)
+    if not tables:
+        raise SystemExit(f"no tables under {work}")
+    out_dir = ROOT / "docs" / "results"
+    table = pd.concat(list(tables.values()), ignore_index=True)
+    table.to_csv(out_dir / "stability.csv", index=False, float_format="%.6g")
+    thr_rows = []
+    for (n, eps), t in tables.items():
+        thr_rows.append(thresholds(t).assign(n_rings=n, eps_over_h=eps, ev_err=np.nan,
+                                             order=np.nan, meshes=""))
+    mesh_series = sorted(n for (n, e) in tables if e == 0.4
+                         and len(tables[(n, e)].ev.unique()) >= 20)
+    h_of = {n: disk_mesh(n).spacing for n in mesh_series}
+    # per shape: thresholds per mesh and two continuum limits
+    lim_rows, lim_text, sig_lims = [], [], {}
+    for lab, paper in SHAPES.items():
+        cross = {n: crossing(np.sort(tables[(n, 0.4)].ev.unique()),
+                             shape_sigma(tables[(n, 0.4)], lab).to_numpy())
+                 for n in mesh_series}
+        fin = [n for n in mesh_series if np.isfinite(cross[n])]
+        direct = None
+        if len(fin) >= 2 and fin[-1] == mesh_series[-1]:
+            direct = continuum_limit([h_of[n] for n in fin], [cross[n] for n in fin])
+        sl = sigma_limit(tables, lab, mesh_series[-3:]) if len(mesh_series) >= 3 else None
+        sig_lims[lab] = sl
+        from_sigma = lo = hi = np.nan
+        if sl is not None and len(sl):
+            e = sl.ev.to_numpy()
+            from_sigma = crossing(e, sl.sigma.to_numpy())
+            lo = crossing(e, (sl.sigma + sl.err).to_numpy())
+            hi = crossing(e, (sl.sigma - sl.err).to_numpy())
+        lim_rows.append({"kind": "continuum", "name": lab, "shape": lab,
+                         "ev_cross": direct.value if direct else np.nan,
+                         "ev_err": direct.error if direct else np.nan,
+                         "order": direct.order if direct else np.nan,
+                         "ev_lo": lo, "ev_hi": hi,
+                         "note": (f"h->0 of the thresholds on n_rings {fin}; ev_lo/ev_hi: "
+                                  f"where sigma(h->0) +- err crosses 0 (meshes "
+                                  f"{mesh_series[-3:]}), central {from_sigma:.2f}"),
+                         "n_rings": 0, "eps_over_h": 0.4, "meshes": " ".join(map(str, fin))})
+        per = "; ".join(f"{n}: {_fmt(cross[n])}" for n in mesh_series)
+        d = (f"{direct.value:.1f} ± {direct.error:.1f} (fitted order {direct.order:.2f})"
+             if direct else "no extrapolation (the finest mesh does not cross in E_V 10–70)")
+        lim_text.append(f"| {lab} | {paper:g} | {per} | {d} | {_fmt(from_sigma)} "
+                        f"[{_fmt(lo)}, {_fmt(hi)}] |")
+    allthr = pd.concat(thr_rows + [pd.DataFrame(lim_rows)], ignore_index=True)
+    allthr.to_csv(out_dir / "stability_thresholds.csv", index=False, float_format="%.4g")
+
+    # figure: every mesh, per shape, and sigma(h -> 0)
+    fig = Figure(figsize=(11, 3.6), layout="constrained")
+    axes = fig.subplots(1, 3, sharey=True)
+    cmap = {n: c for n, c in zip(mesh_series, ("0.75", "0.55", "C0", "C1", "C3", "C4"))}
+    for ax, lab in zip(axes, SHAPES):
+        for n in mesh_series:
+            s = shape_sigma(tables[(n, 0.4)], lab)
+            ax.plot(s.index, s.to_numpy(), "-", color=cmap[n], lw=1, label=f"n_rings {n}")
+        sl = sig_lims[lab]
+        if sl is not None and len(sl):
+            ax.plot(sl.ev, sl.sigma, "k--", lw=1.2, label="h → 0")
+            ax.fill_between(sl.ev, sl.sigma - sl.err, sl.sigma + sl.err, color="k", alpha=0.12,
+                            lw=0)
+        ax.axhline(0, color="k", lw=0.6)
+        ax.axvline(SHAPES[lab], color="0.5", ls=":", lw=0.8)
+        ax.set_title(f"{lab} mode (paper's threshold {SHAPES[lab]:g}, dotted)", fontsize=9)
+        ax.set_xlabel("$E_V$")
+        ax.set_ylim(-0.25, 0.3)
+    axes[0].set_ylabel(r"growth rate $\sigma$ (1/$\dot\gamma$ units)")
+    axes[0].legend(fontsize=7)
+    fig.savefig(ROOT / "docs" / "results_stability.png", dpi=130)
+
+    # eps and fixed-eps tables at E_V 30 and 40
+    def at(t, ev, lab):
+        s = t[(t.ev == ev) & (t["shape"] == lab)]
+        return f"{s.growth_rate.max():+.4f}" if len(s) else "—"
+
+    sep = ["| n_rings | ε/h | ε | E_V | σ_S | σ_M | σ_C |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    for (n, eps), t in sorted(tables.items()):
+        for ev in (30.0, 40.0):
+            if ev in set(t.ev):
+                sep.append(f"| {n} | {eps:g} | {eps * disk_mesh(n).spacing:.4f} | {ev:g} | "
+                           f"{at(t, ev, 'S')} | {at(t, ev, 'M')} | {at(t, ev, 'C')} |")
+    eps_thr = ["| n_rings | ε/h | S | M | C |", "|---:|---:|---:|---:|---:|"]
+    for (n, eps), t in sorted(tables.items()):
+        if len(t.ev.unique()) < 20:
+            continue
+        c = [crossing(np.sort(t.ev.unique()), shape_sigma(t, lab).to_numpy()) for lab in SHAPES]
+        eps_thr.append(f"| {n} | {eps:g} | " + " | ".join(_fmt(x) for x in c) + " |")
+
+    body = f"""Command: `python benchmarks/stability_continuum.py --cases mesh --cases eps
+--cases fixed-eps --report` (each case is `sheetlab stability --ev 10:70:2 --n-rings N
+--eps-over-h E --out DIR`, resumable). Tables: `docs/results/stability.csv` (every case),
+`docs/results/stability_thresholds.csv` (thresholds per case; rows `kind = continuum`:
+the extrapolation to h → 0 with `ev_err`). Ca = 0.01, E_V step 2.
+
+Method: the flat rolling disk's out-of-plane period map over T/8 (`sim.rolling`,
+`sim.floquet`), 16 exponential-midpoint steps, each applied through an A- and L-stable
+rational approximation of order 5 (one LU per step; it equals the dense-exponential
+map to 1e-7 in the tests and gives the same growth rates to 1e-7 at n_rings 8), leading
+multipliers by block subspace iteration (residual 1e-8); σ = ln|μ|/τ. The base state
+(4 strain units of transient, RKC tol 1e-7) is computed once per mesh and ε.
+
+Thresholds per shape (E_V where the fastest mode of that shape crosses zero) on each
+mesh at ε/h = 0.4, and two continuum limits: (a) the thresholds extrapolated to h → 0
+(`sheetlab.continuum.continuum_limit`: fixed orders 1/2, 1, 2 and the fitted order on
+the finest 2…all meshes; the error is the spread of the admissible fits combined with
+the central fit's error), (b) where σ extrapolated to h → 0 at each E_V (the three
+finest meshes) crosses zero, with the range where σ ± its error does:
+
+| shape | paper | threshold on n_rings … | (a) h → 0 of the thresholds | (b) σ(h → 0) = 0 [range] |
+|---|---:|---|---|---|
+{chr(10).join(lim_text)}
+
+Regularization and mesh separated (σ at E_V 30 and 40; fixed ε = 0.0330 is 0.4 h of
+n_rings 12):
+
+{chr(10).join(sep)}
+
+Thresholds by ε/h:
+
+{chr(10).join(eps_thr)}
+
+![Growth rates of the S, M, C modes on every mesh, and their h → 0 limit](results_stability.png)
+"""
+    replace_section(RESULTS, SECTION, body, header="# Scientific results\n")
+
+    prow = []
+    for (n, eps), t in sorted(tables.items()):
+        per = t.groupby("ev").agg(wall=("wall_s", "first"), nmv=("n_matvec", "first"))
+        bw, brhs = base_cost(work, n, eps)
+        prow.append(f"| {n} | {eps:g} | {1 + 4 * n * (n + 1)} | {_fmt(bw, 0)} | {brhs} | "
+                    f"{len(per)} | {per.wall.median():.1f} | {per.nmv.median():.0f} |")
+    perf = f"""Command: `python benchmarks/stability_continuum.py --cases mesh --report`
+(machine: {platform.machine()}, {os.cpu_count()} cores, 24 GB, shared with other jobs while it
+ran: timings are indicative; one BLAS thread). The base state is computed once per mesh
+and ε (it does not depend on E_V). Per E_V: 16 analytic Jacobians (sparse elastic
+Hessian times the dense mobility, O(N² nnz/row)), 16 LU factorizations (O(N³/3) each),
+then block subspace iteration: each application propagates a block of vectors through
+16 steps of 5 triangular solve pairs (BLAS-3).
+
+| n_rings | ε/h | nodes | base state (s) | base rhs evals | E_V | per E_V (s, median) | vectors propagated per E_V |
+|---:|---:|---:|---:|---:|---:|---:|---:|
+{chr(10).join(prow)}
+
+The dense-exponential map (`--propagator dense`, the reference) costs O(N³) per step with
+a ~20× larger constant (Padé approximant and scaling-and-squaring).
+"""
+    replace_section(PERF, PERF_SECTION, perf)
+    print(allthr[allthr.kind != "rank"].to_string(), file=sys.stderr)
