@@ -42,19 +42,23 @@ CASES = {
     "eps": [(n, e, EVS) for n in (12, 16) for e in (0.2, 0.8)],
     "fixed-eps": [(n, round(EPS12 / disk_mesh(n).spacing, 6), [20.0, 30.0, 40.0, 50.0])
                   for n in (8, 16, 20)],
+    # the other triangulation (no 1/8 symmetry: the full-period map), same node count
+    "spiral": [(12, 0.4, [16.0, 20.0, 24.0, 30.0, 36.0, 40.0, 50.0], "spiral")],
 }
 
 
-def case_dir(work: Path, n: int, eps: float) -> Path:
-    return work / f"nr{n}_e{eps:g}"
+def case_dir(work: Path, n: int, eps: float, tri: str = "rings") -> Path:
+    return work / (f"nr{n}_e{eps:g}" + ("" if tri == "rings" else f"_{tri}"))
 
 
 def compute(work: Path, cases, *, threads: int | None) -> None:
-    for n, eps, evs in cases:
-        d = case_dir(work, n, eps)
+    for n, eps, evs, *rest in cases:
+        tri = rest[0] if rest else "rings"
+        d = case_dir(work, n, eps, tri)
         d.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         run_stability(evs, out_dir=d, n_rings=n, ca=0.01, eps_over_h=eps, threads=threads,
+                      triangulation=tri,
                       log=lambda m, n=n, eps=eps: print(f"[n{n} e{eps:g}] {m}", file=sys.stderr,
                                                         flush=True))
         print(f"n_rings {n} eps/h {eps:g}: {time.perf_counter() - t:.0f} s", file=sys.stderr)

@@ -35,11 +35,12 @@ PERF_SECTION = "## Floquet stability: cost"
 SHAPES = {"S": 22.0, "M": 38.0, "C": 48.0}   # the paper's M1, M2, M3
 
 
-def load(work: Path) -> dict[tuple[int, float], pd.DataFrame]:
+def load(work: Path, tri: str = "rings") -> dict[tuple[int, float], pd.DataFrame]:
+    """The case tables of one triangulation, keyed by (n_rings, eps/h)."""
     out = {}
     for d in sorted(work.glob("nr*_e*")):
         f = d / "stability.csv"
-        if f.exists():
+        if f.exists() and d.name.endswith("_spiral") == (tri == "spiral"):
             t = pd.read_csv(f)
             if len(t):
                 out[(int(t.n_rings.iloc[0]), float(t.eps_over_h.iloc[0]))] = t
@@ -89,10 +90,11 @@ def _fmt(x, nd=1):
 
 def report(work: Path, cases: dict) -> None:
     tables = load(work)
+    spiral = load(work, "spiral")
     if not tables:
         raise SystemExit(f"no tables under {work}")
     out_dir = ROOT / "docs" / "results"
-    table = pd.concat(list(tables.values()), ignore_index=True)
+    table = pd.concat(list(tables.values()) + list(spiral.values()), ignore_index=True)
     table.to_csv(out_dir / "stability.csv", index=False, float_format="%.6g")
     thr_rows = []
     for (n, eps), t in tables.items():
@@ -169,6 +171,15 @@ def report(work: Path, cases: dict) -> None:
             if ev in set(t.ev):
                 sep.append(f"| {n} | {eps:g} | {eps * disk_mesh(n).spacing:.4f} | {ev:g} | "
                            f"{at(t, ev, 'S')} | {at(t, ev, 'M')} | {at(t, ev, 'C')} |")
+    tri = ["| E_V | σ_S rings | σ_S spiral | σ_M rings | σ_M spiral | σ_C rings | σ_C spiral |",
+           "|---:|---:|---:|---:|---:|---:|---:|"]
+    for (n, eps), t in sorted(spiral.items()):
+        ring = tables.get((n, eps))
+        for ev in sorted(t.ev.unique()):
+            cells = []
+            for lab in SHAPES:
+                cells += [at(ring, ev, lab) if ring is not None else "—", at(t, ev, lab)]
+            tri.append(f"| {ev:g} | " + " | ".join(cells) + " |")
     eps_thr = ["| n_rings | ε/h | S | M | C |", "|---:|---:|---:|---:|---:|"]
     for (n, eps), t in sorted(tables.items()):
         if len(t.ev.unique()) < 20:
@@ -208,6 +219,12 @@ n_rings 12):
 Thresholds by ε/h:
 
 {chr(10).join(eps_thr)}
+
+The other triangulation (`--triangulation spiral`, the same 625 nodes as n_rings 12
+but no rings and no 1/8 symmetry: the full-period map, 128 steps), against the ring mesh
+(ε/h 0.4):
+
+{chr(10).join(tri)}
 
 ![Growth rates of the S, M, C modes on every mesh, and their h → 0 limit](results_stability.png)
 """

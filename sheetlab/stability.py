@@ -28,10 +28,10 @@ from matplotlib.figure import Figure
 from threadpoolctl import threadpool_limits
 
 from sim.floquet import leading_multipliers
-from sim.mesh import disk_mesh
+from sim.mesh import sheet_mesh
 from sim.modeshape import classify_shape
 from sim.params import SheetParams
-from sim.rolling import RollingBase, rolling_base_state, rolling_period_map
+from sim.rolling import SECTORS, RollingBase, rolling_base_state, rolling_period_map
 
 from ._atomic import atomic_output
 
@@ -49,7 +49,7 @@ __all__ = [
 TABLE_COLUMNS = ("ev", "mode", "growth_rate", "multiplier_abs", "multiplier_re",
                  "multiplier_im", "shape", "m_dominant", "odd_fraction", "n_rings", "ca",
                  "tau", "period", "n_steps", "n_matvec", "base_defect", "wall_s",
-                 "eps_over_h", "epsilon", "h", "propagator", "residual")
+                 "eps_over_h", "epsilon", "h", "propagator", "residual", "triangulation")
 
 #: The regularization of the stored tables when none is recorded (sim.hydro's default).
 DEFAULT_EPS_OVER_H = 0.4
@@ -110,7 +110,8 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
                      "n_matvec": res.n_matvec, "base_defect": base.defect, "wall_s": wall,
                      "eps_over_h": round(base.epsilon / base.mesh.spacing, 6),
                      "epsilon": base.epsilon, "h": base.mesh.spacing,
-                     "propagator": propagator, "residual": res.residual})
+                     "propagator": propagator, "residual": res.residual,
+                     "triangulation": base.mesh.shape.get("triangulation", "rings")})
         if rank <= N_SAVED_MODES:
             shapes[rank - 1] = vec[:, q]
     return rows, shapes
@@ -127,14 +128,21 @@ def _atomic_npz(path: Path, **arrays) -> None:
 
 
 def _load_or_compute_base(path: Path, n_rings: int, ca: float,
-                          eps_over_h: float = DEFAULT_EPS_OVER_H) -> tuple[RollingBase, str]:
-    """The base state cached in ``path`` (same mesh, Ca and epsilon), or computed and cached."""
-    mesh = disk_mesh(n_rings)
+                          eps_over_h: float = DEFAULT_EPS_OVER_H,
+                          triangulation: str = "rings") -> tuple[RollingBase, str]:
+    """The base state cached in ``path`` (same mesh, Ca and epsilon), or computed and cached.
+
+    The ring mesh takes the symmetry-reduced T/8 window; a mesh without that
+    symmetry (``"spiral"``) the full period.
+    """
+    mesh = sheet_mesh("disk", n_rings=n_rings, triangulation=triangulation)
+    n_sectors = 1 if triangulation == "rings" else SECTORS
     params = SheetParams(ev=1.0, ca=ca)
     epsilon = float(eps_over_h) * mesh.spacing
     if path.exists():
         with np.load(path) as z:
             if (int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca)
+                    and str(z.get("triangulation", "rings")) == triangulation
                     and abs(float(z["epsilon"]) - epsilon) <= 1e-12 * epsilon):
                 base = RollingBase(mesh=mesh, params=params, epsilon=float(z["epsilon"]),
                                    t0=float(z["t0"]), tau=float(z["tau"]),
@@ -143,8 +151,9 @@ def _load_or_compute_base(path: Path, n_rings: int, ca: float,
                                    defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
                 return base, "cached"
     t = time.perf_counter()
-    base = rolling_base_state(params, mesh, epsilon=epsilon)
-    _atomic_npz(path, n_rings=n_rings, ca=ca, epsilon=base.epsilon, t0=base.t0, tau=base.tau,
+    base = rolling_base_state(params, mesh, epsilon=epsilon, n_sectors=n_sectors)
+    _atomic_npz(path, n_rings=n_rings, ca=ca, triangulation=triangulation,
+                epsilon=base.epsilon, t0=base.t0, tau=base.tau,
                 n_sectors=base.n_sectors, times=base.times, states=base.states, perm=base.perm,
                 defect=base.defect, n_rhs=base.n_rhs, wall_s=time.perf_counter() - t)
     return base, "computed"
@@ -153,6 +162,7 @@ def _load_or_compute_base(path: Path, n_rings: int, ca: float,
 def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca: float = 0.01,
                   n_modes: int = 6, n_steps: int = 16, eps_over_h: float = DEFAULT_EPS_OVER_H,
                   propagator: str = "rational", threads: int | None = 1,
+                  triangulation: str = "rings",
                   log: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Compute (or resume) the stability table for ``evs`` in ``out_dir``.
 
@@ -169,6 +179,9 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
         default 0.4).
     propagator : {"rational", "dense"}
         See :func:`stability_rows`.
+    triangulation : {"rings", "spiral"}
+        The disk mesh (:func:`sim.mesh.sheet_mesh`); the spiral mesh lacks the
+        1/8-turn symmetry and takes the full-period map (8x the steps).
     threads : int or None
         BLAS threads of the factorizations (``None``: the library's default,
         all cores). One thread is the default: the per-step factorizations
@@ -199,7 +212,12 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
     if not todo:
         return old
     t = time.perf_counter()
-    base, how = _load_or_compute_base(out_dir / "base.npz", n_rings, ca, eps_over_h)
+    if triangulation not in ("rings", "spiral"):
+        raise ValueError(f"triangulation must be 'rings' or 'spiral', got {triangulation!r}")
+    if len(old) and "triangulation" in old and set(old["triangulation"]) != {triangulation}:
+        raise ValueError(f"{table_path} holds another triangulation; use another directory")
+    base, how = _load_or_compute_base(out_dir / "base.npz", n_rings, ca, eps_over_h,
+                                      triangulation)
     if log:
         log(f"base state ({how}): n_rings {n_rings}, Ca {ca:g}, eps/h {eps_over_h:g}, "
             f"T/8 = {base.tau:.6f} (rigid pi/2), defect {base.defect:.1e}, {base.n_rhs} rhs, "

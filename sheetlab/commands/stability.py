@@ -58,6 +58,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--propagator", choices=("rational", "dense"), default="rational",
                    help="each step's exponential: 'rational' (an LU per step, default) or "
                         "'dense' (expm, the reference)")
+    p.add_argument("--triangulation", choices=("rings", "spiral"), default="rings",
+                   help="disk mesh: 'rings' (T/8 map, default) or 'spiral' (no 1/8 "
+                        "symmetry: the full-period map, 8x the work)")
     p.add_argument("--threads", type=int_at_least("--threads", 1), default=1,
                    help="BLAS threads of the factorizations (default 1)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
@@ -68,7 +71,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from sim.mesh import disk_mesh
+    from sim.mesh import sheet_mesh
 
     from .._atomic import atomic_output
     from ..stability import (
@@ -98,7 +101,8 @@ def run(args) -> int:
         table = run_stability(args.ev, out_dir=out, n_rings=args.n_rings, ca=args.ca,
                               n_modes=args.modes, n_steps=args.steps,
                               eps_over_h=args.eps_over_h, propagator=args.propagator,
-                              threads=args.threads, log=log)
+                              threads=args.threads, triangulation=args.triangulation,
+                              log=log)
     except BaseException:
         # a folder this run created and that holds no finished E_V is removed; a
         # table with finished rows stays, for --resume
@@ -123,7 +127,8 @@ def run(args) -> int:
             picks.append(shapes[i, k - 1])
             titles.append(f"{row['name']} ({row['shape']}), $E_V$ = {m_ev[i]:g}")
     if picks:
-        axes = plot_mode_shapes(points, disk_mesh(args.n_rings).triangles, picks, titles)
+        axes = plot_mode_shapes(points, sheet_mesh("disk", n_rings=args.n_rings,
+                                                    triangulation=args.triangulation).triangles, picks, titles)
         with atomic_output(out / "modes.png") as tmp:
             axes[0].figure.savefig(tmp, dpi=130, format="png")
     ranks = thr[thr.kind == "rank"]
