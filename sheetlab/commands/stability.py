@@ -127,8 +127,8 @@ def run(args) -> int:
             picks.append(shapes[i, k - 1])
             titles.append(f"{row['name']} ({row['shape']}), $E_V$ = {m_ev[i]:g}")
     if picks:
-        axes = plot_mode_shapes(points, sheet_mesh("disk", n_rings=args.n_rings,
-                                                    triangulation=args.triangulation).triangles, picks, titles)
+        tri = sheet_mesh("disk", n_rings=args.n_rings, triangulation=args.triangulation)
+        axes = plot_mode_shapes(points, tri.triangles, picks, titles)
         with atomic_output(out / "modes.png") as tmp:
             axes[0].figure.savefig(tmp, dpi=130, format="png")
     ranks = thr[thr.kind == "rank"]
