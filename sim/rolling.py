@@ -43,6 +43,7 @@ import numpy as np
 import scipy.sparse
 from scipy.interpolate import CubicSpline
 
+from ._rolling_kernels import zz_mobility_and_prestress
 from .elasticity import elastic_forces
 from .floquet import PeriodMap, exponential_midpoint_steps
 from .hydro import default_epsilon
@@ -286,18 +287,30 @@ def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: flo
     # mobility costs O(n nnz), not O(n^3)
     hess = scipy.sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows),
                                     np.concatenate(cols))), shape=(n, n)).tocsr()
-    # mobility and the prestress term of the Stokeslet
+    # mobility and the prestress term of the Stokeslet (one pass, sim._rolling_kernels)
+    fxy = elastic_forces(p, mesh, params)[:, :2]
+    mzz, gij = np.empty((n, n)), np.empty((n, n))
+    rowsum = np.empty(n)
+    zz_mobility_and_prestress(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
+                              np.ascontiguousarray(fxy[:, 0]), np.ascontiguousarray(fxy[:, 1]),
+                              float(epsilon) ** 2, mzz, gij, rowsum)
+    # M H = (H M)^T: both symmetric
+    jac = (hess @ mzz).T
+    np.negative(jac, out=jac)
+    jac -= gij
+    jac[np.diag_indices(n)] += rowsum
+    return jac
+
+
+def _zz_mobility_and_prestress_reference(xy: np.ndarray, fxy: np.ndarray, epsilon: float):
+    """NumPy reference of :func:`sim._rolling_kernels.zz_mobility_and_prestress`."""
     r = xy[:, None, :] - xy[None, :, :]
     r2 = (r ** 2).sum(axis=2)
     eps2 = epsilon * epsilon
     inv = 1.0 / (8.0 * np.pi * (r2 + eps2) ** 1.5)
     mzz = (r2 + 2.0 * eps2) * inv
-    fxy = elastic_forces(p, mesh, params)[:, :2]
     gij = np.einsum("ijk,jk->ij", r, fxy) * inv
-    # M H = (H M)^T: both symmetric
-    jac = -(hess @ mzz).T - gij
-    jac[np.diag_indices(n)] += gij.sum(axis=1)
-    return jac
+    return mzz, gij, gij.sum(axis=1)
 
 
 def z_jacobian_fd(points: np.ndarray, model: SheetModel, delta: float = 1e-6) -> np.ndarray:

@@ -207,3 +207,21 @@ def test_a_mesh_without_the_eighth_symmetry_takes_the_full_period_map():
     pm = rolling_period_map(base, params, project=False)
     one = np.ones(mesh.n_nodes) / np.sqrt(mesh.n_nodes)
     assert np.allclose(pm.apply(one, project=False), one, atol=1e-9)   # z-translation
+
+
+def test_zz_kernel_matches_its_numpy_reference():
+    from sim._rolling_kernels import zz_mobility_and_prestress
+    from sim.rolling import _zz_mobility_and_prestress_reference
+
+    rng = np.random.default_rng(4)
+    n = 37
+    xy = rng.uniform(-1, 1, (n, 2))
+    f = rng.standard_normal((n, 2))
+    eps = 0.07
+    want = _zz_mobility_and_prestress_reference(xy, f, eps)
+    mzz, g, rs = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    zz_mobility_and_prestress(xy[:, 0].copy(), xy[:, 1].copy(), f[:, 0].copy(), f[:, 1].copy(),
+                              eps * eps, mzz, g, rs)
+    for got, ref in zip((mzz, g, rs), want):
+        assert np.allclose(got, ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())
+    assert np.allclose(mzz, mzz.T, rtol=1e-14)                 # the mobility is symmetric
