@@ -135,6 +135,31 @@ def report(work: Path, cases: dict) -> None:
              if direct else "no extrapolation (the finest mesh does not cross in E_V 10–70)")
         lim_text.append(f"| {lab} | {paper:g} | {per} | {d} | {_fmt(from_sigma)} "
                         f"[{_fmt(lo)}, {_fmt(hi)}] |")
+    # sigma at fixed E_V against the mesh, and its limit (the C question)
+    fixed = ["| E_V | shape | " + " | ".join(f"n_rings {n}" for n in mesh_series)
+             + " | h → 0 (3 finest) |", "|---:|---|" + "---:|" * (len(mesh_series) + 1)]
+    verdict = {}
+    for ev in (30.0, 40.0, 50.0, 60.0):
+        for lab in SHAPES:
+            vals = [shape_sigma(tables[(n, 0.4)], lab).get(ev, np.nan) for n in mesh_series]
+            sl = sig_lims[lab]
+            row = sl[sl.ev == ev] if sl is not None else pd.DataFrame()
+            lim = (f"{row.sigma.iloc[0]:+.4f} ± {row.err.iloc[0]:.4f}" if len(row) else "—")
+            if len(row):
+                verdict[(lab, ev)] = (row.sigma.iloc[0], row.err.iloc[0])
+            fixed.append(f"| {ev:g} | {lab} | " + " | ".join(
+                f"{v:+.4f}" if np.isfinite(v) else "—" for v in vals) + f" | {lim} |")
+    c_stable = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v + e < 0]
+    c_unstable = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v - e > 0]
+    if c_stable and not c_unstable:
+        c_text = (f"**The C instability of the coarse meshes does not survive refinement**: "
+                  f"its growth rate falls with every refinement, and extrapolated to h → 0 it "
+                  f"is negative beyond its error at E_V {', '.join(f'{e:g}' for e in c_stable)}.")
+    elif c_unstable:
+        c_text = (f"The C mode stays unstable in the continuum limit at E_V "
+                  f"{', '.join(f'{e:g}' for e in c_unstable)}.")
+    else:
+        c_text = "The meshes computed do not settle the sign of the C growth rate as h → 0."
     allthr = pd.concat(thr_rows + [pd.DataFrame(lim_rows)], ignore_index=True)
     allthr.to_csv(out_dir / "stability_thresholds.csv", index=False, float_format="%.4g")
 
@@ -210,6 +235,12 @@ finest meshes) crosses zero, with the range where σ ± its error does:
 | shape | paper | threshold on n_rings … | (a) h → 0 of the thresholds | (b) σ(h → 0) = 0 [range] |
 |---|---:|---|---|---|
 {chr(10).join(lim_text)}
+
+Growth rates at fixed E_V against the mesh (ε/h 0.4) and their limit:
+
+{chr(10).join(fixed)}
+
+{c_text}
 
 Regularization and mesh separated (σ at E_V 30 and 40; fixed ε = 0.0330 is 0.4 h of
 n_rings 12):
