@@ -296,8 +296,7 @@ def part_order4(lines):
         with np.errstate(all="ignore"):
             y4 = meth.step(model.rhs, 2.0, y2.copy(), h)
         rkc = RKC(None, None)
-        rkc._rho = rho_s
-        rkc._rho_age = 0
+        rkc.spectral.assume(rho_s)
         yr, _, _ = rkc.advance(model.rhs, 2.0, y2.copy(), h)
         d = h * f2
         e = 1e-6
@@ -307,7 +306,7 @@ def part_order4(lines):
         with np.errstate(all="ignore"):  # the same step on the sheet linearized at y2
             yl = meth.step(lin12, 2.0, y2.copy(), h)
         lin_steps.append(f"h {h:g}: {np.abs(yl - y2).max():.3f}")
-        srows.append(f"| {h:g} | {meth.m + 4} | {e4:.2e} | {rkc.stages_max} | "
+        srows.append(f"| {h:g} | {meth.m + 4} | {e4:.2e} | {rkc.stats.stages_max} | "
                      f"{np.abs(yr - ref).max():.2e} | {np.abs(ref - y2).max():.3f} | "
                      f"{np.abs(nl).max():.2e} |")
         print(srows[-1], flush=True)

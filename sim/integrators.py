@@ -1,15 +1,9 @@
 """Time integrators behind one interface.
 
-An integrator advances ``dy/dt = rhs(t, y)`` by one accepted step::
-
-    y_new, t_new, dt_next = integrator.advance(rhs, t, y, dt)
-
-``rhs(t, y, out)`` writes the time derivative of ``y`` (any shape, float64)
-into ``out`` and returns it. ``dt`` is the step to try; fixed-step methods take
-it as it is and return ``dt_next = dt``; adaptive ones may shrink it (rejecting
-internally) and propose the next step. ``integrator.stats`` counts
-right-hand-side evaluations, accepted and rejected steps; ``integrator.summary()``
-returns what the run records in its output attributes.
+Every integrator follows :class:`sim.integrator_protocol.Integrator`: it
+advances ``dy/dt = rhs(t, y)`` by one accepted step,
+``y_new, t_new, dt_next = integrator.advance(rhs, t, y, dt)``, counts its work
+in ``integrator.stats`` and reports it with ``integrator.summary()``.
 
 Integrators hold their own work arrays (nothing is allocated per stage; each
 step returns one fresh array, the new state, so callers may keep it) and their
@@ -26,36 +20,14 @@ when the step is beyond the method's stability limit.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol
-
 import numpy as np
+
+from .integrator_protocol import RHS, Integrator, IntegratorStats
+from .params import INTEGRATOR_NAMES
+from .rkc import RKC
 
 __all__ = ["Integrator", "IntegratorStats", "ForwardEuler", "Heun", "RKC", "INTEGRATORS",
            "make_integrator", "RHS"]
-
-RHS = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
-
-
-@dataclass
-class IntegratorStats:
-    n_rhs: int = 0
-    n_accepted: int = 0
-    n_rejected: int = 0
-
-
-class Integrator(Protocol):
-    name: str
-    order: int
-    adaptive: bool
-    stats: IntegratorStats
-
-    def advance(self, rhs: RHS, t: float, y: np.ndarray, dt: float
-                ) -> tuple[np.ndarray, float, float]: ...
-
-    def summary(self) -> dict: ...
-
 
 class _FixedStep:
     name = "fixed"
@@ -130,13 +102,8 @@ class Heun(_FixedStep):
         return y_pred, t + dt, dt
 
 
-#: name -> integrator class; adaptive/stabilized methods register here too.
-INTEGRATORS: dict[str, type] = {"euler": ForwardEuler, "heun": Heun}
-
-from .params import INTEGRATOR_NAMES  # noqa: E402
-from .rkc import RKC  # noqa: E402  (rkc uses IntegratorStats from this module)
-
-INTEGRATORS["rkc"] = RKC
+#: name -> integrator class.
+INTEGRATORS: dict[str, type] = {"euler": ForwardEuler, "heun": Heun, "rkc": RKC}
 assert set(INTEGRATORS) == set(INTEGRATOR_NAMES), "keep sim.params.INTEGRATOR_NAMES in step"
 
 

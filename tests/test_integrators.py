@@ -296,7 +296,7 @@ def test_rkc_reuses_last_evaluation_and_leaves_input_alone():
     y, t, _ = integ.advance(heat_rhs, 0.0, y0, 0.01)
     np.testing.assert_array_equal(y0, Y0)
     n0 = integ.stats.n_rhs
-    s = integ.stages_for(0.01, integ._rho)
+    s = integ.stages_for(0.01, integ.rho)
     integ.advance(heat_rhs, t, y, 0.01)
     assert integ.stats.n_rhs - n0 == s   # s - 1 stages + f(y_new); f(y_n) reused
 
