@@ -376,16 +376,29 @@ class StokesletEvaluator:
             self.parallel = bool(parallel)
         self.symmetric = bool(symmetric)
         self._work = _sym_work(n, self.precision) if self.symmetric else None
-        dt = np.float32 if precision == "float32" else np.float64
-        self._p = np.empty((3, n), dtype=dt)
-        self._f = np.empty((3, n), dtype=dt)
+        dtype = np.float32 if precision == "float32" else np.float64
+        self._p = np.empty((3, n), dtype=dtype)
+        self._f = np.empty((3, n), dtype=dtype)
         self.free_surface_z = None if free_surface_z is None else float(free_surface_z)
         if self.free_surface_z is not None:
             if not math.isfinite(self.free_surface_z):
                 raise ValueError(f"free_surface_z must be finite, got {free_surface_z!r}")
-            self._q = np.empty((3, n), dtype=dt)   # image sources
-            self._g = np.empty((3, n), dtype=dt)   # image forces
+            self._q = np.empty((3, n), dtype=dtype)   # image sources
+            self._g = np.empty((3, n), dtype=dtype)   # image forces
             self._u = np.empty((n, 3))              # image velocities
+
+    @property
+    def symmetric_work(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """Scratch of the pair-symmetric sum: ``(SYM_CHUNKS, 3, n)`` float64 (and float32).
+
+        Overwritten by every symmetric sum, so a caller running the same kernels
+        for these nodes (the one-call right-hand side, :mod:`sim.model`) may use
+        it between calls instead of allocating its own. ``ValueError`` if the
+        evaluator is not symmetric.
+        """
+        if self._work is None:
+            raise ValueError("a non-symmetric StokesletEvaluator has no symmetric scratch")
+        return self._work
 
     @property
     def current_parallel(self) -> bool:

@@ -4,7 +4,7 @@ No-slip material nodes move with the fluid. The default model is
 
     dX/dt = u_inf(X) + M(X) F(X)
 
-with two parts: :class:`BackgroundFlow` (the imposed shear ``u_inf``) and
+with two parts: the background flow (the imposed shear ``u_inf``, :class:`SimpleShear`) and
 :class:`StokesletForces` (the regularized-Stokeslet velocity of the forces the
 sheet exerts on the fluid; with a free surface, its image system is part of the
 Stokeslet kernel, :class:`sim.hydro.StokesletEvaluator`). The forces are a list
@@ -36,12 +36,12 @@ import numpy as np
 from . import _elastic_kernels as _ek
 from . import _rhs_kernels as _rk
 from ._validate import finite_positive
-from .hydro import StokesletEvaluator, _sym_work, default_epsilon
+from .hydro import StokesletEvaluator, default_epsilon
 from .mesh import Mesh
 from .params import SheetParams
 
-__all__ = ["SimpleShear", "SheetModel", "VelocityPart", "ForceTerm", "BackgroundFlow",
-           "StokesletForces", "ElasticForces"]
+__all__ = ["SimpleShear", "SheetModel", "VelocityPart", "ForceTerm", "StokesletForces",
+           "ElasticForces"]
 
 
 #: Fixed chunks of the elastic force sum (the same rounding for every thread count).
@@ -65,27 +65,21 @@ class SimpleShear:
     """Simple shear ``u = (rate * y, 0, 0)``: x flow, y gradient, z vorticity.
 
     A rigid body in it rotates about z at ``-rate/2`` (clockwise seen from +z).
+    It is a :class:`VelocityPart` of the model (the background flow); another
+    background flow is any object with the same ``add_velocity``.
     """
 
     rate: float = 1.0
 
-    def add_velocity(self, points: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """Add the background velocity at ``points`` (N, 3) to ``out`` (N, 3)."""
-        out[:, 0] += self.rate * points[:, 1]
-        return out
+    def add_velocity(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
+        """Add the background velocity at node positions ``y`` (N, 3) to ``out`` (N, 3)."""
+        out[:, 0] += self.rate * y[:, 1]
 
     def velocity(self, points: np.ndarray) -> np.ndarray:
-        return self.add_velocity(points, np.zeros_like(points))
-
-
-class BackgroundFlow:
-    """The imposed flow as a velocity part (``flow.add_velocity(points, out)``)."""
-
-    def __init__(self, flow=None):
-        self.flow = SimpleShear() if flow is None else flow
-
-    def add_velocity(self, t: float, y: np.ndarray, out: np.ndarray) -> None:
-        self.flow.add_velocity(y, out)
+        """The background velocity at ``points`` (N, 3) (a fresh array)."""
+        out = np.zeros_like(points)
+        self.add_velocity(0.0, points, out)
+        return out
 
 
 def _state_and_out(y, out, n: int) -> np.ndarray:
@@ -199,14 +193,14 @@ class _OneCallRhs:
         self.disabled = False
         self.rate = float(rate)
         self.precision = evaluator.precision
-        dt = np.float32 if self.precision == "float32" else np.float64
+        dtype = np.float32 if self.precision == "float32" else np.float64
         eps = evaluator.epsilon
         self._eps2 = np.float32(eps * eps) if self.precision == "float32" else eps * eps
         self._f = np.zeros((n, 3))
-        self._p = np.empty((3, n), dtype=dt)
-        self._fs = np.empty((3, n), dtype=dt)
+        self._p = np.empty((3, n), dtype=dtype)
+        self._fs = np.empty((3, n), dtype=dtype)
         self._ework = elastic._work
-        self._swork, self._swork32 = _sym_work(n, self.precision)  # as the evaluator's
+        self._swork, self._swork32 = evaluator.symmetric_work  # shared: one sum at a time
         self._shape = (n, 3)
 
     def __call__(self, y: np.ndarray, out: np.ndarray) -> None:
@@ -247,8 +241,9 @@ class SheetModel:
         ``ev`` and ``ca``.
     epsilon : float, optional
         Stokeslet regularization; default :func:`sim.hydro.default_epsilon`.
-    flow : SimpleShear, optional
-        Background flow (unit simple shear by default).
+    flow : VelocityPart, optional
+        Background flow (unit :class:`SimpleShear` by default): any object with
+        ``add_velocity(t, y, out)``.
     precision : {"float64", "float32"}
         Arithmetic of the Stokeslet sum (see :mod:`sim.hydro`).
     free_surface_z : float, optional
@@ -269,11 +264,11 @@ class SheetModel:
     for float64 ``y`` (a float32 ``y`` is cast to float64 first, where the parts
     would add the shear in float32). The choice is made here, from the
     arguments: the parts, the flow and the precision are fixed once the model is
-    built (changing ``background.flow`` afterwards is not seen by ``one_call``).
+    built.
     """
 
     def __init__(self, mesh: Mesh, params: SheetParams, *, epsilon: float | None = None,
-                 flow: SimpleShear | None = None, precision: str = "float64",
+                 flow: VelocityPart | None = None, precision: str = "float64",
                  free_surface_z: float | None = None, forces: Sequence[ForceTerm] = (),
                  parts: Sequence[VelocityPart] = ()):
         self.mesh = mesh
@@ -287,17 +282,16 @@ class SheetModel:
                                free_surface_z=free_surface_z),
             [self.elastic, *forces])
         self.elastic.follow(self.stokeslets.evaluator)
-        self.background = BackgroundFlow(flow)
-        self.flow = self.background.flow
-        self.parts: tuple = (self.stokeslets, self.background, *parts)
+        self.flow = SimpleShear() if flow is None else flow
+        self.parts: tuple = (self.stokeslets, self.flow, *parts)
         self._rest = self.parts[1:]
         self.n_rhs = 0
         #: the one-call right-hand side, for the default composition only
         self.one_call = None
-        ev = self.stokeslets.evaluator
-        if (not forces and not parts and free_surface_z is None and ev.symmetric
+        evaluator = self.stokeslets.evaluator
+        if (not forces and not parts and free_surface_z is None and evaluator.symmetric
                 and type(self.flow) is SimpleShear):
-            self.one_call = _OneCallRhs(mesh, params, ev, self.elastic, self.flow.rate,
+            self.one_call = _OneCallRhs(mesh, params, evaluator, self.elastic, self.flow.rate,
                                         self.rhs_by_parts)
 
     def forces(self, y: np.ndarray) -> np.ndarray:
