@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from sim.hydro import default_epsilon
 from sim.mesh import Mesh, sheet_mesh
 from sim.params import SheetParams, SimConfig
-from sim.run import RunResult, SimulationBlowup, run_simulation
+from sim.run import RunResult, SimulationBlowup, resolve_epsilon, run_simulation
 
 from . import __version__
 from .trajectory_file import TrajectoryWriter
@@ -16,10 +15,14 @@ __all__ = ["simulate_to_file", "run_attrs"]
 
 
 def run_attrs(params: SheetParams, config: SimConfig, mesh: Mesh, **extra) -> dict:
-    """Every parameter of a run, as recorded in the trajectory file's root attributes."""
-    eps = config.epsilon if config.epsilon is not None else default_epsilon(mesh)
+    """Every parameter of a run, as recorded in the trajectory file's root attributes.
+
+    ``config`` has its epsilon resolved (:func:`sim.run.resolve_epsilon`).
+    """
+    if config.epsilon is None:
+        raise ValueError("run_attrs needs the resolved epsilon (sim.run.resolve_epsilon)")
     return {**config.as_dict(), "ev": params.ev, "ca": params.ca, "kb_ratio": params.kb_ratio,
-            "epsilon": eps, "n_nodes": mesh.n_nodes, "n_triangles": mesh.n_triangles,
+            "epsilon": config.epsilon, "n_nodes": mesh.n_nodes, "n_triangles": mesh.n_triangles,
             "package_version": __version__, **extra}
 
 
@@ -32,16 +35,18 @@ def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh 
     The file's ``status`` ends as "complete", "blew-up" (the exception is
     re-raised after the file is closed, valid up to its last save),
     "interrupted" or "failed". ``limits`` as in :func:`sim.run.run_simulation`
-    (checked before the mesh is built or the file created).
+    (checked here, before the mesh is built or the file created, and not again
+    by the run; ``None`` where the caller checked). The default epsilon is
+    resolved here too, once, for the file's attributes and the run.
     """
     if limits is not None:
-        from sim.estimate import DEFAULT_LIMITS, check_limits, estimate_run
+        from sim.estimate import enforce_limits
 
-        check_limits(estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes),
-                     DEFAULT_LIMITS if limits == "default" else limits)
+        enforce_limits(config, limits, n_nodes=None if mesh is None else mesh.n_nodes)
     if mesh is None:
         mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
                           config.triangulation)
+    config = resolve_epsilon(config, mesh)
     writer = TrajectoryWriter(out, mesh, run_attrs(params, config, mesh, **(extra_attrs or {})),
                               overwrite=overwrite)
     bar = None
@@ -52,7 +57,7 @@ def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh 
                    bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} strain [{elapsed}<{remaining}]")
     try:
         result = run_simulation(params, config, writer=writer, mesh=mesh,
-                                progress=bar.update if bar else None, limits=limits)
+                                progress=bar.update if bar else None, limits=None)
     except SimulationBlowup as exc:
         writer.close("blew-up", str(exc), {"blowup_t": exc.t, "blowup_cause": exc.cause,
                                            "safe_dt": exc.safe_dt or 0.0})

@@ -24,7 +24,8 @@ from .errors import ResourceLimitError
 from .observables import OBSERVABLES
 from .params import SimConfig
 
-__all__ = ["RunEstimate", "estimate_run", "check_limits", "disk_nodes", "DEFAULT_LIMITS",
+__all__ = ["RunEstimate", "estimate_run", "check_limits", "enforce_limits", "disk_nodes",
+           "DEFAULT_LIMITS",
            "WORK_BYTES_PER_NODE", "rhs_seconds"]
 
 #: Right-hand-side evaluations per step of the fixed-step integrators.
@@ -161,6 +162,37 @@ def check_limits(est: RunEstimate, limits: dict | None = None) -> RunEstimate:
             over.append(f"{key.replace('_', ' ')} over the limit of {shown}")
     if over:
         raise ResourceLimitError(f"the run is too large ({'; '.join(over)}): {est.text()}", est)
+    return est
+
+
+def enforce_limits(config: SimConfig, limits: dict | None | str = "default", *,
+                   n_nodes: int | None = None, frames_in_memory: bool = False) -> RunEstimate:
+    """Estimate ``config`` (:func:`estimate_run`) and check it against ``limits``.
+
+    The one resource check of a run, made by its outermost caller before
+    anything is built; the layers it calls get ``limits=None``.
+
+    Parameters
+    ----------
+    config : SimConfig
+    limits : dict, "default" or None
+        Limits as in :data:`DEFAULT_LIMITS` (``"default"``: those; ``None``:
+        estimate only, no check).
+    n_nodes, frames_in_memory
+        As in :func:`estimate_run`.
+
+    Returns
+    -------
+    RunEstimate
+
+    Raises
+    ------
+    ResourceLimitError
+        The estimate exceeds a limit.
+    """
+    est = estimate_run(config, n_nodes=n_nodes, frames_in_memory=frames_in_memory)
+    if limits is not None:
+        check_limits(est, DEFAULT_LIMITS if limits == "default" else limits)
     return est
 
 

@@ -30,7 +30,7 @@ from .params import SheetParams, SimConfig
 log = logging.getLogger(__name__)
 
 __all__ = ["Writer", "MemoryWriter", "RunResult", "SimulationBlowup", "run_simulation",
-           "MAX_DELTA_Z", "MAX_SPAN"]
+           "resolve_epsilon", "MAX_DELTA_Z", "MAX_SPAN"]
 
 #: Δz (units of a) beyond which a run is declared blown up (a disk of radius 1
 #: cannot honestly span more than its diameter; 10 leaves a wide margin).
@@ -80,6 +80,23 @@ class RunResult:
     kernel_calls: dict = field(default_factory=dict)
 
 
+def resolve_epsilon(config: SimConfig, mesh: Mesh) -> SimConfig:
+    """``config`` with its Stokeslet regularization fixed for ``mesh``.
+
+    ``config.epsilon = None`` becomes :func:`sim.hydro.default_epsilon` of the
+    mesh; an explicit value is kept (``config`` itself is returned). A caller
+    that records the run's parameters before the run (a trajectory file's
+    attributes) resolves once here and passes the result on.
+    """
+    if config.epsilon is not None:
+        return config
+    from dataclasses import replace
+
+    from .hydro import default_epsilon
+
+    return replace(config, epsilon=default_epsilon(mesh))
+
+
 def _safe_dt(model: SheetModel, states: tuple[np.ndarray, ...], dt: float) -> float:
     """A step that forward Euler would survive, ``0.9 * 2 / rho``.
 
@@ -121,6 +138,49 @@ def _blowup(config: SimConfig, cause: str, t: float, safe_dt: float | None) -> S
     return SimulationBlowup(cause, t, safe_dt)
 
 
+def _initial_state(config: SimConfig, mesh: Mesh, y0) -> np.ndarray:
+    """The first state: ``config``'s perturbed, oriented shape, or a checked copy of ``y0``."""
+    if y0 is None:
+        y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)
+        y = orient(y, config.orientation)
+    else:
+        try:
+            y = np.array(y0, dtype=np.float64, copy=True)
+        except (TypeError, ValueError):
+            raise ValueError(f"y0 must be a finite {mesh.points.shape} array of numbers") from None
+        if y.shape != mesh.points.shape or not np.isfinite(y).all():
+            raise ValueError(f"y0 must be a finite {mesh.points.shape} array")
+    if config.free_surface is not None and y[:, 2].max() >= config.free_surface:
+        raise ValueError("the initial sheet reaches the free surface at "
+                         f"z = {config.free_surface:g}")
+    return y
+
+
+def _check_step(config: SimConfig, model: SheetModel, y_new: np.ndarray, t: float,
+                dt_try: float, states: tuple[np.ndarray, ...]) -> None:
+    """Raise the :class:`SimulationBlowup` a step's result ``y_new`` calls for, if any.
+
+    ``states`` (the initial and last saved states) are where a safe step is
+    estimated (:func:`_safe_dt`).
+    """
+    if not np.isfinite(y_new).all():
+        raise _blowup(config, "non-finite node positions (step too large for the "
+                      "elastic stiffness, or an inverted triangle)", t,
+                      _safe_dt(model, states, dt_try))
+    span = np.ptp(y_new, axis=0)
+    if span[2] > MAX_DELTA_Z:
+        raise _blowup(config, f"delta_z = {span[2]:.3g} a exceeds {MAX_DELTA_Z:g} a",
+                      t, _safe_dt(model, states, dt_try))
+    if config.free_surface is not None and y_new[:, 2].max() >= config.free_surface:
+        raise _blowup(config, f"the sheet reached the free surface at z = "
+                      f"{config.free_surface:g} a (a smaller step will not "
+                      "help: the model has no contact)", t, None)
+    if max(span[0], span[1]) > MAX_SPAN:
+        raise _blowup(config, f"in-plane span {max(span[0], span[1]):.3g} a exceeds "
+                      f"{MAX_SPAN:g} a (runaway stretching)", t,
+                      _safe_dt(model, states, dt_try))
+
+
 def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | None = None,
                    mesh: Mesh | None = None, progress: Callable[[float], None] | None = None,
                    integrator_options: dict | None = None, y0: np.ndarray | None = None,
@@ -149,10 +209,11 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         (continuations, period maps); ``t0`` is its time and the run ends at
         ``t0 + config.t_end``.
 
-    limits : dict or None, optional
+    limits : dict, "default" or None, optional
         Resource limits checked before anything is built
-        (:func:`sim.estimate.check_limits`; default
-        :data:`sim.estimate.DEFAULT_LIMITS`, ``None``: no limit).
+        (:func:`sim.estimate.enforce_limits`; default
+        :data:`sim.estimate.DEFAULT_LIMITS`). ``None``: no check here (a
+        caller that checked already passes ``None``).
 
     Raises
     ------
@@ -163,7 +224,7 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
         Non-finite positions or velocities, ``delta_z > MAX_DELTA_Z``, or an
         integrator's own instability guard. Frames saved before stay saved.
     """
-    from .estimate import DEFAULT_LIMITS, check_limits, estimate_run
+    from .estimate import enforce_limits
 
     if not isinstance(config, SimConfig):
         raise ValueError(f"config must be a SimConfig, got {type(config).__name__}")
@@ -176,12 +237,12 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
     if not math.isfinite(t0) or abs(t0) > 1e12:
         raise ValueError(f"t0 must be a finite number of at most 1e12 in size, got {t0!r}")
     if limits is not None:
-        check_limits(estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes,
-                                  frames_in_memory=isinstance(writer, MemoryWriter)),
-                     DEFAULT_LIMITS if limits == "default" else limits)
+        enforce_limits(config, limits, n_nodes=None if mesh is None else mesh.n_nodes,
+                       frames_in_memory=isinstance(writer, MemoryWriter))
     if mesh is None:
         mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
                           config.triangulation)
+    config = resolve_epsilon(config, mesh)
     model = SheetModel(mesh, params, epsilon=config.epsilon, precision=config.precision,
                        free_surface_z=config.free_surface)
     opts = dict(integrator_options or {})
@@ -191,20 +252,7 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
     if config.damping is not None:
         opts.setdefault("damping", config.damping)
     integ = make_integrator(config.integrator, **opts)
-    if y0 is None:
-        y = initial_shape(mesh, config.perturbation, config.amplitude, rng=config.seed)
-        y = orient(y, config.orientation)
-    else:
-        try:
-            y = np.array(y0, dtype=np.float64, copy=True)
-        except (TypeError, ValueError):
-            raise ValueError(f"y0 must be a finite {mesh.points.shape} array of numbers") from None
-        if y.shape != mesh.points.shape or not np.isfinite(y).all():
-            raise ValueError(f"y0 must be a finite {mesh.points.shape} array")
-    if config.free_surface is not None and y[:, 2].max() >= config.free_surface:
-        raise ValueError("the initial sheet reaches the free surface at "
-                         f"z = {config.free_surface:g}")
-
+    y = _initial_state(config, mesh, y0)
     t, dt = float(t0), config.dt
     n_saves = 0
     wall0 = time.perf_counter()
@@ -238,22 +286,7 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
                 # bad; the linearization at the last saved frame is more reliable
                 safe = _safe_dt(model, (y_start, y_good), dt_try)
                 raise _blowup(config, exc.cause, t, safe or exc.safe_dt) from None
-            if not np.isfinite(y_new).all():
-                raise _blowup(config, "non-finite node positions (step too large for the "
-                                       "elastic stiffness, or an inverted triangle)", t,
-                                       _safe_dt(model, (y_start, y_good), dt_try))
-            span = np.ptp(y_new, axis=0)
-            if span[2] > MAX_DELTA_Z:
-                raise _blowup(config, f"delta_z = {span[2]:.3g} a exceeds {MAX_DELTA_Z:g} a",
-                                       t, _safe_dt(model, (y_start, y_good), dt_try))
-            if config.free_surface is not None and y_new[:, 2].max() >= config.free_surface:
-                raise _blowup(config, f"the sheet reached the free surface at z = "
-                                       f"{config.free_surface:g} a (a smaller step will not "
-                                       "help: the model has no contact)", t, None)
-            if max(span[0], span[1]) > MAX_SPAN:
-                raise _blowup(config, f"in-plane span {max(span[0], span[1]):.3g} a exceeds "
-                                       f"{MAX_SPAN:g} a (runaway stretching)", t,
-                                       _safe_dt(model, (y_start, y_good), dt_try))
+            _check_step(config, model, y_new, t, dt_try, (y_start, y_good))
             # a step cut short to land on a save time must not shrink the next one
             if dt_try < dt and not integ.adaptive:
                 dt_next = dt

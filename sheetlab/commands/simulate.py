@@ -125,7 +125,7 @@ def _threads_note(calls: dict) -> str:
 
 def run(args) -> int:
     from sim.errors import SimulationBlowup
-    from sim.estimate import check_limits, estimate_run
+    from sim.estimate import enforce_limits
     from sim.mesh import sheet_mesh
     from sim.threads import thread_settings
 
@@ -145,9 +145,8 @@ def run(args) -> int:
     mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
                       config.triangulation) \
         if config.shape != "disk" else None  # the disk's size is estimated before it is built
-    est = estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes)
-    if limits is not None:
-        check_limits(est)  # before the mesh is built (ResourceLimitError: exit 2)
+    # the run's one resource check, before the mesh is built (ResourceLimitError: exit 2)
+    est = enforce_limits(config, limits, n_nodes=None if mesh is None else mesh.n_nodes)
     if not args.quiet:
         took = ""
         if est.n_rhs is not None:  # fixed steps: the time from a quick calibration
@@ -163,7 +162,7 @@ def run(args) -> int:
         with thread_settings(n_threads=args.threads):   # restores numba's count after
             result = simulate_to_file(params, config, args.out, mesh=mesh,
                                       overwrite=args.overwrite, progress=not args.quiet,
-                                      limits=limits)
+                                      limits=None)  # checked above
     except SimulationBlowup as exc:
         exc.output = args.out  # for the CLI's message: where the frames are,
         exc.integrator = config.integrator  # and which advice fits
