@@ -54,7 +54,7 @@ class PeriodEstimate:
     Attributes
     ----------
     ok : bool
-        True when the signal is periodic and the period was measured.
+        True when the signal is periodic and its period was found.
     period : float
         Period in the units of ``t`` (NaN when not ok).
     period_err : float

@@ -19,21 +19,20 @@ Kernels
   (``parallel=True``, ``prange`` over targets).
 - ``stokeslet_f32_serial`` / ``stokeslet_f32_parallel``: positions, forces and
   the per-pair arithmetic in float32; per target, the sources are summed in
-  float32 over blocks of ``F32_BLOCK`` and the block sums added in float64.
-  (Widening every term to float64 inside the loop halves the SIMD width and
-  measured only 1.4x faster than float64, against 2-3x for this blocking.)
+  float32 over blocks of ``F32_BLOCK`` and the block sums added in float64
+  (rather than widening every term to float64, which halves the SIMD width).
 - ``stokeslet_sym_serial`` / ``stokeslet_sym_parallel``: float64, targets = sources
   (the sheet's own velocities). The Stokeslet tensor is even in ``r``, so each pair
   ``i < j`` is evaluated once and used for both nodes: the inner loop over
   ``j > i`` reduces into node ``i`` and adds into the struct-of-arrays
-  accumulators of node ``j`` (unit stride, so it still vectorizes; an ``(N, 3)``
-  scatter did not and measured 1.8x slower than the one-sided kernel). Half the
-  divisions and square roots: ~1.9x faster than ``stokeslet_serial`` at N = 625.
+  accumulators of node ``j`` (unit stride, so it still vectorizes, where an
+  ``(N, 3)`` scatter does not). Half the divisions and square roots of
+  ``stokeslet_serial``.
   The parallel form splits the triangular row range into chunks of equal pair
   counts, one private accumulator per chunk, summed at the end.
 - ``stokeslet_sym_f32_serial``: the pair-symmetric sum with float32 pair terms and
   float64 accumulation (tiles of ``F32_BLOCK`` x ``F32_BLOCK`` pairs summed in
-  float32, then added in float64); ~1.4x faster than ``stokeslet_f32_serial``.
+  float32, then added in float64).
 - ``mobility_fill``: the dense ``(3N, 3N)`` node-major mobility matrix.
 """
 

@@ -7,7 +7,7 @@ the pair-symmetric Stokeslet sum (:mod:`sim._hydro_kernels`), so both paths give
 bit-identical velocities (the shear is added by the caller, in NumPy, as the
 general path does: a compiled ``out += rate * y`` may fuse into one multiply-add
 and round differently). One call instead of three saves the Python glue between
-them (~2 % of a right-hand side at N = 625, docs/performance.md "One time step");
+them (docs/performance.md, "One time step");
 :class:`sim.model.SheetModel` checks the call against the parts on its first use.
 
 Layouts: ``y``, ``f``, ``out`` ``(N, 3)`` float64; ``p``, ``fs`` ``(3, N)`` float64

@@ -10,7 +10,7 @@ wants the run anyway passes ``limits=None``.
 The step count of a fixed-step integrator is exact up to rounding (each save
 interval is cut into ``ceil(interval / dt)`` steps); an adaptive integrator's
 is unknown (``None``). The memory is the state and work arrays of the model
-and integrator (:data:`WORK_BYTES_PER_NODE`, measured with ``tracemalloc``)
+and integrator (:data:`WORK_BYTES_PER_NODE`, calibrated with ``tracemalloc``)
 plus the saved frames when they are kept in memory (``MemoryWriter``); the
 disk is the trajectory file's uncompressed size (gzip makes it smaller).
 """
@@ -33,7 +33,7 @@ RHS_PER_STEP = {"euler": 1, "heun": 2}
 
 #: Peak bytes per node held by a run besides its saved frames (the model's
 #: buffers, the mesh's geometry tables, the integrator's stages, the copies
-#: kept for blow-up advice), measured with tracemalloc on disk meshes of
+#: kept for blow-up advice), calibrated with tracemalloc on disk meshes of
 #: 4-12 rings: Euler 1490-1730, Heun 910-1540, RKC 1000-1540 (the
 #: temporaries of a step and the geometry tables vary with N; a long run's
 #: memory is dominated by its frames: tests/test_limits.py checks the
@@ -201,7 +201,7 @@ def rhs_seconds(n_nodes: int, *, precision: str = "float64", calibration_rings: 
     """Expected seconds of one right-hand side for ``n_nodes``, from a quick calibration.
 
     Times ``repeats`` evaluations on ``disk_mesh(calibration_rings)`` (best
-    of them; about 10 ms in all) and scales by ``(N / N_cal)**2``: the
+    of them) and scales by ``(N / N_cal)**2``: the
     Stokeslet sum, quadratic in N, dominates beyond a few hundred nodes (for
     fewer it is an upper bound). Multiply by ``RunEstimate.n_rhs`` for a
     fixed-step run's time; threads, load and the free surface change it.

@@ -27,10 +27,8 @@ runs the faster, because on a machine loaded beyond its cores two threads
 gain nothing. The symmetric kernels cut the pair triangle into a fixed number
 of chunks (:data:`SYM_CHUNKS`) whatever the thread count, so serial and
 parallel results are bit-identical and the choice never changes a trajectory.
-Measured on the idle 2-core development machine at the paper's N = 625
-(docs/performance.md, "Stokeslet kernel"): 0.32 ms serial, 0.18 ms on two
-threads (float64); float32 pair terms 0.17 and 0.10 ms. How idle OpenMP
-workers wait decides whether two threads pay at this size:
+Timings: docs/performance.md, "Stokeslet kernel". How idle OpenMP workers
+wait decides whether two threads pay at the paper's size (N = 625):
 :mod:`sim.threads`. ``parallel=True/False`` forces the choice;
 ``numba.set_num_threads(1)`` makes it serial.
 
@@ -38,8 +36,7 @@ Pair symmetry
 -------------
 The sheet's own sum (targets = sources, float64) evaluates each pair once and
 uses it for both nodes (the tensor is even in ``r``): half the divisions and
-square roots, ~1.9x faster at N = 625 (docs/performance.md); with float32
-pair terms ~1.4x faster than the one-sided float32 loop. ``symmetric=False``
+square roots, in float64 and with float32 pair terms. ``symmetric=False``
 keeps the one-sided target loop (also used for other targets).
 
 Precision
@@ -47,8 +44,8 @@ Precision
 ``precision="float64"`` (default) is float64 throughout. ``precision="float32"``
 rounds positions and forces to float32, does the pair arithmetic in float32,
 sums blocks of at most 512 sources in float32 and the block sums in float64;
-it is 2--3x faster and its relative error against float64 is a few 1e-7
-(measured in docs/performance.md). Use it only where that error is acceptable
+it is faster (docs/performance.md) and its relative error against float64 is
+a few 1e-7 per evaluation. Use it only where that error is acceptable
 (e.g. explicit time stepping whose own error is far larger) and where nothing grows
 from round-off: a mode that is unstable on the trajectory (the tilt of the flapping
 disk at E_V = 47) starts from a seed ~1e9 times larger than in float64 and shows
@@ -206,9 +203,8 @@ def stokeslet_velocity(points, forces, epsilon: float, *, out: np.ndarray | None
         Force the parallel (True) or serial (False) kernel; by default chosen
         from ``numba.get_num_threads()`` and ``N**2`` (module docstring).
     symmetric : bool
-        Evaluate each pair once for both nodes (default; float64 about 1.9x
-        faster, float32 about 1.4x, module docstring); ``False`` runs the
-        one-sided target loop.
+        Evaluate each pair once for both nodes (default; half the pair
+        evaluations, module docstring); ``False`` runs the one-sided target loop.
 
     Returns
     -------
@@ -267,7 +263,7 @@ class _TimedChoice:
     A probe runs ``2 * rounds`` blocks of ``block`` calls, alternating serial and
     parallel, and keeps the kernel with the smaller total time: totals over
     blocks, not the fastest call, because on a loaded machine two threads are
-    fast on most calls and ~20x slower on the few where a worker was
+    fast on most calls and far slower on the few where a worker was
     descheduled; a whole parallel block 1.5x slower per call than serial ends
     the probe early. The next probe comes ``period`` calls later (the load of a
     shared machine changes); each probe that confirms the choice doubles the
@@ -291,8 +287,8 @@ class _TimedChoice:
         """Call ``fn(parallel, *args)`` with the current choice (timed while probing).
 
         The first call of every block is run untimed: the first call of each kind
-        in a process loads compiled code (~0.3 s against ~0.3 ms) and would decide
-        the comparison by itself.
+        in a process loads compiled code (far longer than a call) and would
+        decide the comparison by itself.
         """
         n_probe = 2 * self.rounds * self.block
         k = self._k

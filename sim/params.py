@@ -96,11 +96,11 @@ class SimConfig:
         ``euler`` and ``heun``, a first step of 1e-3 for ``rkc``).
     integrator : str
         Name of a registered integrator (see :data:`sim.integrators.INTEGRATORS`).
-        Default ``"rkc"`` at ``tol = 7.5e-5`` and damping 2: the fastest integrator
-        measured that keeps Δz and κ within 1 % of their range against a tight
-        reference over flapping (0.30 %; docs/performance.md, "Time integration"
-        and "800 strain units"), ~50x fewer evaluations than ``euler`` at the
-        paper's ``dt = 6e-5``, which ``integrator="euler", dt=6e-5`` reproduces.
+        Default ``"rkc"`` at ``tol = 7.5e-5`` and damping 2: Δz and κ within
+        1 % of their range against a tight reference over flapping (0.30 %;
+        docs/performance.md, "Time integration" and "800 strain units") with
+        ~50x fewer evaluations than ``euler`` at the paper's ``dt = 6e-5``,
+        which ``integrator="euler", dt=6e-5`` reproduces.
     perturbation : str
         ``"flat"``, ``"random"`` (random out-of-plane node displacements of size
         ``amplitude``), ``"c-shape"`` (``z = amplitude * y**2``) or
@@ -124,15 +124,15 @@ class SimConfig:
     damping : float or None
         RKC's damping ``epsilon`` (:class:`sim.rkc.RKC`; rkc only). ``None``
         (default): :data:`DEFAULT_DAMPING` (2) when ``tol`` is defaulted too, the
-        measured fastest pair at equal error; :data:`EXPLICIT_TOL_DAMPING` (10)
+        pair with the fewest evaluations at equal error; :data:`EXPLICIT_TOL_DAMPING` (10)
         with an explicit ``tol``, the setting of every stored result. Resolved
         here, so it is recorded; a copy through :meth:`as_dict` keeps the
         resolved value (pass ``damping=None`` with a new ``tol`` to resolve it
         again). Fixed-step RKC (``integrator_options={"rtol": None, "atol": None}``)
         is most robust at damping 10: pass it (``damping=10``) when steps are forced.
     precision : {"float64", "float32"}
-        Arithmetic of the Stokeslet sum (float32: about 1.5x faster per run,
-        relative error ~3e-7 per evaluation, far below any step's error, but a
+        Arithmetic of the Stokeslet sum (float32: faster, relative error ~3e-7
+        per evaluation, far below any step's error, but a
         mode that grows from round-off, such as the tilt at E_V = 47, starts
         from a far larger seed; docs/performance.md).
     free_surface : float or None

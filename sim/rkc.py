@@ -19,12 +19,12 @@ damping, and the stage count is the smallest ``s`` with ``beta(s) >= dt * rho``.
 
 Error control. The embedded estimate of the RKC code,
 ``est = 0.8 (y_n - y_{n+1}) + 0.4 dt (f_n + f_{n+1})`` (a local-error
-estimate for the second-order step), is measured in the weighted RMS norm
+estimate for the second-order step), is taken in the weighted RMS norm
 ``err = sqrt(mean((est / (atol + rtol * max(|y_n|, |y_{n+1}|)))**2))``. By
 default (``error_per="unit_time"``) the step is accepted when ``err / dt <= 1``
 (dt in units of 1/gamma_dot): with ``rtol = atol = tol`` and positions of order
 the disk radius, ``tol`` is the local error per strain unit in units of *a*,
-and the global error is then proportional to ``tol`` (measured in
+and the global error is then proportional to ``tol`` (checked in
 tests/test_integrators.py). ``error_per="step"`` is the RKC code's
 error-per-step criterion ``err <= 1``.
 ``f_{n+1}`` is reused as the next step's ``f_n`` (first same as last), so the

@@ -99,7 +99,7 @@ class StepController:
     ----------
     rtol, atol : float or None
         Local error tolerances; both ``None``: fixed steps (no control; the
-        error is still measured, as an absolute RMS). One ``None``: taken as 0.
+        error is still computed, as an absolute RMS). One ``None``: taken as 0.
     error_per : {"unit_time", "step"}
         ``"unit_time"``: the local error per unit time must stay under the
         tolerance (global error proportional to ``tol``); ``"step"``: the local

@@ -282,7 +282,7 @@ def run_simulation(params: SheetParams, config: SimConfig, *, writer: Writer | N
                 raise _blowup(config, f"arithmetic failure ({exc})", t,
                                        _safe_dt(model, (y_start, y_good), dt_try)) from None
             except InstabilityError as exc:  # an integrator's instability guard
-                # the guard's growth rate is measured on a state already going
+                # the guard's growth rate is estimated on a state already going
                 # bad; the linearization at the last saved frame is more reliable
                 safe = _safe_dt(model, (y_start, y_good), dt_try)
                 raise _blowup(config, exc.cause, t, safe or exc.safe_dt) from None

@@ -2,15 +2,13 @@
 
 numba's OpenMP workers wait for the next parallel region as GNU OpenMP tells
 them: ``OMP_WAIT_POLICY=PASSIVE`` puts them to sleep at once, so every
-fork-join pays a wake-up (at N = 625 two threads then gained nothing: 0.395 ms
-per right-hand side against 0.392 ms serial, quiet 2-core machine); unbounded
-spinning (``ACTIVE``) is fastest on an idle machine but, on one loaded beyond
-its cores, a spinning worker steals the core the other thread needs (earlier
-measurement: 15 ms per Stokeslet sum against 1.2 ms serial). A bounded spin
-sits between: ``GOMP_SPINCOUNT=100000`` (about a tenth of a millisecond of
-spinning, then sleep) gave 0.245 ms per right-hand side on two threads against
-0.38 ms serial on the idle machine and no worse than serial at load 2
-(docs/performance.md). The Stokeslet evaluator also times serial against
+fork-join pays a wake-up (at the paper's N = 625 two threads then gain
+nothing); unbounded spinning (``ACTIVE``) is fastest on an idle machine but, on
+one loaded beyond its cores, a spinning worker steals the core the other thread
+needs. A bounded spin sits between: ``GOMP_SPINCOUNT=100000`` (about a tenth
+of a millisecond of spinning, then sleep) lets two threads pay on an idle
+machine and is no worse than serial on a loaded one (docs/performance.md,
+"One time step"). The Stokeslet evaluator also times serial against
 parallel on the run itself and keeps the faster (:class:`sim.hydro.StokesletEvaluator`),
 so on a crowded machine it runs serial and the workers sleep.
 

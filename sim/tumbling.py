@@ -2,7 +2,7 @@
 
 Lab frame of :class:`sim.model.SimpleShear` (x flow, y gradient, z vorticity,
 unit shear rate). The long axis of a rectangle (:func:`sim.mesh.sheet_mesh`)
-is tracked by its angle ``phi`` in the flow-gradient plane, measured from the
+is tracked by its angle ``phi`` in the flow-gradient plane, counted from the
 flow direction towards the gradient direction; a rigid body turns clockwise
 seen from +z, so ``phi`` decreases.
 
@@ -64,7 +64,7 @@ def long_axis_angle(points: np.ndarray, mesh: Mesh) -> float:
 def centreline_curvature(points: np.ndarray, mesh: Mesh) -> np.ndarray:
     """Out-of-plane curvature ``kappa(s)`` (1/a) at the interior centre-line nodes.
 
-    The deflection ``w(s)`` is measured along the unit normal of the sheet's
+    The deflection ``w(s)`` is taken along the unit normal of the sheet's
     least-squares plane, ``s`` along the end-to-end direction projected on that
     plane; ``kappa = w'' / (1 + w'**2)**1.5`` by three-point differences on the
     (non-uniform) nodes. Zero for a flat sheet whatever its orientation and

@@ -30,10 +30,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--dt", type=ranged("dt"), help="time step, strain units (default: 6e-5, "
                    "the paper's, for euler and heun; the first step, 1e-3, for rkc)")
     p.add_argument("--integrator", choices=sorted(INTEGRATOR_NAMES),
-                   help="time integrator (default rkc at --tol 7.5e-5 and --damping 2: the "
-                   "fastest measured that keeps delta_z and kappa within 1%% of their range "
-                   "over flapping (0.3%%), ~50x fewer evaluations than the paper's scheme, "
-                   "which is --integrator euler --dt 6e-5)")
+                   help="time integrator (default rkc at --tol 7.5e-5 and --damping 2: "
+                   "delta_z and kappa within 1%% of their range over flapping (0.3%%) with "
+                   "~50x fewer evaluations than the paper's scheme, which is --integrator "
+                   "euler --dt 6e-5)")
     p.add_argument("--tol", type=ranged("tol"), help="error tolerance of rkc, local error per "
                    "strain unit (default 7.5e-5)")
     p.add_argument("--damping", type=ranged("damping"), help="rkc damping (default 2 with the "
@@ -50,8 +50,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="a flat free surface at height H (units of a) above the disk "
                    "plane, by image Stokeslets (default: free space)")
     p.add_argument("--precision", choices=("float64", "float32"),
-                   help="Stokeslet arithmetic (default float64; float32 is ~1.5x faster "
-                   "per run and as accurate over a flapping window, but its round-off seeds "
+                   help="Stokeslet arithmetic (default float64; float32 is faster "
+                   "and as accurate over a flapping window, but its round-off seeds "
                    "modes that grow from round-off, e.g. the tilt at E_V >~ 42, hundreds of "
                    "strain units earlier: keep float64 for late-time regimes)")
     p.add_argument("--threads", type=int_at_least("--threads", 1), metavar="N",
