@@ -5,14 +5,14 @@ Library modules (``sheetlab.compare``, ``sheetlab.trajectory_file``, ...) raise
 command line (:mod:`sheetlab.cli`) alone turns exceptions into exit codes and
 flag-level advice:
 
-==============================================  =====================================
-exception                                        command line
-==============================================  =====================================
-:class:`UsageError` (raised by commands only)    one line on stderr, exit 2
-:class:`InputError`, ``ValueError``, ``OSError``  one line on stderr, exit 2
-:class:`OutputExistsError`                       same, plus "pass --overwrite"
-:class:`sim.errors.SimulationBlowup`             one line, exit 3, step advice
-==============================================  =====================================
+=================================================  ==================================
+exception                                          command line
+=================================================  ==================================
+:class:`UsageError` (raised by commands only)      one line on stderr, exit 2
+:class:`InputError`, ``ValueError``, ``OSError``   one line on stderr, exit 2
+:class:`OutputExistsError`                         same, plus "pass --overwrite"
+:class:`sim.errors.SimulationBlowup`               one line, exit 3, step advice
+=================================================  ==================================
 """
 
 from __future__ import annotations

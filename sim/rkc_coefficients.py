@@ -31,13 +31,18 @@ def rkc_coefficients(s: int, damping: float = 2.0 / 13.0) -> dict:
 
     Returns
     -------
-    dict with ``mu, nu, mus, gam, c`` (arrays of length ``s + 1``, index ``j``
-    for stage ``j``; stage ``j >= 2`` is
-    ``Y_j = (1 - mu_j - nu_j) Y_0 + mu_j Y_{j-1} + nu_j Y_{j-2}
-    + dt mus_j f(Y_{j-1}) + dt gam_j f(Y_0)``, stage 1 is
-    ``Y_1 = Y_0 + dt mus_1 f(Y_0)``), ``c`` the stage times in units of dt,
-    and ``beta``, ``w0``, ``w1``, ``a_s``, ``b_s`` (the stability polynomial is
-    ``R(z) = a_s + b_s T_s(w0 + w1 z)``, stable on ``[-beta, 0]``).
+    dict
+        ``mu, nu, mus, gam, c``: arrays of length ``s + 1``, index ``j`` for
+        stage ``j``, ``c`` the stage times in units of dt; and ``beta``,
+        ``w0``, ``w1``, ``a_s``, ``b_s`` (the stability polynomial is
+        ``R(z) = a_s + b_s T_s(w0 + w1 z)``, stable on ``[-beta, 0]``).
+
+    Notes
+    -----
+    Stage 1 is ``Y_1 = Y_0 + dt mus_1 f(Y_0)``; stage ``j >= 2`` is::
+
+        Y_j = (1 - mu_j - nu_j) Y_0 + mu_j Y_{j-1} + nu_j Y_{j-2}
+              + dt mus_j f(Y_{j-1}) + dt gam_j f(Y_0)
     """
     if int(s) != s or s < 2:
         raise ValueError(f"RKC needs s >= 2 stages, got {s!r}")
