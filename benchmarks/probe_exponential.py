@@ -22,7 +22,7 @@ window of ``--window`` strain units started from the tight reference's state at 
 error as in docs/performance.md ("Time integration"): the largest deviation of Δz(t) and
 κ_y(t) at the saves (every 0.5) from an RKC run at tol 1e-7, over the reference's range.
 Writes the section "## Fewer evaluations: exponential Rosenbrock (measured, not built)" of
-docs/performance.md.
+docs/notes/2026-performance-log.md.
 
 Usage::
 
@@ -51,7 +51,7 @@ from sim.observables import observables  # noqa: E402
 from sim.params import SheetParams, SimConfig  # noqa: E402
 from sim.run import MemoryWriter, run_simulation  # noqa: E402
 
-DOC = ROOT / "docs" / "performance.md"
+DOC = ROOT / "docs" / "notes" / "2026-performance-log.md"  # a probe: the log, not the manual
 SECTION = "## Fewer evaluations: exponential Rosenbrock (measured, not built)"
 PARAMS = SheetParams(ev=47.0, ca=0.01)
 N_RINGS, T_START, SAVE = 12, 2.0, 0.5

@@ -17,7 +17,7 @@ at n_rings 8 (289 nodes; C-shape 0.1 a, E_V = 47, Ca = 0.01):
 
 and prints the implied evaluations per strain unit of 2- and 3-stage linearly
 implicit methods. Writes the section "## Fewer evaluations: implicit stretching
-(measured, not built)" of docs/performance.md.
+(measured, not built)" of docs/notes/2026-performance-log.md.
 
 Usage::
 
@@ -46,7 +46,7 @@ from sim.initial import initial_shape  # noqa: E402
 from sim.mesh import disk_mesh  # noqa: E402
 from sim.params import SheetParams  # noqa: E402
 
-DOC = ROOT / "docs" / "performance.md"
+DOC = ROOT / "docs" / "notes" / "2026-performance-log.md"  # a probe: the log, not the manual
 SECTION = "## Fewer evaluations: implicit stretching (measured, not built)"
 PARAMS = SheetParams(ev=47.0, ca=0.01)
 RKC_RHS_PER_UNIT = 326  # RKC tol 1e-4, n_rings 12, 20 strain units (section "Time integration")

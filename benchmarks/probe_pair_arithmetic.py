@@ -16,7 +16,7 @@ pair. This script times, at N = 625 (one thread, all N (N - 1) / 2 pairs, best o
   ``NUMBA_CPU_FEATURES`` = the host's features minus ``prefer-256-bit`` (zmm registers).
 
 and reports cycles per pair at the clock /proc/cpuinfo states. Writes the section
-"## The float64 pair loop against the CPU (measured)" of docs/performance.md.
+"## The float64 pair loop against the CPU (measured)" of docs/notes/2026-performance-log.md.
 
 Usage::
 
@@ -41,7 +41,7 @@ import numpy as np  # noqa: E402
 from _docs import publish  # noqa: E402
 from numba import njit  # noqa: E402
 
-DOC = ROOT / "docs" / "performance.md"
+DOC = ROOT / "docs" / "notes" / "2026-performance-log.md"  # a probe: the log, not the manual
 SECTION = "## The float64 pair loop against the CPU (measured)"
 N = 625
 
