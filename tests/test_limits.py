@@ -59,3 +59,31 @@ def test_limits_refuse_with_the_estimate():
     with pytest.raises(ResourceLimitError, match="n frames"):
         check_limits(estimate_run(SimConfig(t_end=1e7, dt=1.0, save_every=1.0,
                                            integrator="rkc", tol=1e-3)))
+
+
+def test_limits_checked_and_epsilon_resolved_once_per_run(monkeypatch, tmp_path):
+    """simulate_to_file -> run_simulation: one resource check, one default epsilon."""
+    import sim.estimate
+    import sim.hydro
+    import sim.model
+    from sheetlab.runner import simulate_to_file
+    from sheetlab.trajectory_file import read_trajectory
+
+    checks, eps = [], []
+    check, default = sim.estimate.check_limits, sim.hydro.default_epsilon
+    monkeypatch.setattr(sim.estimate, "check_limits",
+                        lambda *a, **k: checks.append(1) or check(*a, **k))
+    counted = lambda mesh: eps.append(1) or default(mesh)
+    monkeypatch.setattr(sim.hydro, "default_epsilon", counted)
+    monkeypatch.setattr(sim.model, "default_epsilon", counted)
+    config = SimConfig(n_rings=2, t_end=0.02, save_every=0.01)
+    res = simulate_to_file(SheetParams(ev=5.0, ca=0.01), config, tmp_path / "r.h5",
+                           progress=False)
+    assert len(checks) == 1 and len(eps) == 1
+    # the epsilon recorded in the file is the one the run used
+    assert read_trajectory(tmp_path / "r.h5")["attrs"]["epsilon"] == res.epsilon == \
+        default(disk_mesh(2))
+    # a direct library call checks and resolves once too
+    checks.clear(), eps.clear()
+    run_simulation(SheetParams(ev=5.0, ca=0.01), config)
+    assert len(checks) == 1 and len(eps) == 1
