@@ -7,7 +7,11 @@ import os
 import time
 from pathlib import Path
 
-__all__ = ["replace_section", "publish", "time_interleaved"]
+__all__ = ["replace_section", "publish", "log_run", "time_interleaved", "RUN_LOG"]
+
+#: Where a benchmark records when, where and how long it ran: the pages (docs/*.md) keep
+#: the results and the command that makes them, this log the dated provenance.
+RUN_LOG = Path(__file__).resolve().parents[1] / "docs" / "notes" / "runs.md"
 
 
 def replace_section(path: Path, heading: str, body: str, *, header: str = "# Performance\n"
@@ -40,6 +44,25 @@ def publish(path: Path, heading: str, text: str, *, write: bool = True) -> None:
     if write:
         replace_section(path, heading, text)
         print(f"wrote {heading!r} in {path}")
+
+
+def log_run(page: str, heading: str, provenance: str, *, path: Path = RUN_LOG) -> None:
+    """Add one dated line for a section a benchmark wrote: ``page``, ``heading``, ``provenance``.
+
+    ``provenance`` is the run's wall time, machine and load, in words. The log is
+    rewritten under a temporary name and renamed, like the pages.
+    """
+    import datetime as _dt
+
+    path = Path(path)
+    text = path.read_text() if path.exists() else (
+        "# Benchmark runs: when, where, how long\n\nOne line per run that rewrote a section "
+        "of a page in docs/ (newest last).\n")
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    line = f"- {stamp}, {page}, \"{heading.lstrip('# ')}\": {provenance.strip()}\n"
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text.rstrip("\n") + "\n" + line)
+    os.replace(tmp, path)
 
 
 def time_interleaved(fns: dict, rounds: int, min_seconds: float) -> dict:

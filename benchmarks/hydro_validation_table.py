@@ -19,7 +19,7 @@ Usage (from the repository root)::
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
+import os
 import sys
 import time
 from pathlib import Path
@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run as a script from anywhere, without relying on the install
 
 import numpy as np  # noqa: E402
-from _docs import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+from _docs import log_run, replace_section  # noqa: E402  (benchmarks/ is the script's folder)
 
 from sim.hydro import DISK_DRAG_BROADSIDE, DISK_DRAG_EDGEWISE, EPSILON_OVER_H, mobility_matrix  # noqa: E402
 from sim.mesh import disk_mesh  # noqa: E402
@@ -169,7 +169,7 @@ approaches the Oseen tensor with relative error ∝ (ε/r)² (fitted slope −2 
 the leading coefficient (ε²/r²)[f/2 − 3/2 (f·r̂)r̂]/(8πr) itself).
 
 Produced by `python benchmarks/hydro_validation_table.py{' --extended' if extended else ''}`
-({seconds:.0f} s, {_dt.date.today().isoformat()}, 2-core machine shared with other jobs).
+(when and on what machine: docs/notes/runs.md).
 """
 
 
@@ -194,6 +194,9 @@ def main(argv=None) -> int:
     if not args.no_write:
         path = ROOT / "docs" / "validation.md"
         replace_section(path, TITLE, section(rows, lam, rho, seconds, args.extended))
+        log_run("docs/validation.md", TITLE,
+                f"{seconds:.0f} s, {os.cpu_count()} cores, load average "
+                f"{os.getloadavg()[0]:.1f}")
         print(f"wrote {TITLE!r} in {path}")
     return 0
 
