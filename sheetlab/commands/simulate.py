@@ -30,10 +30,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--dt", type=ranged("dt"), help="time step, strain units (default: 6e-5, "
                    "the paper's, for euler and heun; the first step, 1e-3, for rkc)")
     p.add_argument("--integrator", choices=sorted(INTEGRATOR_NAMES),
-                   help="time integrator (default rkc at --tol 7.5e-5 and --damping 2: the "
-                   "fastest measured that keeps delta_z and kappa within 1%% of their range "
-                   "over flapping (0.3%%), ~50x fewer evaluations than the paper's scheme, "
-                   "which is --integrator euler --dt 6e-5)")
+                   help="time integrator (default rkc at --tol 7.5e-5 and --damping 2: "
+                   "delta_z and kappa within 1%% of their range over flapping (0.3%%) with "
+                   "~50x fewer evaluations than the paper's scheme, which is --integrator "
+                   "euler --dt 6e-5)")
     p.add_argument("--tol", type=ranged("tol"), help="error tolerance of rkc, local error per "
                    "strain unit (default 7.5e-5)")
     p.add_argument("--damping", type=ranged("damping"), help="rkc damping (default 2 with the "
@@ -50,8 +50,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="a flat free surface at height H (units of a) above the disk "
                    "plane, by image Stokeslets (default: free space)")
     p.add_argument("--precision", choices=("float64", "float32"),
-                   help="Stokeslet arithmetic (default float64; float32 is ~1.5x faster "
-                   "per run and as accurate over a flapping window, but its round-off seeds "
+                   help="Stokeslet arithmetic (default float64; float32 is faster "
+                   "and as accurate over a flapping window, but its round-off seeds "
                    "modes that grow from round-off, e.g. the tilt at E_V >~ 42, hundreds of "
                    "strain units earlier: keep float64 for late-time regimes)")
     p.add_argument("--threads", type=int_at_least("--threads", 1), metavar="N",
@@ -125,7 +125,7 @@ def _threads_note(calls: dict) -> str:
 
 def run(args) -> int:
     from sim.errors import SimulationBlowup
-    from sim.estimate import check_limits, estimate_run
+    from sim.estimate import enforce_limits
     from sim.mesh import sheet_mesh
     from sim.threads import thread_settings
 
@@ -145,9 +145,8 @@ def run(args) -> int:
     mesh = sheet_mesh(config.shape, config.n_rings, config.aspect_ratio,
                       config.triangulation) \
         if config.shape != "disk" else None  # the disk's size is estimated before it is built
-    est = estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes)
-    if limits is not None:
-        check_limits(est)  # before the mesh is built (ResourceLimitError: exit 2)
+    # the run's one resource check, before the mesh is built (ResourceLimitError: exit 2)
+    est = enforce_limits(config, limits, n_nodes=None if mesh is None else mesh.n_nodes)
     if not args.quiet:
         took = ""
         if est.n_rhs is not None:  # fixed steps: the time from a quick calibration
@@ -163,7 +162,7 @@ def run(args) -> int:
         with thread_settings(n_threads=args.threads):   # restores numba's count after
             result = simulate_to_file(params, config, args.out, mesh=mesh,
                                       overwrite=args.overwrite, progress=not args.quiet,
-                                      limits=limits)
+                                      limits=None)  # checked above
     except SimulationBlowup as exc:
         exc.output = args.out  # for the CLI's message: where the frames are,
         exc.integrator = config.integrator  # and which advice fits
