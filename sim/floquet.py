@@ -293,7 +293,7 @@ class FloquetResult:
     converged : bool
         Whether the iterative eigensolver met its tolerance (ARPACK raises if not).
     residual : float
-        Block iteration: the largest relative residual of the returned Ritz pairs
+        Block iteration: the largest residual of the returned Ritz pairs relative to |mu_1|
         (0 for ARPACK and dense).
     """
 
@@ -325,8 +325,10 @@ def leading_multipliers(pmap: PeriodMap, k: int = 6, *, tol: float = 1e-10,
         ``n`` is too small for an iterative method).
     tol : float
         ``"arpack"``: ARPACK's relative accuracy of the Ritz values;
-        ``"block"``: the largest relative residual ``|A x - mu x| / |mu|`` of
-        the ``k`` wanted Ritz pairs (unit ``x``) at which to stop.
+        ``"block"``: the largest residual ``|A x - mu x| / |mu_1|`` of the ``k``
+        wanted Ritz pairs (unit ``x``; relative to the largest multiplier, so a
+        strongly damped mode is resolved to the absolute accuracy of the
+        leading ones) at which to stop.
     project : bool
         Project out ``pmap``'s subspace.
     seed : int
@@ -385,8 +387,10 @@ def _subspace_iteration(apply: Callable[[np.ndarray], np.ndarray], n: int, k: in
         mu, s = mu[order], s[:, order]
         x = q @ s[:, :k]
         nx = np.linalg.norm(x, axis=0)
+        # residuals relative to the map's scale |mu_1|: a multiplier far below it (a
+        # strongly damped mode) needs only the absolute accuracy round-off allows
         r = np.linalg.norm(z @ s[:, :k] - x * mu[:k], axis=0) / np.maximum(
-            nx * np.abs(mu[:k]), 1e-300)
+            nx * np.abs(mu[0]), 1e-300)
         res = float(r.max())
         vec = q @ s
         vec /= np.linalg.norm(vec, axis=0)
