@@ -15,6 +15,7 @@ Usage::
 
     python benchmarks/stability_continuum.py --cases mesh          # eps/h 0.4, n_rings 8..24
     python benchmarks/stability_continuum.py --cases eps           # eps/h 0.2, 0.8 at n_rings 12, 16
+    python benchmarks/stability_continuum.py --cases eps20         # ... and at n_rings 20
     python benchmarks/stability_continuum.py --cases fixed-eps     # eps fixed, h refined
     python benchmarks/stability_continuum.py --report
     python benchmarks/stability_continuum.py --quick               # tiny check of the script
@@ -40,6 +41,7 @@ CASES = {
     "mesh": [(n, 0.4, EVS) for n in (8, 12, 16, 20, 24)],
     "mesh32": [(32, 0.4, EVS)],
     "eps": [(n, e, EVS) for n in (12, 16) for e in (0.2, 0.8)],
+    "eps20": [(20, e, EVS) for e in (0.8, 0.2)],
     "fixed-eps": [(n, round(EPS12 / disk_mesh(n).spacing, 6), [20.0, 30.0, 40.0, 50.0])
                   for n in (8, 16, 20)],
     # the other triangulation (no 1/8 symmetry: the full-period map), same node count

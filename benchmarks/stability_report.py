@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from scipy.interpolate import CubicSpline
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _docs import replace_section
@@ -63,11 +64,19 @@ def shape_sigma(t: pd.DataFrame, lab: str) -> pd.Series:
 
 
 def crossing(ev: np.ndarray, sig: np.ndarray) -> float:
+    """First upward zero of sig(ev): the root of a cubic spline through the finite points
+    (linear interpolation's error at a step of 2 is ~0.1 in E_V, the size of the last
+    refinements' steps)."""
     ok = np.isfinite(sig)
-    ev, sig = ev[ok], sig[ok]
+    ev, sig = np.asarray(ev, float)[ok], np.asarray(sig, float)[ok]
     for a in range(len(ev) - 1):
         if sig[a] < 0 <= sig[a + 1]:
-            return float(ev[a] + (ev[a + 1] - ev[a]) * (-sig[a]) / (sig[a + 1] - sig[a]))
+            lin = float(ev[a] + (ev[a + 1] - ev[a]) * (-sig[a]) / (sig[a + 1] - sig[a]))
+            if len(ev) < 4:
+                return lin
+            roots = CubicSpline(ev, sig).solve(0.0, extrapolate=False)
+            roots = roots[(roots >= ev[a]) & (roots <= ev[a + 1])]
+            return float(roots[0]) if len(roots) else lin
     return np.nan
 
 
@@ -113,7 +122,7 @@ def report(work: Path, cases: dict) -> None:
         direct = None
         if len(fin) >= 2 and fin[-1] == mesh_series[-1]:
             direct = continuum_limit([h_of[n] for n in fin], [cross[n] for n in fin])
-        sl = sigma_limit(tables, lab, mesh_series[-3:]) if len(mesh_series) >= 3 else None
+        sl = sigma_limit(tables, lab, mesh_series) if len(mesh_series) >= 3 else None
         sig_lims[lab] = sl
         from_sigma = lo = hi = np.nan
         if sl is not None and len(sl):
@@ -128,7 +137,7 @@ def report(work: Path, cases: dict) -> None:
                          "ev_lo": lo, "ev_hi": hi,
                          "note": (f"h->0 of the thresholds on n_rings {fin}; ev_lo/ev_hi: "
                                   f"where sigma(h->0) +- err crosses 0 (meshes "
-                                  f"{mesh_series[-3:]}), central {from_sigma:.2f}"),
+                                  f"{mesh_series}), central {from_sigma:.2f}"),
                          "n_rings": 0, "eps_over_h": 0.4, "meshes": " ".join(map(str, fin))})
         per = "; ".join(f"{n}: {_fmt(cross[n])}" for n in mesh_series)
         d = (f"{direct.value:.1f} ± {direct.error:.1f} (fitted order {direct.order:.2f})"
@@ -137,7 +146,7 @@ def report(work: Path, cases: dict) -> None:
                         f"[{_fmt(lo)}, {_fmt(hi)}] |")
     # sigma at fixed E_V against the mesh, and its limit (the C question)
     fixed = ["| E_V | shape | " + " | ".join(f"n_rings {n}" for n in mesh_series)
-             + " | h → 0 (3 finest) |", "|---:|---|" + "---:|" * (len(mesh_series) + 1)]
+             + " | h → 0 |", "|---:|---|" + "---:|" * (len(mesh_series) + 1)]
     verdict = {}
     for ev in (30.0, 40.0, 50.0, 60.0):
         for lab in SHAPES:
@@ -149,17 +158,17 @@ def report(work: Path, cases: dict) -> None:
                 verdict[(lab, ev)] = (row.sigma.iloc[0], row.err.iloc[0])
             fixed.append(f"| {ev:g} | {lab} | " + " | ".join(
                 f"{v:+.4f}" if np.isfinite(v) else "—" for v in vals) + f" | {lim} |")
-    c_stable = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v + e < 0]
-    c_unstable = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v - e > 0]
-    if c_stable and not c_unstable:
-        c_text = (f"**The C instability of the coarse meshes does not survive refinement**: "
-                  f"its growth rate falls with every refinement, and extrapolated to h → 0 it "
-                  f"is negative beyond its error at E_V {', '.join(f'{e:g}' for e in c_stable)}.")
-    elif c_unstable:
-        c_text = (f"The C mode stays unstable in the continuum limit at E_V "
-                  f"{', '.join(f'{e:g}' for e in c_unstable)}.")
-    else:
-        c_text = "The meshes computed do not settle the sign of the C growth rate as h → 0."
+    c_neg = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v + e < 0]
+    c_pos = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v - e > 0]
+    c_zero = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v - e <= 0 <= v + e]
+
+    def _evs(x):
+        return ", ".join(f"{e:g}" for e in x)
+
+    c_text = (f"The C mode: extrapolated to h → 0 its growth rate is negative beyond its error "
+              f"at E_V {_evs(c_neg) or '(none)'}, consistent with zero at "
+              f"{_evs(c_zero) or '(none)'} and positive beyond its error at "
+              f"{_evs(c_pos) or '(none)'}.")
     allthr = pd.concat(thr_rows + [pd.DataFrame(lim_rows)], ignore_index=True)
     allthr.to_csv(out_dir / "stability_thresholds.csv", index=False, float_format="%.4g")
 
@@ -212,6 +221,31 @@ def report(work: Path, cases: dict) -> None:
         c = [crossing(np.sort(t.ev.unique()), shape_sigma(t, lab).to_numpy()) for lab in SHAPES]
         eps_thr.append(f"| {n} | {eps:g} | " + " | ".join(_fmt(x) for x in c) + " |")
 
+    # each eps/h series to h -> 0 on its own: one physical limit (eps -> 0 with h) if they agree
+    per_eps = ["| ε/h | meshes | S | M | C | σ_S(40) | σ_C(40) |", "|---:|---|---|---|---|---|---|"]
+    for eps in sorted({e for (_, e) in tables}):
+        ms = sorted(n for (n, e) in tables if e == eps and len(tables[(n, e)].ev.unique()) >= 20)
+        if len(ms) < 2:
+            continue
+        cells = []
+        for lab in SHAPES:
+            cr = [crossing(np.sort(tables[(n, eps)].ev.unique()),
+                           shape_sigma(tables[(n, eps)], lab).to_numpy()) for n in ms]
+            ok = [(disk_mesh(n).spacing, c) for n, c in zip(ms, cr) if np.isfinite(c)]
+            if len(ok) >= 2 and np.isfinite(cr[-1]):
+                lim = continuum_limit(*zip(*ok))
+                cells.append(f"{lim.value:.1f} ± {lim.error:.1f}")
+            else:
+                cells.append("—")
+        for lab in ("S", "C"):
+            ys = [shape_sigma(tables[(n, eps)], lab).get(40.0, np.nan) for n in ms]
+            if all(np.isfinite(ys)):
+                lim = continuum_limit([disk_mesh(n).spacing for n in ms], ys)
+                cells.append(f"{lim.value:+.3f} ± {lim.error:.3f}")
+            else:
+                cells.append("—")
+        per_eps.append(f"| {eps:g} | {', '.join(map(str, ms))} | " + " | ".join(cells) + " |")
+
     body = f"""Command: `python benchmarks/stability_continuum.py --cases mesh --cases eps
 --cases fixed-eps --report` (each case is `sheetlab stability --ev 10:70:2 --n-rings N
 --eps-over-h E --out DIR`, resumable). Tables: `docs/results/stability.csv` (every case),
@@ -229,8 +263,8 @@ Thresholds per shape (E_V where the fastest mode of that shape crosses zero) on 
 mesh at ε/h = 0.4, and two continuum limits: (a) the thresholds extrapolated to h → 0
 (`sheetlab.continuum.continuum_limit`: fixed orders 1/2, 1, 2 and the fitted order on
 the finest 2…all meshes; the error is the spread of the admissible fits combined with
-the central fit's error), (b) where σ extrapolated to h → 0 at each E_V (the three
-finest meshes) crosses zero, with the range where σ ± its error does:
+the central fit's error), (b) where σ extrapolated to h → 0 at each E_V (all meshes,
+the same fit forms and subsets) crosses zero, with the range where σ ± its error does:
 
 | shape | paper | threshold on n_rings … | (a) h → 0 of the thresholds | (b) σ(h → 0) = 0 [range] |
 |---|---:|---|---|---|
@@ -250,6 +284,11 @@ n_rings 12):
 Thresholds by ε/h:
 
 {chr(10).join(eps_thr)}
+
+Each ε/h series extrapolated to h → 0 on its own (ε → 0 with h; the three must share
+one limit, the regularized Stokeslet's continuum):
+
+{chr(10).join(per_eps)}
 
 The other triangulation (`--triangulation spiral`, the same 625 nodes as n_rings 12
 but no rings and no 1/8 symmetry: the full-period map, 128 steps), against the ring mesh

@@ -18,11 +18,13 @@ up to all), and reports
 - ``candidates``: every (form, meshes) -> limit, for the record.
 
 A candidate is admissible when its residual is consistent with the others:
-fits of 3 or more points are dropped when their RMS residual exceeds 10 times
-that of the best form on the same points plus the RMS of ``y_err``; two-point
-extrapolations (no residual) are kept for the fixed orders the finest three
-points admit (all of them when there are only two points). A form the data
-contradict does not widen the bar.
+fits of 4 or more points (2 or more degrees of freedom) are dropped when their
+RMS residual exceeds 10 times that of the best fixed order on the same points
+plus the RMS of ``y_err`` (the fitted order is always kept); fits of 3 and 2
+points (too few to judge a form) are kept for the fixed orders the finest four
+points admit (all of them when there are
+fewer than four), and the exact 3-point fitted order when it lies inside
+``ORDER_BOUNDS``. A form the data contradict does not widen the bar.
 """
 
 from __future__ import annotations
@@ -33,12 +35,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-__all__ = ["ContinuumLimit", "continuum_limit"]
+__all__ = ["ContinuumLimit", "continuum_limit", "continuum_limit_2d"]
 
 #: Fixed orders tried by :func:`continuum_limit`.
 FIXED_ORDERS = (0.5, 1.0, 2.0)
 #: A fit whose RMS residual exceeds this multiple of the best form's (plus the noise) is rejected.
 REJECT = 10.0
+#: The range of the fitted order (the edge singularity's 1/2 lies inside it).
+ORDER_BOUNDS = (0.4, 3.0)
 
 
 @dataclass(frozen=True)
@@ -90,8 +94,9 @@ def _fit(h, y, w, p):
     return float(coef[0]), se, rms
 
 
-def _fit_order(h, y, w, bounds=(0.4, 3.0)):
+def _fit_order(h, y, w, bounds=None):
     """The order that minimises the weighted residual; (y0, se, rms, p)."""
+    bounds = ORDER_BOUNDS if bounds is None else bounds
     ps = np.linspace(*bounds, 131)
     rms = [_fit(h, y, w, p)[2] for p in ps]
     i = int(np.argmin(rms))
@@ -147,23 +152,27 @@ def continuum_limit(h: Sequence[float], y: Sequence[float], *,
     cand: dict[str, float] = {}
     central = None
     n = h.size
-    admitted = {f"p={p:g}" for p in orders}   # fixed orders the 3+ point fits do not reject
+    admitted = {f"p={p:g}" for p in orders}   # fixed orders the 4 finest points do not reject
     for k in range(n, 1, -1):
         hk, yk, wk, ek = h[:k], y[:k], w[:k], err[:k]
         fits = {f"p={p:g}": _fit(hk, yk, wk, p) for p in orders}
-        if k >= 4:
-            y0, se, rms, p = _fit_order(hk, yk, wk)
-            fits[f"p={p:.2f} (fitted)"] = (y0, se, rms)
-            if k == n:
-                central = (y0, se, p)
         if k >= 3:
-            best = min(f[2] for f in fits.values())
+            y0, se, rms, p = _fit_order(hk, yk, wk)
+            if k >= 4 or ORDER_BOUNDS[0] < p < ORDER_BOUNDS[1]:
+                fits[f"p={p:.2f} (fitted)"] = (y0, se, rms)
+            if k == n and k >= 4:
+                central = (y0, se, p)
+        if k >= 4:   # residuals with >= 2 degrees of freedom: a contradicted form is dropped
+            # the fixed orders are judged against the best fixed order (the fitted order
+            # always fits best and is kept)
+            best = min(f[2] for lab, f in fits.items() if "fitted" not in lab)
             floor = float(np.sqrt(np.mean(ek ** 2)))
-            fits = {lab: f for lab, f in fits.items() if f[2] <= REJECT * best + floor}
-            if k == 3:
+            fits = {lab: f for lab, f in fits.items()
+                    if "fitted" in lab or f[2] <= REJECT * best + floor}
+            if k == 4:
                 admitted = {lab for lab in fits if "fitted" not in lab}
-        else:  # two points fit any order exactly: keep the orders the finest three allow
-            fits = {lab: f for lab, f in fits.items() if lab in admitted}
+        else:        # 3 or 2 points: the orders the finest four admit (all, with fewer points)
+            fits = {lab: f for lab, f in fits.items() if lab in admitted or "fitted" in lab}
         for lab, f in fits.items():
             cand[f"{lab} on {k} finest"] = f[0]
     if central is None:
@@ -173,3 +182,77 @@ def continuum_limit(h: Sequence[float], y: Sequence[float], *,
     spread = max(abs(v - value) for v in cand.values())
     return ContinuumLimit(value=float(value), error=float(np.hypot(spread, se)), order=p_fit,
                           h_min=float(h[0]), n_points=int(n), candidates=cand)
+
+
+def _fit2(h, e, y, p, q):
+    a = np.column_stack([np.ones_like(h), e ** p, h ** q])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    res = y - a @ coef
+    dof = len(y) - 3
+    rms = float(np.sqrt(np.mean(res ** 2)))
+    se = 0.0
+    if dof > 0:
+        cov = np.linalg.pinv(a.T @ a) * float((res ** 2).sum() / dof)
+        se = float(np.sqrt(max(cov[0, 0], 0.0)))
+    return float(coef[0]), se, rms
+
+
+def continuum_limit_2d(h: Sequence[float], eps: Sequence[float], y: Sequence[float], *,
+                       eps_orders: Sequence[float] = (0.5, 1.0),
+                       h_orders: Sequence[float] = (1.0, 2.0)) -> ContinuumLimit:
+    """Extrapolate ``y(h, eps)`` to ``h = eps = 0`` with ``y = y0 + a eps^p + b h^q``.
+
+    The mesh and the regularization are separate errors (a regularized
+    Stokeslet's error goes with ``eps``, the discretization's with ``h``); a
+    set of runs that varies both (a mesh series at fixed ``eps/h``, ``eps/h``
+    series at fixed meshes, ``h`` refined at fixed ``eps``) fixes both terms.
+    Candidates: every ``(p, q)`` of ``eps_orders x h_orders`` and the best
+    ``(p, q)`` on a grid (``p`` in [0.25, 2], ``q`` in [0.5, 3]), on all points
+    and on the points with the finer half of ``h``; fixed pairs whose RMS
+    residual exceeds 10 times the best fixed pair's are dropped. ``value`` is
+    the fitted-order fit on all points, ``error`` the largest distance of a
+    candidate from it combined with its formal error. ``order`` reports ``p``
+    (the regularization's order).
+
+    Parameters
+    ----------
+    h, eps : (n,) array_like
+        Mesh spacing and regularization of each run (> 0), n >= 6.
+    y : (n,) array_like
+        The values.
+    """
+    h = np.asarray(h, dtype=np.float64)
+    e = np.asarray(eps, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if not (h.shape == e.shape == y.shape and h.ndim == 1 and h.size >= 6):
+        raise ValueError("continuum_limit_2d needs >= 6 points, one h, eps and y each")
+    if not (np.isfinite(h).all() and np.isfinite(e).all() and np.isfinite(y).all()):
+        raise ValueError("continuum_limit_2d needs finite values")
+    if np.any(h <= 0) or np.any(e <= 0):
+        raise ValueError("continuum_limit_2d needs h > 0 and eps > 0")
+    if np.unique(np.round(e / h, 9)).size < 2 or np.unique(h).size < 3:
+        raise ValueError("continuum_limit_2d needs >= 3 meshes and >= 2 values of eps/h")
+    subsets = {"all": np.ones(h.size, bool), "finer half": h <= np.median(h)}
+    cand: dict[str, float] = {}
+    central = None
+    for name, m in subsets.items():
+        if m.sum() < 5 or np.unique(np.round(e[m] / h[m], 9)).size < 2:
+            continue
+        hs, es, ys = h[m], e[m], y[m]
+        fits = {f"p={p:g}, q={q:g}": _fit2(hs, es, ys, p, q) for p in eps_orders
+                for q in h_orders}
+        best = min(f[2] for f in fits.values())
+        fits = {lab: f for lab, f in fits.items() if f[2] <= REJECT * best}
+        grid = [(_fit2(hs, es, ys, p, q), p, q) for p in np.linspace(0.25, 2.0, 36)
+                for q in np.linspace(0.5, 3.0, 26)]
+        (y0, se, rms), p, q = min(grid, key=lambda g: g[0][2])
+        fits[f"p={p:.2f}, q={q:.2f} (fitted)"] = (y0, se, rms)
+        if name == "all":
+            central = (y0, se, p)
+        for lab, f in fits.items():
+            cand[f"{lab} on {name}"] = f[0]
+    value, se, p_fit = central
+    spread = max(abs(v - value) for v in cand.values())
+    return ContinuumLimit(value=float(value), error=float(np.hypot(spread, se)),
+                          order=float(p_fit), h_min=float(h.min()), n_points=int(h.size),
+                          candidates=cand)

@@ -72,3 +72,33 @@ def test_bad_input():
         continuum_limit([0.1, 0.2], [1.0, np.nan])
     with pytest.raises(ValueError):
         continuum_limit([0.1, 0.2], [1.0, 2.0], y_err=[0.1, -1.0])
+
+
+def _runs():
+    """A mesh series at eps/h 0.4, eps/h series on two meshes, h refined at fixed eps."""
+    h, e = [], []
+    for n in (8, 12, 16, 20, 24):
+        h.append(1.0 / n), e.append(0.4 / n)
+    for n in (12, 16):
+        for r in (0.2, 0.8):
+            h.append(1.0 / n), e.append(r / n)
+    for n in (8, 16, 20):
+        h.append(1.0 / n), e.append(0.4 / 12)
+    return np.array(h), np.array(e)
+
+
+@pytest.mark.parametrize("p, q", [(0.5, 1.0), (1.0, 2.0), (0.75, 1.5)])
+def test_two_length_limit_separates_mesh_and_regularization(p, q):
+    from sheetlab.continuum import continuum_limit_2d
+
+    h, e = _runs()
+    y = 0.03 + 0.4 * e ** p - 0.8 * h ** q
+    res = continuum_limit_2d(h, e, y)
+    assert res.interval[0] <= 0.03 <= res.interval[1]
+    assert abs(res.value - 0.03) < 1e-3
+    # the one-length extrapolation of the eps/h = 0.4 series alone mixes the two
+    # errors; the two-length fit is at least as close
+    one = continuum_limit(h[:5], y[:5])
+    assert abs(res.value - 0.03) <= abs(one.value - 0.03) + 1e-9
+    with pytest.raises(ValueError):
+        continuum_limit_2d(h[:5], e[:5], y[:5])
