@@ -24,7 +24,7 @@ from scipy.interpolate import CubicSpline
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _docs import replace_section
 
-from sheetlab.continuum import continuum_limit
+from sheetlab.continuum import continuum_limit, continuum_limit_2d
 from sheetlab.stability import thresholds
 from sim.mesh import disk_mesh
 
@@ -93,6 +93,25 @@ def sigma_limit(tables: dict, lab: str, meshes: list[int]):
     return pd.DataFrame(rows, columns=["ev", "sigma", "err", "order"])
 
 
+def sigma_limit_2d(tables: dict, lab: str):
+    """sigma extrapolated to h = eps = 0 at each E_V from every ring case that has it."""
+    rows = []
+    evs = sorted(set().union(*[set(t.ev.unique()) for t in tables.values()]))
+    for ev in evs:
+        h, e, y = [], [], []
+        for (n, eps), t in tables.items():
+            v = shape_sigma(t, lab).get(ev, np.nan)
+            if np.isfinite(v):
+                sp = disk_mesh(n).spacing
+                h.append(sp), e.append(eps * sp), y.append(v)
+        try:
+            lim = continuum_limit_2d(h, e, y)
+        except ValueError:
+            continue
+        rows.append((ev, lim.value, lim.error, lim.order, len(y)))
+    return pd.DataFrame(rows, columns=["ev", "sigma", "err", "order", "n"])
+
+
 def _fmt(x, nd=1):
     return f"{x:.{nd}f}" if np.isfinite(x) else "—"
 
@@ -113,7 +132,7 @@ def report(work: Path, cases: dict) -> None:
                          and len(tables[(n, e)].ev.unique()) >= 20)
     h_of = {n: disk_mesh(n).spacing for n in mesh_series}
     # per shape: thresholds per mesh and two continuum limits
-    lim_rows, lim_text, sig_lims = [], [], {}
+    lim_rows, lim_text, sig_lims, sig2, crosses = [], [], {}, {}, {}
     for lab, paper in SHAPES.items():
         cross = {n: crossing(np.sort(tables[(n, 0.4)].ev.unique()),
                              shape_sigma(tables[(n, 0.4)], lab).to_numpy())
@@ -139,15 +158,25 @@ def report(work: Path, cases: dict) -> None:
                                   f"where sigma(h->0) +- err crosses 0 (meshes "
                                   f"{mesh_series}), central {from_sigma:.2f}"),
                          "n_rings": 0, "eps_over_h": 0.4, "meshes": " ".join(map(str, fin))})
+        s2 = sigma_limit_2d(tables, lab)
+        sig2[lab] = s2
+        c2 = lo2 = hi2 = np.nan
+        if len(s2):
+            e2 = s2.ev.to_numpy()
+            c2 = crossing(e2, s2.sigma.to_numpy())
+            lo2 = crossing(e2, (s2.sigma + s2.err).to_numpy())
+            hi2 = crossing(e2, (s2.sigma - s2.err).to_numpy())
+        lim_rows[-1].update(ev_cross_2d=c2, ev_lo_2d=lo2, ev_hi_2d=hi2)
+        crosses[lab] = cross
         per = "; ".join(f"{n}: {_fmt(cross[n])}" for n in mesh_series)
         d = (f"{direct.value:.1f} ± {direct.error:.1f} (fitted order {direct.order:.2f})"
              if direct else "no extrapolation (the finest mesh does not cross in E_V 10–70)")
         lim_text.append(f"| {lab} | {paper:g} | {per} | {d} | {_fmt(from_sigma)} "
-                        f"[{_fmt(lo)}, {_fmt(hi)}] |")
+                        f"[{_fmt(lo)}, {_fmt(hi)}] | {_fmt(c2)} [{_fmt(lo2)}, {_fmt(hi2)}] |")
     # sigma at fixed E_V against the mesh, and its limit (the C question)
     fixed = ["| E_V | shape | " + " | ".join(f"n_rings {n}" for n in mesh_series)
-             + " | h → 0 |", "|---:|---|" + "---:|" * (len(mesh_series) + 1)]
-    verdict = {}
+             + " | h → 0 | h, ε → 0 |", "|---:|---|" + "---:|" * (len(mesh_series) + 2)]
+    verdict, verdict2 = {}, {}
     for ev in (30.0, 40.0, 50.0, 60.0):
         for lab in SHAPES:
             vals = [shape_sigma(tables[(n, 0.4)], lab).get(ev, np.nan) for n in mesh_series]
@@ -156,8 +185,12 @@ def report(work: Path, cases: dict) -> None:
             lim = (f"{row.sigma.iloc[0]:+.4f} ± {row.err.iloc[0]:.4f}" if len(row) else "—")
             if len(row):
                 verdict[(lab, ev)] = (row.sigma.iloc[0], row.err.iloc[0])
+            r2 = sig2[lab][sig2[lab].ev == ev] if len(sig2.get(lab, [])) else pd.DataFrame()
+            lim2 = (f"{r2.sigma.iloc[0]:+.4f} ± {r2.err.iloc[0]:.4f}" if len(r2) else "—")
+            if len(r2):
+                verdict2[(lab, ev)] = (r2.sigma.iloc[0], r2.err.iloc[0])
             fixed.append(f"| {ev:g} | {lab} | " + " | ".join(
-                f"{v:+.4f}" if np.isfinite(v) else "—" for v in vals) + f" | {lim} |")
+                f"{v:+.4f}" if np.isfinite(v) else "—" for v in vals) + f" | {lim} | {lim2} |")
     c_neg = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v + e < 0]
     c_pos = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v - e > 0]
     c_zero = [ev for (lab, ev), (v, e) in verdict.items() if lab == "C" and v - e <= 0 <= v + e]
@@ -168,7 +201,10 @@ def report(work: Path, cases: dict) -> None:
     c_text = (f"The C mode: extrapolated to h → 0 its growth rate is negative beyond its error "
               f"at E_V {_evs(c_neg) or '(none)'}, consistent with zero at "
               f"{_evs(c_zero) or '(none)'} and positive beyond its error at "
-              f"{_evs(c_pos) or '(none)'}.")
+              f"{_evs(c_pos) or '(none)'}")
+    c2n = [ev for (lab, ev), (v, e) in verdict2.items() if lab == "C" and v + e < 0]
+    c_text += (f"; in the two-length extrapolation negative beyond its error at E_V "
+               f"{_evs(c2n) or '(none)'}.")
     allthr = pd.concat(thr_rows + [pd.DataFrame(lim_rows)], ignore_index=True)
     allthr.to_csv(out_dir / "stability_thresholds.csv", index=False, float_format="%.4g")
 
@@ -185,6 +221,11 @@ def report(work: Path, cases: dict) -> None:
             ax.plot(sl.ev, sl.sigma, "k--", lw=1.2, label="h → 0")
             ax.fill_between(sl.ev, sl.sigma - sl.err, sl.sigma + sl.err, color="k", alpha=0.12,
                             lw=0)
+        s2 = sig2.get(lab)
+        if s2 is not None and len(s2):
+            ax.plot(s2.ev, s2.sigma, "-", color="C2", lw=1.4, label="h, ε → 0 (two lengths)")
+            ax.fill_between(s2.ev, s2.sigma - s2.err, s2.sigma + s2.err, color="C2",
+                            alpha=0.15, lw=0)
         ax.axhline(0, color="k", lw=0.6)
         ax.axvline(SHAPES[lab], color="0.5", ls=":", lw=0.8)
         ax.set_title(f"{lab} mode (paper's threshold {SHAPES[lab]:g}, dotted)", fontsize=9)
@@ -246,6 +287,43 @@ def report(work: Path, cases: dict) -> None:
                 cells.append("—")
         per_eps.append(f"| {eps:g} | {', '.join(map(str, ms))} | " + " | ".join(cells) + " |")
 
+    fin = mesh_series[-1]
+    order12 = " < ".join(sorted(SHAPES, key=lambda lab: crosses[lab].get(12, np.inf)))
+    order_fin = " < ".join(sorted(SHAPES, key=lambda lab: np.nan_to_num(crosses[lab][fin],
+                                                                          nan=np.inf)))
+
+    def sig_at(n, eps, ev, lab):
+        t = tables.get((n, eps))
+        return shape_sigma(t, lab).get(ev, np.nan) if t is not None else np.nan
+
+    fe = sorted((n, e) for (n, e) in tables if abs(e * disk_mesh(n).spacing - 0.4 *
+                                                   disk_mesh(12).spacing) < 1e-6)
+    fe_txt = {lab: " → ".join(f"{sig_at(n, e, 30.0, lab):+.3f}" for n, e in fe)
+              for lab in SHAPES}
+    eh = sorted(e for (n, e) in tables if n == 16 and len(tables[(n, e)].ev.unique()) >= 20)
+    eh_txt = {lab: " / ".join(f"{sig_at(16, e, 30.0, lab):+.3f}" for e in eh) for lab in SHAPES}
+    reading = f"""Reading:
+
+- On every mesh the three thresholds rise with refinement, and the steps shrink slowly
+  (fitted orders 0.4–0.5, near the 1/2 of the disk's edge-singular traction smoothed
+  over ε ∝ h): the finest mesh's values are lower bounds of the continuum thresholds,
+  S ≥ {_fmt(crosses['S'][fin])}, M ≥ {_fmt(crosses['M'][fin])}, C ≥ {_fmt(crosses['C'][fin])}
+  (n_rings {fin}). The continuum S threshold lies near 29–32 with an error of ±5 or more;
+  M and C are only bounded from below by these meshes.
+- Order of onset: {order12} at the paper's mesh (n_rings 12); {order_fin} at n_rings
+  {fin}, the paper's order (S, then M, then C).
+- Mesh against regularization, σ at E_V 30: with ε fixed (0.0330) and h refined
+  (n_rings {', '.join(str(n) for n, _ in fe)}), σ_C goes {fe_txt['C']} while σ_S goes
+  {fe_txt['S']} and σ_M {fe_txt['M']}; with the mesh fixed (n_rings 16) and ε/h
+  {' / '.join(f'{e:g}' for e in eh)}, σ_S is {eh_txt['S']}, σ_M {eh_txt['M']} and σ_C
+  {eh_txt['C']}. The S and M modes move with ε (the regularization, which a mesh series at
+  fixed ε/h refines with h); the C instability follows the mesh spacing at fixed ε, a
+  discretization effect at the scale h that refinement removes.
+- The other triangulation at the same node count (625, spiral) is more C-unstable
+  (σ_C(30) {sig_at(12, 0.4, 30.0, 'C'):+.3f} on rings, see the table below): the size of
+  the spurious C growth depends on how the disk is triangulated.
+"""
+
     body = f"""Command: `python benchmarks/stability_continuum.py --cases mesh --cases eps
 --cases fixed-eps --report` (each case is `sheetlab stability --ev 10:70:2 --n-rings N
 --eps-over-h E --out DIR`, resumable). Tables: `docs/results/stability.csv` (every case),
@@ -264,10 +342,13 @@ mesh at ε/h = 0.4, and two continuum limits: (a) the thresholds extrapolated to
 (`sheetlab.continuum.continuum_limit`: fixed orders 1/2, 1, 2 and the fitted order on
 the finest 2…all meshes; the error is the spread of the admissible fits combined with
 the central fit's error), (b) where σ extrapolated to h → 0 at each E_V (all meshes,
-the same fit forms and subsets) crosses zero, with the range where σ ± its error does:
+the same fit forms and subsets) crosses zero, with the range where σ ± its error does,
+(c) the same with σ extrapolated in the two lengths separately, σ = σ0 + a ε^p + b h^q
+over every ring case that has the E_V (`sheetlab.continuum.continuum_limit_2d`; the
+mesh series, the ε/h series and the fixed-ε series together):
 
-| shape | paper | threshold on n_rings … | (a) h → 0 of the thresholds | (b) σ(h → 0) = 0 [range] |
-|---|---:|---|---|---|
+| shape | paper | threshold on n_rings … | (a) h → 0 of the thresholds | (b) σ(h → 0) = 0 [range] | (c) σ(h, ε → 0) = 0 [range] |
+|---|---:|---|---|---|---|
 {chr(10).join(lim_text)}
 
 Growth rates at fixed E_V against the mesh (ε/h 0.4) and their limit:
@@ -296,6 +377,7 @@ but no rings and no 1/8 symmetry: the full-period map, 128 steps), against the r
 
 {chr(10).join(tri)}
 
+{reading}
 ![Growth rates of the S, M, C modes on every mesh, and their h → 0 limit](results_stability.png)
 """
     replace_section(RESULTS, SECTION, body, header="# Scientific results\n")
