@@ -17,6 +17,7 @@ Usage::
     python benchmarks/stability_continuum.py --cases eps           # eps/h 0.2, 0.8 at n_rings 12, 16
     python benchmarks/stability_continuum.py --cases eps20         # ... and at n_rings 20
     python benchmarks/stability_continuum.py --cases fixed-eps     # eps fixed, h refined
+    python benchmarks/stability_continuum.py --cost                # dense vs rational, one E_V
     python benchmarks/stability_continuum.py --report
     python benchmarks/stability_continuum.py --quick               # tiny check of the script
 """
@@ -66,12 +67,35 @@ def compute(work: Path, cases, *, threads: int | None) -> None:
         print(f"n_rings {n} eps/h {eps:g}: {time.perf_counter() - t:.0f} s", file=sys.stderr)
 
 
+def cost(work: Path, meshes=(8, 12, 16), ev: float = 30.0) -> None:
+    """Time one E_V with the dense and the rational propagator on each mesh (same machine,
+    interleaved), into ``work/cost.csv``."""
+    import pandas as pd
+    from threadpoolctl import threadpool_limits
+
+    from sheetlab.stability import _load_or_compute_base, stability_rows
+
+    rows = []
+    for n in meshes:
+        base, _ = _load_or_compute_base(case_dir(work, n, 0.4) / "base.npz", n, 0.01, 0.4)
+        for prop in ("rational", "dense"):
+            with threadpool_limits(limits=1, user_api="blas"):
+                t, c = time.perf_counter(), time.process_time()
+                r, _ = stability_rows(base, ev, propagator=prop)
+                rows.append({"n_rings": n, "propagator": prop, "wall_s": time.perf_counter() - t,
+                             "cpu_s": time.process_time() - c, "sigma_1": r[0]["growth_rate"]})
+            print(rows[-1], file=sys.stderr, flush=True)
+    pd.DataFrame(rows).to_csv(work / "cost.csv", index=False)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", default="/work/stab", help="work directory")
     ap.add_argument("--cases", action="append", choices=sorted(CASES), default=[])
     ap.add_argument("--threads", type=int, default=1, help="BLAS threads")
     ap.add_argument("--report", action="store_true")
+    ap.add_argument("--cost", action="store_true",
+                    help="time dense against rational at one E_V (n_rings 8, 12, 16)")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     work = Path(args.work)
@@ -80,6 +104,8 @@ def main(argv=None) -> int:
         return 0
     for c in args.cases:
         compute(work, CASES[c], threads=args.threads)
+    if args.cost:
+        cost(work)
     if args.report:
         from stability_report import report
         report(work, CASES)

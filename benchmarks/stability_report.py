@@ -388,6 +388,18 @@ but no rings and no 1/8 symmetry: the full-period map, 128 steps), against the r
         bw, brhs = base_cost(work, n, eps)
         prow.append(f"| {n} | {eps:g} | {1 + 4 * n * (n + 1)} | {_fmt(bw, 0)} | {brhs} | "
                     f"{len(per)} | {per.wall.median():.1f} | {per.nmv.median():.0f} |")
+    cost_txt = ""
+    if (work / "cost.csv").exists():
+        c = pd.read_csv(work / "cost.csv")
+        lines = ["| n_rings | dense (s, CPU) | rational (s, CPU) | speed-up | σ_1 dense | σ_1 rational |",
+                 "|---:|---:|---:|---:|---:|---:|"]
+        for n, g in c.groupby("n_rings"):
+            d, r = g[g.propagator == "dense"].iloc[0], g[g.propagator == "rational"].iloc[0]
+            lines.append(f"| {n} | {d.cpu_s:.1f} | {r.cpu_s:.1f} | {d.cpu_s / r.cpu_s:.1f}× | "
+                         f"{d.sigma_1:+.7f} | {r.sigma_1:+.7f} |")
+        cost_txt = ("One E_V (30), dense against rational on the same machine, one after the "
+                    "other (`python benchmarks/stability_continuum.py --cost`; CPU seconds, which "
+                    "a busy machine inflates less than wall time):\n\n" + "\n".join(lines))
     perf = f"""Command: `python benchmarks/stability_continuum.py --cases mesh --report`
 (machine: {platform.machine()}, {os.cpu_count()} cores, 24 GB, shared with other jobs while it
 ran: timings are indicative; one BLAS thread). The base state is computed once per mesh
@@ -401,7 +413,9 @@ then block subspace iteration: each application propagates a block of vectors th
 {chr(10).join(prow)}
 
 The dense-exponential map (`--propagator dense`, the reference) costs O(N³) per step with
-a ~20× larger constant (Padé approximant and scaling-and-squaring).
+a larger constant (Padé approximant and scaling-and-squaring).
+
+{cost_txt}
 """
     replace_section(PERF, PERF_SECTION, perf)
     print(allthr[allthr.kind != "rank"].to_string(), file=sys.stderr)
