@@ -16,6 +16,7 @@ Usage::
     python benchmarks/stability_continuum.py --cases mesh          # eps/h 0.4, n_rings 8..24
     python benchmarks/stability_continuum.py --cases eps           # eps/h 0.2, 0.8 at n_rings 12, 16
     python benchmarks/stability_continuum.py --cases eps20         # ... and at n_rings 20
+    python benchmarks/stability_continuum.py --cases nu            # a plate of Poisson ratio 0.5
     python benchmarks/stability_continuum.py --cases fixed-eps     # eps fixed, h refined
     python benchmarks/stability_continuum.py --cost                # dense vs rational, one E_V
     python benchmarks/stability_continuum.py --report
@@ -25,6 +26,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -47,27 +49,35 @@ CASES = {
                   for n in (8, 16, 20)],
     # the other triangulation (no 1/8 symmetry: the full-period map), same node count
     "spiral": [(12, 0.4, [16.0, 20.0, 24.0, 30.0, 36.0, 40.0, 50.0], "spiral")],
+    # the material's bending Poisson ratio (0.5) instead of the dihedral energy's ~-0.25
+    "nu": [(n, 0.4, EVS, "rings", 0.5) for n in (12, 16, 20)],
 }
 
 
-def case_dir(work: Path, n: int, eps: float, tri: str = "rings") -> Path:
-    return work / (f"nr{n}_e{eps:g}" + ("" if tri == "rings" else f"_{tri}"))
+def case_dir(work: Path, n: int, eps: float, tri: str = "rings", nu=None) -> Path:
+    return work / (f"nr{n}_e{eps:g}" + ("" if tri == "rings" else f"_{tri}")
+                   + ("" if nu is None else f"_nu{nu:g}"))
 
 
 def compute(work: Path, cases, *, threads: int | None) -> None:
     for n, eps, evs, *rest in cases:
         tri = rest[0] if rest else "rings"
-        d = case_dir(work, n, eps, tri)
+        nu = rest[1] if len(rest) > 1 else None
+        d = case_dir(work, n, eps, tri, nu)
+        base = case_dir(work, n, eps, tri) / "base.npz"      # the flat state: no bending
+        if nu is not None and base.exists() and not (d / "base.npz").exists():
+            d.mkdir(parents=True, exist_ok=True)
+            shutil.copy(base, d / "base.npz")
         d.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         run_stability(evs, out_dir=d, n_rings=n, ca=0.01, eps_over_h=eps, threads=threads,
-                      triangulation=tri,
+                      triangulation=tri, bending_poisson=nu,
                       log=lambda m, n=n, eps=eps: print(f"[n{n} e{eps:g}] {m}", file=sys.stderr,
                                                         flush=True))
         print(f"n_rings {n} eps/h {eps:g}: {time.perf_counter() - t:.0f} s", file=sys.stderr)
 
 
-def cost(work: Path, meshes=(8, 12, 16), ev: float = 30.0) -> None:
+def cost(work: Path, meshes=(8, 12, 16, 20, 24), ev: float = 30.0) -> None:
     """Time one E_V with the dense and the rational propagator on each mesh (same machine,
     interleaved), into ``work/cost.csv``."""
     import pandas as pd
@@ -95,7 +105,7 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=1, help="BLAS threads")
     ap.add_argument("--report", action="store_true")
     ap.add_argument("--cost", action="store_true",
-                    help="time dense against rational at one E_V (n_rings 8, 12, 16)")
+                    help="time dense against rational at one E_V (n_rings 8-24)")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     work = Path(args.work)

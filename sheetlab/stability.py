@@ -49,7 +49,8 @@ __all__ = [
 TABLE_COLUMNS = ("ev", "mode", "growth_rate", "multiplier_abs", "multiplier_re",
                  "multiplier_im", "shape", "m_dominant", "odd_fraction", "n_rings", "ca",
                  "tau", "period", "n_steps", "n_matvec", "base_defect", "wall_s",
-                 "eps_over_h", "epsilon", "h", "propagator", "residual", "triangulation")
+                 "eps_over_h", "epsilon", "h", "propagator", "residual", "triangulation",
+                 "bending_poisson")
 
 #: The regularization of the stored tables when none is recorded (sim.hydro's default).
 DEFAULT_EPS_OVER_H = 0.4
@@ -68,7 +69,8 @@ def real_shape(v: np.ndarray) -> np.ndarray:
 
 
 def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: int = 16,
-                   propagator: str = "rational") -> tuple[list[dict], np.ndarray]:
+                   propagator: str = "rational", bending_poisson: float | None = None
+                   ) -> tuple[list[dict], np.ndarray]:
     """Rows of the table for one E_V and the shapes of its leading modes.
 
     Parameters
@@ -82,13 +84,17 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
     propagator : {"rational", "dense"}
         The step's exponential (:func:`sim.floquet.exponential_midpoint_steps`);
         ``"rational"`` also selects the block eigensolver.
+    bending_poisson : float, optional
+        Bend as a plate of this Poisson ratio (:func:`sim.rolling.z_jacobian`);
+        ``None``: the dihedral energy of the simulator.
 
     Returns ``(rows, shapes)``: one row per distinct mode, ranked by growth
     rate, and ``shapes`` (N_SAVED_MODES, N) complex.
     """
     t = time.perf_counter()
     params = SheetParams(ev=ev, ca=base.params.ca, kb_ratio=base.params.kb_ratio)
-    pmap = rolling_period_map(base, params, n_steps=n_steps, propagator=propagator)
+    pmap = rolling_period_map(base, params, n_steps=n_steps, propagator=propagator,
+                              bending_poisson=bending_poisson)
     res = leading_multipliers(pmap, k=2 * n_modes + 1, tol=1e-10 if propagator == "dense"
                               else 1e-8)
     if not res.converged:
@@ -111,7 +117,9 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
                      "eps_over_h": round(base.epsilon / base.mesh.spacing, 6),
                      "epsilon": base.epsilon, "h": base.mesh.spacing,
                      "propagator": propagator, "residual": res.residual,
-                     "triangulation": base.mesh.shape.get("triangulation", "rings")})
+                     "triangulation": base.mesh.shape.get("triangulation", "rings"),
+                     "bending_poisson": ("dihedral" if bending_poisson is None
+                                         else f"{bending_poisson:g}")})
         if rank <= N_SAVED_MODES:
             shapes[rank - 1] = vec[:, q]
     return rows, shapes
@@ -162,7 +170,7 @@ def _load_or_compute_base(path: Path, n_rings: int, ca: float,
 def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca: float = 0.01,
                   n_modes: int = 6, n_steps: int = 16, eps_over_h: float = DEFAULT_EPS_OVER_H,
                   propagator: str = "rational", threads: int | None = 1,
-                  triangulation: str = "rings",
+                  triangulation: str = "rings", bending_poisson: float | None = None,
                   log: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Compute (or resume) the stability table for ``evs`` in ``out_dir``.
 
@@ -182,6 +190,8 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
     triangulation : {"rings", "spiral"}
         The disk mesh (:func:`sim.mesh.sheet_mesh`); the spiral mesh lacks the
         1/8-turn symmetry and takes the full-period map (8x the steps).
+    bending_poisson : float, optional
+        See :func:`stability_rows` (a table holds one choice).
     threads : int or None
         BLAS threads of the factorizations (``None``: the library's default,
         all cores). One thread is the default: the per-step factorizations
@@ -216,6 +226,9 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
         raise ValueError(f"triangulation must be 'rings' or 'spiral', got {triangulation!r}")
     if len(old) and "triangulation" in old and set(old["triangulation"]) != {triangulation}:
         raise ValueError(f"{table_path} holds another triangulation; use another directory")
+    bp = "dihedral" if bending_poisson is None else f"{bending_poisson:g}"
+    if len(old) and "bending_poisson" in old and set(old["bending_poisson"].astype(str)) != {bp}:
+        raise ValueError(f"{table_path} holds another bending model; use another directory")
     base, how = _load_or_compute_base(out_dir / "base.npz", n_rings, ca, eps_over_h,
                                       triangulation)
     if log:
@@ -228,7 +241,8 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
         with (threadpool_limits(limits=threads, user_api="blas") if threads is not None
               else contextlib.nullcontext()):
             rows, shapes = stability_rows(base, ev, n_modes=n_modes, n_steps=n_steps,
-                                          propagator=propagator)
+                                          propagator=propagator,
+                                          bending_poisson=bending_poisson)
         new = pd.DataFrame(rows, columns=TABLE_COLUMNS)
         table = new if not len(table) else pd.concat([table, new], ignore_index=True)
         table = table.sort_values(["ev", "mode"], kind="stable").reset_index(drop=True)

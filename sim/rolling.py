@@ -50,6 +50,7 @@ from .hydro import default_epsilon
 from .mesh import Mesh
 from .model import SheetModel
 from .params import SheetParams, SimConfig
+from .plate import bending_hessian, poisson_correction
 from .run import MemoryWriter, run_simulation
 
 __all__ = [
@@ -233,8 +234,8 @@ def rolling_base_state(params: SheetParams, mesh: Mesh, *, n_sectors: int = 1,
     return base
 
 
-def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: float
-               ) -> np.ndarray:
+def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: float, *,
+               bending_poisson: float | None = None) -> np.ndarray:
     """``J = d(dz/dt)/dz`` at a flat state (see module docstring), (N, N).
 
     Parameters
@@ -244,6 +245,10 @@ def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: flo
     mesh, params : the model.
     epsilon : float
         Stokeslet regularization.
+    bending_poisson : float, optional
+        Bend as a plate of this Poisson ratio (:func:`sim.plate.poisson_correction`,
+        a rim term added to the dihedral Hessian); ``None``: the dihedral energy as
+        the simulator has it (an effective ratio near -0.25, :func:`sim.plate.plate_constants`).
     """
     p = np.asarray(points, dtype=np.float64)
     if p.shape != (mesh.n_nodes, 3):
@@ -262,31 +267,16 @@ def z_jacobian(points: np.ndarray, mesh: Mesh, params: SheetParams, epsilon: flo
     base = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
     d = base[None] @ mesh.ref_inv                            # (M, 3, 2): z_tri -> F_z
     ht = params.stretch_coeff * mesh.ref_area[:, None, None] * (d @ s @ np.swapaxes(d, 1, 2))
-    rows = [np.broadcast_to(tri[:, :, None], ht.shape).ravel()]
-    cols = [np.broadcast_to(tri[:, None, :], ht.shape).ravel()]
-    vals = [ht.ravel()]
-    # ... and bending: jump of the gradient of z across each hinge
-    hg = mesh.hinges
-    i, j, k, l_ = hg[:, 0], hg[:, 1], hg[:, 2], hg[:, 3]
-
-    def grad_op(a, b, c):  # (E, 3, 2): z at (a, b, c) -> in-plane gradient
-        m = np.stack([xy[b] - xy[a], xy[c] - xy[a]], axis=2)
-        return base[None] @ np.linalg.inv(m)
-
-    g1, g2 = grad_op(i, j, k), grad_op(j, i, l_)
-    g = np.zeros((len(hg), 4, 2))                             # nodes (i, j, k, l)
-    g[:, 0] += g1[:, 0] - g2[:, 1]
-    g[:, 1] += g1[:, 1] - g2[:, 0]
-    g[:, 2] += g1[:, 2]
-    g[:, 3] -= g2[:, 2]
-    hb = params.bend_coeff * (g @ np.swapaxes(g, 1, 2))
-    rows.append(np.broadcast_to(hg[:, :, None], hb.shape).ravel())
-    cols.append(np.broadcast_to(hg[:, None, :], hb.shape).ravel())
-    vals.append(hb.ravel())
+    stretch = scipy.sparse.coo_matrix(
+        (ht.ravel(), (np.broadcast_to(tri[:, :, None], ht.shape).ravel(),
+                      np.broadcast_to(tri[:, None, :], ht.shape).ravel())), shape=(n, n)).tocsr()
+    # ... and bending (sim.plate: the dihedral hinges, optionally with the Poisson ratio set)
+    bend = bending_hessian(xy, mesh, params.bend_coeff)
+    if bending_poisson is not None:
+        bend = bend + poisson_correction(xy, mesh, bend, bending_poisson)
     # sparse (a node couples to its neighbours and theirs): the product with the dense
     # mobility costs O(n nnz), not O(n^3)
-    hess = scipy.sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows),
-                                    np.concatenate(cols))), shape=(n, n)).tocsr()
+    hess = (stretch + bend).tocsr()
     # mobility and the prestress term of the Stokeslet (one pass, sim._rolling_kernels)
     fxy = elastic_forces(p, mesh, params)[:, :2]
     mzz, gij = np.empty((n, n)), np.empty((n, n))
@@ -338,7 +328,8 @@ def rigid_modes(points: np.ndarray) -> np.ndarray:
 
 def rolling_period_map(base: RollingBase, params: SheetParams | None = None, *,
                        n_steps: int = 16, jacobian: str = "analytic", delta: float = 1e-6,
-                       project: bool = True, propagator: str = "rational") -> PeriodMap:
+                       project: bool = True, propagator: str = "rational",
+                       bending_poisson: float | None = None) -> PeriodMap:
     """The out-of-plane period map over the base state's window.
 
     Over one sector the map ends with the relabelling ``z -> z[perm^-1]``
@@ -359,19 +350,24 @@ def rolling_period_map(base: RollingBase, params: SheetParams | None = None, *,
     propagator : {"rational", "dense"}
         How each step's exponential is applied (:func:`sim.floquet.exponential_midpoint_steps`):
         ``"rational"`` (an LU per step, the default) or ``"dense"`` (``expm``, the reference).
+    bending_poisson : float, optional
+        See :func:`z_jacobian` (analytic Jacobian only).
     """
     params = base.params if params is None else params
     if params.ca != base.params.ca or params.kb_ratio != base.params.kb_ratio:
         raise ValueError("the base state was computed for another Ca")
     if jacobian not in ("analytic", "fd"):
         raise ValueError(f"jacobian must be 'analytic' or 'fd', got {jacobian!r}")
+    if bending_poisson is not None and jacobian != "analytic":
+        raise ValueError("bending_poisson needs the analytic Jacobian")
     model = SheetModel(base.mesh, params, epsilon=base.epsilon) if jacobian == "fd" else None
 
     def jac(t):
         x = base.state(t)
         x[:, 2] = 0.0
         if jacobian == "analytic":
-            return z_jacobian(x, base.mesh, params, base.epsilon)
+            return z_jacobian(x, base.mesh, params, base.epsilon,
+                              bending_poisson=bending_poisson)
         return z_jacobian_fd(x, model, delta)
 
     n_tot = int(n_steps) * base.n_sectors

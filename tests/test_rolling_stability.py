@@ -225,3 +225,16 @@ def test_zz_kernel_matches_its_numpy_reference():
     for got, ref in zip((mzz, g, rs), want):
         assert np.allclose(got, ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())
     assert np.allclose(mzz, mzz.T, rtol=1e-14)                 # the mobility is symmetric
+
+
+def test_a_plate_poisson_ratio_keeps_the_neutral_modes_and_moves_the_rates(base3):
+    params = SheetParams(ev=30.0, ca=CA)
+    x = base3.start.copy()
+    x[:, 2] = 0.0
+    j = z_jacobian(x, base3.mesh, params, base3.epsilon, bending_poisson=0.5)
+    assert np.abs(j @ np.ones(base3.mesh.n_nodes)).max() < 1e-9   # z-translation
+    r0 = leading_multipliers(rolling_period_map(base3, params), k=4)
+    r5 = leading_multipliers(rolling_period_map(base3, params, bending_poisson=0.5), k=4)
+    assert not np.allclose(r0.growth_rates, r5.growth_rates, atol=1e-4)
+    with pytest.raises(ValueError):
+        rolling_period_map(base3, params, jacobian="fd", bending_poisson=0.5)

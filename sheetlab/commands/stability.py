@@ -41,6 +41,16 @@ def _ev_list(text: str) -> list[float]:
     return [float(v) for v in vals]
 
 
+def _poisson(text: str) -> float:
+    try:
+        nu = float(text)
+    except ValueError:
+        nu = float("nan")
+    if not (np.isfinite(nu) and -1.0 < nu <= 0.5):
+        raise argparse.ArgumentTypeError(f"--bending-poisson must be in (-1, 0.5], got {text!r}")
+    return nu
+
+
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("stability", help=HELP, description=HELP)
     p.add_argument("--ev", type=_ev_list, required=True,
@@ -61,6 +71,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--triangulation", choices=("rings", "spiral"), default="rings",
                    help="disk mesh: 'rings' (T/8 map, default) or 'spiral' (no 1/8 "
                         "symmetry: the full-period map, 8x the work)")
+    p.add_argument("--bending-poisson", type=_poisson, default=None, metavar="NU",
+                   help="bend as a plate of Poisson ratio NU in (-1, 0.5] (a rim term added "
+                        "to the dihedral energy, whose own ratio is near -0.25); default: "
+                        "the simulator's dihedral energy")
     p.add_argument("--threads", type=int_at_least("--threads", 1), default=1,
                    help="BLAS threads of the factorizations (default 1)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
@@ -102,6 +116,7 @@ def run(args) -> int:
                               n_modes=args.modes, n_steps=args.steps,
                               eps_over_h=args.eps_over_h, propagator=args.propagator,
                               threads=args.threads, triangulation=args.triangulation,
+                              bending_poisson=args.bending_poisson,
                               log=log)
     except BaseException:
         # a folder this run created and that holds no finished E_V is removed; a
