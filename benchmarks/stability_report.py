@@ -89,8 +89,8 @@ def sigma_limit(tables: dict, lab: str, meshes: list[int]):
         h = [disk_mesh(n).spacing for n in meshes]
         y = [sig[n][ev] for n in meshes]
         lim = continuum_limit(h, y)
-        rows.append((ev, lim.value, lim.error, lim.order))
-    return pd.DataFrame(rows, columns=["ev", "sigma", "err", "order"])
+        rows.append((ev, lim.value, lim.error, lim.order, lim.asymptotic))
+    return pd.DataFrame(rows, columns=["ev", "sigma", "err", "order", "asymptotic"])
 
 
 def sigma_limit_2d(tables: dict, lab: str):
@@ -171,6 +171,8 @@ def report(work: Path, cases: dict) -> None:
         per = "; ".join(f"{n}: {_fmt(cross[n])}" for n in mesh_series)
         d = (f"{direct.value:.1f} ± {direct.error:.1f} (fitted order {direct.order:.2f})"
              if direct else "no extrapolation (the finest mesh does not cross in E_V 10–70)")
+        if direct is not None and not direct.asymptotic:
+            d = f"not a continuum limit ({direct.note}; the fit gives {d})"
         lim_text.append(f"| {lab} | {paper:g} | {per} | {d} | {_fmt(from_sigma)} "
                         f"[{_fmt(lo)}, {_fmt(hi)}] | {_fmt(c2)} [{_fmt(lo2)}, {_fmt(hi2)}] |")
     # sigma at fixed E_V against the mesh, and its limit (the C question)
@@ -183,7 +185,9 @@ def report(work: Path, cases: dict) -> None:
             sl = sig_lims[lab]
             row = sl[sl.ev == ev] if sl is not None else pd.DataFrame()
             lim = (f"{row.sigma.iloc[0]:+.4f} ± {row.err.iloc[0]:.4f}" if len(row) else "—")
-            if len(row):
+            if len(row) and not row.asymptotic.iloc[0]:
+                lim += " (not asymptotic)"
+            if len(row) and row.asymptotic.iloc[0]:
                 verdict[(lab, ev)] = (row.sigma.iloc[0], row.err.iloc[0])
             r2 = sig2[lab][sig2[lab].ev == ev] if len(sig2.get(lab, [])) else pd.DataFrame()
             lim2 = (f"{r2.sigma.iloc[0]:+.4f} ± {r2.err.iloc[0]:.4f}" if len(r2) else "—")

@@ -62,6 +62,13 @@ class ContinuumLimit:
         Meshes in the series.
     candidates : dict
         ``"p=<p> on <k> finest" -> limit`` for every admissible candidate.
+    asymptotic : bool
+        False when the series does not look like a convergent power law on
+        these meshes: its steps change sign, or a fitted order lies on a bound
+        of ``ORDER_BOUNDS`` (the data ask for an order outside it); the value is
+        then not a continuum limit, whatever its error bar says (``note``).
+    note : str
+        Why ``asymptotic`` is False ("" otherwise).
     """
 
     value: float
@@ -70,6 +77,8 @@ class ContinuumLimit:
     h_min: float
     n_points: int
     candidates: dict = field(default_factory=dict)
+    asymptotic: bool = True
+    note: str = ""
 
     @property
     def interval(self) -> tuple[float, float]:
@@ -77,24 +86,27 @@ class ContinuumLimit:
         return (self.value - self.error, self.value + self.error)
 
 
-def _fit(h, y, w, p):
-    """Weighted least squares of ``y = y0 + c h^p``: (y0, formal error of y0, rms residual)."""
+def _fit(h, y, w, p, *, known=False, extra=0):
+    """Weighted least squares of ``y = y0 + c h^p``: (y0, error of y0, rms residual).
+
+    ``known``: the weights are inverse variances, and the error is the larger of
+    the one they propagate and the residual-scaled one; ``extra``: parameters
+    fitted outside (the order), taken off the degrees of freedom.
+    """
     a = np.column_stack([np.ones_like(h), h ** p])
     sw = np.sqrt(w)
     coef, *_ = np.linalg.lstsq(a * sw[:, None], y * sw, rcond=None)
     res = y - a @ coef
-    dof = len(h) - 2
+    dof = len(h) - 2 - extra
     rms = float(np.sqrt(np.mean(res ** 2))) if len(h) else 0.0
+    inv = np.linalg.pinv((a * w[:, None]).T @ a)
+    var = float(inv[0, 0]) if known else 0.0
     if dof > 0:
-        s2 = float((w * res ** 2).sum() / dof)
-        cov = np.linalg.pinv((a * w[:, None]).T @ a) * s2
-        se = float(np.sqrt(max(cov[0, 0], 0.0)))
-    else:
-        se = 0.0
-    return float(coef[0]), se, rms
+        var = max(var, float(inv[0, 0]) * float((w * res ** 2).sum() / dof))
+    return float(coef[0]), float(np.sqrt(max(var, 0.0))), rms
 
 
-def _fit_order(h, y, w, bounds=None):
+def _fit_order(h, y, w, bounds=None, known=False):
     """The order that minimises the weighted residual; (y0, se, rms, p)."""
     bounds = ORDER_BOUNDS if bounds is None else bounds
     ps = np.linspace(*bounds, 131)
@@ -105,7 +117,7 @@ def _fit_order(h, y, w, bounds=None):
                               method="bounded", options={"xatol": 1e-6}).x)
     if rms[i] < _fit(h, y, w, p)[2]:
         p = float(ps[i])
-    return (*_fit(h, y, w, p), p)
+    return (*_fit(h, y, w, p, known=known, extra=1), p)
 
 
 def continuum_limit(h: Sequence[float], y: Sequence[float], *,
@@ -149,16 +161,28 @@ def continuum_limit(h: Sequence[float], y: Sequence[float], *,
     h, y, err = h[order], y[order], err[order]
     pos = err[err > 0]
     w = 1.0 / np.maximum(err, 1e-6 * pos.min()) ** 2 if pos.size else np.ones_like(h)
+    known = bool(pos.size)
+    if not len(orders) or min(orders) <= 0:
+        raise ValueError("orders must be a non-empty list of positive numbers")
+    notes = []
+    steps = np.diff(y)
+    if np.any(steps[:-1] * steps[1:] < 0):
+        notes.append("the steps between meshes change sign")
     cand: dict[str, float] = {}
+    cand_se: list[float] = []
     central = None
     n = h.size
     admitted = {f"p={p:g}" for p in orders}   # fixed orders the 4 finest points do not reject
     for k in range(n, 1, -1):
         hk, yk, wk, ek = h[:k], y[:k], w[:k], err[:k]
-        fits = {f"p={p:g}": _fit(hk, yk, wk, p) for p in orders}
+        fits = {f"p={p:g}": _fit(hk, yk, wk, p, known=known) for p in orders}
         if k >= 3:
-            y0, se, rms, p = _fit_order(hk, yk, wk)
-            if k >= 4 or ORDER_BOUNDS[0] < p < ORDER_BOUNDS[1]:
+            y0, se, rms, p = _fit_order(hk, yk, wk, known=known)
+            at_bound = min(abs(p - ORDER_BOUNDS[0]), abs(p - ORDER_BOUNDS[1])) < 1e-3
+            if at_bound and (k == n or k == 3):
+                notes.append(f"the order fitted on the {'finest 3' if k == 3 else 'all'} "
+                             f"points lies on the bound {p:.2f}")
+            if k >= 4 or not at_bound:
                 fits[f"p={p:.2f} (fitted)"] = (y0, se, rms)
             if k == n and k >= 4:
                 central = (y0, se, p)
@@ -175,13 +199,16 @@ def continuum_limit(h: Sequence[float], y: Sequence[float], *,
             fits = {lab: f for lab, f in fits.items() if lab in admitted or "fitted" in lab}
         for lab, f in fits.items():
             cand[f"{lab} on {k} finest"] = f[0]
+            cand_se.append(f[1])
     if central is None:
         value, se, p_fit = float(np.median(list(cand.values()))), 0.0, float("nan")
     else:
         value, se, p_fit = central
+    # the formal error of every admitted candidate counts, not only the central one's
     spread = max(abs(v - value) for v in cand.values())
-    return ContinuumLimit(value=float(value), error=float(np.hypot(spread, se)), order=p_fit,
-                          h_min=float(h[0]), n_points=int(n), candidates=cand)
+    return ContinuumLimit(value=float(value), error=float(np.hypot(spread, max(se, *cand_se))),
+                          order=p_fit, h_min=float(h[0]), n_points=int(n), candidates=cand,
+                          asymptotic=not notes, note="; ".join(dict.fromkeys(notes)))
 
 
 def _fit2(h, e, y, p, q):

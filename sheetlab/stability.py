@@ -50,7 +50,11 @@ TABLE_COLUMNS = ("ev", "mode", "growth_rate", "multiplier_abs", "multiplier_re",
                  "multiplier_im", "shape", "m_dominant", "odd_fraction", "n_rings", "ca",
                  "tau", "period", "n_steps", "n_matvec", "base_defect", "wall_s",
                  "eps_over_h", "epsilon", "h", "propagator", "residual", "triangulation",
-                 "bending_poisson")
+                 "bending_poisson", "converged")
+
+#: what rows of tables written before these columns existed were computed with
+OLD_ROWS = {"eps_over_h": 0.4, "propagator": "dense", "triangulation": "rings",
+            "bending_poisson": "dihedral", "converged": True}
 
 #: The regularization of the stored tables when none is recorded (sim.hydro's default).
 DEFAULT_EPS_OVER_H = 0.4
@@ -89,7 +93,8 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
         ``None``: the dihedral energy of the simulator.
 
     Returns ``(rows, shapes)``: one row per distinct mode, ranked by growth
-    rate, and ``shapes`` (N_SAVED_MODES, N) complex.
+    rate, and ``shapes`` (N_SAVED_MODES, N) complex. An eigensolve that did not
+    meet its tolerance gives rows with ``converged = False`` and its residual.
     """
     t = time.perf_counter()
     params = SheetParams(ev=ev, ca=base.params.ca, kb_ratio=base.params.kb_ratio)
@@ -97,9 +102,6 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
                               bending_poisson=bending_poisson)
     res = leading_multipliers(pmap, k=2 * n_modes + 1, tol=1e-10 if propagator == "dense"
                               else 1e-8)
-    if not res.converged:
-        raise RuntimeError(f"E_V {ev:g}: the eigensolver did not converge "
-                           f"(residual {res.residual:.1e})")
     keep = res.multipliers.imag >= -1e-12 * np.abs(res.multipliers)
     mu, vec, sig = res.multipliers[keep], res.vectors[:, keep], res.growth_rates[keep]
     order = np.argsort(-sig, kind="stable")[:n_modes]
@@ -119,7 +121,8 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
                      "propagator": propagator, "residual": res.residual,
                      "triangulation": base.mesh.shape.get("triangulation", "rings"),
                      "bending_poisson": ("dihedral" if bending_poisson is None
-                                         else f"{bending_poisson:g}")})
+                                         else f"{bending_poisson:g}"),
+                     "converged": bool(res.converged)})
         if rank <= N_SAVED_MODES:
             shapes[rank - 1] = vec[:, q]
     return rows, shapes
@@ -194,9 +197,8 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
         See :func:`stability_rows` (a table holds one choice).
     threads : int or None
         BLAS threads of the factorizations (``None``: the library's default,
-        all cores). One thread is the default: the per-step factorizations
-        gain little from a second thread on small meshes and lose on a busy
-        machine.
+        all cores); the default is one (docs/performance.md: "Floquet
+        stability: cost").
     """
     if not (np.isfinite(eps_over_h) and eps_over_h > 0):
         raise ValueError(f"eps_over_h must be finite and > 0, got {eps_over_h!r}")
@@ -205,12 +207,24 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
     out_dir = Path(out_dir)
     table_path, modes_path = out_dir / "stability.csv", out_dir / "modes.npz"
     old = pd.read_csv(table_path) if table_path.exists() else pd.DataFrame(columns=TABLE_COLUMNS)
-    if len(old) and "eps_over_h" not in old:
-        old["eps_over_h"] = DEFAULT_EPS_OVER_H
+    for col, val in OLD_ROWS.items():   # tables from before a column existed
+        if len(old) and col not in old:
+            old[col] = val
+        elif len(old):
+            old[col] = old[col].fillna(val)
+    if propagator not in ("rational", "dense"):
+        raise ValueError(f"propagator must be 'rational' or 'dense', got {propagator!r}")
+    if triangulation not in ("rings", "spiral"):
+        raise ValueError(f"triangulation must be 'rings' or 'spiral', got {triangulation!r}")
+    bp = "dihedral" if bending_poisson is None else f"{bending_poisson:g}"
     if len(old) and (set(old["n_rings"]) != {n_rings} or not np.allclose(old["ca"], ca)
                      or not np.allclose(old["eps_over_h"], eps_over_h)):
         raise ValueError(f"{table_path} holds another n_rings, Ca or eps/h; "
                          "use another directory")
+    if len(old) and set(old["triangulation"]) != {triangulation}:
+        raise ValueError(f"{table_path} holds another triangulation; use another directory")
+    if len(old) and set(old["bending_poisson"].astype(str)) != {bp}:
+        raise ValueError(f"{table_path} holds another bending model; use another directory")
     saved_ev, saved = [], []
     if modes_path.exists() and len(old):
         with np.load(modes_path) as z:
@@ -222,13 +236,6 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
     if not todo:
         return old
     t = time.perf_counter()
-    if triangulation not in ("rings", "spiral"):
-        raise ValueError(f"triangulation must be 'rings' or 'spiral', got {triangulation!r}")
-    if len(old) and "triangulation" in old and set(old["triangulation"]) != {triangulation}:
-        raise ValueError(f"{table_path} holds another triangulation; use another directory")
-    bp = "dihedral" if bending_poisson is None else f"{bending_poisson:g}"
-    if len(old) and "bending_poisson" in old and set(old["bending_poisson"].astype(str)) != {bp}:
-        raise ValueError(f"{table_path} holds another bending model; use another directory")
     base, how = _load_or_compute_base(out_dir / "base.npz", n_rings, ca, eps_over_h,
                                       triangulation)
     if log:
@@ -251,6 +258,9 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
         _atomic_csv(table, table_path)
         _atomic_npz(modes_path, ev=np.array(saved_ev), shapes=np.array(saved),
                     points=base.start)
+        if log and not rows[0]["converged"]:
+            log(f"E_V {ev:g}: the eigensolver stopped at residual {rows[0]['residual']:.1e} "
+                "(rows flagged converged = False)")
         if log:
             top = rows[0]
             log(f"[{i}/{len(todo)}] E_V {ev:g}: sigma_1 = {top['growth_rate']:+.4f} "

@@ -17,8 +17,9 @@ nothing extra. Two propagators give the step's exponential:
   half-plane, ``r(-inf) = 0``, as ``exp``), so the stiff modes are damped as
   the exact exponential damps them, and ``|r(z) - e^z| = O(z^6)`` on the slow
   ones: at ``|J dt| = 0.1`` the two steps differ by ~1e-9, far below the
-  rule's own O(dt^2) error. The factorization is ~20x cheaper than ``expm``,
-  and a block of vectors is propagated by BLAS-3 solves.
+  rule's own O(dt^2) error. One LU costs a fraction of ``expm``'s Pade
+  approximant and squarings (docs/performance.md), and a block of vectors is
+  propagated by BLAS-3 solves.
 
 :class:`PeriodMap` chains the steps into a matrix-free operator (a
 :class:`scipy.sparse.linalg.LinearOperator`), optionally followed by a node
@@ -127,6 +128,8 @@ class RationalStep:
     """
 
     def __init__(self, jac: np.ndarray, dt: float, *, order: int = RATIONAL_ORDER):
+        if np.iscomplexobj(jac):
+            raise ValueError("RationalStep takes a real matrix (use the dense propagator)")
         jac = np.asarray(jac, dtype=np.float64)
         if jac.ndim != 2 or jac.shape[0] != jac.shape[1]:
             raise ValueError(f"the step's matrix must be square, got shape {jac.shape}")
@@ -145,6 +148,8 @@ class RationalStep:
         return int(self._lu[0].nbytes + self._lu[1].nbytes)
 
     def __matmul__(self, w: np.ndarray) -> np.ndarray:
+        if np.iscomplexobj(w):   # real operator: apply to both parts
+            return self @ np.real(w) + 1j * (self @ np.imag(w))
         u = np.asarray(w, dtype=np.float64)
         out = np.zeros_like(u)
         for a in self.coeffs:
@@ -350,6 +355,8 @@ def leading_multipliers(pmap: PeriodMap, k: int = 6, *, tol: float = 1e-10,
         raise ValueError(f"method must be 'auto', 'arpack' or 'block', got {method!r}")
     if method == "auto":
         method = "block" if pmap.blocked else "arpack"
+    if not (tol > 0) or int(max_iter) < 1:
+        raise ValueError(f"need tol > 0 and max_iter >= 1, got {tol!r}, {max_iter!r}")
     n0 = pmap.n_matvec
     b = max(2 * k + 8, 24) if block is None else int(block)
     converged, residual = True, 0.0
@@ -377,11 +384,9 @@ def _subspace_iteration(apply: Callable[[np.ndarray], np.ndarray], n: int, k: in
                         tol: float, seed: int, max_iter: int):
     """Block power iteration with Rayleigh--Ritz: ``(mu, vectors, converged, residual)``."""
     q = np.linalg.qr(np.random.default_rng(seed).standard_normal((n, b)))[0]
-    if max_iter < 1:
-        raise ValueError(f"max_iter must be >= 1, got {max_iter!r}")
     for _ in range(int(max_iter)):
         z = np.asarray(apply(q))
-        h = q.T @ z                                   # Rayleigh quotient of the map on span(q)
+        h = q.conj().T @ z                            # Rayleigh quotient of the map on span(q)
         mu, s = np.linalg.eig(h)
         order = np.argsort(-np.abs(mu), kind="stable")
         mu, s = mu[order], s[:, order]

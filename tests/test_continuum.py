@@ -102,3 +102,29 @@ def test_two_length_limit_separates_mesh_and_regularization(p, q):
     assert abs(res.value - 0.03) <= abs(one.value - 0.03) + 1e-9
     with pytest.raises(ValueError):
         continuum_limit_2d(h[:5], e[:5], y[:5])
+
+
+def test_input_errors_reach_the_bar():
+    # two equal values with errors 0.5: the limit is uncertain by at least the errors
+    res = continuum_limit([0.1, 0.05], [1.0, 1.0], y_err=[0.5, 0.5])
+    assert res.error >= 0.5
+    h = np.array([0.125, 0.1, 0.0833, 0.0625, 0.05])
+    res = continuum_limit(h, 2.0 + 3.0 * h, y_err=np.full(5, 0.5))
+    assert res.error >= 0.5
+
+
+@pytest.mark.parametrize("y", [
+    5.0 + 2.0 * H ** 0.3,                          # an order below the bound
+    5.0 + 2.0 * H ** 0.5 * np.log(1.0 / H),       # not a power law
+    np.array([13.0, 18.9, 27.6, 41.3, 51.3]),     # steps that do not shrink like any order
+])
+def test_series_outside_the_asymptotic_range_are_flagged(y):
+    res = continuum_limit(H, y)
+    assert not res.asymptotic and res.note
+
+
+def test_a_sign_change_is_flagged():
+    res = continuum_limit(H, 5.0 + np.array([0.1, -0.05, 0.03, -0.01, 0.005]))
+    assert not res.asymptotic and "sign" in res.note
+    res = continuum_limit(H, 5.0 + 2.0 * H)
+    assert res.asymptotic and res.note == ""

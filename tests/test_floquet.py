@@ -176,3 +176,17 @@ def test_block_iteration_agrees_with_arnoldi():
             assert np.linalg.norm(a @ v - mu * v) < 1e-6
     with pytest.raises(ValueError):
         leading_multipliers(pm, k=6, method="lanczos")
+
+
+def test_block_iteration_on_a_complex_map():
+    rng = np.random.default_rng(9)
+    n = 120
+    q = np.linalg.qr(rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n)))[0]
+    d = np.concatenate([[1.2, 1.0 + 0.5j, 0.9 - 0.3j, 0.5], 0.3 * 0.9 ** np.arange(n - 4)])
+    a = q @ np.diag(d) @ q.conj().T
+    res = leading_multipliers(PeriodMap([a], 1.0), k=4, method="block")
+    assert res.converged
+    assert np.allclose(np.sort_complex(res.multipliers), np.sort_complex(d[:4]), atol=1e-8)
+    from sim.floquet import RationalStep
+    with pytest.raises(ValueError):
+        RationalStep(a, 0.1)
