@@ -54,126 +54,44 @@ def _blowup_advice(args, exc) -> str:
     return "; try a smaller --tol"
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised like Ctrl-C so every clean-up path runs; exit 143."""
-
-
-#: The signal being acted on (None: none yet), and whether main has caught it.
-_SIGNAL: dict = {"signum": None, "caught": False}
-_RETRY_S = 0.2
-
-
-def _raise_for(signum):
-    import signal
-
-    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
-
-
-def _on_signal(signum, frame):
-    """SIGINT/SIGTERM: raise, and raise again shortly unless main caught it.
-
-    An exception raised while Python runs a weakref callback or a ``__del__``
-    is printed as "Exception ignored" and dropped, so a single raise can be
-    lost; a SIGALRM every 0.2 s raises it again until :func:`main` has it,
-    unless it is still propagating (clean-up code runs undisturbed).
-    """
-    import signal
-
-    if _SIGNAL["signum"] is None or signum == signal.SIGTERM:
-        _SIGNAL["signum"] = signum
-    signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
-    _raise_for(_SIGNAL["signum"])
-
-
-def _on_retry(signum, frame):
-    import signal
-
-    if _SIGNAL["signum"] is None or _SIGNAL["caught"]:
-        return
-    signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
-    if isinstance(sys.exc_info()[1], KeyboardInterrupt):
-        return  # it is propagating (clean-up in except/finally/__exit__): let it finish
-    _raise_for(_SIGNAL["signum"])  # it was dropped: raise it again
-
-
-def _forget_unhandled_interrupt() -> None:
-    """Clear CPython's "unhandled KeyboardInterrupt" flag (it makes the process kill
-    itself with SIGINT at exit, whatever the exit code).
-
-    The flag is set when a KeyboardInterrupt leaves code run through
-    ``PyRun_String`` (an extension module's import does that), even if Python code
-    further up catches it, as :func:`main` does; evaluating anything through the
-    same path clears it. Measured: 5 of 80 Ctrl-Cs sent 0.1 s into
-    ``extract --jobs 2`` ended "killed by SIGINT" instead of exiting 130.
-    """
-    try:
-        import ctypes
-
-        ctypes.pythonapi.PyRun_SimpleString(b"pass")
-    except (ImportError, AttributeError, OSError):  # not CPython: no such flag
-        pass
-
-
 def entry() -> None:
     """The process entry point (``sheetlab``, ``python -m sheetlab``): exit with main's code."""
     code = main()
     if code in (130, 143):
-        _forget_unhandled_interrupt()
+        from ._signals import forget_unhandled_interrupt
+
+        forget_unhandled_interrupt()
     sys.exit(code)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; returns the exit code (0 ok, 2 bad input, 3 blow-up,
-    130 Ctrl-C, 143 SIGTERM). Never a traceback; no temporary file is left."""
-    import signal
-    import threading
+    130 Ctrl-C, 143 SIGTERM). Never a traceback; no temporary file is left.
+    Signals: :mod:`sheetlab._signals`."""
+    from . import _signals
 
-    in_main = threading.current_thread() is threading.main_thread()
-    _SIGNAL.update(signum=None, caught=False)
-    old = {}
-    old_hook = sys.unraisablehook
-
-    def quiet_hook(unraisable):  # a signal's exception dropped in a __del__: raised again
-        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
-            old_hook(unraisable)
-
-    sys.unraisablehook = quiet_hook
-    if in_main:
-        for sig, handler in ((signal.SIGTERM, _on_signal), (signal.SIGINT, _on_signal),
-                             (signal.SIGALRM, _on_retry)):
-            old[sig] = signal.signal(sig, handler)
     # the subcommand's name from the words, for a signal that arrives while the
     # parser is still being built (imports); replaced by the parsed one below
     words = sys.argv[1:] if argv is None else list(argv)
     command = next((w for w in words if not w.startswith("-")), None)
     command = command if command in COMMANDS else None
-    try:
+    with _signals.handled():
         try:
-            parser = build_parser()
-            args = parser.parse_args(argv)
-        except SystemExit as exc:  # --help, --version, or a one-line usage error
-            return int(exc.code or 0) if isinstance(exc.code, int | None) else 2
-        command = getattr(args, "command", None)
-        return _dispatch(parser, args)
-    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM at any moment, start-up included
-        _SIGNAL["caught"] = True
-        if in_main:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-        term = isinstance(exc, Terminated) or _SIGNAL["signum"] == signal.SIGTERM
-        word, code = ("terminated", 143) if term else ("interrupted", 130)
-        print(f"sheetlab{' ' + command if command else ''}: {word}", file=sys.stderr)
-        return code
-    finally:
-        _SIGNAL["caught"] = True
-        if in_main:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-        from ._atomic import remove_tracked_temps
+            try:
+                parser = build_parser()
+                args = parser.parse_args(argv)
+            except SystemExit as exc:  # --help, --version, or a one-line usage error
+                return int(exc.code or 0) if isinstance(exc.code, int | None) else 2
+            command = getattr(args, "command", None)
+            return _dispatch(parser, args)
+        except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM at any moment, start-up included
+            word, code = _signals.exit_code(exc)
+            print(f"sheetlab{' ' + command if command else ''}: {word}", file=sys.stderr)
+            return code
+        finally:
+            from ._atomic import remove_tracked_temps
 
-        remove_tracked_temps()
-        sys.unraisablehook = old_hook
-        if in_main:
-            for sig, handler in old.items():
-                signal.signal(sig, handler)
+            remove_tracked_temps()
 
 
 def _dispatch(parser, args) -> int:
@@ -194,8 +112,9 @@ def _dispatch(parser, args) -> int:
         try:
             return int(args._run(args) or 0)
         except Exception:  # a signal's exception wrapped by a library (e.g. in RuntimeError)
-            if _SIGNAL["signum"] is not None:
-                _raise_for(_SIGNAL["signum"])
+            from ._signals import reraise_pending
+
+            reraise_pending()
             raise
     except SimulationBlowup as exc:
         where = getattr(exc, "output", None)

@@ -32,9 +32,13 @@ on any worker (tested). Randomness comes only from ``SweepCase.seed``.
 
 A blow-up is a result, not an exception: its row has
 ``status = "blew-up: <cause>"`` and the observables of the frames saved before
-it. An unexpected exception inside a worker (a bug, a killed process) also
-becomes a row, with ``status = "error: <type>: <message>"``, so one bad case
-does not lose a long sweep.
+it. An unexpected exception inside a worker (a bug) also becomes a row, with
+``status = "error: <type>: <message>"``, so one bad case does not lose a long
+sweep; a worker process that dies (SIGKILL, the out-of-memory killer) fails its
+own case only (``error: WorkerDied: its worker process was killed by SIGKILL
+...``): the pool is rebuilt and the cases in flight with it run again. Told to
+stop (Ctrl-C, SIGTERM), the default pool's workers are terminated at once and
+the table keeps the rows finished so far.
 """
 
 from __future__ import annotations
@@ -454,37 +458,18 @@ def save_table(table: pd.DataFrame, path: str | os.PathLike) -> Path:
     return path
 
 
-def _watch_parent(parent_pid: int, interval: float) -> None:
-    import threading
-
-    def watch():
-        while True:
-            if os.getppid() != parent_pid:      # re-parented: the sweep's process died
-                os._exit(3)
-            time.sleep(interval)
-
-    threading.Thread(target=watch, name="sheetlab-parent-watchdog", daemon=True).start()
-
-
-def _worker_init(parent_pid: int, interval: float = 0.5) -> None:
-    """Pool-worker initializer: one numba thread, and exit when the parent dies.
-
-    A daemon thread polls ``os.getppid()`` every ``interval`` seconds and ends the
-    worker with ``os._exit`` once it differs from ``parent_pid`` (the parent was
-    killed, even with SIGKILL, and the worker was re-parented), so no spawn
-    worker outlives its sweep.
-    """
-    import numba
-
-    numba.set_num_threads(1)
-    _watch_parent(parent_pid, interval)
-
-
 def local_pool(max_workers: int) -> cf.ProcessPoolExecutor:
-    """A spawn-started process pool whose workers die with the calling process."""
-    return cf.ProcessPoolExecutor(max_workers=int(max_workers),
+    """A spawn-started process pool whose workers die with the calling process.
+
+    Its workers start as those of :func:`imaging._pool.run_in_pool` (the project's
+    one pool: one numba thread, a parent watchdog); :func:`run_sweep` runs its own
+    pool through that function, which also survives a worker's death.
+    """
+    from imaging._pool import _check_jobs, worker_init
+
+    return cf.ProcessPoolExecutor(max_workers=_check_jobs(max_workers),
                                   mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_worker_init, initargs=(os.getpid(),))
+                                  initializer=worker_init, initargs=(os.getpid(), False))
 
 
 @contextlib.contextmanager
@@ -629,28 +614,43 @@ def run_sweep(cases: Iterable[SweepCase], *, executor: cf.Executor | None = None
         for i, rec in _finished_rows(Path(csv_path), cases).items():
             records[i] = rec
     todo = [i for i, r in enumerate(records) if r is None]
-    own = executor is None
-    if todo and own:
-        n = max_workers or min(len(todo), os.cpu_count() or 1)
-        executor = local_pool(int(n))
+    bar = tqdm(total=len(cases), initial=len(cases) - len(todo), file=sys.stderr,
+               disable=not progress or not todo, desc="sweep", unit="case")
+
+    def done(k: int, rec: dict) -> None:
+        records[todo[k]] = rec
+        if csv_path is not None:
+            save_table(_to_frame(records), csv_path)
+        bar.update(1)
+
+    def failed(k: int, exc: BaseException) -> None:  # a bug or a dead worker: keep the sweep
+        i = todo[k]
+        log.warning("sweep case %d (%s) failed: %s", i, cases[i], exc)
+        done(k, _error_record(cases[i], exc))
+
     try:
-        if todo:
-            futures = {executor.submit(run_case, cases[i]): i for i in todo}
-            with tqdm(total=len(cases), initial=len(cases) - len(todo), file=sys.stderr,
-                      disable=not progress, desc="sweep", unit="case") as bar:
+        if todo and executor is None:   # the project's pool: stops at once, survives a death
+            from imaging._pool import run_in_pool
+
+            n = max_workers or min(len(todo), os.cpu_count() or 1)
+            run_in_pool(run_case, [(cases[i],) for i in todo], jobs=n, on_result=done,
+                        on_error=failed, opencv=False)
+        elif todo:
+            futures = {executor.submit(run_case, cases[i]): k for k, i in enumerate(todo)}
+            try:
                 for fut in cf.as_completed(futures):
-                    i = futures[fut]
                     try:
-                        records[i] = fut.result()
-                    except Exception as exc:  # a bug or a dead worker: keep the sweep
-                        log.warning("sweep case %d (%s) failed: %s", i, cases[i], exc)
-                        records[i] = _error_record(cases[i], exc)
-                    if csv_path is not None:
-                        save_table(_to_frame(records), csv_path)
-                    bar.update(1)
+                        rec = fut.result()
+                    except Exception as exc:
+                        failed(futures[fut], exc)
+                    else:
+                        done(futures[fut], rec)
+            except BaseException:       # a signal: what is queued is not waited for
+                for fut in futures:
+                    fut.cancel()
+                raise
     finally:
-        if own and executor is not None:
-            executor.shutdown(wait=True, cancel_futures=True)
+        bar.close()
     table = _to_frame(records)
     if csv_path is not None:
         save_table(table, csv_path)

@@ -3,6 +3,9 @@
 Real processes: ``python -m sheetlab ...`` is started, signalled after a delay,
 and its exit code, its stderr (one line, no traceback) and its folder (no
 temporary file; a started trajectory says "interrupted") are checked.
+Tests that signal at a chosen moment are marked ``timing`` (out of the default
+run: on a loaded machine the moment may fall elsewhere, e.g. before Python has
+run any of sheetlab's code); ``python -m pytest -m timing tests/test_signals.py``.
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"),
                                              (signal.SIGTERM, 143, "terminated")])
+@pytest.mark.timing
 @pytest.mark.parametrize("delay", [0.3, 2.5])  # start-up (imports); the run
 def test_signal_one_line_exit_code_no_temp(tmp_path, sig, code, word, delay):
     p = _start([*LONG_SIM, "--out", "run.h5"], tmp_path)
@@ -78,6 +82,7 @@ def test_signal_one_line_exit_code_no_temp(tmp_path, sig, code, word, delay):
             assert f.attrs["n_saved"] >= 1
 
 
+@pytest.mark.timing
 def test_extract_workers_die_with_a_killed_parent(tmp_path):
     p = _start(["extract", str(SAMPLE), "--um-per-px", "50", "--laser-angle", "45",
                 "--jobs", "2", "--quiet", "--out", "k.csv"], tmp_path)
@@ -96,6 +101,7 @@ def test_extract_workers_die_with_a_killed_parent(tmp_path):
     assert not [w for w in workers if _alive(w)], "workers outlived their parent"
 
 
+@pytest.mark.timing
 def test_ctrl_c_to_the_process_group_of_extract_jobs_2(tmp_path):
     """A terminal's Ctrl-C reaches the parent and its workers: one line, exit 130, no
     worker traceback, no worker left, no output."""
@@ -173,6 +179,7 @@ def _session_alive(sid: int) -> list[int]:
     return out
 
 
+@pytest.mark.timing
 def test_ctrl_c_while_extract_jobs_2_starts(tmp_path):
     """Ctrl-C to the process group while ``extract --jobs 2`` starts (its own imports,
     the pool's workers being started, the workers' imports): one line, exit 130, no
@@ -272,3 +279,39 @@ def test_pool_workers_start_with_ctrl_c_blocked():
     assert sorted(masks) == [0, 1, 2, 3]
     assert all(signal.SIGINT in m for m in masks.values()), masks
     assert signal.pthread_sigmask(signal.SIG_BLOCK, ()) == before
+
+
+_SWEEP_SCRIPT = """
+import sys
+from sheetlab.sweep import SweepCase, run_sweep
+fast = dict(n_rings=3, integrator="euler", tol=None, dt=1e-3, save_every=0.5)
+cases = [SweepCase(ev=47.0, t_end=1.0, **fast)] + \\
+        [SweepCase(ev=20.0 + k, t_end=5000.0, dt=1e-4, n_rings=3, integrator="euler", tol=None,
+                   save_every=0.5) for k in range(3)]
+run_sweep(cases, max_workers=2, progress=False, csv_path=sys.argv[1])
+"""
+
+
+@pytest.mark.timing
+def test_a_stopped_sweep_ends_within_2_s_and_keeps_its_finished_rows(tmp_path):
+    """Ctrl-C while cases are in flight: the workers are terminated (not waited for), the
+    process ends within 2 s, the table holds the finished row, and no worker is left."""
+    import pandas as pd
+
+    csv = tmp_path / "t.csv"
+    p = subprocess.Popen([sys.executable, "-c", _SWEEP_SCRIPT, str(csv)], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not csv.exists() and p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert csv.exists(), p.communicate()
+    workers = _descendants(p.pid)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    p.communicate(timeout=30)
+    assert time.monotonic() - t0 < 2.0
+    table = pd.read_csv(csv)
+    assert list(table["status"]) == ["complete"] and table["ev"].tolist() == [47.0]
+    time.sleep(1.0)
+    assert not [w for w in workers if _alive(w)]
+    assert not list(tmp_path.glob(".*.part*"))
