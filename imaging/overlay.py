@@ -108,6 +108,8 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
 def write_overlay(path: str | os.PathLike, frame: np.ndarray, m, *, px_m: float) -> None:
     """:func:`draw_overlay` written as a PNG (atomically: a temporary file, then renamed)."""
     p = os.fspath(path)
+    if os.path.lexists(p) and not os.path.isfile(p):  # a FIFO, device, link to one: never replaced
+        raise OSError(f"overlay path {p!r} exists and is not a regular file")
     img = draw_overlay(frame, m, px_m=px_m)
     tmp = os.path.join(os.path.dirname(p) or ".", f".{os.path.basename(p)}.{os.getpid()}.tmp.png")
     try:

@@ -61,6 +61,14 @@ def entry() -> None:
         from ._signals import forget_unhandled_interrupt
 
         forget_unhandled_interrupt()
+    from ._atomic import has_failed_handles
+
+    if has_failed_handles():  # an HDF5 write failed (full disk): HDF5's teardown would crash
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     sys.exit(code)
 
 

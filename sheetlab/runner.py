@@ -10,6 +10,7 @@ from sim.params import SheetParams, SimConfig
 from sim.run import RunResult, SimulationBlowup, run_simulation
 
 from . import __version__
+from ._atomic import check_space
 from .trajectory_file import TrajectoryWriter
 
 __all__ = ["simulate_to_file", "run_attrs"]
@@ -44,6 +45,9 @@ def simulate_to_file(params: SheetParams, config: SimConfig, out, *, mesh: Mesh 
                           config.triangulation)
     writer = TrajectoryWriter(out, mesh, run_attrs(params, config, mesh, **(extra_attrs or {})),
                               overwrite=overwrite)
+    n_saves = int(config.t_end / config.save_every) + 2
+    check_space(writer.path.parent, n_saves * writer.frame_bytes() + writer.MARGIN,
+                what=f"the trajectory ({n_saves} frames of {mesh.n_nodes} nodes)")
     bar = None
     if progress:
         from tqdm import tqdm

@@ -24,6 +24,15 @@ The file is first written under a temporary name holding the header and the
 first frame, then renamed into place; every later save appends and flushes, so
 a killed run leaves a readable file holding every frame up to the last save
 (its ``status`` attribute still says "running").
+
+Without ``overwrite`` the rename is exclusive: of two runs started together on
+one output, the second to reach its first save is refused
+(``OutputExistsError``). Before each save the space left (free space, file-size
+limit) is checked against the frame's uncompressed size plus a margin for the
+closing metadata: a run that would not fit stops with an ``OSError``, its file
+closed and valid up to the last save. A write that fails anyway is an
+``OSError`` too; the HDF5 handle is then kept, not closed
+(:func:`sheetlab._atomic.keep_failed_handle`).
 """
 
 from __future__ import annotations
@@ -39,7 +48,16 @@ from sim.mesh import Mesh
 from sim.observables import OBSERVABLES
 
 from . import __version__
-from ._atomic import check_writable, commit, temp_path, track_temp, untrack_temp
+from ._atomic import (
+    check_writable,
+    commit,
+    keep_failed_handle,
+    space_left,
+    temp_path,
+    track_temp,
+    untrack_temp,
+    write_failed,
+)
 from .errors import InputError
 
 __all__ = ["TrajectoryWriter", "open_trajectory", "read_trajectory", "check_writable"]
@@ -66,8 +84,13 @@ class TrajectoryWriter:
         Parameters recorded as root attributes (``None`` stored as "none").
     """
 
+    #: bytes kept free beyond a frame for the metadata of the closing writes
+    MARGIN = 1 << 20
+
     def __init__(self, path, mesh: Mesh, attrs: dict, *, overwrite: bool = False):
         self.path = check_writable(path, overwrite=overwrite)
+        self._exclusive = not overwrite
+        self._failed = False
         self._tmp = track_temp(temp_path(self.path))
         self._mesh = mesh
         self._attrs = dict(attrs)
@@ -78,18 +101,38 @@ class TrajectoryWriter:
 
     # -- writer protocol ---------------------------------------------------
     def save(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None:
+        if self._failed:
+            raise OSError(f"writing {str(self.path)!r} failed before")
         if self._placed:
-            self._append(t, points, obs)
+            self._checked_append(self.path, t, points, obs)
             return
         try:  # the first save: create, write, flush and move into place, or leave nothing
             self._create()
-            self._append(t, points, obs)
-            commit(self._tmp, self.path)
+            self._checked_append(self._tmp, t, points, obs)
+            commit(self._tmp, self.path, exclusive=self._exclusive)
         except BaseException:  # an error or a signal (Ctrl-C) at any point of it
             self.discard()
             raise
         self._placed = True
         untrack_temp(self._tmp)
+
+    def frame_bytes(self) -> int:
+        """Upper bound of one saved frame's bytes (uncompressed points and observables)."""
+        return 8 * (3 * self._mesh.n_nodes + 1 + len(OBSERVABLES)) + 4096
+
+    def _checked_append(self, path, t, points, obs) -> None:
+        need = 2 * self.frame_bytes() + self.MARGIN
+        left = space_left(path.parent if str(path.parent) else ".", file=path)
+        if left < need:
+            raise OSError(f"no space left to save frame {self._n + 1} of {str(self.path)!r} "
+                          f"({left / 1e6:.3g} MB free or under the file-size limit)")
+        try:
+            self._append(t, points, obs)
+        except (RuntimeError, OSError) as exc:  # HDF5's write failed: never touch it again
+            self._failed = True
+            f, self._f = self._f, None
+            keep_failed_handle(f, self._ds)
+            raise write_failed(self.path, exc) from None
 
     def _append(self, t: float, points: np.ndarray, obs: dict[str, float]) -> None:
         # datasets grow by doubling (readers take n_saved frames, written last);
@@ -126,16 +169,21 @@ class TrajectoryWriter:
             f.attrs["status_message"] = message
             for k, v in (extra or {}).items():
                 f.attrs[k] = _attr(v)
-        finally:
             f.close()
+        except (RuntimeError, OSError) as exc:
+            self._failed = True
+            keep_failed_handle(f, self._ds)
+            raise write_failed(self.path, exc) from None
 
     def discard(self):
         """Remove the temporary file (a run that fails before its first save)."""
         f, self._f = self._f, None
         try:
             if f is not None:
-                with contextlib.suppress(Exception):
+                try:
                     f.close()
+                except Exception:  # a failed write: the handle is kept, never closed again
+                    keep_failed_handle(f, self._ds)
         finally:
             self._tmp.unlink(missing_ok=True)
             untrack_temp(self._tmp)
@@ -175,6 +223,40 @@ class TrajectoryWriter:
                     **{k: ob[k] for k in OBSERVABLES}}
 
 
+#: Largest trajectory (``n_saved`` frames of N nodes, float64) a reader accepts: a
+#: header can claim 10**9 frames of a sparse dataset that holds none of them.
+MAX_TRAJECTORY_BYTES = 16 * 2**30
+
+
+def _dataset(f, key: str, p: Path, ndim: int):
+    obj = f.get(key)
+    if obj is None:
+        raise InputError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
+    if not isinstance(obj, h5py.Dataset):
+        raise InputError(f"{str(p)!r}: /{key} is not a dataset")
+    if obj.ndim != ndim:
+        raise InputError(f"{str(p)!r}: /{key} has {obj.ndim} dimensions, expected {ndim}")
+    if obj.dtype.kind not in "fiu":
+        raise InputError(f"{str(p)!r}: /{key} holds {obj.dtype}, not numbers")
+    return obj
+
+
+def _int_attr(attrs, key: str, p: Path, default=None):
+    """An integer root/group attribute, or ``default`` when absent (bytes, text,
+    arrays, fractions and booleans are refused)."""
+    if key not in attrs:
+        return default
+    v = attrs[key]
+    if isinstance(v, np.ndarray) and v.shape == ():
+        v = v.item()
+    elif isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise InputError(f"{str(p)!r}: attribute {key!r} must be an integer, got "
+                         f"{type(v).__name__} {str(v)[:40]!r}")
+    return v
+
+
 @contextlib.contextmanager
 def open_trajectory(path):
     """Open a trajectory file for reading, checked: ``with open_trajectory(p) as (f, n):``.
@@ -184,10 +266,18 @@ def open_trajectory(path):
     after it was killed, the datasets hold a growth reserve beyond it, trimmed when
     the writer closes).
 
+    The layout the readers use is checked first: ``/trajectory/t`` (T,),
+    ``/trajectory/points`` (>= n, N, 3) with N >= 3, ``/mesh/triangles`` (M, 3)
+    integers in [0, N) with M >= 1, ``n_saved`` an integer in [1, T], the mesh's
+    ``centre`` and ``marker`` node indices in [0, N), every ``/observables/*`` a
+    (>= n,) dataset, and the frames at most :data:`MAX_TRAJECTORY_BYTES`.
+
     Raises
     ------
     InputError
-        Missing file, not HDF5, not a sheetlab trajectory, or no frames.
+        Missing file, not HDF5, not a sheetlab trajectory, no frames, or a layout
+        other than the above (missing groups, wrong ranks or types, an attribute
+        of the wrong type, zero-length or too-short datasets).
     """
     p = Path(path)
     if not p.is_file():
@@ -197,17 +287,45 @@ def open_trajectory(path):
     except OSError:
         raise InputError(f"{str(p)!r}: not a readable HDF5 file") from None
     with f:
-        for key in ("trajectory/t", "trajectory/points", "mesh/triangles"):
-            if key not in f:
-                raise InputError(f"{str(p)!r}: no /{key} (not a sheetlab trajectory)")
-        n_t = f["trajectory/t"].shape[0]
-        pts = f["trajectory/points"]
-        if pts.ndim != 3 or pts.shape[0] < n_t or pts.shape[2] != 3:
+        t = _dataset(f, "trajectory/t", p, 1)
+        pts = _dataset(f, "trajectory/points", p, 3)
+        tri = _dataset(f, "mesh/triangles", p, 2)
+        n_t = t.shape[0]
+        n_nodes = pts.shape[1]
+        if pts.shape[0] < n_t or pts.shape[2] != 3 or n_nodes < 3:
             raise InputError(f"{str(p)!r}: /trajectory/points has shape {pts.shape}, "
-                             f"expected ({n_t}, N, 3)")
-        n = min(int(f.attrs.get("n_saved", n_t)), n_t)
-        if n == 0:
+                             f"expected ({n_t}, N, 3) with N >= 3")
+        n = min(_int_attr(f.attrs, "n_saved", p, n_t), n_t)
+        if n < 1:
             raise InputError(f"{str(p)!r}: the trajectory has no frames")
+        if n * n_nodes * 24 > MAX_TRAJECTORY_BYTES:
+            raise InputError(f"{str(p)!r}: {n} frames of {n_nodes} nodes would be "
+                             f"{n * n_nodes * 24 / 2**30:.3g} GiB (limit "
+                             f"{MAX_TRAJECTORY_BYTES / 2**30:g} GiB)")
+        if tri.shape[0] < 1 or tri.shape[1] != 3 or tri.dtype.kind not in "iu":
+            raise InputError(f"{str(p)!r}: /mesh/triangles has shape {tri.shape} of "
+                             f"{tri.dtype}, expected (M, 3) integers")
+        if tri.shape[0] > 4 * n_nodes + 16:
+            raise InputError(f"{str(p)!r}: {tri.shape[0]} triangles for {n_nodes} nodes")
+        tv = tri[...]
+        if tv.min() < 0 or tv.max() >= n_nodes:
+            raise InputError(f"{str(p)!r}: /mesh/triangles refers to nodes outside "
+                             f"[0, {n_nodes})")
+        mesh = f.get("mesh")
+        for key in ("centre", "marker"):
+            v = _int_attr(mesh.attrs, key, p)
+            if v is not None and not 0 <= v < n_nodes:
+                raise InputError(f"{str(p)!r}: mesh attribute {key!r} = {v} is not a node "
+                                 f"index in [0, {n_nodes})")
+        obs = f.get("observables")
+        if obs is not None:
+            if not isinstance(obs, h5py.Group):
+                raise InputError(f"{str(p)!r}: /observables is not a group")
+            for k, d in obs.items():
+                if not isinstance(d, h5py.Dataset) or d.ndim != 1 or d.shape[0] < n \
+                        or d.dtype.kind not in "fiub":
+                    raise InputError(f"{str(p)!r}: /observables/{k} must hold at least {n} "
+                                     f"numbers, got {getattr(d, 'shape', None)}")
         yield f, n
 
 

@@ -262,21 +262,34 @@ def stokeslet_velocity_at(targets, sources, forces, epsilon: float, *,
 
 
 class _TimedChoice:
-    """Serial or parallel kernel, chosen by timing both on the calls themselves.
+    """Serial or parallel kernel, chosen from the cores' load and by timing both.
 
-    A probe runs ``2 * rounds`` blocks of ``block`` calls, alternating serial and
-    parallel, and keeps the kernel with the smaller total time: totals over
+    Before each probe the load of *other* work is read (``load``, by default
+    :class:`sim.threads.CpuLoad`): while fewer cores are idle than there are
+    threads (:func:`sim.threads.room_for`) the probe is skipped and the serial
+    kernel runs; until a first reading exists (0.1 s into the run) it runs serial
+    too. A probe runs ``2 * rounds`` blocks of ``block`` calls, alternating serial
+    and parallel, and keeps the kernel with the smaller total time: totals over
     blocks, not the fastest call, because on a loaded machine two threads are
     fast on most calls and ~20x slower on the few where a worker was
     descheduled; a whole parallel block 1.5x slower per call than serial ends
     the probe early. The next probe comes ``period`` calls later (the load of a
     shared machine changes); each probe that confirms the choice doubles the
-    wait, up to ``max_period``. Both kernels give bit-identical results, so the
-    choice changes only the speed. ``choices`` counts the calls run each way.
+    wait, up to ``max_period``. While parallel runs, the load is read every
+    ``recheck`` calls and other work appearing switches to serial at once. Both
+    kernels give bit-identical results, so the choice changes only the speed.
+    ``choices`` counts the calls run each way, ``skipped`` the probes not run
+    for lack of idle cores.
+
+    ``clock`` (seconds) and ``load`` (a callable returning the busy cores of other
+    work, or ``None`` for no reading) are there to be replaced in tests.
     """
 
     def __init__(self, *, block: int = 40, rounds: int = 2, period: int = 2000,
-                 max_period: int = 64000):
+                 max_period: int = 64000, load=None, n_threads: int | None = None,
+                 cores: int | None = None, recheck: int = 256, clock=time.perf_counter):
+        from .threads import usable_cores
+
         self.block, self.rounds = int(block), int(rounds)
         self.period, self.max_period = int(period), int(max_period)
         self._wait = self.period
@@ -286,6 +299,25 @@ class _TimedChoice:
         self.parallel = False
         self._chosen = False                 # no probe finished yet
         self.choices = {"serial": 0, "parallel": 0}
+        self.skipped = 0
+        self._load = load
+        self._read_once = load is None
+        self._threads = int(n_threads) if n_threads is not None else numba.get_num_threads()
+        self._cores = int(cores) if cores is not None else usable_cores()
+        self.recheck = int(recheck)
+        self._clock = clock
+
+    def _room(self) -> bool | None:
+        """Whether the threads fit beside the other work now (None: no reading yet)."""
+        from .threads import room_for
+
+        if self._load is None:
+            return True
+        busy = self._load()
+        if busy is None:
+            return True if self._read_once else None
+        self._read_once = True
+        return room_for(self._threads, busy, self._cores)
 
     def run(self, fn, *args) -> None:
         """Call ``fn(parallel, *args)`` with the current choice (timed while probing).
@@ -295,6 +327,18 @@ class _TimedChoice:
         the comparison by itself.
         """
         n_probe = 2 * self.rounds * self.block
+        if self._k == 0:
+            room = self._room()
+            if not room:                     # busy cores (or no reading yet): serial
+                if room is False:
+                    self.skipped += 1
+                    self.parallel, self._wait = False, self.period
+                    self._k = n_probe        # the next look in ``period`` calls
+                fn(False, *args)
+                self.choices["serial"] += 1
+                if room is False:
+                    self._k += 1
+                return
         k = self._k
         self._k += 1
         if k < n_probe:
@@ -302,9 +346,9 @@ class _TimedChoice:
             if k % self.block == 0:
                 fn(par, *args)               # warm-up: not timed
             else:
-                t0 = time.perf_counter()
+                t0 = self._clock()
                 fn(par, *args)
-                self._tot[par] += time.perf_counter() - t0
+                self._tot[par] += self._clock() - t0
                 self._n[par] += 1
             end_of_block = k % self.block == self.block - 1
             if par and end_of_block and (self._tot[1] / self._n[1]
@@ -314,6 +358,11 @@ class _TimedChoice:
                 self._decide(self._tot[1] / self._n[1] < self._tot[0] / self._n[0])
         else:
             par = self.parallel
+            if par and (k - n_probe) % self.recheck == self.recheck - 1 and \
+                    self._room() is False:   # other work came: serial now, look again later
+                self.parallel, self._wait, par = False, self.period, False
+                self.skipped += 1
+                self._k = n_probe + 1
             fn(par, *args)
             if self._k >= n_probe + self._wait:
                 self._k, self._tot, self._n = 0, [0.0, 0.0], [0, 0]
@@ -343,9 +392,12 @@ class StokesletEvaluator:
     parallel : bool or "timed", optional
         ``True``/``False`` force the kernel; ``None`` (default) is serial on one
         numba thread or below :data:`PARALLEL_MIN_PAIRS` pairs, else ``"timed"``:
-        serial and parallel are timed on blocks of calls at the start and every
-        few thousand calls after (:class:`_TimedChoice`), and the faster runs. The results do
-        not depend on the choice (the kernels are bit-identical).
+        serial while other work leaves fewer idle cores than threads
+        (:class:`sim.threads.CpuLoad`, read before each probe and every few hundred
+        parallel calls); otherwise serial and parallel are timed on blocks of calls
+        at the start and every few thousand calls after (:class:`_TimedChoice`),
+        and the faster runs. The results do not depend on the choice (the kernels
+        are bit-identical).
     free_surface_z : float, optional
         Height of a flat free surface (no penetration, no shear stress) above
         the sheet: each Stokeslet gets its mirror image, see
@@ -369,7 +421,9 @@ class StokesletEvaluator:
         if isinstance(parallel, str):
             if parallel != "timed":
                 raise ValueError(f"parallel must be True, False, None or 'timed', got {parallel!r}")
-            self._choice: _TimedChoice | None = _TimedChoice()
+            from .threads import CpuLoad
+
+            self._choice: _TimedChoice | None = _TimedChoice(load=CpuLoad())
             self.parallel: bool | str = "timed"
         else:
             self._choice = None

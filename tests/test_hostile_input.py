@@ -189,7 +189,7 @@ def test_large_run_refused_with_estimate_and_the_lifting_option(tmp_path, capsys
 def test_ctrl_c_during_first_save_leaves_nothing(tmp_path, capsys, monkeypatch):
     import sheetlab.trajectory_file as tf
 
-    def interrupted(tmp, path):
+    def interrupted(tmp, path, **kw):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(tf, "commit", interrupted)

@@ -142,21 +142,30 @@ def test_symmetric_float32_chunks_of_several_tiles(n):
         np.testing.assert_allclose(u, ref, rtol=0, atol=50 * F32_EPS * np.abs(ref).max())
 
 
+class _FakeClock:
+    """A clock that advances only when a call 'costs' time (deterministic timing)."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
 def test_timed_choice_keeps_the_faster_and_times_again():
     """Blocks alternate (first call of each untimed), the faster wins, a clearly slower
     parallel block ends the probe, confirmed choices wait twice as long."""
-    import time
-
     from sim.hydro import _TimedChoice
 
+    clock = _FakeClock()
     slow = {True: 0.003, False: 0.0}    # parallel slower first, then serial slower
     calls = []
 
     def fn(par):
         calls.append(par)
-        time.sleep(slow[par])
+        clock.now += 0.001 + slow[par]
 
-    ch = _TimedChoice(block=2, rounds=2, period=10, max_period=40)
+    ch = _TimedChoice(block=2, rounds=2, period=10, max_period=40, clock=clock)
     for _ in range(14):                 # probe stopped after one parallel block + 10 serial
         ch.run(fn)
     assert calls[:4] == [False, False, True, True] and calls[4:] == [False] * 10
@@ -174,22 +183,111 @@ def test_timed_choice_keeps_the_faster_and_times_again():
 
 def test_timed_choice_ignores_the_first_calls_cost():
     """The first call of each kind loads compiled code (here 50 ms); it must not decide."""
-    import time
-
     from sim.hydro import _TimedChoice
 
+    clock = _FakeClock()
     seen = set()
 
     def fn(par):
-        time.sleep(0.002 if par else 0.0)
+        clock.now += 0.002 if par else 0.001
         if par not in seen:
             seen.add(par)
-            time.sleep(0.05)
+            clock.now += 0.05
 
-    ch = _TimedChoice(block=5, rounds=2, period=100)
+    ch = _TimedChoice(block=5, rounds=2, period=100, clock=clock)
     for _ in range(20):
         ch.run(fn)
     assert ch._chosen and not ch.parallel
+
+
+def test_busy_cores_mean_serial_without_a_probe():
+    """Other work on the cores (an injected load reading): parallel is never tried, even
+    where it would time faster; idle again, the next look probes and takes parallel."""
+    from sim.hydro import _TimedChoice
+
+    clock = _FakeClock()
+    busy = {"others": 1.0}
+    calls = []
+
+    def fn(par):
+        calls.append(par)
+        clock.now += 0.001 if par else 0.002     # parallel would be faster
+
+    ch = _TimedChoice(block=4, rounds=1, period=20, clock=clock, n_threads=2, cores=2,
+                      load=lambda: busy["others"])
+    for _ in range(100):
+        ch.run(fn)
+    assert not any(calls) and ch.skipped >= 4 and ch.choices["parallel"] == 0
+    busy["others"] = 0.1
+    for _ in range(40):
+        ch.run(fn)
+    assert ch.parallel and any(calls[100:])
+
+
+def test_no_reading_yet_means_serial_and_other_work_ends_parallel():
+    from sim.hydro import _TimedChoice
+
+    clock = _FakeClock()
+    reading = {"v": None}
+    calls = []
+
+    def fn(par):
+        calls.append(par)
+        clock.now += 0.001 if par else 0.002
+
+    ch = _TimedChoice(block=4, rounds=1, period=1000, recheck=8, clock=clock, n_threads=2,
+                      cores=2, load=lambda: reading["v"])
+    for _ in range(10):                      # the load not known yet: serial, no probe
+        ch.run(fn)
+    assert calls == [False] * 10 and ch._k == 0
+    reading["v"] = 0.0
+    for _ in range(30):                      # idle: probe, parallel chosen
+        ch.run(fn)
+    assert ch.parallel
+    reading["v"] = 2.0                       # two busy processes start
+    for _ in range(10):                      # seen within ``recheck`` calls
+        ch.run(fn)
+    assert not ch.parallel and calls[-1] is False
+
+
+@pytest.mark.parametrize("threads, others, cores, room", [
+    (2, None, 2, True), (2, 0.0, 2, True), (2, 0.4, 2, True), (2, 0.6, 2, False),
+    (2, 1.0, 2, False), (2, 2.0, 2, False), (4, 1.0, 8, True), (8, 1.0, 8, False)])
+def test_room_for_threads_beside_other_work(threads, others, cores, room):
+    from sim.threads import room_for
+
+    assert room_for(threads, others, cores) is room
+
+
+def test_cpu_load_counts_other_work_on_this_process_cores(tmp_path):
+    """A fake /proc/stat: 150 ticks busy on one of this process' cores and 900 on a core
+    it may not use, over a 1 s window: 1.5 cores of other work (less this process' own
+    CPU time in the window, a few ms here)."""
+    import os
+    import time as _t
+
+    from sim.threads import CpuLoad
+
+    stat = tmp_path / "stat"
+    cpus = sorted(os.sched_getaffinity(0))
+    tick = os.sysconf("SC_CLK_TCK")
+
+    def write(busy):
+        lines = ["cpu  0 0 0 0 0 0 0 0 0 0"]
+        lines += [f"cpu{c} {busy if i == 0 else 0} 0 0 1000 0 0 0 0 0 0"
+                  for i, c in enumerate(cpus)]
+        lines.append(f"cpu{max(cpus) + 1} {6 * busy} 0 0 1000 0 0 0 0 0 0")  # not ours
+        stat.write_text("\n".join(lines) + "\n")
+
+    write(0)
+    load = CpuLoad(min_window=0.0, stat_path=str(stat))
+    t0, _, own0 = load._last
+    load._last = (_t.monotonic() - 1.0, 0.0, own0)   # the window began 1 s ago at 0 ticks
+    write(int(1.5 * tick))
+    others, dt = load.reading()
+    assert abs(dt - 1.0) < 0.05
+    assert 1.5 / dt - 0.05 < others <= 1.5 / dt + 1e-9
+    assert CpuLoad(stat_path=str(tmp_path / "missing"))() is None
 
 
 def test_evaluator_parallel_argument():

@@ -61,7 +61,7 @@ def add_parser(subparsers):
 
 def _write(df, out: Path) -> None:
     """The table as CSV, or as HDF5 (group ``kappa``, one dataset per column)."""
-    from .._atomic import atomic_output
+    from .._atomic import atomic_output, hdf5_file
 
     with atomic_output(out) as tmp:
         if out.suffix.lower() == ".csv":
@@ -70,7 +70,7 @@ def _write(df, out: Path) -> None:
         import h5py
         import numpy as np
 
-        with h5py.File(tmp, "w") as f:
+        with hdf5_file(tmp, name=out) as f:   # a failed write (full disk): OSError, no crash
             grp = f.create_group("kappa")
             for col in df.columns:
                 v = df[col].to_numpy()

@@ -65,7 +65,7 @@ def run(args) -> int:
     from imaging.synthetic import render_frame, write_video
     from sim.laser import LaserSheet, mesh_surface
 
-    from .._atomic import atomic_outputs
+    from .._atomic import atomic_outputs, verify_video
     from ..compare import laser_kappa
     from ..trajectory_file import open_trajectory
 
@@ -124,6 +124,7 @@ def run(args) -> int:
                          "a_kappa_true": k_true[i], "ok": bool(fit.ok)})
     with atomic_outputs([out, truth_path]) as (tmp_video, tmp_truth):
         write_video(tmp_video, frames, fps, fourcc="MJPG")
+        verify_video(tmp_video, n, (args.size, args.size), name=out)  # a full disk truncates
         pd.DataFrame(rows).to_csv(tmp_truth, index=False)
     summary("render", f"{n} frames of {args.size}x{args.size} px at {fps:.3g} frames/s "
           f"(shear rate {args.shear_rate:g} 1/s, {args.um_per_px:g} um/px, laser "
