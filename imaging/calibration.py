@@ -243,17 +243,65 @@ def write_camera_file(path: str | os.PathLike, cal: CameraCalibration) -> None:
         fs.release()
 
 
+#: Declared ranges of a camera file's fields (:func:`read_camera_file`).
+CAMERA_RANGES = {
+    "focal_px": (1.0, 1e7),       # fx, fy
+    "image_px": (1.0, 1e5),       # image_width, image_height
+    "distortion": 1e4,            # |each distortion coefficient|
+}
+#: Declared ranges of a laser file's fields (:func:`read_laser_file`): tan(alpha) of
+#: a sheet at 0.1 to 89.9 degrees (the command line's --laser-angle range), pixel size (µm).
+LASER_RANGES = {
+    "tan_alpha": (math.tan(math.radians(0.1)), math.tan(math.radians(89.9))),
+    "um_per_px": (1e-3, 1e6),
+}
+#: A calibration file larger than this is refused before it is parsed (bytes).
+MAX_CALIBRATION_BYTES = 1 << 20
+#: Deepest nesting of a laser file's JSON (its own is 2 deep).
+MAX_JSON_DEPTH = 8
+
+
+def _json_depth_ok(text: str, limit: int) -> bool:
+    """Whether the JSON text nests at most ``limit`` deep (strings skipped)."""
+    depth, in_str, esc = 0, False, False
+    for ch in text:
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return False
+        elif ch in "]}":
+            depth -= 1
+    return True
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
 def read_camera_file(path: str | os.PathLike) -> CameraCalibration:
     """Read a camera YAML/XML (ours or OpenCV's sample format).
 
     Raises
     ------
     ValueError
-        Missing file, not a FileStorage file, missing or malformed keys.
+        Missing file, larger than :data:`MAX_CALIBRATION_BYTES`, not a FileStorage
+        file, missing or malformed keys, or a value outside :data:`CAMERA_RANGES`.
     """
     p = os.fspath(path)
     if not os.path.isfile(p):
         raise ValueError(f"no such camera file: {p}")
+    if os.path.getsize(p) > MAX_CALIBRATION_BYTES:
+        raise ValueError(f"camera file {p} is {os.path.getsize(p)} bytes (limit "
+                         f"{MAX_CALIBRATION_BYTES}): not a calibration file")
     try:
         fs = cv2.FileStorage(p, cv2.FILE_STORAGE_READ)
         ok = fs.isOpened()
@@ -275,12 +323,27 @@ def read_camera_file(path: str | os.PathLike) -> CameraCalibration:
         fs.release()
     if K is None or np.shape(K) != (3, 3) or not np.all(np.isfinite(K)):
         raise ValueError(f"camera file {p}: camera_matrix missing or not a finite 3x3 matrix")
-    if K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise ValueError(f"camera file {p}: focal lengths must be positive")
+    if not (CAMERA_RANGES["focal_px"][0] <= K[0, 0] <= CAMERA_RANGES["focal_px"][1]
+            and CAMERA_RANGES["focal_px"][0] <= K[1, 1] <= CAMERA_RANGES["focal_px"][1]):
+        raise ValueError(f"camera file {p}: focal lengths must be in "
+                         f"[{CAMERA_RANGES['focal_px'][0]:g}, "
+                         f"{CAMERA_RANGES['focal_px'][1]:g}] px, got {K[0, 0]:g}, {K[1, 1]:g}")
+    lo, hi = CAMERA_RANGES["image_px"]
+    if not all(math.isfinite(v) and lo <= v <= hi and v == int(v) for v in (w, h)):
+        raise ValueError(f"camera file {p}: image_width and image_height must be whole "
+                         f"numbers in [{lo:g}, {hi:g}], got {w:g}, {h:g}")
+    if not (-w <= K[0, 2] <= 2 * w and -h <= K[1, 2] <= 2 * h):
+        raise ValueError(f"camera file {p}: the principal point ({K[0, 2]:g}, {K[1, 2]:g}) "
+                         f"is far outside the {int(w)}x{int(h)} image")
     D = np.zeros(5) if D is None else np.asarray(D, float).ravel()
     if D.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(D)):
         raise ValueError(f"camera file {p}: distortion_coefficients must hold 4, 5, 8, 12 or 14 "
                          f"finite numbers, got {D.size}")
+    if np.max(np.abs(D)) > CAMERA_RANGES["distortion"]:
+        raise ValueError(f"camera file {p}: distortion coefficients must be within "
+                         f"+-{CAMERA_RANGES['distortion']:g}, got {np.max(np.abs(D)):g}")
+    if not (math.isfinite(rms) and rms >= 0):
+        rms = math.nan
     return CameraCalibration(np.asarray(K, float), D, (int(w), int(h)), float(rms),
                              model=model, source=p)
 
@@ -376,35 +439,86 @@ def read_laser_file(path: str | os.PathLike) -> LaserCalibration:
     Raises
     ------
     ValueError
-        Missing file, not JSON, missing or bad ``tan_alpha``.
+        Missing file, larger than :data:`MAX_CALIBRATION_BYTES`, not JSON (or nested
+        deeper than :data:`MAX_JSON_DEPTH`, or with NaN/Infinity), a field of the
+        wrong type, or a number outside :data:`LASER_RANGES` (``tan_alpha`` is
+        required).
     """
     p = os.fspath(path)
     if not os.path.isfile(p):
         raise ValueError(f"no such laser calibration file: {p}")
+    if os.path.getsize(p) > MAX_CALIBRATION_BYTES:
+        raise ValueError(f"laser calibration file {p} is {os.path.getsize(p)} bytes (limit "
+                         f"{MAX_CALIBRATION_BYTES}): not a calibration file")
     try:
-        with open(p) as f:
-            d = json.load(f)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"laser calibration file {p} is not JSON ({exc})") from None
+        with open(p) as fh:
+            text = fh.read()
+        if not _json_depth_ok(text, MAX_JSON_DEPTH):
+            raise ValueError(f"nested deeper than {MAX_JSON_DEPTH}")
+        d = json.loads(text, parse_constant=_no_constant)
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise ValueError(f"laser calibration file {p} is not JSON ({str(exc)[:200]})") from None
     if not isinstance(d, dict):
         raise ValueError(f"laser calibration file {p} is not a JSON object")
-    try:
-        ta = float(d["tan_alpha"])
-    except (KeyError, TypeError, ValueError):
-        raise ValueError(f"laser calibration file {p} has no numeric tan_alpha") from None
-    if not (ta > 0 and math.isfinite(ta)):
-        raise ValueError(f"laser calibration file {p}: tan_alpha must be positive, got {ta}")
-    f = {k: d.get(k) for k in LaserCalibration.__dataclass_fields__ if k != "source"}
-    num = {"tan_alpha_err": math.nan, "alpha_deg": math.degrees(math.atan(ta)),
-           "across0_px": math.nan, "rms_px": math.nan, "um_per_px": math.nan}
-    for k, v in num.items():
+
+    def number(key, default=None, *, lo=-math.inf, hi=math.inf):
+        v = d.get(key)
+        if v is None:
+            if default is None:
+                raise ValueError(f"laser calibration file {p} has no numeric {key}")
+            return default
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ValueError(f"laser calibration file {p}: {key} must be a number, got "
+                             f"{type(v).__name__}")
         try:
-            f[k] = float(f[k]) if f[k] is not None else v
-        except (TypeError, ValueError):
-            f[k] = v
+            x = float(v)
+        except OverflowError:
+            x = math.inf
+        if not (math.isfinite(x) and lo <= x <= hi):
+            raise ValueError(f"laser calibration file {p}: {key} must be in [{lo:.4g}, "
+                             f"{hi:.4g}], got {str(v)[:40]}")
+        return x
+
+    def numbers(key):
+        v = d.get(key) or []
+        if not isinstance(v, list) or len(v) > 100_000:
+            raise ValueError(f"laser calibration file {p}: {key} must be a list of numbers")
+        out = []
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, int | float):
+                raise ValueError(f"laser calibration file {p}: {key} must hold numbers only")
+            try:
+                out.append(float(x))
+            except OverflowError:
+                out.append(math.inf)
+        if not all(math.isfinite(x) for x in out):
+            raise ValueError(f"laser calibration file {p}: {key} must hold finite numbers")
+        return tuple(out)
+
+    ta = number("tan_alpha", lo=LASER_RANGES["tan_alpha"][0], hi=LASER_RANGES["tan_alpha"][1])
+    f = {"tan_alpha": ta,
+         "tan_alpha_err": number("tan_alpha_err", math.nan, lo=0.0, hi=1e6)
+         if d.get("tan_alpha_err") is not None else math.nan,
+         "alpha_deg": math.degrees(math.atan(ta)),
+         "across0_px": number("across0_px", math.nan, lo=-1e7, hi=1e7)
+         if d.get("across0_px") is not None else math.nan,
+         "rms_px": number("rms_px", math.nan, lo=0.0, hi=1e7)
+         if d.get("rms_px") is not None else math.nan,
+         "um_per_px": number("um_per_px", math.nan, lo=LASER_RANGES["um_per_px"][0],
+                             hi=LASER_RANGES["um_per_px"][1])
+         if d.get("um_per_px") is not None else math.nan}
     for k in ("heights_mm", "across_px", "residuals_px"):
-        f[k] = tuple(f[k] or ())
-    f["tan_alpha"] = ta
-    f["orientation"] = str(f["orientation"] or "")
-    f["sign"] = int(f["sign"] or 1)
+        f[k] = numbers(k)
+    orient = d.get("orientation") or ""
+    if not isinstance(orient, str) or orient not in ("", "vertical", "horizontal", "auto"):
+        raise ValueError(f"laser calibration file {p}: orientation must be vertical or "
+                         f"horizontal, got {str(orient)[:40]!r}")
+    f["orientation"] = orient
+    sign = d.get("sign", 1)
+    if sign is None:
+        sign = 1
+    if isinstance(sign, bool) or sign not in (1, -1):
+        raise ValueError(f"laser calibration file {p}: sign must be 1 or -1, got "
+                         f"{str(sign)[:40]}")
+    f["sign"] = int(sign)
     return LaserCalibration(**f, source=p)

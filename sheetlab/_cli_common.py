@@ -31,7 +31,8 @@ from pathlib import Path
 
 from .errors import UsageError
 
-__all__ = ["positive", "nonnegative", "finite", "int_at_least", "laser_angle", "float_list",
+__all__ = ["positive", "nonnegative", "finite", "int_at_least", "jobs_flag", "laser_angle",
+           "float_list",
            "int_list", "ranged", "at_most", "in_range", "physical", "PHYSICAL_RANGES",
            "add_common_flags", "check_outputs", "output_dir", "summary", "info"]
 
@@ -86,18 +87,26 @@ def laser_angle(name: str = "--laser-angle"):
     return conv
 
 
-def int_at_least(name: str, lo: int):
-    """Argparse type: an integer >= ``lo``."""
+def int_at_least(name: str, lo: int, hi: int | None = None):
+    """Argparse type: an integer >= ``lo`` (and <= ``hi`` if given)."""
     def conv(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") \
                 from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {lo}, got {v}")
+        if v < lo or (hi is not None and v > hi):
+            rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"{name} must be {rng}, got {str(v)[:30]}")
         return v
     return conv
+
+
+def jobs_flag(name: str = "--jobs"):
+    """Argparse type of a worker count: an integer in [1, :data:`imaging._pool.MAX_JOBS`]."""
+    from imaging._pool import MAX_JOBS
+
+    return int_at_least(name, 1, MAX_JOBS)
 
 
 def ranged(key: str):

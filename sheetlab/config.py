@@ -33,19 +33,53 @@ __all__ = ["load_run_config"]
 
 _TABLES = {"sheet": SheetParams, "run": SimConfig}
 
+#: Limits of a TOML input (a config or a sweep spec): its size in bytes, its nesting,
+#: a string's length and a list's length; beyond them it is refused before use.
+MAX_TOML_BYTES = 1 << 20
+MAX_TOML_DEPTH = 8
+MAX_TOML_STRING = 1000
+MAX_TOML_LIST = 100_000
+
 
 def read_toml(path: str | Path, *, what: str = "config") -> dict:
     """The tables of a TOML file; ``InputError`` (a ValueError) naming the file and ``what``
     it is for a missing or unreadable file or invalid TOML."""
     p = Path(path)
     try:
-        return tomllib.loads(p.read_text())
+        size = p.stat().st_size
+        if size > MAX_TOML_BYTES:
+            raise InputError(f"{what} {str(p)!r} is {size} bytes (limit {MAX_TOML_BYTES})")
+        data = tomllib.loads(p.read_text())
     except FileNotFoundError:
         raise InputError(f"{what} file {str(p)!r} not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read {what} {str(p)!r}: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{what} {str(p)!r} is not valid TOML: {exc}") from None
+        raise InputError(f"{what} {str(p)!r} is not valid TOML: {str(exc)[:200]}") from None
+    except RecursionError:
+        raise InputError(f"{what} {str(p)!r} nests deeper than {MAX_TOML_DEPTH} levels") \
+            from None
+    _check_shape(data, f"{what} {str(p)!r}")
+    return data
+
+
+def _check_shape(data, where: str) -> None:
+    """Depth, string length and list length limits of parsed TOML (iteratively)."""
+    todo = [(data, 1, "")]
+    while todo:
+        obj, depth, key = todo.pop()
+        if depth > MAX_TOML_DEPTH:
+            raise InputError(f"{where} nests deeper than {MAX_TOML_DEPTH} levels (at {key!r})")
+        if isinstance(obj, str) and len(obj) > MAX_TOML_STRING:
+            raise InputError(f"{where}: {key or 'a value'} is a string of {len(obj)} "
+                             f"characters (limit {MAX_TOML_STRING})")
+        if isinstance(obj, dict):
+            todo.extend((v, depth + 1, f"{key}.{k}" if key else str(k)) for k, v in obj.items())
+        elif isinstance(obj, list):
+            if len(obj) > MAX_TOML_LIST:
+                raise InputError(f"{where}: {key} has {len(obj)} values (limit "
+                                 f"{MAX_TOML_LIST})")
+            todo.extend((v, depth + 1, key) for v in obj)
 
 
 def load_run_config(path) -> tuple[dict, dict]:

@@ -18,6 +18,13 @@ Four estimators, each returning a frozen :class:`PeriodEstimate`:
 cycles, or a cycle-by-cycle amplitude or mean that changes by more than
 ``MAX_TREND`` (a fraction of the mean cycle amplitude) over the record
 (decay, growth, drift, or a disk that reoriented and stopped flapping).
+
+Cost, for n samples: the FFT and autocorrelation estimators are O(n log n);
+zero crossings O(n); Lomb-Scargle O(n x frequencies) on short records and,
+past :data:`_LS_DIRECT_WORK`, O(n log n) (its coarse peak from an FFT of the
+record interpolated onto an even grid, refined on the raw samples); the
+least-squares refinement and the periodicity checks are O(n) per evaluation
+(a few dozen evaluations) plus an O(n log n) sort.
 """
 
 from __future__ import annotations
@@ -157,19 +164,58 @@ def _n_harmonics(t: np.ndarray, period: float) -> int:
 
 
 def _harmonic_design(t: np.ndarray, f: float, n_harm: int) -> np.ndarray:
-    w = 2.0 * np.pi * f * (t - t[0])
-    cols = [np.ones_like(w), (t - t[0]) / max(t[-1] - t[0], np.finfo(float).tiny)]
-    for k in range(1, n_harm + 1):
-        cols += [np.cos(k * w), np.sin(k * w)]
-    return np.column_stack(cols)
+    """(n, 2 + 2 n_harm) columns: 1, the scaled time, cos(k w), sin(k w) for k = 1..n_harm."""
+    n = t.size
+    a = np.empty((n, 2 + 2 * n_harm))
+    _fill_design(a, t - t[0], f, max(t[-1] - t[0], np.finfo(float).tiny), n_harm)
+    return a
+
+
+def _fill_design(a: np.ndarray, tau: np.ndarray, f: float, span: float, n_harm: int) -> None:
+    """Write the design columns of times ``tau`` (from the record's start) into ``a``;
+    the harmonics by the angle-addition recurrence from cos w, sin w (two trig calls)."""
+    w = 2.0 * np.pi * f * tau
+    a[:, 0] = 1.0
+    np.divide(tau, span, out=a[:, 1])
+    c1, s1 = np.cos(w), np.sin(w)
+    a[:, 2], a[:, 3] = c1, s1
+    for k in range(2, n_harm + 1):
+        ck, sk = a[:, 2 * k - 2], a[:, 2 * k - 1]
+        np.subtract(ck * c1, sk * s1, out=a[:, 2 * k])
+        np.add(sk * c1, ck * s1, out=a[:, 2 * k + 1])
+
+
+#: Samples per block of :func:`_harmonic_rss` (bounds its memory on long records).
+_BLOCK = 1 << 16
 
 
 def _harmonic_rss(t: np.ndarray, y: np.ndarray, f: float, n_harm: int) -> float:
-    """Residual sum of squares of the best periodic model (K harmonics + linear trend)."""
-    a = _harmonic_design(t, f, n_harm)
-    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-    res = y - a @ coef
-    return float(res @ res)
+    """Residual sum of squares of the best periodic model (K harmonics + linear trend).
+
+    O(n) time and O(block) memory: the normal equations of the few columns are
+    summed block by block and solved by least squares (rank-deficient when a
+    harmonic aliases); the residual is then formed from the samples, block by
+    block, so a near-exact fit keeps its precision.
+    """
+    p = 2 + 2 * n_harm
+    span = max(t[-1] - t[0], np.finfo(float).tiny)
+    tau = t - t[0]
+    g = np.zeros((p, p))
+    b = np.zeros(p)
+    buf = np.empty((min(_BLOCK, t.size), p))
+    for i in range(0, t.size, _BLOCK):
+        a = buf[: min(_BLOCK, t.size - i)]
+        _fill_design(a, tau[i:i + _BLOCK], f, span, n_harm)
+        g += a.T @ a
+        b += a.T @ y[i:i + _BLOCK]
+    coef, *_ = np.linalg.lstsq(g, b, rcond=None)
+    rss = 0.0
+    for i in range(0, t.size, _BLOCK):
+        a = buf[: min(_BLOCK, t.size - i)]
+        _fill_design(a, tau[i:i + _BLOCK], f, span, n_harm)
+        res = y[i:i + _BLOCK] - a @ coef
+        rss += float(res @ res)
+    return rss
 
 
 def _harmonic_refine(t: np.ndarray, y: np.ndarray, f0: float) -> float:
@@ -266,9 +312,11 @@ def periodicity_problem(t, y, period: float) -> str:
     # that uneven or gappy sampling does not weight parts of a cycle unevenly
     phase = (np.arange(64) + 0.5) / 64
     amps, means, centres = [], [], []
+    edges = t[0] + np.arange(n_whole + 1) * period
+    counts = np.diff(np.searchsorted(t, edges, side="left"))   # samples per cycle, O(n log n)
     for c in range(n_whole):
-        lo, hi = t[0] + c * period, t[0] + (c + 1) * period
-        if np.count_nonzero((t >= lo) & (t < hi)) < 4:
+        lo = edges[c]
+        if counts[c] < 4:
             continue
         yc = np.interp(lo + phase * period, t, y)
         means.append(yc.mean())
@@ -320,25 +368,25 @@ def _crossings(t: np.ndarray, y0: np.ndarray, h: float, sign: int) -> tuple[np.n
     """
     z = sign * y0
     times, lev = [], []
-    state, last_low = 0, -1  # -1 below -h, +1 above +h (of z)
-    for i in range(z.size):
-        if z[i] < -h:
-            state, last_low = -1, i
-        elif z[i] > h:
-            if state == -1:
-                ts, zs = t[last_low:i + 1], z[last_low:i + 1]
-                tm = ts.mean()
-                if ts.size >= 3:
-                    b, a = np.polyfit(ts - tm, zs, 1)
-                    tc = tm - a / b if b > 0 else np.nan
-                else:
-                    b = (zs[1] - zs[0]) / (ts[1] - ts[0])
-                    tc = ts[0] - zs[0] / b
-                if np.isfinite(tc):
-                    times.append(tc)
-                    sxx = float(np.sum((ts - tm) ** 2))
-                    lev.append((1.0 / ts.size + (tc - tm) ** 2 / sxx) / b ** 2)
-            state = 1
+    # the samples beyond the hysteresis band, labelled -1 (below -h) or +1 (above +h):
+    # a crossing is a +1 right after a -1, fitted from that -1 (the last one below)
+    ext = np.flatnonzero((z < -h) | (z > h))
+    lab = z[ext] > h
+    ups = np.flatnonzero(lab[1:] & ~lab[:-1]) + 1
+    for c in ups:
+        last_low, i = int(ext[c - 1]), int(ext[c])
+        ts, zs = t[last_low:i + 1], z[last_low:i + 1]
+        tm = ts.mean()
+        if ts.size >= 3:
+            b, a = np.polyfit(ts - tm, zs, 1)
+            tc = tm - a / b if b > 0 else np.nan
+        else:
+            b = (zs[1] - zs[0]) / (ts[1] - ts[0])
+            tc = ts[0] - zs[0] / b
+        if np.isfinite(tc):
+            times.append(tc)
+            sxx = float(np.sum((ts - tm) ** 2))
+            lev.append((1.0 / ts.size + (tc - tm) ** 2 / sxx) / b ** 2)
     return np.asarray(times, dtype=np.float64), np.asarray(lev, dtype=np.float64)
 
 
@@ -522,6 +570,31 @@ def period_autocorrelation(t, y) -> PeriodEstimate:
     return _finish(method, t, y, period, err)
 
 
+#: Largest ``samples x frequencies`` of a direct Lomb-Scargle periodogram; a longer
+#: record finds its coarse peak by :func:`_coarse_peak_resampled` instead.
+_LS_DIRECT_WORK = 2e7
+
+
+def _coarse_peak_resampled(t: np.ndarray, yd: np.ndarray, fmax: float, oversample: int) -> float:
+    """The periodogram's peak frequency of a long uneven record, in O(n log n).
+
+    The record is interpolated linearly onto an even grid at its median spacing
+    (gaps are bridged, which only adds power at low frequencies) and the peak of
+    the zero-padded FFT above half a cycle per record is returned; the caller
+    refines it on the raw samples (a local Lomb-Scargle grid, then least squares).
+    """
+    dt = 0.5 / fmax
+    n = int(np.floor((t[-1] - t[0]) / dt)) + 1
+    grid = t[0] + dt * np.arange(n)
+    yu = np.interp(grid, t, yd)
+    nfft = int(2 ** np.ceil(np.log2(max(oversample, 2) * n)))
+    mag = np.abs(np.fft.rfft(yu - yu.mean(), nfft))
+    freqs = np.arange(mag.size) / (nfft * dt)
+    lo = int(np.searchsorted(freqs, 0.5 / (t[-1] - t[0])))
+    i = lo + int(np.argmax(mag[lo:-1]))
+    return float(freqs[i])
+
+
 def period_lombscargle(t, y, *, oversample: int = 10) -> PeriodEstimate:
     """Period from the Lomb-Scargle periodogram (any sampling, gaps allowed).
 
@@ -545,9 +618,12 @@ def period_lombscargle(t, y, *, oversample: int = 10) -> PeriodEstimate:
     freqs = np.arange(0.5 / span, fmax, df)
     if freqs.size < 3:
         return _fail(method, "record too short for a periodogram")
-    p = lombscargle(t - t[0], yd, 2.0 * np.pi * freqs)
-    i = int(np.argmax(p[1:-1])) + 1
-    fine = freqs[i] + df * np.linspace(-1.0, 1.0, 41)
+    if float(t.size) * freqs.size <= _LS_DIRECT_WORK:
+        p = lombscargle(t - t[0], yd, 2.0 * np.pi * freqs)
+        f_peak = freqs[int(np.argmax(p[1:-1])) + 1]
+    else:  # a long record: the coarse peak from an FFT of it on an even grid, O(n log n)
+        f_peak = _coarse_peak_resampled(t, yd, fmax, oversample)
+    fine = f_peak + df * np.linspace(-1.0, 1.0, 41)
     pf = lombscargle(t - t[0], yd, 2.0 * np.pi * fine)
     j = int(np.clip(np.argmax(pf), 1, fine.size - 2))
     f = fine[j] + _parabolic_peak(pf, j) * (fine[1] - fine[0])

@@ -19,6 +19,9 @@ __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "add_measure_options", "dis
            "excess_hint", "roll_warning", "width_warning",
            "footage_kwargs", "roi_type"]
 
+#: Largest pixel coordinate or size a flag takes (OpenCV works in 32-bit integers).
+MAX_PX = 1e5
+
 #: what the command line adds to a failed disk detection
 DISK_FLAGS_HINT = "try --roi x,y,w,h, --disk cx,cy,r or --no-disk"
 
@@ -41,17 +44,19 @@ def _numbers(name, text, n, kind):
 def roi_type(text: str) -> tuple[int, int, int, int]:
     """``x,y,w,h`` (px, OpenCV rectangle) -> ``(row0, row1, col0, col1)``."""
     x, y, w, h = _numbers("--roi", text, 4, int)
-    if x < 0 or y < 0 or w < 1 or h < 1:
+    if x < 0 or y < 0 or w < 1 or h < 1 or max(x + w, y + h) > MAX_PX:
         raise argparse.ArgumentTypeError(
-            f"--roi x,y,w,h needs x, y >= 0 and w, h >= 1, got {text!r}")
+            f"--roi x,y,w,h needs x, y >= 0, w, h >= 1 and x + w, y + h <= {MAX_PX:g}, "
+            f"got {text!r}")
     return (y, y + h, x, x + w)
 
 
 def disk_type(text: str) -> tuple[float, float, float]:
     """``cx,cy,r`` (px) with r > 0."""
     cx, cy, r = _numbers("--disk", text, 3, float)
-    if not r > 0:
-        raise argparse.ArgumentTypeError(f"--disk cx,cy,r needs r > 0, got {text!r}")
+    if not 0 < r <= MAX_PX or not (abs(cx) <= MAX_PX and abs(cy) <= MAX_PX):
+        raise argparse.ArgumentTypeError(f"--disk cx,cy,r needs 0 < r <= {MAX_PX:g} and "
+                                         f"|cx|, |cy| <= {MAX_PX:g} px, got {text!r}")
     return (cx, cy, r)
 
 

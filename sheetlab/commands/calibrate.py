@@ -4,14 +4,21 @@ laser sheet's tan(alpha) from a flat target at known heights."""
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 
-from .._cli_common import add_common_flags, check_outputs, info, positive, summary
+from .._cli_common import add_common_flags, check_outputs, in_range, info, physical, summary
 from ..errors import UsageError
 from ._footage import add_footage_options
 
 __all__ = ["add_parser", "run"]
+
+#: Declared ranges of the numeric flags (checked before OpenCV sees them).
+MAX_CORNERS = 200                 # inner corners per row or column
+SQUARE_MM = (1e-3, 1e4)           # checkerboard square, mm
+LINE_SIGMA_PX = (0.2, 100.0)      # the laser line's Gaussian sigma, px
+HEIGHT_MM = 1e4                   # |target height|, mm
 
 
 def _pattern(text: str) -> tuple[int, int]:
@@ -21,9 +28,9 @@ def _pattern(text: str) -> tuple[int, int]:
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"--pattern must be COLSxROWS inner corners, e.g. 9x6, got {text!r}") from None
-    if cols < 2 or rows < 2:
+    if not (3 <= cols <= MAX_CORNERS and 3 <= rows <= MAX_CORNERS):  # OpenCV asserts > 2
         raise argparse.ArgumentTypeError(
-            f"--pattern needs at least 2x2 inner corners, got {text!r}")
+            f"--pattern needs 3 to {MAX_CORNERS} inner corners each way, got {text!r}")
     return cols, rows
 
 
@@ -35,6 +42,9 @@ def _heights(text: str) -> list[float]:
             f"--heights-mm takes comma-separated numbers, got {text!r}") from None
     if len(vals) < 2:
         raise argparse.ArgumentTypeError("--heights-mm needs at least two heights")
+    if not all(math.isfinite(v) and abs(v) <= HEIGHT_MM for v in vals):
+        raise argparse.ArgumentTypeError(
+            f"--heights-mm must be finite and within +-{HEIGHT_MM:g} mm, got {text!r}")
     return vals
 
 
@@ -58,7 +68,7 @@ def add_parser(subparsers):
     c.add_argument("frames", metavar="FRAMES", help="folder of images, video or TIFF stack")
     c.add_argument("--pattern", type=_pattern, required=True, metavar="COLSxROWS",
                    help="inner corners per row and per column (OpenCV patternSize), e.g. 9x6")
-    c.add_argument("--square-mm", type=positive("--square-mm"), required=True,
+    c.add_argument("--square-mm", type=in_range("--square-mm", *SQUARE_MM), required=True,
                    help="side of one square, mm")
     c.add_argument("--model", choices=("k1k2", "full"), default="k1k2",
                    help="distortion terms: k1k2 (default) or full (k1, k2, p1, p2, k3; only "
@@ -79,11 +89,11 @@ def add_parser(subparsers):
                          "frame per height")
     la.add_argument("--heights-mm", type=_heights, required=True, metavar="H1,H2,...",
                     help="target height of each frame, mm")
-    la.add_argument("--um-per-px", type=positive("--um-per-px"), required=True,
+    la.add_argument("--um-per-px", type=physical("--um-per-px"), required=True,
                     help="pixel size in the object plane, micrometres")
     la.add_argument("--method", choices=("centroid", "gaussian"), default="centroid",
                     help="line-centre estimator (default centroid)")
-    la.add_argument("--line-sigma", type=positive("--line-sigma"), default=1.5,
+    la.add_argument("--line-sigma", type=in_range("--line-sigma", *LINE_SIGMA_PX), default=1.5,
                     help="Gaussian sigma of the line across it, px (default 1.5)")
     la.add_argument("--orientation", choices=("auto", "vertical", "horizontal"), default="auto")
     from imaging._channels import CHANNELS

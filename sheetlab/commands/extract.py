@@ -9,6 +9,7 @@ from .._cli_common import (
     add_common_flags,
     check_outputs,
     int_at_least,
+    jobs_flag,
     physical,
     summary,
 )
@@ -47,7 +48,7 @@ def add_parser(subparsers):
                         "every --overlay-every-th frame and of every flagged one into DIR")
     p.add_argument("--overlay-every", type=int_at_least("--overlay-every", 1), default=10,
                    help="overlay every N-th frame (default 10)")
-    p.add_argument("--jobs", type=int_at_least("--jobs", 1), default=1,
+    p.add_argument("--jobs", type=jobs_flag(), default=1,
                    help="worker processes (default 1)")
     p.add_argument("--start", type=int_at_least("--start", 0), default=0, help="first frame")
     p.add_argument("--stop", type=int_at_least("--stop", 1), default=None,

@@ -21,6 +21,7 @@ from .._cli_common import (
     float_list,
     int_at_least,
     int_list,
+    jobs_flag,
     positive,
     summary,
 )
@@ -48,7 +49,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="RKC tolerance (default 1e-3)")
     p.add_argument("--save-every", type=positive("--save-every"), default=0.5,
                    help="strain units between frames")
-    p.add_argument("--jobs", type=int_at_least("--jobs", 1), default=None,
+    p.add_argument("--jobs", type=jobs_flag(), default=None,
                    help="worker processes (default: one per core, at most one per case)")
     p.add_argument("--scheduler", default=None,
                    help="run on Dask: 'local' (a LocalCluster of --jobs one-thread workers) or "
