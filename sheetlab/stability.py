@@ -18,6 +18,7 @@ crosses zero.
 from __future__ import annotations
 
 import time
+import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -101,19 +102,32 @@ def _atomic_npz(path: Path, **arrays) -> None:
         np.savez_compressed(tmp, **arrays)
 
 
+#: What reading a damaged resume file raises (a truncated zip, a wrong key or dtype, ...).
+_DAMAGED = (OSError, ValueError, KeyError, TypeError, IndexError, EOFError,
+            zipfile.BadZipFile, pd.errors.ParserError, pd.errors.EmptyDataError,
+            UnicodeDecodeError)
+
+
 def _load_or_compute_base(path: Path, n_rings: int, ca: float) -> tuple[RollingBase, str]:
     """The base state cached in ``path`` (same mesh and Ca), or computed and cached."""
     mesh = disk_mesh(n_rings)
     params = SheetParams(ev=1.0, ca=ca)
     if path.exists():
-        with np.load(path) as z:
-            if int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca):
-                base = RollingBase(mesh=mesh, params=params, epsilon=float(z["epsilon"]),
-                                   t0=float(z["t0"]), tau=float(z["tau"]),
-                                   n_sectors=int(z["n_sectors"]), times=z["times"],
-                                   states=z["states"], perm=z["perm"],
-                                   defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
-                return base, "cached"
+        try:
+            with open(path, "rb") as fh, np.load(fh) as z:  # our handle: closed on damage
+                if int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca):
+                    base = RollingBase(mesh=mesh, params=params, epsilon=float(z["epsilon"]),
+                                       t0=float(z["t0"]), tau=float(z["tau"]),
+                                       n_sectors=int(z["n_sectors"]), times=z["times"],
+                                       states=z["states"], perm=z["perm"],
+                                       defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
+                    n = mesh.n_nodes
+                    if base.states.ndim == 3 and base.states.shape[1:] == (n, 3) \
+                            and base.times.shape == base.states.shape[:1] \
+                            and base.perm.shape == (n,) and np.isfinite(base.states).all():
+                        return base, "cached"
+        except _DAMAGED:   # a damaged cache is computed again
+            pass
     base = rolling_base_state(params, mesh)
     _atomic_npz(path, n_rings=n_rings, ca=ca, epsilon=base.epsilon, t0=base.t0, tau=base.tau,
                 n_sectors=base.n_sectors, times=base.times, states=base.states, perm=base.perm,
@@ -134,13 +148,31 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
     """
     out_dir = Path(out_dir)
     table_path, modes_path = out_dir / "stability.csv", out_dir / "modes.npz"
-    old = pd.read_csv(table_path) if table_path.exists() else pd.DataFrame(columns=TABLE_COLUMNS)
+    try:
+        old = pd.read_csv(table_path) if table_path.exists() \
+            else pd.DataFrame(columns=TABLE_COLUMNS)
+        missing = [c for c in TABLE_COLUMNS if c not in old.columns]
+        if missing:
+            raise ValueError(f"no {', '.join(missing[:3])} column")
+        for c in ("ev", "n_rings", "ca"):
+            old[c] = pd.to_numeric(old[c], errors="raise")
+        if not np.isfinite(old["ev"].to_numpy(float)).all():
+            raise ValueError("non-finite E_V")
+    except _DAMAGED as exc:
+        raise ValueError(f"cannot resume from {table_path}: not a stability table "
+                         f"({str(exc)[:120]}); remove it or pass --overwrite") from None
     if len(old) and (set(old["n_rings"]) != {n_rings} or not np.allclose(old["ca"], ca)):
         raise ValueError(f"{table_path} holds another n_rings or Ca; use another directory")
     saved_ev, saved = [], []
     if modes_path.exists() and len(old):
-        with np.load(modes_path) as z:
-            saved_ev, saved = list(z["ev"]), list(z["shapes"])
+        try:
+            with open(modes_path, "rb") as fh, np.load(fh) as z:
+                saved_ev, saved = list(z["ev"]), list(z["shapes"])
+            if len(saved_ev) != len(saved):
+                raise ValueError("ev and shapes differ in length")
+        except _DAMAGED as exc:
+            raise ValueError(f"cannot resume from {modes_path}: damaged ({str(exc)[:120]}); "
+                             "remove it or pass --overwrite") from None
     done = {round(float(e), 9) for e in old["ev"]}
     todo = [float(e) for e in evs if round(float(e), 9) not in done]
     if log and len(todo) < len(evs):

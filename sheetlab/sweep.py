@@ -63,6 +63,7 @@ from ._atomic import atomic_output
 log = logging.getLogger(__name__)
 
 __all__ = ["SweepCase", "run_case", "run_sweep", "save_table", "tilt_growth", "local_pool",
+           "MAX_CASES", "check_sweep_cost",
            "dask_executor", "ReducingWriter", "CASE_FIELDS", "RECORD_FIELDS", "TILT_VISIBLE",
            "TILT_FIT_RANGE", "FINAL_WINDOW", "SETTLE_CHECK", "FINISHED"]
 
@@ -217,6 +218,46 @@ FINAL_WINDOW = 30.0
 SETTLE_CHECK = 50.0
 #: statuses of finished rows (a resumed sweep skips them; errors are redone)
 FINISHED = ("complete", "blew-up")
+#: Most cases one sweep takes (a spec or flags past it are refused, counted first).
+MAX_CASES = 100_000
+
+
+def check_sweep_cost(cases: Sequence[SweepCase], limits: dict | None | str = "default") -> dict:
+    """Estimate a sweep before it starts; refuse it past a limit with the figure.
+
+    Each case is checked by :func:`sim.estimate.check_limits` (its own steps,
+    memory, disk), and the sweep's total of Stokeslet pair evaluations of the
+    fixed-step cases, and of strain units times N**2 of all cases, against the
+    same per-run limit times :data:`MAX_CASES` / 100. Returns ``{"cases",
+    "strain_pairs"}`` (the figure a caller may print).
+
+    Raises
+    ------
+    sim.errors.ResourceLimitError
+        More than :data:`MAX_CASES` cases, a case past a run's limits, or a total
+        past the sweep's.
+    """
+    from sim.errors import ResourceLimitError
+    from sim.estimate import DEFAULT_LIMITS, check_limits, disk_nodes, estimate_run
+
+    if len(cases) > MAX_CASES:
+        raise ResourceLimitError(f"{len(cases):,} cases (limit {MAX_CASES:,})")
+    lim = DEFAULT_LIMITS if limits == "default" else limits
+    total = 0.0
+    seen = {}
+    for c in cases:
+        key = (c.n_rings, c.t_end, c.integrator, c.dt, c.save_every, c.free_surface)
+        if key not in seen and lim is not None:
+            try:
+                seen[key] = check_limits(estimate_run(c.sim_config()), lim)
+            except ResourceLimitError as exc:
+                raise ResourceLimitError(f"case E_V = {c.ev:g}: {exc}", exc.estimate) from None
+        total += c.t_end * float(disk_nodes(c.n_rings)) ** 2
+    cap = None if lim is None else lim.get("pair_evaluations")
+    if cap is not None and total > cap * MAX_CASES / 100:
+        raise ResourceLimitError(f"the sweep's {len(cases):,} cases add up to {total:.3g} "
+                                 f"strain-unit node pairs (limit {cap * MAX_CASES / 100:.3g})")
+    return {"cases": len(cases), "strain_pairs": total}
 
 
 def tilt_growth(t: np.ndarray, tilt: np.ndarray) -> float:

@@ -89,8 +89,20 @@ class SweepSpec:
     grid: tuple[tuple[str, tuple], ...]
     starts: tuple[Start, ...]
 
+    def n_cases(self) -> int:
+        """How many cases :meth:`cases` makes (counted, not built)."""
+        n = 1
+        for _, v in self.grid:
+            n *= len(v)
+        return n * sum(len(st.amplitudes) * len(st.seeds) for st in self.starts)
+
     def cases(self) -> list[SweepCase]:
-        """The cases, validated (raises ValueError on a bad value)."""
+        """The cases, validated (raises ValueError on a bad value, or past
+        :data:`sheetlab.sweep.MAX_CASES` cases, counted before any is built)."""
+        from .sweep import MAX_CASES
+
+        if self.n_cases() > MAX_CASES:
+            raise ValueError(f"the spec makes {self.n_cases():,} cases (limit {MAX_CASES:,})")
         names = [n for n, _ in self.grid]
         out = []
         for combo in itertools.product(*(v for _, v in self.grid)):

@@ -354,3 +354,254 @@ def test_non_finite_rhs_in_the_spectral_radius_is_a_numerical_failure():
 
     with pytest.raises(FloatingPointError, match="non-finite"):
         spectral_radius(rhs, 0.0, np.ones((4, 3)))
+
+
+# -- issue 24: input files and flags with declared ranges and limits ----------------------
+
+SAMPLE_AVI = os.path.join(os.path.dirname(__file__), "..", "sheetlab", "data",
+                          "flapping_sample.avi")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["calibrate", "camera", "frames", "--pattern", "2x2", "--square-mm", "5", "--out",
+      "c.yml"], ["--pattern", "3 to 200"]),
+    (["calibrate", "camera", "frames", "--pattern", "9x6", "--square-mm", "1e308", "--out",
+      "c.yml"], ["--square-mm"]),
+    (["calibrate", "camera", "frames", "--pattern", "9x6", "--square-mm", "1e-308", "--out",
+      "c.yml"], ["--square-mm"]),
+    (["calibrate", "laser", "frames", "--heights-mm", "0,1", "--um-per-px", "50",
+      "--line-sigma", "1e308", "--out", "l.json"], ["--line-sigma"]),
+    (["calibrate", "laser", "frames", "--heights-mm", "0,1", "--um-per-px", "1e-308",
+      "--out", "l.json"], ["--um-per-px"]),
+    (["calibrate", "laser", "frames", "--heights-mm", "0,1e300", "--um-per-px", "50",
+      "--out", "l.json"], ["--heights-mm"]),
+    (["inspect", SAMPLE_AVI, "--um-per-px", "50", "--laser-angle", "45", "--frame", "0",
+      "--disk", "256,256,1e9"], ["--disk"]),
+    (["inspect", SAMPLE_AVI, "--um-per-px", "50", "--laser-angle", "45", "--frame", "0",
+      "--roi", "0,0,99999999,5"], ["--roi"]),
+    (["sweep", "--ev", "47", "--jobs", "99999999999999999999999", "--out", "s.csv"],
+     ["--jobs"]),
+    (["extract", SAMPLE_AVI, "--um-per-px", "50", "--laser-angle", "45", "--jobs", "100000",
+      "--out", "k.csv"], ["--jobs"]),
+    (["stability", "--ev", "1:1e15:1", "--out", "d"], ["--ev", "limit"]),
+    (["stability", "--ev", "10:70:1e-9", "--out", "d"], ["--ev", "limit"]),
+    (["stability", "--ev", "1:1e8:1", "--out", "d"], ["--ev", "limit"]),
+    (["stability", "--ev", "47", "--steps", "1000000000", "--out", "d"], ["--steps"]),
+])
+def test_flags_out_of_their_declared_range(tmp_path, capsys, monkeypatch, argv, words):
+    """Checked before any file is read or OpenCV called: one line, exit 2, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_cli(argv, capsys)
+    assert code == 2, err
+    one_line(err, *words)
+    assert os.listdir(tmp_path) == []
+
+
+def test_stability_past_its_estimate_is_refused_with_the_figure(tmp_path, capsys):
+    code, _, err = run_cli(["stability", "--ev", "10:70:1", "--n-rings", "40", "--out",
+                            tmp_path / "d"], capsys)
+    assert code == 2
+    one_line(err, "would take about", "GiB", "--force-large")
+    assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize("table, modes", [
+    ("not,a\ntable\x00\n", None),
+    ("ev,n_rings\n10,2\n", None),
+    (None, b"PK\x03\x04 truncated zip"),
+])
+def test_a_damaged_stability_resume_folder_is_one_line(tmp_path, capsys, table, modes):
+    from sheetlab.stability import TABLE_COLUMNS
+
+    d = tmp_path / "d"
+    d.mkdir()
+    if table is None:   # a good table, a damaged modes file
+        row = {c: 0 for c in TABLE_COLUMNS}
+        row.update(ev=10.0, n_rings=2, ca=0.01)
+        pd.DataFrame([row]).to_csv(d / "stability.csv", index=False)
+    else:
+        (d / "stability.csv").write_text(table)
+    if modes is not None:
+        (d / "modes.npz").write_bytes(modes)
+    code, _, err = run_cli(["stability", "--ev", "10,20", "--n-rings", "2", "--resume",
+                            "--out", d, "--quiet"], capsys)
+    assert code == 2, err
+    one_line(err, "cannot resume")
+
+
+def _nested(depth: int, leaf="1") -> str:
+    return "[" * depth + leaf + "]" * depth
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[sheet]\nev = " + _nested(5000) + "\n", ["deeper"]),
+    ("[sheet]\nev = " + _nested(20) + "\n", ["deeper"]),
+    ('[sheet]\nev = "' + "x" * 5000 + '"\n', ["5000 characters"]),
+])
+def test_a_hostile_config_toml_is_one_line(tmp_path, capsys, text, words):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    code, _, err = run_cli([*TINY, "--config", cfg, "--out", tmp_path / "o.h5"], capsys)
+    assert code == 2, err
+    one_line(err, *words)
+    assert len(err) < 400
+
+
+def test_a_huge_toml_is_refused_before_it_is_parsed(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text("# " + "x" * (2 << 20) + "\n")
+    code, _, err = run_cli(["sweep", spec, "--out", tmp_path / "s.csv"], capsys)
+    assert code == 2
+    one_line(err, "bytes (limit")
+
+
+def test_a_sweep_spec_of_a_billion_cases_is_counted_not_built(tmp_path, capsys):
+    axis = "[" + ", ".join(str(10 + k) for k in range(1000)) + "]"
+    spec = tmp_path / "s.toml"
+    cas = "[" + ", ".join(f"{0.001 * (k + 1):g}" for k in range(1000)) + "]"
+    spec.write_text(f"[grid]\nev = {axis}\nca = {cas}\nn_rings = [3, 4, 5, 6, 7, 8, 9, 10]\n"
+                    "[start.flat]\n")
+    code, _, err = run_cli(["sweep", spec, "--out", tmp_path / "s.csv"], capsys)
+    assert code == 2
+    one_line(err, "8,000,000 cases (limit 100,000)")
+    assert os.listdir(tmp_path) == ["s.toml"]
+
+
+# -- calibration files -------------------------------------------------------------------
+
+def _laser(tmp_path, text: str):
+    p = tmp_path / "l.json"
+    p.write_text(text)
+    return p
+
+
+GOOD_LASER = {"tan_alpha": 1.0, "tan_alpha_err": 0.01, "alpha_deg": 45.0, "across0_px": 10.0,
+              "orientation": "vertical", "heights_mm": [0.0, 1.0], "across_px": [10.0, 30.0],
+              "residuals_px": [0.0, 0.0], "rms_px": 0.0, "um_per_px": 50.0, "sign": 1}
+
+
+@pytest.mark.parametrize("change, word", [
+    ({"tan_alpha": 1e308}, "tan_alpha must be in"),
+    ({"tan_alpha": "1"}, "tan_alpha must be a number"),
+    ({"tan_alpha": [1.0]}, "tan_alpha must be a number"),
+    ({"heights_mm": 3.0}, "heights_mm must be a list"),
+    ({"heights_mm": [0.0, "x"]}, "numbers only"),
+    ({"um_per_px": 1e-308}, "um_per_px must be in"),
+    ({"sign": 2}, "sign must be 1 or -1"),
+    ({"orientation": ["vertical"]}, "orientation"),
+])
+def test_laser_files_with_values_out_of_range_or_of_the_wrong_type(tmp_path, change, word):
+    from imaging.calibration import read_laser_file
+
+    with pytest.raises(ValueError, match=word):
+        read_laser_file(_laser(tmp_path, json.dumps({**GOOD_LASER, **change})))
+
+
+@pytest.mark.parametrize("text", [
+    '{"tan_alpha": Infinity}', '{"tan_alpha": NaN}', '{"tan_alpha": 1e400}',
+    '{"tan_alpha": 1' + "0" * 400 + '}', '{"tan_alpha": 1, "heights_mm": ' + _nested(100000)
+    + '}', _nested(100000)])
+def test_laser_files_with_infinities_or_deep_nesting(tmp_path, text):
+    from imaging.calibration import read_laser_file
+
+    with pytest.raises(ValueError, match="laser calibration file"):
+        read_laser_file(_laser(tmp_path, text))
+
+
+def test_a_good_laser_file_still_reads(tmp_path):
+    from imaging.calibration import read_laser_file
+
+    cal = read_laser_file(_laser(tmp_path, json.dumps(GOOD_LASER)))
+    assert cal.tan_alpha == 1.0 and cal.heights_mm == (0.0, 1.0) and cal.sign == 1
+
+
+def _camera(tmp_path, *, w=640.0, h=480.0, k1=0.01, f=800.0):
+    from imaging._cv import cv2
+
+    p = tmp_path / "c.yml"
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", np.array([[f, 0, 320.0], [0, f, 240.0], [0, 0, 1.0]]))
+    fs.write("distortion_coefficients", np.array([[k1, 0, 0, 0, 0]], float))
+    fs.write("image_width", w)
+    fs.write("image_height", h)
+    fs.write("avg_reprojection_error", 0.2)
+    fs.release()
+    return p
+
+
+@pytest.mark.parametrize("kw, word", [
+    (dict(w=math.inf), "image_width"), (dict(h=1e12), "image_width"),
+    (dict(w=640.5), "whole numbers"), (dict(k1=1e300), "distortion coefficients"),
+    (dict(f=1e300), "focal lengths"), (dict(f=1e-3), "focal lengths")])
+def test_camera_files_with_values_out_of_range(tmp_path, kw, word):
+    from imaging.calibration import read_camera_file
+
+    with pytest.raises(ValueError, match=word):
+        read_camera_file(_camera(tmp_path, **kw))
+    assert read_camera_file(_camera(tmp_path / ".." / tmp_path.name)).image_size == (640, 480)
+
+
+# -- HDF5 trajectories of the wrong layout ------------------------------------------------
+
+def _layouts():
+    def drop(key):
+        return lambda f: f.__delitem__(key)
+
+    def attr(key, value, where="/"):
+        return lambda f: f[where].attrs.__setitem__(key, value)
+
+    def replace(key, data):
+        def change(f):
+            del f[key]
+            f[key] = data
+        return change
+
+    return {
+        "no trajectory group": (drop("trajectory"), "no /trajectory/t"),
+        "no triangles": (drop("mesh/triangles"), "no /mesh/triangles"),
+        "points of rank 2": (replace("trajectory/points", np.zeros((3, 37))), "dimensions"),
+        "t of rank 2": (replace("trajectory/t", np.zeros((3, 1))), "dimensions"),
+        "bytes n_saved": (attr("n_saved", b"3"), "n_saved"),
+        "text n_saved": (attr("n_saved", "3"), "n_saved"),
+        "negative n_saved": (attr("n_saved", -3), "no frames"),
+        "zero-length t": (replace("trajectory/t", np.zeros(0)), "no frames"),
+        "triangles of text": (replace("mesh/triangles", np.array([[b"a", b"b", b"c"]])),
+                              "not numbers"),
+        "triangles out of range": (replace("mesh/triangles", np.array([[0, 1, 10**6]])),
+                                   "outside"),
+        "float triangles": (replace("mesh/triangles", np.array([[0.0, 1.0, 2.0]])),
+                            "integers"),
+        "centre out of range": (attr("centre", 10**6, "mesh"), "centre"),
+        "centre an array": (attr("centre", np.arange(3), "mesh"), "centre"),
+        "short observable": (replace("observables/kappa_y", np.zeros(1)), "kappa_y"),
+        "sparse 1e9 frames": (lambda f: (f["trajectory/t"].resize((10**9,)),
+                                         f["trajectory/points"].resize(10**9, axis=0),
+                                         f.attrs.__setitem__("n_saved", 10**9)), "GiB"),
+    }
+
+
+@pytest.mark.parametrize("name", list(_layouts()))
+def test_trajectory_layouts_are_checked_before_use(tmp_path, tiny_mesh, capsys, name):
+    import h5py
+
+    change, word = _layouts()[name]
+    path = tmp_path / "t.h5"
+    pts = np.repeat(tiny_mesh.points[None], 3, axis=0)
+    write_trajectory(path, tiny_mesh, [0.0, 0.5, 1.0], pts)
+    with h5py.File(path, "r+") as f:
+        if name == "sparse 1e9 frames":
+            for k in list(f["observables"]):
+                del f[f"observables/{k}"]
+        change(f)
+    from sheetlab.trajectory_file import open_trajectory
+
+    with pytest.raises(InputError, match=word):
+        with open_trajectory(path):
+            pass
+    for argv in (["plot", path, "--out", tmp_path / "p"],
+                 ["render", path, "--um-per-px", "100", "--laser-angle", "45",
+                  "--out", tmp_path / "r.avi"]):
+        code, _, err = run_cli(argv, capsys)
+        assert code == 2, (argv[0], err)
+        one_line(err)
+    assert sorted(os.listdir(tmp_path)) == ["t.h5"]

@@ -23,6 +23,24 @@ from ..errors import UsageError
 HELP = "Floquet stability of the rolling disk: growth rates, thresholds and mode shapes"
 
 
+#: Most E_V values one command takes (each is a Floquet computation of seconds to minutes).
+MAX_EV_VALUES = 10_000
+#: Seconds per E_V and per (3N)**3 * steps (from the cost table of docs/performance.md:
+#: 28 s per E_V at n_rings 12 and 16 steps; an upper bound for finer meshes).
+_SECONDS_PER_UNIT = 2.7e-10
+#: Work refused without --force-large: estimated seconds of all E_V, and memory.
+MAX_SECONDS = 7 * 24 * 3600.0
+MAX_MEMORY_BYTES = 8 * 2**30
+
+
+def estimate(n_ev: int, n_rings: int, steps: int) -> tuple[float, float]:
+    """Estimated seconds (all E_V) and peak bytes of a stability run: ``steps`` dense
+    (3N, 3N) Jacobians and exponentials are kept per E_V, each O((3N)**3) to form."""
+    m = 3 * (1 + 4 * n_rings * (n_rings + 1))
+    return (n_ev * steps * float(m) ** 3 * _SECONDS_PER_UNIT,
+            (steps + 4) * float(m) ** 2 * 8)
+
+
 def _ev_list(text: str) -> list[float]:
     """``a:b:step`` (inclusive) or comma-separated numbers."""
     try:
@@ -30,6 +48,10 @@ def _ev_list(text: str) -> list[float]:
             a, b, s = (float(v) for v in text.split(":"))
             if not (s > 0 and b >= a):
                 raise ValueError
+            count = (b - a) / s + 1
+            if not np.isfinite(count) or count > MAX_EV_VALUES:
+                raise argparse.ArgumentTypeError(
+                    f"--ev {text} makes {count:.3g} values (limit {MAX_EV_VALUES:,})")
             vals = list(np.round(np.arange(a, b + 0.5 * s, s), 9))
         else:
             vals = [float(v) for v in text.split(",") if v.strip()]
@@ -38,6 +60,9 @@ def _ev_list(text: str) -> list[float]:
             f"expected START:STOP:STEP or comma-separated numbers, got {text!r}") from None
     if not vals or not all(np.isfinite(v) and v > 0 for v in vals):
         raise argparse.ArgumentTypeError(f"E_V values must be finite and > 0, got {text!r}")
+    if len(vals) > MAX_EV_VALUES:
+        raise argparse.ArgumentTypeError(f"--ev gives {len(vals)} values (limit "
+                                         f"{MAX_EV_VALUES:,})")
     return [float(v) for v in vals]
 
 
@@ -45,17 +70,19 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("stability", help=HELP, description=HELP)
     p.add_argument("--ev", type=_ev_list, required=True,
                    help="E_V values: START:STOP:STEP (inclusive) or a comma list")
-    p.add_argument("--n-rings", type=int_at_least("--n-rings", 2), default=12,
+    p.add_argument("--n-rings", type=int_at_least("--n-rings", 2, 200), default=12,
                    help="disk mesh rings (default 12)")
     p.add_argument("--ca", type=positive("--ca"), default=0.01,
                    help="capillary number (default 0.01)")
     p.add_argument("--modes", type=int_at_least("--modes", 1), default=6,
                    help="modes per E_V, 1..20 (default 6)")
-    p.add_argument("--steps", type=int_at_least("--steps", 1), default=16,
+    p.add_argument("--steps", type=int_at_least("--steps", 1, 4096), default=16,
                    help="exponential-midpoint steps per T/8 (default 16)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--resume", action="store_true",
                    help="continue the table in an existing --out (skip its E_V)")
+    p.add_argument("--force-large", action="store_true",
+                   help="run even when the estimated time or memory is past the limits")
     add_common_flags(p, writes=True)
     return p
 
@@ -78,6 +105,15 @@ def run(args) -> int:
     n_nodes = 1 + 4 * args.n_rings * (args.n_rings + 1)
     if 2 * args.modes + 1 >= n_nodes - 1:
         raise UsageError(f"--modes {args.modes} is too many for {n_nodes} nodes")
+    seconds, memory = estimate(len(args.ev), args.n_rings, args.steps)
+    if not args.force_large and (seconds > MAX_SECONDS or memory > MAX_MEMORY_BYTES):
+        from sim.errors import ResourceLimitError
+
+        raise ResourceLimitError(
+            f"{len(args.ev)} E_V at n_rings {args.n_rings} with {args.steps} steps would take "
+            f"about {seconds / 3600:.3g} h and {memory / 2**30:.3g} GiB (limits "
+            f"{MAX_SECONDS / 3600:g} h, {MAX_MEMORY_BYTES / 2**30:g} GiB)", None)
+    log_estimate = f"estimated {seconds / 60:.3g} min, {memory / 2**30:.2g} GiB"
     created = not Path(args.out).exists()
     out = output_dir(args.out, overwrite=args.overwrite or args.resume)
     if args.overwrite:
@@ -86,6 +122,8 @@ def run(args) -> int:
 
     def log(msg):
         info(args, f"sheetlab stability: {msg}")
+
+    log(f"{len(args.ev)} E_V, {log_estimate} (an upper estimate)")
 
     try:
         table = run_stability(args.ev, out_dir=out, n_rings=args.n_rings, ca=args.ca,

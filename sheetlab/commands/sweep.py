@@ -59,6 +59,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="also write <out>.png/.pdf (Fig. 2d)")
     p.add_argument("--resume", action="store_true",
                    help="continue an existing table: keep its finished rows, run the rest")
+    p.add_argument("--force-large", action="store_true",
+                   help="run even when a case or the whole sweep is past the size limits")
     add_common_flags(p, writes=True)
     return p
 
@@ -84,6 +86,11 @@ def _cases(args):
             raise UsageError(str(exc)) from None
     if args.ev is None:
         raise UsageError("give a spec file or --ev")
+    from ..sweep import MAX_CASES
+
+    n = len(args.ev) * len(args.amplitude) * len(args.seed)
+    if n > MAX_CASES:
+        raise UsageError(f"--ev, --amplitude and --seed make {n:,} cases (limit {MAX_CASES:,})")
     return [SweepCase(ev=ev, ca=args.ca, perturbation=args.perturbation, amplitude=amp,
                       seed=seed, n_rings=args.n_rings, t_end=args.t_end, integrator="rkc",
                       tol=args.tol, save_every=args.save_every)
@@ -103,6 +110,9 @@ def run(args) -> int:
     figures = [out.with_suffix(".png"), out.with_suffix(".pdf")] if args.plot else []
     check_outputs([out, *figures], overwrite=args.overwrite or args.resume)
     cases = _cases(args)
+    from ..sweep import check_sweep_cost
+
+    check_sweep_cost(cases, None if getattr(args, "force_large", False) else "default")
     if out.exists() and args.overwrite:
         out.unlink()
     with contextlib.ExitStack() as stack:
