@@ -128,8 +128,10 @@ def check(name: str, value, *, label: str | None = None):
     label = label or name
     if value is None and r.optional:
         return None
+    shown = repr(value)
+    shown = shown if len(shown) <= 40 else shown[:37] + "..."
     bad = ValueError(f"{label} must be {r.text()}"
-                     + (" or none" if r.optional else "") + f", got {value!r}")
+                     + (" or none" if r.optional else "") + f", got {shown}")
     if r.kind == "choice":
         if not isinstance(value, str) or value not in r.choices:
             raise bad
@@ -145,7 +147,10 @@ def check(name: str, value, *, label: str | None = None):
                 raise bad
             v = int(f)
     else:
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:   # an integer beyond any float
+            raise bad from None
         if not math.isfinite(v):
             raise bad
     if (v <= r.lo if r.lo_open else v < r.lo) or v > r.hi:

@@ -348,3 +348,180 @@ def teardown_module(module):
     if TRIED:
         print("\nfuzz examples tried: " + ", ".join(f"{k} {v}" for k, v in TRIED.items())
               + f"; total {sum(TRIED.values())}")
+
+
+# -- issue 24: the input files (calibration files, sweep specs, trajectory layouts) -------
+#
+# Profiles: "ci" (the default: derandomized, FUZZ_EXAMPLES examples, the same every run, so
+# CI is reproducible) and "thorough" (random, 20x as many); pick one with
+# SHEETLAB_FUZZ_PROFILE=thorough. The tests below take their settings from the profile.
+
+settings.register_profile("ci", max_examples=FUZZ_EXAMPLES, derandomize=True, database=None,
+                          deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                HealthCheck.function_scoped_fixture])
+settings.register_profile("thorough", max_examples=20 * FUZZ_EXAMPLES, derandomize=False,
+                          database=None, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow,
+                                                 HealthCheck.function_scoped_fixture])
+_PROFILE = settings.get_profile(os.environ.get("SHEETLAB_FUZZ_PROFILE", "ci"))
+
+_hostile_number = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**400, 10**400),
+    st.sampled_from([0, -1, 1, 1e308, -1e308, 5e-324, 1e-308, 10**400, True, False]))
+_json_scalar = st.one_of(_hostile_number, st.text(max_size=8), st.none(), st.booleans())
+_json_value = st.recursive(_json_scalar, lambda inner: st.one_of(
+    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=4), inner, max_size=3)),
+    max_leaves=12)
+_LASER_KEYS = ["tan_alpha", "tan_alpha_err", "alpha_deg", "across0_px", "orientation",
+               "heights_mm", "across_px", "residuals_px", "rms_px", "um_per_px", "sign"]
+
+
+def _dumps(obj) -> str:
+    import json
+
+    return json.dumps(obj, allow_nan=True, default=str)   # NaN/Infinity literals too
+
+
+@_PROFILE
+@given(doc=st.dictionaries(st.sampled_from(_LASER_KEYS), _json_value, max_size=11),
+       nest=st.integers(0, 3000))
+def test_fuzz_laser_file(doc, nest, tmp_path_factory):
+    """Any JSON (deep, infinite, wrong types): a calibration within its ranges or ValueError."""
+    from imaging.calibration import LASER_RANGES, read_laser_file
+
+    p = tmp_path_factory.mktemp("laser") / "l.json"
+    text = _dumps(doc)
+    if nest:
+        text = '{"tan_alpha": 1.0, "heights_mm": ' + "[" * nest + "]" * nest + "}"
+    p.write_text(text)
+    try:
+        cal = read_laser_file(p)
+    except ValueError as exc:
+        assert "laser calibration file" in str(exc) and "\n" not in str(exc)
+        return
+    lo, hi = LASER_RANGES["tan_alpha"]
+    assert lo <= cal.tan_alpha <= hi and cal.sign in (1, -1)
+    assert all(math.isfinite(v) for v in cal.heights_mm + cal.across_px + cal.residuals_px)
+
+
+@_PROFILE
+@given(w=_hostile_number, h=_hostile_number, f=_hostile_number, k1=_hostile_number)
+def test_fuzz_camera_file(w, h, f, k1, tmp_path_factory):
+    """A camera file with any numbers: a bounded calibration or ValueError."""
+    import cv2
+
+    from imaging.calibration import CAMERA_RANGES, read_camera_file
+
+    def num(v):
+        try:
+            return float(v)
+        except OverflowError:
+            return math.inf
+
+    p = tmp_path_factory.mktemp("camera") / "c.yml"
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", np.array([[num(f), 0, 320.0], [0, num(f), 240.0], [0, 0, 1.0]]))
+    fs.write("distortion_coefficients", np.array([[num(k1), 0, 0, 0, 0]]))
+    fs.write("image_width", num(w))
+    fs.write("image_height", num(h))
+    fs.release()
+    try:
+        cal = read_camera_file(p)
+    except ValueError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert CAMERA_RANGES["image_px"][0] <= min(cal.image_size)
+    assert max(cal.image_size) <= CAMERA_RANGES["image_px"][1]
+    assert np.all(np.isfinite(cal.camera_matrix)) and np.all(np.isfinite(cal.dist_coeffs))
+
+
+_spec_value = st.one_of(_json_scalar, st.lists(_json_scalar, max_size=5),
+                        st.lists(st.floats(0.01, 100), min_size=1, max_size=400))
+
+
+@_PROFILE
+@given(grid=st.dictionaries(st.sampled_from(["ev", "ca", "n_rings", "t_end", "tol", "bogus"]),
+                            _spec_value, max_size=4),
+       starts=st.lists(st.sampled_from(["flat", "random", "c-shape", "spiral"]), max_size=3),
+       nest=st.integers(0, 2000))
+def test_fuzz_sweep_spec(grid, starts, nest, tmp_path_factory):
+    """Any spec (deep, huge products, wrong types): a spec of at most MAX_CASES cases, or
+    ValueError with one line."""
+    from sheetlab.sweep import MAX_CASES
+    from sheetlab.sweep_spec import load_sweep_spec
+
+    def lit(v):
+        if isinstance(v, list):
+            return "[" + ", ".join(lit(x) for x in v if x is not None) + "]"
+        if v is None:
+            return '"none"'
+        return _toml_literal(v)
+
+    text = "[grid]\n" + "".join(f"{k} = {lit(v)}\n" for k, v in grid.items())
+    text += "".join(f"[start.{s}]\n" for s in starts)
+    if nest:
+        text += "[extra]\nx = " + "[" * nest + "]" * nest + "\n"
+    p = tmp_path_factory.mktemp("spec") / "s.toml"
+    p.write_text(text)
+    try:
+        spec = load_sweep_spec(p)
+    except ValueError as exc:
+        assert "\n" not in str(exc).strip() and len(str(exc)) < 2000
+        return
+    assert spec.n_cases() <= MAX_CASES
+
+
+def _mutations():
+    def drop(key):
+        return lambda f: f.__delitem__(key)
+
+    def attr(key, value, where="/"):
+        return lambda f: f[where].attrs.__setitem__(key, value)
+
+    def replace(key, data):
+        def change(f):
+            del f[key]
+            f[key] = data
+        return change
+
+    values = st.one_of(st.integers(-10**12, 10**12), st.floats(allow_nan=True),
+                       st.binary(max_size=4), st.text(max_size=4),
+                       st.lists(st.integers(-5, 5), min_size=0, max_size=3).map(np.asarray))
+    arrays = st.tuples(st.lists(st.integers(0, 4), min_size=0, max_size=3),
+                       st.sampled_from(["f8", "i8", "S2", "u1"])).map(
+        lambda sd: np.zeros(sd[0], dtype=sd[1]))
+    keys = st.sampled_from(["trajectory/t", "trajectory/points", "mesh/triangles",
+                            "observables/kappa_y", "mesh/points0"])
+    return st.one_of(
+        keys.map(drop),
+        st.tuples(st.sampled_from(["n_saved", "centre", "marker"]), values).map(
+            lambda kv: attr(kv[0], kv[1], "/" if kv[0] == "n_saved" else "mesh")),
+        st.tuples(keys, arrays).map(lambda ka: replace(*ka)))
+
+
+@_PROFILE
+@given(changes=st.lists(_mutations(), min_size=1, max_size=3))
+def test_fuzz_trajectory_layout(changes, inputs, tmp_path_factory):
+    """A trajectory with groups dropped, datasets of other ranks and types, hostile
+    attributes: it opens with 1 <= n <= T frames readable, or InputError."""
+    import h5py
+
+    from sheetlab.errors import InputError
+    from sheetlab.trajectory_file import open_trajectory
+
+    p = tmp_path_factory.mktemp("traj") / "t.h5"
+    shutil.copy(inputs / "sim.h5", p)
+    with h5py.File(p, "r+") as f:
+        for change in changes:
+            try:
+                change(f)
+            except (KeyError, ValueError, TypeError, OSError):
+                pass                                  # that mutation does not apply here
+    try:
+        with open_trajectory(p) as (f, n):
+            assert 1 <= n <= f["trajectory/t"].shape[0]
+            f["trajectory/points"][n - 1]
+            tri = f["mesh/triangles"][...]
+            assert tri.min() >= 0 and tri.max() < f["trajectory/points"].shape[1]
+    except InputError as exc:
+        assert "\n" not in str(exc)

@@ -437,6 +437,7 @@ def _nested(depth: int, leaf="1") -> str:
     ("[sheet]\nev = " + _nested(5000) + "\n", ["deeper"]),
     ("[sheet]\nev = " + _nested(20) + "\n", ["deeper"]),
     ('[sheet]\nev = "' + "x" * 5000 + '"\n', ["5000 characters"]),
+    ("[sheet]\nev = 1" + "0" * 400 + "\n", ["ev must be a number"]),
 ])
 def test_a_hostile_config_toml_is_one_line(tmp_path, capsys, text, words):
     cfg = tmp_path / "c.toml"
