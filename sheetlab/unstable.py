@@ -179,14 +179,18 @@ def _bisect_kw(kw: dict) -> UnstableBranch:
 def unstable_branch(evs, *, executor: cf.Executor | None = None, max_workers: int = 1,
                     **kw) -> list[UnstableBranch]:
     """:func:`bisect_unstable` for every E_V, one bisection per worker, in the order of *evs*."""
-    from .sweep import local_pool
-
     jobs = [dict(ev=float(ev), **kw) for ev in evs]
-    own = executor is None
-    ex = local_pool(max_workers) if own else executor
+    if executor is None:   # the project's pool: stopped at once on a signal or an error
+        from imaging._pool import run_in_pool
+
+        out: list = [None] * len(jobs)
+        run_in_pool(_bisect_kw, [(j,) for j in jobs], jobs=max_workers,
+                    on_result=out.__setitem__, opencv=False)
+        return out
+    futures = [executor.submit(_bisect_kw, j) for j in jobs]
     try:
-        futures = [ex.submit(_bisect_kw, j) for j in jobs]
         return [f.result() for f in futures]
-    finally:
-        if own:
-            ex.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
