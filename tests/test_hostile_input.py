@@ -387,6 +387,10 @@ SAMPLE_AVI = os.path.join(os.path.dirname(__file__), "..", "sheetlab", "data",
     (["stability", "--ev", "10:70:1e-9", "--out", "d"], ["--ev", "limit"]),
     (["stability", "--ev", "1:1e8:1", "--out", "d"], ["--ev", "limit"]),
     (["stability", "--ev", "47", "--steps", "1000000000", "--out", "d"], ["--steps"]),
+    (["sweep", "--ev", "47", "--t-end", "1e6", "--save-every", "0.5", "--out", "s.csv"],
+     ["case E_V = 47", "n frames", "--force-large"]),
+    (["sweep", "--ev", ",".join(str(10 + k) for k in range(400)), "--seed",
+      ",".join(str(k) for k in range(300)), "--out", "s.csv"], ["120,000 cases"]),
 ])
 def test_flags_out_of_their_declared_range(tmp_path, capsys, monkeypatch, argv, words):
     """Checked before any file is read or OpenCV called: one line, exit 2, nothing written."""
