@@ -292,6 +292,38 @@ def _on_grid(x: np.ndarray, y: np.ndarray, g0: float, dx: float) -> tuple[int, n
     return k0, np.interp(g0 + k * dx, x, y)
 
 
+#: Largest ``lags x samples`` correlated lag by lag; beyond it :func:`_pearson_all`.
+_DIRECT_WORK = 2e7
+
+
+def _pearson_all(e: np.ndarray, ke0: int, s: np.ndarray, ks0: int, lags: np.ndarray,
+                 min_overlap: int) -> np.ndarray:
+    """:func:`_pearson_at` for every lag at once: the overlap sums from prefix sums and
+    the cross products from one zero-padded FFT, O(n log n) (equal to it up to rounding)."""
+    e = e - e.mean()          # Pearson ignores constants; centring keeps the sums small
+    s = s - s.mean()
+    ne, ns = e.size, s.size
+    n = int(2 ** np.ceil(np.log2(ne + ns)))
+    r = np.fft.irfft(np.conj(np.fft.rfft(e, n)) * np.fft.rfft(s, n), n)  # sum_i e[i] s[i+d]
+    ce, ce2 = (np.concatenate(([0.0], np.cumsum(v))) for v in (e, e * e))
+    cs, cs2 = (np.concatenate(([0.0], np.cumsum(v))) for v in (s, s * s))
+    d = ke0 - ks0 - np.asarray(lags, dtype=np.int64)
+    i0 = np.clip(-d, 0, ne)
+    i1 = np.clip(np.minimum(ne, ns - d), 0, ne)
+    m = i1 - i0
+    ok = m >= min_overlap
+    i1 = np.where(ok, i1, i0)
+    j0, j1 = np.clip(i0 + d, 0, ns), np.clip(i1 + d, 0, ns)
+    mm = np.where(ok, m, 1).astype(float)
+    sa, saa = ce[i1] - ce[i0], ce2[i1] - ce2[i0]
+    sb, sbb = cs[j1] - cs[j0], cs2[j1] - cs2[j0]
+    cov = r[d % n] - sa * sb / mm
+    den = np.sqrt(np.maximum(saa - sa * sa / mm, 0.0) * np.maximum(sbb - sb * sb / mm, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(ok & (den > 0), cov / np.where(den > 0, den, 1.0), -np.inf)
+    return c
+
+
 def _pearson_at(e: np.ndarray, ke0: int, s: np.ndarray, ks0: int, lag: int,
                 min_overlap: int) -> float:
     """Pearson correlation of e[k] with s[k - lag] over their common indices k."""
@@ -344,7 +376,10 @@ def align_shift(xe, ye, xs, ys, *, max_shift: float, centre: float = 0.0,
     min_overlap = max(8, int(0.5 * min(e.size, s.size)))
     lags = np.arange(int(math.floor((centre - max_shift) / dx)),
                      int(math.ceil((centre + max_shift) / dx)) + 1)
-    c = np.array([_pearson_at(e, ke0, s, ks0, int(L), min_overlap) for L in lags])
+    if float(lags.size) * min(e.size, s.size) <= _DIRECT_WORK:
+        c = np.array([_pearson_at(e, ke0, s, ks0, int(L), min_overlap) for L in lags])
+    else:  # a long record: every lag at once by FFT, O(n log n)
+        c = _pearson_all(e, ke0, s, ks0, lags, min_overlap)
     if not np.any(np.isfinite(c)):
         raise ValueError("the two series do not overlap enough to be aligned "
                          f"(need {min_overlap} common grid points within the shift window)")
