@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -138,29 +139,42 @@ def _atomic_npz(path: Path, **arrays) -> None:
         np.savez_compressed(tmp, **arrays)
 
 
+#: What reading a damaged resume file raises (a truncated zip, a wrong key or dtype, ...).
+_DAMAGED = (OSError, ValueError, KeyError, TypeError, IndexError, EOFError,
+            zipfile.BadZipFile, pd.errors.ParserError, pd.errors.EmptyDataError,
+            UnicodeDecodeError)
+
+
 def _load_or_compute_base(path: Path, n_rings: int, ca: float,
                           eps_over_h: float = DEFAULT_EPS_OVER_H,
                           triangulation: str = "rings") -> tuple[RollingBase, str]:
     """The base state cached in ``path`` (same mesh, Ca and epsilon), or computed and cached.
 
     The ring mesh takes the symmetry-reduced T/8 window; a mesh without that
-    symmetry (``"spiral"``) the full period.
+    symmetry (``"spiral"``) the full period. A damaged cache is computed again.
     """
     mesh = sheet_mesh("disk", n_rings=n_rings, triangulation=triangulation)
     n_sectors = 1 if triangulation == "rings" else SECTORS
     params = SheetParams(ev=1.0, ca=ca)
     epsilon = float(eps_over_h) * mesh.spacing
     if path.exists():
-        with np.load(path) as z:
-            if (int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca)
-                    and str(z.get("triangulation", "rings")) == triangulation
-                    and abs(float(z["epsilon"]) - epsilon) <= 1e-12 * epsilon):
-                base = RollingBase(mesh=mesh, params=params, epsilon=float(z["epsilon"]),
-                                   t0=float(z["t0"]), tau=float(z["tau"]),
-                                   n_sectors=int(z["n_sectors"]), times=z["times"],
-                                   states=z["states"], perm=z["perm"],
-                                   defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
-                return base, "cached"
+        try:
+            with open(path, "rb") as fh, np.load(fh) as z:  # our handle: closed on damage
+                if (int(z["n_rings"]) == n_rings and float(z["ca"]) == float(ca)
+                        and str(z.get("triangulation", "rings")) == triangulation
+                        and abs(float(z["epsilon"]) - epsilon) <= 1e-12 * epsilon):
+                    base = RollingBase(mesh=mesh, params=params, epsilon=float(z["epsilon"]),
+                                       t0=float(z["t0"]), tau=float(z["tau"]),
+                                       n_sectors=int(z["n_sectors"]), times=z["times"],
+                                       states=z["states"], perm=z["perm"],
+                                       defect=float(z["defect"]), n_rhs=int(z["n_rhs"]))
+                    n = mesh.n_nodes
+                    if base.states.ndim == 3 and base.states.shape[1:] == (n, 3) \
+                            and base.times.shape == base.states.shape[:1] \
+                            and base.perm.shape == (n,) and np.isfinite(base.states).all():
+                        return base, "cached"
+        except _DAMAGED:   # a damaged cache is computed again
+            pass
     t = time.perf_counter()
     base = rolling_base_state(params, mesh, epsilon=epsilon, n_sectors=n_sectors)
     _atomic_npz(path, n_rings=n_rings, ca=ca, triangulation=triangulation,
@@ -206,7 +220,19 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
         raise ValueError(f"threads must be >= 1, got {threads!r}")
     out_dir = Path(out_dir)
     table_path, modes_path = out_dir / "stability.csv", out_dir / "modes.npz"
-    old = pd.read_csv(table_path) if table_path.exists() else pd.DataFrame(columns=TABLE_COLUMNS)
+    try:
+        old = pd.read_csv(table_path) if table_path.exists() \
+            else pd.DataFrame(columns=TABLE_COLUMNS)
+        missing = [c for c in TABLE_COLUMNS if c not in old.columns and c not in OLD_ROWS]
+        if missing:
+            raise ValueError(f"no {', '.join(missing[:3])} column")
+        for c in ("ev", "n_rings", "ca"):
+            old[c] = pd.to_numeric(old[c], errors="raise")
+        if not np.isfinite(old["ev"].to_numpy(float)).all():
+            raise ValueError("non-finite E_V")
+    except _DAMAGED as exc:
+        raise ValueError(f"cannot resume from {table_path}: not a stability table "
+                         f"({str(exc)[:120]}); remove it or use another directory") from None
     for col, val in OLD_ROWS.items():   # tables from before a column existed
         if len(old) and col not in old:
             old[col] = val
@@ -227,8 +253,14 @@ def run_stability(evs: Sequence[float], *, out_dir: Path, n_rings: int = 12, ca:
         raise ValueError(f"{table_path} holds another bending model; use another directory")
     saved_ev, saved = [], []
     if modes_path.exists() and len(old):
-        with np.load(modes_path) as z:
-            saved_ev, saved = list(z["ev"]), list(z["shapes"])
+        try:
+            with open(modes_path, "rb") as fh, np.load(fh) as z:
+                saved_ev, saved = list(z["ev"]), list(z["shapes"])
+            if len(saved_ev) != len(saved):
+                raise ValueError("ev and shapes differ in length")
+        except _DAMAGED as exc:
+            raise ValueError(f"cannot resume from {modes_path}: damaged ({str(exc)[:120]}); "
+                             "remove it or pass --overwrite") from None
     done = {round(float(e), 9) for e in old["ev"]}
     todo = [float(e) for e in evs if round(float(e), 9) not in done]
     if log and len(todo) < len(evs):

@@ -9,6 +9,7 @@ from .._cli_common import (
     add_common_flags,
     check_outputs,
     int_at_least,
+    jobs_flag,
     physical,
     summary,
 )
@@ -47,7 +48,7 @@ def add_parser(subparsers):
                         "every --overlay-every-th frame and of every flagged one into DIR")
     p.add_argument("--overlay-every", type=int_at_least("--overlay-every", 1), default=10,
                    help="overlay every N-th frame (default 10)")
-    p.add_argument("--jobs", type=int_at_least("--jobs", 1), default=1,
+    p.add_argument("--jobs", type=jobs_flag(), default=1,
                    help="worker processes (default 1)")
     p.add_argument("--start", type=int_at_least("--start", 0), default=0, help="first frame")
     p.add_argument("--stop", type=int_at_least("--stop", 1), default=None,
@@ -61,7 +62,7 @@ def add_parser(subparsers):
 
 def _write(df, out: Path) -> None:
     """The table as CSV, or as HDF5 (group ``kappa``, one dataset per column)."""
-    from .._atomic import atomic_output
+    from .._atomic import atomic_output, hdf5_file
 
     with atomic_output(out) as tmp:
         if out.suffix.lower() == ".csv":
@@ -70,7 +71,7 @@ def _write(df, out: Path) -> None:
         import h5py
         import numpy as np
 
-        with h5py.File(tmp, "w") as f:
+        with hdf5_file(tmp, name=out) as f:   # a failed write (full disk): OSError, no crash
             grp = f.create_group("kappa")
             for col in df.columns:
                 v = df[col].to_numpy()
