@@ -402,7 +402,7 @@ def test_flags_out_of_their_declared_range(tmp_path, capsys, monkeypatch, argv, 
 
 
 def test_stability_past_its_estimate_is_refused_with_the_figure(tmp_path, capsys):
-    code, _, err = run_cli(["stability", "--ev", "10:70:1", "--n-rings", "40", "--out",
+    code, _, err = run_cli(["stability", "--ev", "10:70:1", "--n-rings", "80", "--out",
                             tmp_path / "d"], capsys)
     assert code == 2
     one_line(err, "would take about", "GiB", "--force-large")
@@ -421,7 +421,8 @@ def test_a_damaged_stability_resume_folder_is_one_line(tmp_path, capsys, table, 
     d.mkdir()
     if table is None:   # a good table, a damaged modes file
         row = {c: 0 for c in TABLE_COLUMNS}
-        row.update(ev=10.0, n_rings=2, ca=0.01)
+        row.update(ev=10.0, n_rings=2, ca=0.01, eps_over_h=0.4, triangulation="rings",
+                   bending_poisson="dihedral", propagator="rational", converged=True)
         pd.DataFrame([row]).to_csv(d / "stability.csv", index=False)
     else:
         (d / "stability.csv").write_text(table)
