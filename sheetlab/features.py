@@ -30,7 +30,8 @@ import numpy as np
 
 from .periods import estimate_period
 
-__all__ = ["FeatureSet", "features", "regime_of", "FEATURE_NAMES", "FLAT_KAPPA", "N_HARMONICS"]
+__all__ = ["FeatureSet", "features", "regime_of", "FEATURE_NAMES", "FLAT_KAPPA", "N_HARMONICS",
+           "fundamental_amplitude"]
 
 #: Every feature :func:`features` computes, in order.
 FEATURE_NAMES = ("period", "a1", "mean", "h2_re", "h2_im", "h3_re", "h3_im", "max_abs",
@@ -96,6 +97,17 @@ def _from_coeffs(beta: np.ndarray) -> np.ndarray:
         h = c[..., k - 1] * np.conj(c1) ** k / np.where(a1 > 0, a1, np.nan) ** (k + 1)
         out += [h.real, h.imag]
     return np.stack(out, axis=-1)
+
+
+def fundamental_amplitude(t, y, period: float) -> float:
+    """``|C_1|`` of the harmonic fit at a given period (NaN with too few samples)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    x = _design(t, 2.0 * math.pi / period, N_HARMONICS)
+    if t.size < 2 * x.shape[1]:
+        return math.nan
+    beta, *_ = np.linalg.lstsq(x, y, rcond=None)
+    return float(np.hypot(beta[1], beta[2]))
 
 
 def regime_of(t, y, *, flat_kappa: float = FLAT_KAPPA):

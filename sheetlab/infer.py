@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from .emulator import Emulator
-from .features import FEATURE_NAMES, FeatureSet, features
+from .features import FEATURE_NAMES, FeatureSet, features, fundamental_amplitude
 from .simlibrary import DEFAULT_FIDELITY, RunSettings, SimLibrary, laser_series
 
 __all__ = ["InferenceResult", "LibraryDesign", "ModelError", "PhysicalConditions", "Posterior",
@@ -57,6 +57,9 @@ DEFAULT_FEATURES = ("period", "a1", "h3_re", "h3_im", "mean")
 TRANSIENT = 50.0
 #: Shortest record (strain units) the inference accepts (about three flapping periods).
 MIN_SPAN = 40.0
+#: Largest change of a library run's fundamental amplitude between the halves of its
+#: feature window for it to count as settled flapping (else "transient").
+MAX_DRIFT = 0.03
 _RELATIVE = ("period", "a1", "max_abs")  # features whose model error scales with the value
 
 
@@ -134,8 +137,8 @@ class LibraryDesign:
     ev_grid, ca_grid : tuple of float
         The library's E_V and Ca.
     n_rings, tol, precision : the fidelity (default :data:`sheetlab.simlibrary.DEFAULT_FIDELITY`).
-    t_end : float
-        Strain units per run; features use ``t >= TRANSIENT``.
+    t_end, save_every : float
+        Strain units per run (features use ``t >= TRANSIENT``) and between frames.
     mesh_checks : tuple of (E_V, Ca)
         Where the model error is measured against ``check_n_rings``.
     check_n_rings : int
@@ -148,6 +151,7 @@ class LibraryDesign:
     tol: float = DEFAULT_FIDELITY["tol"]
     precision: str = DEFAULT_FIDELITY["precision"]
     t_end: float = 200.0
+    save_every: float = 0.25
     mesh_checks: tuple = DEFAULT_MESH_CHECKS
     check_n_rings: int = 12
     laser_angle_deg: float = 45.0
@@ -168,7 +172,8 @@ class LibraryDesign:
 
     def settings(self, ev: float, ca: float, n_rings: int | None = None) -> RunSettings:
         return RunSettings(ev=ev, ca=ca, n_rings=n_rings or self.n_rings, tol=self.tol,
-                           precision=self.precision, t_end=self.t_end)
+                           precision=self.precision, t_end=self.t_end,
+                           save_every=self.save_every)
 
     def grid(self, cas: Sequence[float]) -> list[RunSettings]:
         return [self.settings(e, c) for c in cas for e in self.ev_grid]
@@ -179,26 +184,41 @@ class LibraryDesign:
 
     def fidelity(self) -> dict:
         return {"n_rings": self.n_rings, "tol": self.tol, "precision": self.precision,
-                "t_end": self.t_end, "transient": TRANSIENT, "source": DEFAULT_FIDELITY["source"]}
+                "t_end": self.t_end, "save_every": self.save_every, "transient": TRANSIENT,
+                "source": DEFAULT_FIDELITY["source"]}
 
 
-def _entry_features(entry, design: LibraryDesign) -> FeatureSet:
-    t, k = laser_series(entry, laser_angle_deg=design.laser_angle_deg, x0=design.laser_x0)
+def _entry_features(entry, design: LibraryDesign, library: SimLibrary | None) -> FeatureSet:
+    read = library.laser if library is not None else laser_series
+    t, k = read(entry, laser_angle_deg=design.laser_angle_deg, x0=design.laser_x0)
     if not entry.ok or t.size < 16:
         return FeatureSet("irregular", f"run {entry.status}")
     sel = t >= TRANSIENT
     fs = features(t[sel], k[sel])
+    if fs.regime == "irregular" and ("grows" in fs.reason or "decays" in fs.reason):
+        return FeatureSet("transient", f"{fs.reason} (not yet on its limit cycle)")
+    if fs.regime == "flapping":  # still on its way to the limit cycle?
+        mid = 0.5 * (t[sel][0] + t[sel][-1])
+        a1 = [fundamental_amplitude(t[m], k[m], fs.values["period"])
+              for m in (sel & (t < mid), t >= mid)]
+        drift = abs(a1[1] - a1[0]) / fs.values["a1"]
+        if not drift <= MAX_DRIFT:
+            return FeatureSet("transient", f"the amplitude changes by {100 * drift:.0f} % "
+                              f"between the halves of t = {TRANSIENT:g}-{t[-1]:g} (not yet on "
+                              "its limit cycle)")
     if fs.regime == "flapping" and np.max(entry.tilt[entry.t >= TRANSIENT]) > 0.01:
         return FeatureSet("tilted", "the disk's normal tilts by > 0.01 (out of the "
                           "flow-gradient plane)")
     return fs
 
 
-def library_features(entries, design: LibraryDesign) -> pd.DataFrame:
-    """One row per entry: ``ev, ca, n_rings, regime, reason`` and :data:`FEATURE_NAMES`."""
+def library_features(entries, design: LibraryDesign,
+                     library: SimLibrary | None = None) -> pd.DataFrame:
+    """One row per entry: ``ev, ca, n_rings, regime, reason`` and :data:`FEATURE_NAMES`
+    (the laser readings cached in ``library`` when given)."""
     rows = []
     for e in entries:
-        fs = _entry_features(e, design)
+        fs = _entry_features(e, design, library)
         row = {"ev": e.settings.ev, "ca": e.settings.ca, "n_rings": e.settings.n_rings,
                "regime": fs.regime, "reason": fs.reason, "key": e.key}
         row.update({n: fs.values.get(n, np.nan) for n in FEATURE_NAMES})
@@ -731,8 +751,8 @@ def infer(table: pd.DataFrame, *, ca: float | None = 0.01, library: SimLibrary |
     settings = grid + [s for pair in checks for s in pair]
     entries = library.ensure(settings, executor=executor, max_workers=max_workers,
                              progress=progress)
-    lib = library_features(entries[:len(grid)], design)
-    chk = library_features(entries[len(grid):], design)
+    lib = library_features(entries[:len(grid)], design, library)
+    chk = library_features(entries[len(grid):], design, library)
     me = model_error_from_pairs(chk.iloc[0::2].reset_index(drop=True),
                                 chk.iloc[1::2].reset_index(drop=True), scale=model_error_scale,
                                 coarse_n_rings=design.n_rings, fine_n_rings=design.check_n_rings)

@@ -309,6 +309,31 @@ class SimLibrary:
             Path(tmp).write_bytes(buf.getvalue())
         return p
 
+    def laser(self, entry: Entry, *, laser_angle_deg: float = 45.0, x0: float = 0.0,
+              rim_margin: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`laser_series` of an entry, cached beside it (keyed by the laser settings)."""
+        tag = cache_key({"entry": entry.key, "laser_angle_deg": float(laser_angle_deg),
+                         "x0": float(x0), "rim_margin": float(rim_margin)})[:16]
+        p = self.root / entry.key[:2] / f"{entry.key}.laser-{tag}.npz"
+        if p.is_file():
+            try:
+                with np.load(p, allow_pickle=False) as z:
+                    return z["strain"], z["a_kappa"]
+            except (OSError, ValueError, KeyError):
+                pass
+        x, k = laser_series(entry, laser_angle_deg=laser_angle_deg, x0=x0, rim_margin=rim_margin)
+        from ._atomic import atomic_output
+
+        buf = io.BytesIO()
+        np.savez(buf, strain=x, a_kappa=k)
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_output(p) as tmp:
+                Path(tmp).write_bytes(buf.getvalue())
+        except OSError:  # a read-only library: measured again next time
+            pass
+        return x, k
+
     def missing(self, settings: Iterable[RunSettings]) -> list[RunSettings]:
         seen, out = set(), []
         for s in settings:

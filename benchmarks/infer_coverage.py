@@ -1,0 +1,217 @@
+"""Coverage of ``sheetlab.infer`` on synthetic experiments with known E_V and Ca.
+
+Each case: E_V log-uniform in [15, 48] (at least 3 % from every library E_V),
+Ca log-uniform in [0.005, 0.02], a record of L = 60, 100 or 150 strain units
+after a 40-unit start-up, simulated at n_rings 10 (finer than the library's 8)
+and measured like the paper's experiment (disk a = 11.4 mm, E 370 kPa,
+h 180 um, glycerol 1 Pa s: the shear rate follows from E_V; camera frames every
+0.01 s at 25 um/px, laser 45 degrees, noise 3 grey levels):
+
+1. the laser reading of the simulated mesh (imaging's parabola fit) at the
+   saved frames (0.25 strain apart), interpolated to the camera's frame times;
+2. ``N_RENDER`` frames of the case drawn by :func:`imaging.synthetic.render_frame`
+   at 1024 x 1024 px and measured by :func:`imaging.extract.extract_kappa`: their
+   errors against the laser reading (and the share of flagged frames) are
+   resampled onto every camera frame of the record (rendering every frame of
+   every record would take hours on 2 cores).
+
+The joint posterior over (E_V, Ca) (``ca=None``, the library's Ca 0.005-0.02)
+is computed for two model errors: scale 1 (the measured n_rings 8 vs 12
+difference, the relevant error for a truth at n_rings 10) and scale 3 (the
+default: the n_rings 8 error against the continuum). Resumable: one row per
+case in docs/results/infer_coverage.csv; simulations cached in the library.
+
+Usage::
+
+    nice -n 15 python benchmarks/infer_coverage.py --library out/simlibrary --cases 20
+    python benchmarks/infer_coverage.py --report     # the docs section from the table
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sheetlab.conditions import PAPER_FLUID, PAPER_MATERIAL, shear_rate_for_ev  # noqa: E402
+from sheetlab.features import FEATURE_NAMES, FeatureSet, features  # noqa: E402
+from sheetlab.infer import (  # noqa: E402
+    DEFAULT_FEATURES,
+    LibraryDesign,
+    infer_features,
+    library_features,
+    model_error_from_pairs,
+)
+from sheetlab.simlibrary import RunSettings, SimLibrary  # noqa: E402
+
+TABLE = ROOT / "docs" / "results" / "infer_coverage.csv"
+LIBRARY_TABLE = ROOT / "docs" / "results" / "infer_library.csv"
+N_RENDER = 6
+FRAME_S = 0.01
+UM_PER_PX = 25.0
+TRUTH_N_RINGS = 10
+START = 40.0
+LENGTHS = (60.0, 100.0, 150.0)
+
+
+def cases(n: int) -> list[dict]:
+    d = LibraryDesign()
+    out = []
+    rng = np.random.default_rng(2026)
+    while len(out) < n:
+        ev = math.exp(rng.uniform(math.log(15), math.log(48)))
+        if min(abs(ev / g - 1) for g in d.ev_grid) < 0.03:
+            continue
+        ca = math.exp(rng.uniform(math.log(0.005), math.log(0.02)))
+        out.append({"case": len(out), "ev": round(ev, 3), "ca": round(ca, 5),
+                    "length": LENGTHS[len(out) % 3], "seed": 100 + len(out)})
+    return out
+
+
+def truth_settings(c: dict) -> RunSettings:
+    return RunSettings(ev=c["ev"], ca=c["ca"], n_rings=TRUTH_N_RINGS, t_end=START + c["length"])
+
+
+def _render_errors(entry, lib, idx, rng):
+    """Imaging errors (extract - laser reading) on frames ``idx`` of an entry, and flags."""
+    from imaging.extract import extract_kappa
+    from imaging.frames import ArrayFrames
+    from imaging.synthetic import render_frame
+    from sim.laser import mesh_surface
+
+    a_m = PAPER_MATERIAL.radius_m
+    size = 1024
+    r_px = a_m / (UM_PER_PX * 1e-6)
+    frames = []
+    tri = np.asarray(entry.triangles, dtype=np.int64)
+    for i in idx:
+        xyz = np.asarray(entry.points[i], dtype=np.float64)
+        c = (xyz[entry.centre, 0], xyz[entry.centre, 1])
+        height, inside = mesh_surface(xyz, tri, scale=a_m, centre=c)
+        f, _ = render_frame(height, shape=(size, size), um_per_px=UM_PER_PX,
+                            disk_centre_px=(size / 2 - 0.5 + c[0] * r_px,
+                                            size / 2 - 0.5 + c[1] * r_px),
+                            disk_mask=inside, laser_angle_deg=45.0, line_offset_m=-c[0] * a_m,
+                            line_sigma_px=1.5, line_peak=300.0, disk_level=18.0,
+                            background_level=140.0, background_line_peak=50.0,
+                            background_z_m=-0.4 * a_m, blur_sigma_px=0.5, noise_sigma=3.0,
+                            rng=rng)
+        frames.append(f)
+    # the rendered mesh's piecewise-linear line is not a parabola at |a kappa| ~ 1
+    # (rms ~2 px): the fit-quality limit is raised so those frames are measured
+    df = extract_kappa(ArrayFrames(np.array(frames), fps=1.0), um_per_px=UM_PER_PX,
+                       laser_angle_deg=45.0, radius_m=a_m, max_rms_px=5.0)
+    xs, ks = lib.laser(entry)
+    truth = np.interp(entry.t[idx], xs, ks)
+    ok = df["ok"].to_numpy(bool)
+    return (df["a_kappa"].to_numpy(float) - truth)[ok], 1.0 - ok.mean()
+
+
+def measure_case(c: dict, lib: SimLibrary) -> tuple[np.ndarray, np.ndarray, dict]:
+    entry = lib.get(truth_settings(c))
+    rng = np.random.default_rng(c["seed"])
+    gd = shear_rate_for_ev(PAPER_MATERIAL, PAPER_FLUID, c["ev"])
+    step = gd * FRAME_S
+    tf = START + np.arange(0.0, c["length"], step)
+    xs, ks = lib.laser(entry)
+    y = np.interp(tf, xs, ks)
+    late = np.flatnonzero(entry.t >= START)
+    idx = np.sort(rng.choice(late, size=N_RENDER, replace=False))
+    err, flagged = _render_errors(entry, lib, idx, rng)
+    if err.size == 0:
+        raise RuntimeError(f"case {c['case']}: every rendered frame was flagged")
+    y = y + rng.choice(err, size=y.size, replace=True)
+    keep = rng.random(y.size) >= flagged
+    info = {"shear_rate": gd, "strain_per_frame": step, "n_frames": int(keep.sum()),
+            "n_rendered": N_RENDER, "imaging_err_rms": float(np.sqrt(np.mean(err ** 2))),
+            "imaging_err_mean": float(np.mean(err)), "flagged_share": float(flagged),
+            "sim_wall_s": entry.wall_s}
+    return tf[keep], y[keep], info
+
+
+def library_tables(lib: SimLibrary, design: LibraryDesign, progress=True):
+    grid = design.grid(design.ca_grid)
+    checks = [s for pair in design.checks() for s in pair]
+    entries = lib.ensure(grid + checks, max_workers=2, progress=progress)
+    tab = library_features(entries[:len(grid)], design, lib)
+    chk = library_features(entries[len(grid):], design, lib)
+    tab["wall_s"] = [e.wall_s for e in entries[:len(grid)]]
+    chk["wall_s"] = [e.wall_s for e in entries[len(grid):]]
+    return tab, chk
+
+
+def posterior_row(obs: FeatureSet, tab, chk, scale, *, half=False):
+    me = model_error_from_pairs(chk.iloc[0::2].reset_index(drop=True),
+                                chk.iloc[1::2].reset_index(drop=True), scale=scale)
+    t = tab
+    if half:  # every other E_V of the library: the first answer
+        evs = sorted(set(tab["ev"]))
+        t = tab[tab["ev"].isin(evs[::2] + [evs[-1]])]
+    return infer_features(obs, t, ca=None, model_error=me, names=DEFAULT_FEATURES)
+
+
+def run(args):
+    lib = SimLibrary(args.library)
+    design = LibraryDesign()
+    tab, chk = library_tables(lib, design)
+    LIBRARY_TABLE.parent.mkdir(parents=True, exist_ok=True)
+    pd.concat([tab, chk]).drop(columns=["key"]).to_csv(LIBRARY_TABLE, index=False)
+    cs = cases(args.cases)
+    done = pd.read_csv(TABLE) if TABLE.exists() else pd.DataFrame()
+    have = set(done["case"]) if len(done) else set()
+    todo = [c for c in cs if c["case"] not in have]
+    lib.ensure([truth_settings(c) for c in todo], max_workers=args.jobs, progress=True)
+    rows = done.to_dict("records") if len(done) else []
+    for c in todo:
+        t0 = time.perf_counter()
+        x, y, info = measure_case(c, lib)
+        obs = features(x, y, rng=c["seed"])
+        row = {**c, **info, "regime": obs.regime}
+        for scale in (1.0, 3.0):
+            for half in (False, True):
+                tag = f"s{scale:g}" + ("_half" if half else "")
+                if obs.regime != "flapping":
+                    continue
+                r = posterior_row(obs, tab, chk, scale, half=half)
+                row.update({f"{tag}_ev": r.ev, f"{tag}_ev_lo": r.ev_lo, f"{tag}_ev_hi": r.ev_hi,
+                            f"{tag}_ca": r.ca, f"{tag}_ca_lo": r.ca_lo, f"{tag}_ca_hi": r.ca_hi,
+                            f"{tag}_ident": r.identifiability})
+        row["infer_wall_s"] = time.perf_counter() - t0
+        rows.append(row)
+        pd.DataFrame(rows).to_csv(TABLE, index=False)
+        print(f"case {c['case']}: E_V {c['ev']:g} Ca {c['ca']:g} L {c['length']:g} -> "
+              f"{row.get('s1_ev', float('nan')):.3g} [{row.get('s1_ev_lo', float('nan')):.3g}, "
+              f"{row.get('s1_ev_hi', float('nan')):.3g}]", file=sys.stderr, flush=True)
+
+
+def paper_case(tab, chk, scale=3.0, period=15.1, period_err=0.1):
+    """The paper's experiment: only its period (15.1) and material are published."""
+    from sheetlab.conditions import conditions
+
+    nf = len(FEATURE_NAMES)
+    cov = np.zeros((nf, nf))
+    cov[0, 0] = period_err ** 2
+    obs = FeatureSet("flapping", "", {"period": period}, cov)
+    me = model_error_from_pairs(chk.iloc[0::2].reset_index(drop=True),
+                                chk.iloc[1::2].reset_index(drop=True), scale=scale)
+    r = infer_features(obs, tab, ca=None, model_error=me, names=("period",))
+    gd = shear_rate_for_ev(PAPER_MATERIAL, PAPER_FLUID, 47.0)
+    cond = conditions(PAPER_MATERIAL, PAPER_FLUID, gd, re_max=np.inf)
+    return r, cond
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--library", default=str(ROOT / "out" / "simlibrary"))
+    ap.add_argument("--cases", type=int, default=20)
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    run(args)
