@@ -208,10 +208,46 @@ def paper_case(tab, chk, scale=3.0, period=15.1, period_err=0.1):
     return r, cond
 
 
+def report(lib_path: str) -> str:
+    """Markdown: coverage, width and bias per model-error setting, the cost, the paper's case."""
+    df = pd.read_csv(TABLE)
+    tab = pd.read_csv(LIBRARY_TABLE)
+    lines = [f"{len(df)} cases ({(df['regime'] == 'flapping').sum()} flapping records).", "",
+             "| model error | library | E_V in 90 % interval | Ca in 90 % interval | median "
+             "width hi/lo (E_V) | median bias ln(E_V est / true) | median \\|bias\\| |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for scale in (1, 3):
+        for half in (False, True):
+            tag = f"s{scale}" + ("_half" if half else "")
+            if f"{tag}_ev" not in df:
+                continue
+            d = df.dropna(subset=[f"{tag}_ev"])
+            hit = ((d[f"{tag}_ev_lo"] <= d["ev"]) & (d["ev"] <= d[f"{tag}_ev_hi"])).mean()
+            hitc = ((d[f"{tag}_ca_lo"] <= d["ca"]) & (d["ca"] <= d[f"{tag}_ca_hi"])).mean()
+            width = np.median(d[f"{tag}_ev_hi"] / d[f"{tag}_ev_lo"])
+            bias = np.log(d[f"{tag}_ev"] / d["ev"])
+            lines.append(f"| scale {scale} | {'every other E_V' if half else 'full'} | "
+                         f"{hit:.0%} ({int(round(hit * len(d)))}/{len(d)}) | {hitc:.0%} | "
+                         f"{width:.2f} | {np.median(bias):+.3f} | {np.median(np.abs(bias)):.3f} |")
+    base = tab[tab["n_rings"] == 8]
+    fine = tab[tab["n_rings"] != 8]
+    lines += ["", f"Library: {len(base)} runs at n_rings 8 ({base['wall_s'].sum() / 60:.0f} "
+              f"CPU-minutes, median {base['wall_s'].median():.0f} s a run), mesh checks: "
+              f"{len(fine)} runs at n_rings 12 ({fine['wall_s'].sum() / 60:.0f} CPU-minutes). "
+              f"Truth runs (n_rings 10): median {df['sim_wall_s'].median():.0f} s. Inference "
+              f"per case (imaging of {N_RENDER} frames, features, 4 posteriors): median "
+              f"{df['infer_wall_s'].median():.0f} s."]
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--library", default=str(ROOT / "out" / "simlibrary"))
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--report", action="store_true", help="print the docs table from the CSV")
     args = ap.parse_args()
-    run(args)
+    if args.report:
+        print(report(args.library))
+    else:
+        run(args)

@@ -288,18 +288,27 @@ def log_likelihood(obs: np.ndarray, obs_cov: np.ndarray, model: np.ndarray,
     (m,) ndarray (up to a constant)
     """
     obs = np.asarray(obs, float)
-    model = np.atleast_2d(model)
-    out = np.empty(model.shape[0])
-    for i in range(model.shape[0]):
-        s = obs_cov + np.diag(model_var[i])
-        r = obs - model[i]
-        try:
-            c = np.linalg.cholesky(s)
-        except np.linalg.LinAlgError:
-            out[i] = -np.inf
-            continue
-        z = np.linalg.solve(c, r)
-        out[i] = -0.5 * float(z @ z) - float(np.sum(np.log(np.diag(c))))
+    model = np.atleast_2d(np.asarray(model, float))
+    var = np.atleast_2d(np.asarray(model_var, float))
+    f = obs.size
+    s = np.asarray(obs_cov, float)[None] + var[:, :, None] * np.eye(f)[None]
+    r = obs[None] - model
+    out = np.full(model.shape[0], -np.inf)
+    try:
+        c = np.linalg.cholesky(s)
+        good = np.ones(model.shape[0], bool)
+    except np.linalg.LinAlgError:  # some matrix not positive definite: one at a time
+        c = np.zeros_like(s)
+        good = np.zeros(model.shape[0], bool)
+        for i in range(model.shape[0]):
+            try:
+                c[i] = np.linalg.cholesky(s[i])
+                good[i] = True
+            except np.linalg.LinAlgError:
+                pass
+    z = np.linalg.solve(c[good], r[good][:, :, None])[:, :, 0]
+    logdet = np.sum(np.log(np.diagonal(c[good], axis1=1, axis2=2)), axis=1)
+    out[good] = -0.5 * np.sum(z * z, axis=1) - logdet
     return out
 
 
@@ -537,6 +546,7 @@ class InferenceResult:
                 s += f"; {label} = {p['median']:.3g} [{p['lo']:.3g}, {p['hi']:.3g}] {unit}"
         if self.identifiability:
             s += f"; {self.identifiability}"
+        s += "".join(f"; {n.split(':')[0]}" for n in self.notes if n.startswith("poor fit"))
         return s
 
 
@@ -679,6 +689,23 @@ def infer_features(obs: FeatureSet, lib: pd.DataFrame, *, ca: float | None,
             ident = ((ident + "; ") if ident else "") + (
                 f"E_V and Ca are not separated (posterior correlation of their logs "
                 f"{rho:+.2f}; ridge E_V ~ Ca^{ridge[0]:.2g})")
+    # how well the best grid point fits: chi^2 of the features there
+    j = np.unravel_index(np.argmax(post.log_like), post.log_like.shape)
+    idx = [FEATURE_NAMES.index(n) for n in names]
+    e_b, c_b = post.ev[j[1]], post.ca[j[0]]
+    m_b = emu.predict([e_b], [c_b])[0, idx]
+    v_b = emu.error([e_b], [c_b])[0, idx] ** 2
+    if model_error is not None:
+        v_b = v_b + np.array([model_error.sigma(n, m) ** 2 for n, m in zip(names, m_b)])
+    r_b = obs.vector(names) - m_b
+    chi2 = float(r_b @ np.linalg.solve(obs.covariance(names) + np.diag(v_b), r_b))
+    from scipy.stats import chi2 as _chi2
+
+    p_fit = float(_chi2.sf(chi2, len(names)))
+    if p_fit < 0.01:
+        notes.append(f"poor fit: the best library point leaves chi^2 = {chi2:.3g} for "
+                     f"{len(names)} features (p = {p_fit:.2g}): the record is not one the "
+                     "model at this mesh produces within its errors")
     loo = {n: float(np.sqrt(np.nanmean(emu.loo[:, i] ** 2))) for i, n in enumerate(FEATURE_NAMES)}
     phys = {}
     if conditions is not None:

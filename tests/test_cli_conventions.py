@@ -71,11 +71,22 @@ def _case(name, tmp: Path, short_trajectory: Path):
         out = tmp / "demo"
         return (["demo", "--out", str(out), "--n-rings", "3", "--tol", "1e-2",
                  "--transient", "0.5"], [out])
+    if name == "infer":
+        from test_infer import FAKE, _record, fake_library
+
+        from sheetlab.infer import LibraryDesign
+
+        lib = fake_library(tmp / "lib", LibraryDesign(**FAKE), cas=[0.01])
+        _record(20.0, 0.01).to_csv(tmp / "k.csv", index=False)
+        out = tmp / "inferred"
+        return (["infer", str(tmp / "k.csv"), "--out", str(out), "--library", str(lib.root),
+                 "--n-rings", "4", "--check-n-rings", "5", "--t-end", "100", "--save-every",
+                 "1", "--ev-grid", ",".join(f"{v:g}" for v in FAKE["ev_grid"])], [out])
     raise AssertionError(name)
 
 
 COMMANDS = ["simulate", "extract", "compare", "plot", "render", "sweep", "demo", "calibrate",
-            "inspect", "stability"]
+            "inspect", "stability", "infer"]
 
 
 def _snapshot(paths) -> dict:
