@@ -1,36 +1,40 @@
 """Coverage of ``sheetlab.infer`` on synthetic experiments with known E_V and Ca.
 
-Each case: E_V log-uniform in [15, 48] (at least 3 % from every library E_V),
-Ca log-uniform in [0.005, 0.02], a record of L = 60, 100 or 150 strain units
-after a 40-unit start-up, simulated at n_rings 10 (finer than the library's 8)
-and measured like the paper's experiment (disk a = 11.4 mm, E 370 kPa,
-h 180 um, glycerol 1 Pa s: the shear rate follows from E_V; camera frames every
-0.01 s at 25 um/px, laser 45 degrees, noise 3 grey levels):
+Truths: (a) the four mesh-check runs at n_rings 12 (finer than the library's 8:
+E_V 18, 33 at Ca 0.01; E_V 24 at Ca 0.005, 0.02), each at record lengths of
+60, 100 and 150 strain units; (b) n_rings 8 library runs (E_V 14-46, all three
+Ca), one record length each. In every case the truth's (E_V, Ca) point is left
+out of the library, so its E_V is off the library's grid (the nearest library
+E_V are 12-20 % away). Each record is measured like the paper's experiment
+(disk a = 11.4 mm, E 370 kPa, h 180 um, glycerol 1 Pa s: the shear rate follows
+from E_V; a camera frame every 0.01 s, 25 um/px, laser 45 degrees, noise 3 grey
+levels):
 
 1. the laser reading of the simulated mesh (imaging's parabola fit) at the
    saved frames (0.25 strain apart), interpolated to the camera's frame times;
-2. ``N_RENDER`` frames of the case drawn by :func:`imaging.synthetic.render_frame`
-   at 1024 x 1024 px and measured by :func:`imaging.extract.extract_kappa`: their
-   errors against the laser reading (and the share of flagged frames) are
-   resampled onto every camera frame of the record (rendering every frame of
-   every record would take hours on 2 cores).
+2. ``N_RENDER`` frames of each fine-mesh truth drawn by
+   :func:`imaging.synthetic.render_frame` at 1024 x 1024 px and measured by
+   :func:`imaging.extract.extract_kappa`; their errors against the laser reading
+   (and the share of flagged frames) are pooled and resampled onto every camera
+   frame of every record (rendering every frame would take hours on the shared
+   2 cores).
 
 The joint posterior over (E_V, Ca) (``ca=None``, the library's Ca 0.005-0.02)
-is computed for two model errors: scale 1 (the measured n_rings 8 vs 12
-difference, the relevant error for a truth at n_rings 10) and scale 3 (the
-default: the n_rings 8 error against the continuum). Resumable: one row per
-case in docs/results/infer_coverage.csv; simulations cached in the library.
+is computed for two model errors, scale 1 (the n_rings 8 vs 12 difference: the
+error against a truth at n_rings 12) and scale 3 (the default: the error
+against the continuum), on the full library and on every other E_V of it (the
+first answer). Resumable: one row per case in docs/results/infer_coverage.csv;
+simulations cached in the library.
 
 Usage::
 
-    nice -n 15 python benchmarks/infer_coverage.py --library out/simlibrary --cases 20
-    python benchmarks/infer_coverage.py --report     # the docs section from the table
+    nice -n 15 python benchmarks/infer_coverage.py --library out/simlibrary --cases 24
+    python benchmarks/infer_coverage.py --report     # the docs table from the CSV
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -54,30 +58,33 @@ from sheetlab.simlibrary import RunSettings, SimLibrary  # noqa: E402
 
 TABLE = ROOT / "docs" / "results" / "infer_coverage.csv"
 LIBRARY_TABLE = ROOT / "docs" / "results" / "infer_library.csv"
-N_RENDER = 6
+N_RENDER = 3
 FRAME_S = 0.01
 UM_PER_PX = 25.0
-TRUTH_N_RINGS = 10
-START = 40.0
 LENGTHS = (60.0, 100.0, 150.0)
 
 
 def cases(n: int) -> list[dict]:
+    """Fine-mesh truths first (the mesh checks, n_rings 12, at 3 record lengths), then
+    n_rings 8 library runs left out of the library, cycling the lengths; ``n`` in all."""
     d = LibraryDesign()
     out = []
+    for ev, ca in d.mesh_checks:
+        for length in LENGTHS:
+            out.append({"ev": ev, "ca": ca, "n_rings": d.check_n_rings, "length": length})
+    inner = [(e, c) for c in d.ca_grid for e in d.ev_grid if 14 <= e <= 46]
     rng = np.random.default_rng(2026)
-    while len(out) < n:
-        ev = math.exp(rng.uniform(math.log(15), math.log(48)))
-        if min(abs(ev / g - 1) for g in d.ev_grid) < 0.03:
-            continue
-        ca = math.exp(rng.uniform(math.log(0.005), math.log(0.02)))
-        out.append({"case": len(out), "ev": round(ev, 3), "ca": round(ca, 5),
-                    "length": LENGTHS[len(out) % 3], "seed": 100 + len(out)})
+    for j, k in enumerate(rng.permutation(len(inner))):
+        ev, ca = inner[k]
+        out.append({"ev": ev, "ca": ca, "n_rings": d.n_rings, "length": LENGTHS[j % 3]})
+    out = out[:n]
+    for i, c in enumerate(out):
+        c.update(case=i, seed=100 + i)
     return out
 
 
 def truth_settings(c: dict) -> RunSettings:
-    return RunSettings(ev=c["ev"], ca=c["ca"], n_rings=TRUTH_N_RINGS, t_end=START + c["length"])
+    return LibraryDesign().settings(c["ev"], c["ca"], c["n_rings"])
 
 
 def _render_errors(entry, lib, idx, rng):
@@ -115,24 +122,35 @@ def _render_errors(entry, lib, idx, rng):
     return (df["a_kappa"].to_numpy(float) - truth)[ok], 1.0 - ok.mean()
 
 
-def measure_case(c: dict, lib: SimLibrary) -> tuple[np.ndarray, np.ndarray, dict]:
+def imaging_errors(lib: SimLibrary, design: LibraryDesign) -> tuple[np.ndarray, float]:
+    """Imaging errors on ``N_RENDER`` rendered frames of each fine-mesh truth, pooled."""
+    errs, flags = [], []
+    for i, (ev, ca) in enumerate(design.mesh_checks):
+        entry = lib.get(design.settings(ev, ca, design.check_n_rings))
+        rng = np.random.default_rng(900 + i)
+        late = np.flatnonzero(entry.t >= 50.0)
+        idx = np.sort(rng.choice(late, size=N_RENDER, replace=False))
+        e, f = _render_errors(entry, lib, idx, rng)
+        errs.append(e)
+        flags.append(f)
+        print(f"imaging: E_V {ev:g} Ca {ca:g}: {e.size} ok of {N_RENDER}, errors "
+              f"{np.round(e, 4)}", file=sys.stderr, flush=True)
+    return np.concatenate(errs), float(np.mean(flags))
+
+
+def measure_case(c: dict, lib: SimLibrary, err: np.ndarray, flagged: float):
+    """The record of case ``c``: the last ``length`` strain units of its run at the
+    camera's frame times, plus resampled imaging errors; flagged frames dropped."""
     entry = lib.get(truth_settings(c))
     rng = np.random.default_rng(c["seed"])
     gd = shear_rate_for_ev(PAPER_MATERIAL, PAPER_FLUID, c["ev"])
     step = gd * FRAME_S
-    tf = START + np.arange(0.0, c["length"], step)
     xs, ks = lib.laser(entry)
-    y = np.interp(tf, xs, ks)
-    late = np.flatnonzero(entry.t >= START)
-    idx = np.sort(rng.choice(late, size=N_RENDER, replace=False))
-    err, flagged = _render_errors(entry, lib, idx, rng)
-    if err.size == 0:
-        raise RuntimeError(f"case {c['case']}: every rendered frame was flagged")
-    y = y + rng.choice(err, size=y.size, replace=True)
+    t0 = xs[-1] - c["length"]
+    tf = t0 + np.arange(0.0, c["length"], step)
+    y = np.interp(tf, xs, ks) + rng.choice(err, size=tf.size, replace=True)
     keep = rng.random(y.size) >= flagged
     info = {"shear_rate": gd, "strain_per_frame": step, "n_frames": int(keep.sum()),
-            "n_rendered": N_RENDER, "imaging_err_rms": float(np.sqrt(np.mean(err ** 2))),
-            "imaging_err_mean": float(np.mean(err)), "flagged_share": float(flagged),
             "sim_wall_s": entry.wall_s}
     return tf[keep], y[keep], info
 
@@ -170,17 +188,23 @@ def run(args):
     todo = [c for c in cs if c["case"] not in have]
     lib.ensure([truth_settings(c) for c in todo], max_workers=args.jobs, progress=True)
     rows = done.to_dict("records") if len(done) else []
+    if todo:
+        err, flagged = imaging_errors(lib, design)
     for c in todo:
         t0 = time.perf_counter()
-        x, y, info = measure_case(c, lib)
+        x, y, info = measure_case(c, lib, err, flagged)
+        info.update(n_rendered=err.size, imaging_err_rms=float(np.sqrt(np.mean(err ** 2))),
+                    imaging_err_mean=float(np.mean(err)), flagged_share=flagged)
         obs = features(x, y, rng=c["seed"])
         row = {**c, **info, "regime": obs.regime}
+        # the truth's (E_V, Ca) is left out of the library: E_V off the library's grid
+        t_lib = tab[~(np.isclose(tab["ev"], c["ev"]) & np.isclose(tab["ca"], c["ca"]))]
         for scale in (1.0, 3.0):
             for half in (False, True):
                 tag = f"s{scale:g}" + ("_half" if half else "")
                 if obs.regime != "flapping":
                     continue
-                r = posterior_row(obs, tab, chk, scale, half=half)
+                r = posterior_row(obs, t_lib, chk, scale, half=half)
                 row.update({f"{tag}_ev": r.ev, f"{tag}_ev_lo": r.ev_lo, f"{tag}_ev_hi": r.ev_hi,
                             f"{tag}_ca": r.ca, f"{tag}_ca_lo": r.ca_lo, f"{tag}_ca_hi": r.ca_hi,
                             f"{tag}_ident": r.identifiability})
