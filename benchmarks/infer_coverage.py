@@ -253,14 +253,16 @@ def report(lib_path: str) -> str:
             lines.append(f"| scale {scale} | {'every other E_V' if half else 'full'} | "
                          f"{hit:.0%} ({int(round(hit * len(d)))}/{len(d)}) | {hitc:.0%} | "
                          f"{width:.2f} | {np.median(bias):+.3f} | {np.median(np.abs(bias)):.3f} |")
+    tab = tab.drop_duplicates(subset=["ev", "ca", "n_rings"])
     base = tab[tab["n_rings"] == 8]
     fine = tab[tab["n_rings"] != 8]
     lines += ["", f"Library: {len(base)} runs at n_rings 8 ({base['wall_s'].sum() / 60:.0f} "
-              f"CPU-minutes, median {base['wall_s'].median():.0f} s a run), mesh checks: "
-              f"{len(fine)} runs at n_rings 12 ({fine['wall_s'].sum() / 60:.0f} CPU-minutes). "
-              f"Truth runs (n_rings 10): median {df['sim_wall_s'].median():.0f} s. Inference "
-              f"per case (imaging of {N_RENDER} frames, features, 4 posteriors): median "
-              f"{df['infer_wall_s'].median():.0f} s."]
+              f"minutes of run time, median {base['wall_s'].median():.0f} s a run), mesh checks: "
+              f"{len(fine)} runs at n_rings 12 ({fine['wall_s'].sum() / 60:.0f} minutes). "
+              f"Per case (features, 4 posteriors on 400 x 60 grids): median "
+              f"{df['infer_wall_s'].median():.0f} s; imaging: {int(df['n_rendered'].iloc[0])} "
+              f"rendered frames, error rms {df['imaging_err_rms'].iloc[0]:.4f}, mean "
+              f"{df['imaging_err_mean'].iloc[0]:+.4f}, flagged {df['flagged_share'].iloc[0]:.0%}."]
     return "\n".join(lines)
 
 
@@ -270,8 +272,16 @@ if __name__ == "__main__":
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--report", action="store_true", help="print the docs table from the CSV")
+    ap.add_argument("--paper", action="store_true", help="the paper's experiment (period only)")
     args = ap.parse_args()
     if args.report:
         print(report(args.library))
+    elif args.paper:
+        tab, chk = library_tables(SimLibrary(args.library), LibraryDesign(), progress=False)
+        for scale in (1.0, 3.0):
+            r, cond = paper_case(tab, chk, scale=scale)
+            print(f"model error scale {scale:g}: {r.summary()}")
+        print(f"paper material at E_V 47: shear rate {cond.shear_rate_per_s:.3g} 1/s, "
+              f"Ca {cond.ca:.3g}, Ca/E_V {cond.ca / cond.ev:.3g}")
     else:
         run(args)

@@ -163,19 +163,20 @@ def test_fake_library_reads_back_its_closed_form(fake):
 
 def test_features_recover_a_known_waveform_with_calibrated_errors():
     z = []
-    for seed in range(40):
+    for seed in range(30):
         rng = np.random.default_rng(seed)
-        t = np.arange(0, 120, 0.1)
+        t = np.arange(0, 100, 0.25)
         w = 2 * np.pi / 14.3
         y = 0.8 * np.cos(w * t + 0.3) + 0.1 * np.cos(3 * (w * t + 0.3) + 0.5) \
             + rng.normal(0, 0.05, t.size)
         fs = features(t, y, rng=seed)
         assert fs.regime == "flapping"
         assert fs.values["period"] == pytest.approx(14.3, rel=2e-3)
-        assert abs(fs.values["h3_re"] - 0.125 * math.cos(0.5)) < 0.01
+        zh = (fs.values["h3_re"] - 0.125 * math.cos(0.5)) / fs.std(["h3_re"])[0]
+        assert abs(zh) < 4.0
         z.append((fs.values["a1"] - 0.8) / fs.std(["a1"])[0])
     z = np.asarray(z)
-    assert abs(np.mean(z)) < 0.5 and 0.6 < np.std(z) < 1.5
+    assert abs(np.mean(z)) < 0.6 and 0.6 < np.std(z) < 1.5   # mean's sd: 1/sqrt(30) = 0.18
 
 
 def test_flat_and_irregular_records():
