@@ -528,9 +528,12 @@ class InferenceResult:
     def summary(self) -> str:
         pct = f"{100 * self.level:g} %"
         if self.regime != "flapping":
-            if math.isfinite(self.ev_lo):
-                s = (f"not flapping ({self.regime}): E_V in [{self.ev_lo:.3g}, {self.ev_hi:.3g}]"
-                     f" (the library's {self.regime} range at Ca {self.ca:g})")
+            if not math.isnan(self.ev_lo):
+                rng = (f"E_V <= {self.ev_hi:.3g}" if self.ev_lo == 0 else
+                       f"E_V >= {self.ev_lo:.3g}" if math.isinf(self.ev_hi) else
+                       f"E_V in [{self.ev_lo:.3g}, {self.ev_hi:.3g}]")
+                s = (f"not flapping ({self.regime}): {rng} (the library's {self.regime} "
+                     f"range at Ca {self.ca:g}, known to its E_V spacing)")
             else:
                 s = (f"not flapping ({self.regime}): no library run at Ca {self.ca:g} shows "
                      "this regime")
@@ -591,9 +594,10 @@ def _regime_range(lib: pd.DataFrame, regime: str, ca: float):
     if not same.any():
         return math.nan, math.nan
     i0, i1 = np.flatnonzero(same)[[0, -1]]
-    lo = ev[0] if i0 == 0 else math.sqrt(ev[i0 - 1] * ev[i0])
-    hi = ev[-1] if i1 == ev.size - 1 else math.sqrt(ev[i1] * ev[i1 + 1])
-    return float(lo if i0 > 0 else ev[0]), float(hi)
+    # open-ended at the library's edges: flat below its lowest E_V, irregular above its highest
+    lo = 0.0 if i0 == 0 else math.sqrt(ev[i0 - 1] * ev[i0])
+    hi = math.inf if i1 == ev.size - 1 else math.sqrt(ev[i1] * ev[i1 + 1])
+    return float(lo), float(hi)
 
 
 def _ridge(post: Posterior):

@@ -284,8 +284,23 @@ def test_a_flat_record_gives_the_flat_range(fake):
     df = pd.DataFrame({"strain": np.arange(0, 100, 0.1), "a_kappa": 0.004, "ok": True})
     res = infer(df, ca=0.01, library=lib, design=design)
     assert res.regime == "flat" and res.posterior is None
-    assert res.ev_lo == 10.0 and 10.0 < res.ev_hi < 12.0
-    assert "not flapping" in res.summary()
+    assert res.ev_lo == 0.0 and 10.0 < res.ev_hi < 12.0     # flat below the library's lowest
+    assert "not flapping (flat): E_V <= 11" in res.summary()
+
+
+def test_a_ca_off_the_grid_gets_its_row_on_demand(fake, monkeypatch):
+    lib, design = fake
+    calls = []
+
+    def fake_run(s):
+        calls.append(s)
+        return _fake_record(s)
+
+    monkeypatch.setattr(simlibrary, "run_entry", fake_run)
+    res = infer(_record(20.0, 0.013), ca=0.013, library=lib, design=design,
+                model_error_scale=1.0)
+    assert len(calls) == len(design.ev_grid) and all(s.ca == 0.013 for s in calls)
+    assert res.ev_lo <= 20.0 <= res.ev_hi and res.ca == 0.013
 
 
 def test_physical_intervals_follow_the_definitions(fake):
