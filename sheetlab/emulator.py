@@ -4,7 +4,7 @@
 ``(log E_V, log Ca)`` (or ``log E_V`` alone when the library has one Ca) by a
 thin-plate radial-basis function with a linear polynomial
 (:class:`scipy.interpolate.RBFInterpolator`; a feature linear in the logs is
-reproduced exactly). Its own error is measured, not assumed: each point is
+reproduced exactly). Its own error comes from the data, not assumed: each point is
 left out in turn and predicted from the others (:attr:`Emulator.loo`); the
 emulator's one-sigma error at any point, :meth:`Emulator.error`, is a linear
 RBF interpolation of those absolute residuals (at least :data:`ERROR_FLOOR`

@@ -1,4 +1,4 @@
-"""Which disk is this? The posterior over E_V (and Ca) from a measured a kappa(strain) record.
+"""Which disk is this? The posterior over E_V (and Ca) from an observed a kappa(strain) record.
 
 The forward model is a library of simulations (:mod:`sheetlab.simlibrary`)
 read through the laser sheet as the experiment is (:func:`sheetlab.simlibrary.laser_series`)
@@ -140,7 +140,7 @@ class LibraryDesign:
     t_end, save_every : float
         Strain units per run (features use ``t >= TRANSIENT``) and between frames.
     mesh_checks : tuple of (E_V, Ca)
-        Where the model error is measured against ``check_n_rings``.
+        Where the model error is estimated against ``check_n_rings``.
     check_n_rings : int
     laser_angle_deg, laser_x0 : the laser sheet the simulations are read through.
     """
@@ -395,7 +395,7 @@ def credible_interval(x: np.ndarray, mass: np.ndarray, level: float = 0.9):
 
 @dataclass(frozen=True)
 class PhysicalConditions:
-    """Measured conditions, each a value with its one-sigma error (0: exact).
+    """Experimental conditions, each a value with its one-sigma error (0: exact).
 
     Parameters
     ----------
@@ -751,7 +751,7 @@ def infer(table: pd.DataFrame, *, ca: float | None = 0.01, library: SimLibrary |
     level : float
         Credible level of the intervals.
     model_error_scale : float
-        Multiplies the measured mesh difference (3: the error against h -> 0).
+        Multiplies the mesh difference (3: the error against h -> 0).
     conditions : PhysicalConditions, optional
         With it, K_B, G (and E) intervals.
     shear_rate_per_s, radius_m : float, optional

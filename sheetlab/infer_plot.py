@@ -55,11 +55,12 @@ def plot_posterior(result, *, ax=None):
         ax.set_xscale("log")
         ax.set_xlabel(r"$E_V$")
         ax.set_ylabel(r"posterior density per $\ln E_V$")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper right")
         return ax
     d = post.density
     ax.pcolormesh(post.ev, post.ca, d, shading="auto", cmap="Blues")
-    if result.ridge:
+    show_ridge = bool(result.ridge) and "not separated" in result.identifiability
+    if show_ridge:
         s, c = result.ridge
         ax.plot(np.exp(s * np.log(post.ca) + c), post.ca, "C3--", lw=1,
                 label=rf"ridge $E_V \propto Ca^{{{s:.2g}}}$")
@@ -68,8 +69,8 @@ def plot_posterior(result, *, ax=None):
     ax.set_yscale("log")
     ax.set_xlabel(r"$E_V$")
     ax.set_ylabel("Ca")
-    if result.ridge:
-        ax.legend(fontsize=7)
+    if show_ridge:
+        ax.legend(fontsize=7, loc="upper right")
     if not math.isfinite(result.ev):
         ax.set_title("no posterior")
     return ax

@@ -330,7 +330,7 @@ class SimLibrary:
             p.parent.mkdir(parents=True, exist_ok=True)
             with atomic_output(p) as tmp:
                 Path(tmp).write_bytes(buf.getvalue())
-        except OSError:  # a read-only library: measured again next time
+        except OSError:  # a read-only library: read again next time
             pass
         return x, k
 

@@ -360,7 +360,8 @@ def test_bad_tables_are_one_line_and_exit_2(kind, words, tmp_path, capsys):
     assert not (tmp_path / "o").exists() and not (tmp_path / "lib").exists()
 
 
-def test_cli_writes_table_summary_and_plot(fake, tmp_path, capsys):
+@pytest.mark.parametrize("ca", ["0.01", "free"])
+def test_cli_writes_table_summary_and_plot(ca, fake, tmp_path, capsys):
     lib, design = fake
     path = tmp_path / "k.csv"
     _record(20.0, 0.01).to_csv(path, index=False)
@@ -368,7 +369,7 @@ def test_cli_writes_table_summary_and_plot(fake, tmp_path, capsys):
     argv = ["infer", str(path), "--out", str(out), "--library", str(lib.root), "--n-rings", "4",
             "--check-n-rings", "5", "--t-end", "100", "--ev-grid",
             ",".join(f"{v:g}" for v in FAKE["ev_grid"]), "--model-error-scale", "1",
-            "--save-every", "1"]
+            "--save-every", "1", "--ca", ca]
     assert main([*argv, "--quiet"]) == 0
     line = capsys.readouterr().out
     assert line.startswith("sheetlab infer: E_V = ") and "(90 %)" in line

@@ -1,4 +1,4 @@
-"""``sheetlab infer``: a measured kappa table -> the posterior over E_V (and Ca), K_B and G.
+"""``sheetlab infer``: an experiment's kappa table -> the posterior over E_V (and Ca), K_B and G.
 
 The forward model is a cached library of simulations (:mod:`sheetlab.simlibrary`,
 ``--library``; missing runs are computed on the local pool, ``--jobs``, or on
@@ -26,7 +26,7 @@ from .._cli_common import (
 )
 from ..errors import UsageError
 
-HELP = "infer E_V (and Ca, K_B, G) from a measured kappa table"
+HELP = "infer E_V (and Ca, K_B, G) from an experiment's kappa table"
 
 _PM = re.compile(r"^\s*([^+:±]+?)\s*(?:(?:\+-|\+/-|±|:)\s*([^%]+?)\s*(%)?)?\s*$")
 
