@@ -21,7 +21,7 @@ __all__ = ["main", "build_parser"]
 
 #: subcommand name -> module in sheetlab.commands
 COMMANDS = ("simulate", "extract", "compare", "plot", "render", "sweep", "demo", "calibrate",
-            "inspect", "stability")
+            "inspect", "stability", "conditions", "experiment")
 
 
 class _Parser(argparse.ArgumentParser):
