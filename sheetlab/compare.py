@@ -14,7 +14,15 @@ Both series are in strain units ``gamma_dot t`` and dimensionless curvature
 3. reports, on the experiment's own samples inside the aligned overlap, the
    RMS difference ``exp - sim(x - shift)`` and the RMS amplitude ratio.
 
-Ratios are simulation over experiment. The result is one frozen
+A strain window ``t_min <= strain <= t_max`` (both series) keeps a start-up
+transient out of the periods and the alignment. Ratios are simulation over
+experiment, each with a one-sigma error: the period ratio's from the period
+estimators' errors (which carry the per-frame noise through the fit's
+residual); the RMS amplitude ratio's from the per-frame errors (columns
+``a_kappa_err``, or ``kappa_err_per_m`` scaled by ``a_kappa / kappa_per_m``;
+without them the noise is estimated from the scatter of the fourth
+differences), the RMS values corrected for the noise's own contribution
+(``mean(y^2) - mean(sigma^2)``). The result is one frozen
 :class:`Comparison` with :meth:`Comparison.to_dict` / :meth:`Comparison.to_json`.
 
 :func:`load_kappa_table` reads a kappa table (imaging's CSV: rows with
@@ -35,7 +43,8 @@ from ._atomic import write_json_atomic
 from .errors import InputError
 from .periods import Amplitude, PeriodEstimate, amplitude, estimate_period
 
-__all__ = ["Comparison", "compare", "compare_series", "kappa_series", "load_kappa_table",
+__all__ = ["Comparison", "compare", "compare_series", "kappa_series", "kappa_errors",
+           "noise_from_differences", "load_kappa_table",
            "load_sim_kappa", "laser_kappa", "align_shift", "write_json_atomic"]
 
 
@@ -63,7 +72,8 @@ class Comparison:
     amplitude_exp, amplitude_sim : Amplitude
         max |a kappa|, peak-to-peak and RMS of each full series.
     amplitude_ratio : float
-        RMS(sim) / RMS(exp) over the aligned overlap.
+        RMS(sim) / RMS(exp) over the aligned overlap, each over the whole cycles
+        of its own period that fit in it, each corrected for its noise.
     max_abs_ratio : float
         max |a kappa| of the simulation over that of the experiment (full series).
     rms_difference : float
@@ -72,6 +82,10 @@ class Comparison:
         ``rms_difference`` over the experiment's RMS in the overlap.
     notes : tuple of str
         Caveats (e.g. a series that is not periodic).
+    amplitude_ratio_err : float
+        One-sigma error of ``amplitude_ratio`` from the per-frame errors.
+    window_strain : tuple of float
+        ``(t_min, t_max)`` strain window applied to both series (NaN: open end).
     """
 
     shift_strain: float
@@ -90,6 +104,8 @@ class Comparison:
     rms_difference: float
     rms_difference_rel: float
     notes: tuple[str, ...] = field(default_factory=tuple)
+    amplitude_ratio_err: float = math.nan
+    window_strain: tuple[float, float] = (math.nan, math.nan)
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict (nested dataclasses as dicts, NaN as None)."""
@@ -130,9 +146,31 @@ MAX_ABS_KAPPA = 1e6
 MAX_GRID = 10_000_000
 
 
-def kappa_series(df: pd.DataFrame, *, name: str = "series") -> tuple[np.ndarray, np.ndarray]:
+def kappa_errors(df: pd.DataFrame) -> np.ndarray:
+    """Per-row one-sigma error of ``a_kappa`` (NaN where the table does not say).
+
+    ``a_kappa_err`` when present; else ``kappa_err_per_m * a_kappa / kappa_per_m``
+    (the radius the table's ``a_kappa`` was scaled by).
+    """
+    n = len(df)
+    if "a_kappa_err" in df.columns:
+        return pd.to_numeric(df["a_kappa_err"], errors="coerce").to_numpy(dtype=np.float64)
+    if {"kappa_err_per_m", "kappa_per_m", "a_kappa"} <= set(df.columns):
+        k = pd.to_numeric(df["kappa_per_m"], errors="coerce").to_numpy(dtype=np.float64)
+        ak = pd.to_numeric(df["a_kappa"], errors="coerce").to_numpy(dtype=np.float64)
+        ke = pd.to_numeric(df["kappa_err_per_m"], errors="coerce").to_numpy(dtype=np.float64)
+        good = np.isfinite(k) & np.isfinite(ak) & (np.abs(k) > 0)
+        if not good.any():
+            return np.full(n, np.nan)
+        return ke * float(np.median(ak[good] / k[good]))
+    return np.full(n, np.nan)
+
+
+def kappa_series(df: pd.DataFrame, *, name: str = "series",
+                 with_err: bool = False) -> tuple[np.ndarray, ...]:
     """``(strain, a_kappa)`` of a kappa table: ``ok == False`` and non-finite rows
-    dropped, sorted by strain, repeated strains removed.
+    dropped, sorted by strain, repeated strains removed; with ``with_err``
+    also the rows' errors (:func:`kappa_errors`, NaN where unknown).
 
     Raises ``ValueError`` (naming *name*) for a missing column or fewer than 8
     usable rows.
@@ -149,20 +187,21 @@ def kappa_series(df: pd.DataFrame, *, name: str = "series") -> tuple[np.ndarray,
     x = pd.to_numeric(df["strain"], errors="coerce").to_numpy(dtype=np.float64)
     y = pd.to_numeric(df["a_kappa"], errors="coerce").to_numpy(dtype=np.float64)
     keep &= np.isfinite(x) & np.isfinite(y)
+    err = kappa_errors(df)[keep]
     x, y = x[keep], y[keep]
     if x.size and (np.abs(x).max() > MAX_ABS_STRAIN or np.abs(y).max() > MAX_ABS_KAPPA):
         raise ValueError(f"{name}: strain must lie within +-{MAX_ABS_STRAIN:g} and a_kappa "
                          f"within +-{MAX_ABS_KAPPA:g} (got up to {np.abs(x).max():.3g} and "
                          f"{np.abs(y).max():.3g})")
     order = np.argsort(x, kind="stable")
-    x, y = x[order], y[order]
+    x, y, err = x[order], y[order], err[order]
     if x.size:
         uniq = np.concatenate([[True], np.diff(x) > 0])
-        x, y = x[uniq], y[uniq]
+        x, y, err = x[uniq], y[uniq], err[uniq]
     if x.size < 8:
         raise ValueError(f"{name}: only {x.size} usable rows (need >= 8 with ok and finite "
                          "strain, a_kappa)")
-    return x, y
+    return (x, y, err) if with_err else (x, y)
 
 
 def load_kappa_table(path) -> pd.DataFrame:
@@ -362,8 +401,68 @@ def align_shift(xe, ye, xs, ys, *, max_shift: float, centre: float = 0.0,
     return (lags[i] + off) * dx, float(c[i]), dx
 
 
+def noise_from_differences(y) -> float:
+    """White-noise sigma of a smooth, finely sampled signal: the RMS of its fourth
+    differences over ``sqrt(70)`` (a smooth curve adds its fourth derivative times
+    ``dx**4``, negligible at a few tens of samples per period)."""
+    y = np.asarray(y, dtype=np.float64)
+    if y.size < 6:
+        return math.nan
+    d4 = np.diff(y, 4)
+    return float(np.sqrt(np.mean(d4 * d4) / 70.0))
+
+
+def _errors(y: np.ndarray, err) -> np.ndarray:
+    """Per-sample errors: the given ones, with NaNs (or a missing array) replaced by
+    the noise seen in the fourth differences."""
+    e = np.full(y.shape, np.nan) if err is None else np.asarray(err, dtype=np.float64)
+    if e.shape != y.shape:
+        raise ValueError(f"errors have shape {e.shape}, values {y.shape}")
+    bad = ~(np.isfinite(e) & (e >= 0))
+    if bad.any():
+        e = e.copy()
+        e[bad] = noise_from_differences(y)
+    return e
+
+
+def _window(x, y, err, t_min, t_max, name):
+    lo = -np.inf if t_min is None else float(t_min)
+    hi = np.inf if t_max is None else float(t_max)
+    sel = (x >= lo) & (x <= hi)
+    if int(sel.sum()) < 8:
+        raise ValueError(f"{name}: only {int(sel.sum())} samples in the strain window "
+                         f"[{lo:g}, {hi:g}] (need >= 8)")
+    return x[sel], y[sel], err[sel]
+
+
+def _rms_ratio(a, sa, b, sb) -> tuple[float, float]:
+    """RMS(b)/RMS(a), each noise-corrected, and its first-order one-sigma error."""
+    if a.size < 2 or b.size < 2:
+        return math.nan, math.nan
+    ms_a = float(np.mean(a * a) - np.mean(sa * sa))
+    ms_b = float(np.mean(b * b) - np.mean(sb * sb))
+    if not (ms_a > 0 and ms_b > 0):
+        return math.nan, math.nan
+    ra, rb = math.sqrt(ms_a), math.sqrt(ms_b)
+    # d rms / d y_i = y_i / (n rms)
+    va = float(np.sum((a * sa) ** 2)) / (a.size * ra) ** 2
+    vb = float(np.sum((b * sb) ** 2)) / (b.size * rb) ** 2
+    r = rb / ra
+    return r, r * math.sqrt(va / ra ** 2 + vb / rb ** 2)
+
+
+def _whole_cycles(x, lo, hi, p: PeriodEstimate) -> np.ndarray:
+    """Samples of x in [lo, lo + k P) for the most whole periods k that fit (all of
+    [lo, hi] when not periodic or shorter than a period)."""
+    if p.ok and hi - lo >= p.period:
+        return x < lo + math.floor((hi - lo) / p.period) * p.period
+    return np.ones(x.size, dtype=bool)
+
+
 def compare_series(xe, ye, xs, ys, *, max_shift: float | None = None,
-                   shift_centre: float = 0.0, period_method: str = "auto") -> Comparison:
+                   shift_centre: float = 0.0, period_method: str = "auto",
+                   ye_err=None, ys_err=None, t_min: float | None = None,
+                   t_max: float | None = None) -> Comparison:
     """Compare a simulated ``(xs, ys)`` with an experimental ``(xe, ye)`` a kappa(strain).
 
     Parameters
@@ -372,6 +471,12 @@ def compare_series(xe, ye, xs, ys, *, max_shift: float | None = None,
         Experimental strain and a kappa.
     xs, ys : (m,) array_like
         Simulated strain and a kappa.
+    ye_err, ys_err : (n,), (m,) array_like, optional
+        One-sigma errors of the samples (NaN or None: estimated from the
+        series' own fourth differences).
+    t_min, t_max : float, optional
+        Strain window applied to both series before anything else (a
+        start-up transient left out).
     max_shift : float, optional
         Half-width of the shift search (strain); default 0.6 of the longer
         period when both are periodic, else a quarter of the shorter record.
@@ -380,8 +485,17 @@ def compare_series(xe, ye, xs, ys, *, max_shift: float | None = None,
     period_method : str
         Passed to :func:`sheetlab.periods.estimate_period`.
     """
-    xe, ye = kappa_series(pd.DataFrame({"strain": xe, "a_kappa": ye}), name="experiment")
-    xs, ys = kappa_series(pd.DataFrame({"strain": xs, "a_kappa": ys}), name="simulation")
+    if t_min is not None and t_max is not None and not float(t_min) < float(t_max):
+        raise ValueError(f"the strain window needs t_min < t_max, got {t_min} and {t_max}")
+    series = []
+    for label, x, y, err in (("experiment", xe, ye, ye_err), ("simulation", xs, ys, ys_err)):
+        d = {"strain": x, "a_kappa": y}
+        if err is not None:
+            d["a_kappa_err"] = err
+        x, y, e = kappa_series(pd.DataFrame(d), name=label, with_err=True)
+        series.append(_window(x, y, e, t_min, t_max, label))
+    (xe, ye, ee), (xs, ys, es) = series
+    ee, es = _errors(ye, ee), _errors(ys, es)
     pe = estimate_period(xe, ye, period_method)
     ps = estimate_period(xs, ys, period_method)
     notes = []
@@ -404,22 +518,31 @@ def compare_series(xe, ye, xs, ys, *, max_shift: float | None = None,
     a = ye[sel]
     b = np.interp(xe[sel] - shift, xs, ys)
     rms_e = float(np.sqrt(np.mean(a * a)))
-    rms_s = float(np.sqrt(np.mean(b * b)))
     diff = float(np.sqrt(np.mean((a - b) ** 2)))
+    # each RMS over whole cycles of its own period (a part cycle at the end would
+    # bias a ratio of two series with different periods by ~1/(cycles in the overlap))
+    xo = xe[sel]
+    ke = _whole_cycles(xo, lo, hi, pe)
+    ks = _whole_cycles(xo, lo, hi, ps)
+    amp_ratio, amp_err = _rms_ratio(a[ke], ee[sel][ke], b[ks],
+                                    np.interp(xo[ks] - shift, xs, es))
     ae, asim = amplitude(ye), amplitude(ys)
     return Comparison(
         shift_strain=float(shift), correlation=corr, overlap_strain=(float(lo), float(hi)),
         n_overlap=int(sel.sum()), grid_step=float(dx), period_exp=pe, period_sim=ps,
         period_ratio=float(ratio), period_ratio_err=float(ratio_err),
         amplitude_exp=ae, amplitude_sim=asim,
-        amplitude_ratio=rms_s / rms_e if rms_e > 0 else math.nan,
+        amplitude_ratio=amp_ratio,
         max_abs_ratio=asim.max_abs / ae.max_abs if ae.max_abs > 0 else math.nan,
         rms_difference=diff, rms_difference_rel=diff / rms_e if rms_e > 0 else math.nan,
-        notes=tuple(notes))
+        notes=tuple(notes), amplitude_ratio_err=float(amp_err),
+        window_strain=(math.nan if t_min is None else float(t_min),
+                       math.nan if t_max is None else float(t_max)))
 
 
 def compare(exp_df: pd.DataFrame, sim_df: pd.DataFrame, **kwargs) -> Comparison:
-    """:func:`compare_series` on two kappa tables (``strain``, ``a_kappa``; ``ok`` honoured)."""
-    xe, ye = kappa_series(exp_df, name="experiment")
-    xs, ys = kappa_series(sim_df, name="simulation")
-    return compare_series(xe, ye, xs, ys, **kwargs)
+    """:func:`compare_series` on two kappa tables (``strain``, ``a_kappa``; ``ok``
+    honoured; per-frame errors from :func:`kappa_errors`)."""
+    xe, ye, ee = kappa_series(exp_df, name="experiment", with_err=True)
+    xs, ys, es = kappa_series(sim_df, name="simulation", with_err=True)
+    return compare_series(xe, ye, xs, ys, ye_err=ee, ys_err=es, **kwargs)

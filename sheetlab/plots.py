@@ -20,6 +20,11 @@ from .compare import Comparison, kappa_series
 __all__ = ["plot_kappa_overlay", "plot_kappa_max_vs_ev", "plot_disk_snapshot",
            "plot_observables", "save_figure", "new_axes", "EXPERIMENT_FLAPPING_BAND"]
 
+#: Axis labels: the quantity, its symbol and its unit.
+STRAIN_LABEL = r"time, strain units $\dot\gamma t$ (1 = $1/\dot\gamma$)"
+CURVATURE_LABEL = r"curvature $a\kappa$ (units of $1/a$)"
+TIME_S_LABEL = "time (s)"
+
 #: E_V range where the paper's experiments flap (Fig. 2d's grey band).
 EXPERIMENT_FLAPPING_BAND = (24.0, 59.0)
 
@@ -35,10 +40,14 @@ def plot_kappa_overlay(exp_df: pd.DataFrame, sim_df: pd.DataFrame, *,
                        comparison: Comparison | None = None, ax=None):
     """Experimental and simulated a kappa against strain (the paper's Fig. 2c).
 
-    The simulation is drawn at ``strain + comparison.shift_strain`` when a
+    The experiment is drawn with its one-sigma error bars (when the table has
+    them, :func:`sheetlab.compare.kappa_errors`), its flagged frames
+    (``ok == False``) as grey ticks along the bottom of the axes; the
+    simulation at ``strain + comparison.shift_strain`` when a
     :class:`~sheetlab.compare.Comparison` is given (its period and amplitude
-    ratios go in the legend), and its true centre curvature ``a_kappa_true``
-    (when the table has it) as a dashed line.
+    ratios with their errors go in the title, its strain window is shaded),
+    and its true centre curvature ``a_kappa_true`` (when the table has it) as
+    a dashed line.
 
     Parameters
     ----------
@@ -51,13 +60,18 @@ def plot_kappa_overlay(exp_df: pd.DataFrame, sim_df: pd.DataFrame, *,
     Returns
     -------
     Axes
-        Lines, in order: experiment, simulation (laser), [simulation (true)].
+        Lines, in order: experiment, simulation (laser), [simulation (true)],
+        [flagged frames].
     """
     ax = ax if ax is not None else new_axes()
-    xe, ye = kappa_series(exp_df, name="experiment")
+    xe, ye, ee = kappa_series(exp_df, name="experiment", with_err=True)
     xs, ys = kappa_series(sim_df, name="simulation")
     shift = comparison.shift_strain if comparison is not None else 0.0
-    ax.plot(xe, ye, "o", ms=2.5, color="k", label="experiment")
+    ax.plot(xe, ye, "o", ms=2.5, color="k", label="experiment", zorder=3)
+    if np.isfinite(ee).any():
+        ax.errorbar(xe, ye, yerr=np.where(np.isfinite(ee), ee, 0.0), fmt="none",
+                    ecolor="0.45", elinewidth=0.7, capsize=0, zorder=2,
+                    label="experiment, one-sigma error")
     label = "simulation (laser line)"
     if comparison is not None:
         label += f", shifted by {shift:+.2f}"
@@ -68,20 +82,45 @@ def plot_kappa_overlay(exp_df: pd.DataFrame, sim_df: pd.DataFrame, *,
             t = t.sort_values("strain")
             ax.plot(t["strain"].to_numpy() + shift, t["a_kappa_true"].to_numpy(), "--",
                     color="tab:blue", lw=1.0, label="simulation (true centre kappa_y)")
+    flagged = _flagged_strains(exp_df)
+    if flagged.size:
+        ax.plot(flagged, np.zeros(flagged.size), "|", ms=9, color="tab:orange",
+                transform=ax.get_xaxis_transform(),
+                label=f"flagged frame ({flagged.size})", clip_on=False)
+    if comparison is not None:
+        lo, hi = getattr(comparison, "window_strain", (np.nan, np.nan))
+        if np.isfinite(lo) or np.isfinite(hi):
+            x0, x1 = ax.get_xlim()
+            ax.axvspan(lo if np.isfinite(lo) else x0, hi if np.isfinite(hi) else x1,
+                       color="0.93", zorder=0, label="compared window")
+            ax.set_xlim(x0, x1)
     ax.axhline(0.0, color="0.7", lw=0.5)
-    ax.set_xlabel(r"strain $\dot\gamma t$")
-    ax.set_ylabel(r"$a\kappa$")
+    ax.set_xlabel(STRAIN_LABEL)
+    ax.set_ylabel(CURVATURE_LABEL)
     if comparison is not None:
         parts = []
         if np.isfinite(comparison.period_ratio):
-            parts.append(f"T_sim/T_exp = {comparison.period_ratio:.3f}")
-        parts.append(f"RMS ratio = {comparison.amplitude_ratio:.3f}")
-        parts.append(f"RMS diff = {comparison.rms_difference:.3f}")
+            parts.append(f"period ratio sim/exp {comparison.period_ratio:.3f} "
+                         f"± {comparison.period_ratio_err:.2g}")
+        err = getattr(comparison, "amplitude_ratio_err", np.nan)
+        parts.append(f"RMS amplitude ratio {comparison.amplitude_ratio:.3f}"
+                     + (f" ± {err:.2g}" if np.isfinite(err) else ""))
+        parts.append(f"RMS difference {comparison.rms_difference:.3f}")
         ax.set_title("; ".join(parts), fontsize=9)
     # below the axes: the curves fill the whole frame
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3,
               frameon=False)
     return ax
+
+
+def _flagged_strains(df: pd.DataFrame) -> np.ndarray:
+    """Strains of the rows with ``ok == False`` (finite strains only)."""
+    if "ok" not in df.columns or "strain" not in df.columns:
+        return np.empty(0)
+    from .compare import _ok_mask
+
+    x = pd.to_numeric(df["strain"], errors="coerce").to_numpy(float)[~_ok_mask(df["ok"])]
+    return np.sort(x[np.isfinite(x)])
 
 
 def plot_kappa_max_vs_ev(table, *, band=EXPERIMENT_FLAPPING_BAND, ax=None):
@@ -204,7 +243,7 @@ def plot_observables(t, observables: Mapping[str, np.ndarray], *, axes=None):
     for ax, k in zip(axes, names):
         ax.plot(t, np.asarray(observables[k], dtype=np.float64), "-", lw=1.0)
         ax.set_ylabel(k, fontsize=8)
-    axes[-1].set_xlabel(r"strain $\dot\gamma t$")
+    axes[-1].set_xlabel(STRAIN_LABEL)
     return axes
 
 

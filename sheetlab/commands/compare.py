@@ -30,6 +30,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "0.03, imaging's default)")
     p.add_argument("--max-shift", type=in_range("--max-shift", 0.0, 1e7), default=None,
                    help="largest strain shift tried in the alignment (default 0.6 period)")
+    p.add_argument("--t-min", type=finite("--t-min"), default=None, metavar="STRAIN",
+                   help="compare only from this strain on (both series; leaves a start-up "
+                   "transient out of the periods; default: from the start)")
+    p.add_argument("--t-max", type=finite("--t-max"), default=None, metavar="STRAIN",
+                   help="compare only up to this strain (default: to the end)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     add_common_flags(p, writes=True)
     return p
@@ -89,12 +94,14 @@ def run(args) -> int:
             raise UsageError(str(exc)) from None
     setup = sim_setup(args.sim)
     try:
-        c = compare(exp_df, sim_df, max_shift=args.max_shift)
+        c = compare(exp_df, sim_df, max_shift=args.max_shift, t_min=args.t_min,
+                    t_max=args.t_max)
     except ValueError as exc:
         raise UsageError(f"cannot compare {args.exp} with {args.sim}: {exc}") from None
     record = {"experiment": str(args.exp), "simulation": str(args.sim),
                "laser_angle_deg": args.laser_angle, "laser_x0": args.laser_x0,
                "rim_margin": args.rim_margin, "fit_halfwidth_frac": args.fit_halfwidth_frac,
+               "t_min": args.t_min, "t_max": args.t_max,
                "comparison": c.to_dict()}
     if setup:
         record["simulation_setup"] = setup
@@ -117,8 +124,10 @@ def run(args) -> int:
     summary("compare", f"{len(exp_df)} experimental rows, {len(sim_df)} simulated{described}; "
             f"period: "
             f"experiment {fmt(pe)}, simulation {fmt(ps)}; ratio sim/exp "
-            + (f"{c.period_ratio:.4f}" if np.isfinite(c.period_ratio) else "n/a")
+            + (f"{c.period_ratio:.4f} +- {c.period_ratio_err:.2g}"
+               if np.isfinite(c.period_ratio) else "n/a")
             + f"; aligned by shifting the simulation {c.shift_strain:+.3f} strain (correlation "
-            f"{c.correlation:.3f}); RMS amplitude ratio {c.amplitude_ratio:.3f}; RMS difference "
+            f"{c.correlation:.3f}); RMS amplitude ratio {c.amplitude_ratio:.3f} +- "
+            f"{c.amplitude_ratio_err:.2g}; RMS difference "
             f"{c.rms_difference:.3f} ({c.rms_difference_rel:.0%}) -> {pngs[0]}, {js}")
     return 0
