@@ -18,8 +18,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("exp", metavar="EXP", help="experimental kappa table (CSV with strain, a_kappa)")
     p.add_argument("sim", metavar="SIM", help="simulation: HDF5 trajectory (measured with the "
                    "synthetic laser sheet and imaging's fit) or a kappa table CSV")
-    p.add_argument("--laser-angle", type=laser_angle(), default=45.0,
-                   help="laser sheet inclination for HDF5 input, degrees (default 45)")
+    p.add_argument("--laser-angle", type=laser_angle(), default=None,
+                   help="laser sheet inclination for HDF5 input, degrees (default: the "
+                   "sidecar's, else 45)")
+    p.add_argument("--sidecar", metavar="JSON",
+                   help="the experiment video's sidecar (<stem>.json, from sheetlab render "
+                   "or the bundled sample): its laser angle measures an HDF5 simulation, its "
+                   "settings go into summary.json")
     p.add_argument("--laser-x0", type=finite("--laser-x0"), default=0.0,
                    help="where the laser sheet meets z = 0, units of a (default 0: the centre)")
     p.add_argument("--fit-halfwidth-frac", type=finite("--fit-halfwidth-frac"), default=1.0,
@@ -84,6 +89,14 @@ def run(args) -> int:
         raise UsageError(f"--fit-halfwidth-frac must be in (0, 1], got {args.fit_halfwidth_frac}")
     if not 0.0 <= args.rim_margin < 1.0:
         raise UsageError(f"--rim-margin must be in [0, 1), got {args.rim_margin}")
+    side = None
+    if args.sidecar:
+        from ..sidecar import read_sidecar
+
+        side = read_sidecar(args.sidecar, required=True)
+    if args.laser_angle is None:
+        args.laser_angle = float(side["laser_angle_deg"]) \
+            if side and "laser_angle_deg" in side else 45.0
     fit = {"rim_margin": args.rim_margin, "fit_halfwidth_frac": args.fit_halfwidth_frac}
     exp_df = load_any(args.exp, laser_angle_deg=args.laser_angle, x0=args.laser_x0, **fit)
     sim_df = load_any(args.sim, laser_angle_deg=args.laser_angle, x0=args.laser_x0, **fit)
@@ -105,6 +118,9 @@ def run(args) -> int:
                "comparison": c.to_dict()}
     if setup:
         record["simulation_setup"] = setup
+    if side:
+        record["sidecar"] = {k: v for k, v in side.items() if not k.startswith("_")}
+        record["sidecar_path"] = side["_path"]
     if "a_kappa_true" in sim_df.columns:
         ok = sim_df["ok"].astype(bool) if "ok" in sim_df.columns else True
         d = (sim_df["a_kappa"] - sim_df["a_kappa_true"])[ok].to_numpy(float)

@@ -37,6 +37,7 @@ def add_parser(subparsers):
                     "say where to look; --camera and --laser take the files of sheetlab "
                     "calibrate; sheetlab inspect tunes the options on one frame.")
     add_measure_options(p)
+    _scales_from_sidecar(p)
     p.add_argument("--fps", type=physical("--fps"), help="frame rate (default: from the file)")
     p.add_argument("--radius-mm", type=physical("--radius-mm"),
                    help="disk radius a, mm: adds the column a_kappa")
@@ -57,6 +58,53 @@ def add_parser(subparsers):
     p.add_argument("--no-progress", action="store_true", dest="quiet",
                    help="deprecated alias of --quiet")
     return p
+
+
+#: extract's options a video's sidecar (sheetlab.sidecar) can supply: dest -> sidecar key
+_SIDECAR = {"um_per_px": "um_per_px", "laser_angle": "laser_angle_deg", "fps": "fps",
+            "radius_mm": "radius_mm", "shear_rate": "shear_rate_per_s"}
+
+
+def _scales_from_sidecar(p) -> None:
+    """--um-per-px and the laser options become optional: a video's sidecar
+    (``<stem>.json``, written by ``sheetlab render``) may supply them."""
+    for a in p._actions:
+        if a.dest == "um_per_px":
+            a.required = False
+            a.help += " (default: from the video's sidecar <stem>.json, if any)"
+    for g in p._mutually_exclusive_groups:
+        if any(a.dest == "laser_angle" for a in g._group_actions):
+            g.required = False
+
+
+def _apply_sidecar(args) -> str:
+    """Fill the options the user did not pass from the source's sidecar; what was
+    taken, in words ("" when nothing)."""
+    from ..sidecar import read_sidecar
+
+    have_laser = any(getattr(args, k, None) is not None
+                     for k in ("laser_angle", "tan_alpha", "laser"))
+    missing = [d for d in _SIDECAR if getattr(args, d) is None
+               and not (d == "laser_angle" and have_laser)]
+    if not missing:
+        return ""
+    meta = read_sidecar(args.source)
+    taken = []
+    if meta is not None:
+        for d in missing:
+            key = _SIDECAR[d]
+            if key in meta:
+                setattr(args, d, float(meta[key]))
+                taken.append(f"{key} {meta[key]:g}")
+        if args.laser_angle is None and not have_laser and "tan_alpha" in meta:
+            args.tan_alpha = float(meta["tan_alpha"])
+            taken.append(f"tan_alpha {meta['tan_alpha']:g}")
+    if args.um_per_px is None:
+        raise UsageError("--um-per-px is required (the video has no sidecar that gives it)")
+    if args.laser_angle is None and args.tan_alpha is None and args.laser is None:
+        raise UsageError("one of --laser-angle, --tan-alpha or --laser is required (the video "
+                         "has no sidecar that gives it)")
+    return f"{meta['_path']}: {', '.join(taken)}" if taken else ""
 
 
 def _write(df, out: Path) -> None:
@@ -90,6 +138,10 @@ def run(args) -> int:
     if out.suffix.lower() not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {out.name}")
     check_outputs([out], overwrite=args.overwrite)
+    from_sidecar = _apply_sidecar(args)
+    if from_sidecar and not args.quiet:
+        print(f"sheetlab extract: scales from the sidecar {from_sidecar}", file=sys.stderr,
+              flush=True)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
     footage = footage_kwargs(args, frames)
     if args.overlay is not None and not Path(args.overlay).is_dir():
