@@ -234,7 +234,11 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, case):
                                   ["--um-per-px", "25", "--laser-angle", "45", "--jobs", "0"],
                                   ["--um-per-px", "25"]])
 def test_bad_numbers_exit_2(tmp_path, capsys, argv):
-    assert main(["extract", str(SAMPLE), *argv, "--out", str(tmp_path / "k.csv")]) == 2
+    import shutil
+
+    video = tmp_path / "v.avi"  # a copy without the sample's sidecar (it has the laser angle)
+    shutil.copyfile(SAMPLE, video)
+    assert main(["extract", str(video), *argv, "--out", str(tmp_path / "k.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error" in err[0]
 
