@@ -1,5 +1,6 @@
-"""Figures: experiment vs simulation a(kappa) overlay, kappa_max vs E_V, disk snapshot,
-observables against time.
+"""Every figure of sheetlab: experiment vs simulation a(kappa) overlay, kappa_max vs E_V,
+disk snapshot, observables against time, the bifurcation diagram (the paper's Fig. 3a),
+Floquet growth rates and mode shapes.
 
 Every function takes ``ax=None`` (or ``axes=None``), draws into the given Axes
 or a new :class:`matplotlib.figure.Figure` (no pyplot, no global state, no
@@ -18,7 +19,9 @@ from matplotlib.figure import Figure
 from .compare import Comparison, kappa_series
 
 __all__ = ["plot_kappa_overlay", "plot_kappa_max_vs_ev", "plot_disk_snapshot",
-           "plot_observables", "save_figure", "new_axes", "EXPERIMENT_FLAPPING_BAND"]
+           "plot_observables", "plot_bifurcation", "plot_growth_rates", "plot_mode_shapes",
+           "save_figure", "new_axes", "EXPERIMENT_FLAPPING_BAND", "REGIME_COLOURS",
+           "DZ_FLOOR"]
 
 #: Axis labels: the quantity, its symbol and its unit.
 STRAIN_LABEL = r"time, strain units $\dot\gamma t$ (1 = $1/\dot\gamma$)"
@@ -244,6 +247,118 @@ def plot_observables(t, observables: Mapping[str, np.ndarray], *, axes=None):
         ax.plot(t, np.asarray(observables[k], dtype=np.float64), "-", lw=1.0)
         ax.set_ylabel(k, fontsize=8)
     axes[-1].set_xlabel(STRAIN_LABEL)
+    return axes
+
+
+# --------------------------------------------------------------------------- sweeps
+
+#: Colours of the regimes in the bifurcation diagram.
+REGIME_COLOURS = {
+    "flat/rolling": "tab:gray", "wiggling": "tab:green", "flapping": "tab:red",
+    "reoriented": "tab:blue", "tilted": "tab:purple", "irregular": "tab:orange",
+    "failed": "black",
+}
+#: Δz (units of a) drawn at this floor when smaller
+DZ_FLOOR = 1e-6
+
+
+def plot_bifurcation(table, *, unstable=None, column: str = "delta_z", ax=None):
+    """Δz (or another late column) against E_V by regime and start.
+
+    Parameters
+    ----------
+    table : DataFrame
+        A sweep table (columns ``ev``, ``perturbation``, ``amplitude``, ``regime``, *column*).
+    unstable : DataFrame, optional
+        Columns ``ev``, ``dz0_low``, ``dz0_high`` (docs/results/unstable_branch.csv).
+    column : str
+        What to plot on the (log) y axis: ``"delta_z"`` (Fig. 3a) or ``"kappa_max"``.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    Axes
+    """
+    ax = ax if ax is not None else new_axes(figsize=(7.0, 4.4))
+    df = pd.DataFrame(table)
+    if "amplitude" in df.columns:      # big C markers first, so the small ones stay visible
+        df = df.sort_values("amplitude", ascending=False, kind="stable")
+    missing = {"ev", "perturbation", "amplitude", "regime", column} - set(df.columns)
+    if missing:
+        raise ValueError(f"bifurcation table lacks column(s) {', '.join(sorted(missing))}")
+    y = np.maximum(df[column].to_numpy(float), DZ_FLOOR)
+    sizes = {a: 20 + 25 * i for i, a in
+             enumerate(sorted(df.loc[df.perturbation == "c-shape", "amplitude"].unique()))}
+    seen = set()
+    for i, row in enumerate(df.itertuples()):
+        colour = REGIME_COLOURS.get(row.regime, "black")
+        c_shape = row.perturbation == "c-shape"
+        label = None
+        if row.regime not in seen:
+            label = row.regime
+            seen.add(row.regime)
+        ax.scatter(row.ev + (0.4 if c_shape else -0.4), y[i], c=colour, label=label,
+                   marker="s" if c_shape else "o", s=sizes.get(row.amplitude, 30) if c_shape
+                   else 30, edgecolors="k", linewidths=0.4, zorder=3)
+    if unstable is not None and len(unstable):
+        u = pd.DataFrame(unstable).dropna(subset=["dz0_low", "dz0_high"])
+        mid = np.sqrt(u.dz0_low * u.dz0_high)
+        ax.errorbar(u.ev, mid, yerr=[mid - u.dz0_low, u.dz0_high - mid], fmt="o", mfc="none",
+                    mec="k", ecolor="k", ms=8, zorder=4, label="unstable branch (Δz0 bracket)")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$E_V$")
+    ax.set_ylabel({"delta_z": r"late $\Delta z / a$", "kappa_max": r"late max $|a\kappa_y|$"}
+                  .get(column, column))
+    ax.scatter([], [], marker="o", c="w", edgecolors="k", label="random start")
+    ax.scatter([], [], marker="s", c="w", edgecolors="k", label="C-shape start (size ~ Δz0)")
+    ax.legend(fontsize=7, loc="lower right", ncol=2)
+    return ax
+
+
+# --------------------------------------------------------------------------- stability
+
+def plot_growth_rates(table, *, ax=None, style: str = "-",
+                      label_suffix: str = ""):
+    """Growth rates against E_V: every mode in grey, the fastest S, M, C modes as lines.
+
+    Returns the Axes; ``style`` and ``label_suffix`` let a second table (another
+    resolution) be drawn on the same Axes.
+    """
+    ax = ax if ax is not None else new_axes(figsize=(6, 4))
+    ax.plot(table.ev, table.growth_rate, ".", ms=2, color="0.7")
+    for lab, (mk, col) in {"S": ("s", "C0"), "M": ("^", "C2"), "C": ("o", "C3")}.items():
+        sub = table[table["shape"] == lab].groupby("ev")["growth_rate"].max()
+        if len(sub):
+            ax.plot(sub.index, sub.to_numpy(), style, marker=mk, ms=3.5, mfc="none", lw=0.9,
+                    color=col, label=f"{lab}{label_suffix}")
+    ax.axhline(0.0, color="k", lw=0.6)
+    for ev in (22, 38, 48):
+        ax.axvline(ev, color="0.6", lw=0.6, ls=":")
+    ax.set_xlabel("$E_V$")
+    ax.set_ylabel(r"growth rate $\sigma$ ($\dot\gamma$)")
+    ax.legend(fontsize=7, ncol=2)
+    return ax
+
+
+def plot_mode_shapes(points, triangles, shapes, titles, *, axes=None):
+    """Height maps of mode shapes over the disk (the paper's Fig. 3b); returns the Axes."""
+    from .stability import real_shape
+
+    if axes is None:
+        axes = new_axes(1, len(shapes), figsize=(3 * len(shapes), 3.2))
+    axes = np.asarray(axes, dtype=object).ravel()
+    for ax, v, title in zip(axes, shapes, titles):
+        z = real_shape(v)
+        ax.tricontourf(points[:, 0], points[:, 1], triangles, z, levels=np.linspace(-1, 1, 21),
+                       cmap="RdBu_r")
+        ax.tricontour(points[:, 0], points[:, 1], triangles, z, levels=[0.0], colors="k",
+                      linewidths=0.6)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x (flow)")
+        ax.set_ylabel("y (gradient)")
     return axes
 
 

@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from sim.floquet import leading_multipliers
 from sim.mesh import disk_mesh
@@ -32,6 +31,7 @@ from sim.params import SheetParams
 from sim.rolling import RollingBase, rolling_base_state, rolling_period_map
 
 from ._atomic import atomic_output
+from .plots import plot_growth_rates, plot_mode_shapes
 
 __all__ = [
     "N_SAVED_MODES",
@@ -220,48 +220,3 @@ def thresholds(table: pd.DataFrame, *, n: int = 3) -> pd.DataFrame:
     out += by_shape
     return pd.DataFrame(out, columns=["kind", "name", "shape", "ev_cross", "ev_lo", "ev_hi",
                                       "note"])
-
-
-def plot_growth_rates(table: pd.DataFrame, *, ax=None, style: str = "-",
-                      label_suffix: str = ""):
-    """Growth rates against E_V: every mode in grey, the fastest S, M, C modes as lines.
-
-    Returns the Axes; ``style`` and ``label_suffix`` let a second table (another
-    resolution) be drawn on the same Axes.
-    """
-    if ax is None:
-        ax = Figure(figsize=(6, 4), layout="constrained").add_subplot()
-    ax.plot(table.ev, table.growth_rate, ".", ms=2, color="0.7")
-    for lab, (mk, col) in {"S": ("s", "C0"), "M": ("^", "C2"), "C": ("o", "C3")}.items():
-        sub = table[table["shape"] == lab].groupby("ev")["growth_rate"].max()
-        if len(sub):
-            ax.plot(sub.index, sub.to_numpy(), style, marker=mk, ms=3.5, mfc="none", lw=0.9,
-                    color=col, label=f"{lab}{label_suffix}")
-    ax.axhline(0.0, color="k", lw=0.6)
-    for ev in (22, 38, 48):
-        ax.axvline(ev, color="0.6", lw=0.6, ls=":")
-    ax.set_xlabel("$E_V$")
-    ax.set_ylabel(r"growth rate $\sigma$ ($\dot\gamma$)")
-    ax.legend(fontsize=7, ncol=2)
-    return ax
-
-
-def plot_mode_shapes(points: np.ndarray, triangles: np.ndarray, shapes: Sequence[np.ndarray],
-                     titles: Sequence[str], *, axes=None):
-    """Height maps of mode shapes over the disk (the paper's Fig. 3b); returns the Axes."""
-    if axes is None:
-        fig = Figure(figsize=(3 * len(shapes), 3.2), layout="constrained")
-        axes = fig.subplots(1, len(shapes), squeeze=False)[0]
-    for ax, v, title in zip(axes, shapes, titles):
-        z = real_shape(v)
-        ax.tricontourf(points[:, 0], points[:, 1], triangles, z, levels=np.linspace(-1, 1, 21),
-                       cmap="RdBu_r")
-        ax.tricontour(points[:, 0], points[:, 1], triangles, z, levels=[0.0], colors="k",
-                      linewidths=0.6)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("x (flow)")
-        ax.set_ylabel("y (gradient)")
-    return axes

@@ -12,6 +12,19 @@ from ..errors import UsageError
 
 HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
 
+#: The command line's mesh default, shared with demo and sweep: the cheapest mesh whose
+#: flapping period and max |a kappa| are within 3 % of the finest run (docs/results.md,
+#: "Fidelity"); the Python API's SimConfig keeps its own default.
+DEFAULT_N_RINGS = 8
+
+
+def _default(name: str):
+    """SimConfig's default for a field (what the command uses when neither the flag
+    nor --config sets it)."""
+    from dataclasses import fields
+
+    return next(f.default for f in fields(SimConfig) if f.name == name)
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help=HELP, description=HELP)
@@ -25,7 +38,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "k_b/K_B (default 1.09, the paper's; 0.948 is this ring mesh's own "
                    "cylinder calibration, docs/validation.md)")
     p.add_argument("--n-rings", type=ranged("n_rings"),
-                   help="disk mesh rings (12 = paper: 625 nodes)")
+                   help=f"disk mesh rings (default {DEFAULT_N_RINGS}, as in demo and sweep: "
+                   "the cheapest mesh whose flapping period and max |a kappa| are within 3%% "
+                   "of the finest run, docs/results.md \"Fidelity\"; 12 = the paper's mesh, "
+                   "625 nodes; delta_z needs 16)")
     p.add_argument("--t-end", type=ranged("t_end"), help="final time, strain units (default 50)")
     p.add_argument("--dt", type=ranged("dt"), help="time step, strain units (default: 6e-5, "
                    "the paper's, for euler and heun; the first step, 1e-3, for rkc)")
@@ -39,11 +55,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--damping", type=ranged("damping"), help="rkc damping (default 2 with the "
                    "default --tol, 10 with an explicit --tol: the setting of the stored results "
                    "and the robust one for forced steps)")
-    p.add_argument("--perturbation", choices=PERTURBATIONS, help="initial shape")
-    p.add_argument("--amplitude", type=ranged("amplitude"), help="perturbation size in units of a")
+    p.add_argument("--perturbation", choices=PERTURBATIONS,
+                   help=f"initial shape (default {_default('perturbation')})")
+    p.add_argument("--amplitude", type=ranged("amplitude"),
+                   help=f"perturbation size in units of a (default {_default('amplitude'):g})")
     p.add_argument("--seed", type=ranged("seed"), help="seed of the random perturbation")
     p.add_argument("--save-every", type=ranged("save_every"),
-                   help="strain units between saved frames")
+                   help=f"strain units between saved frames (default "
+                   f"{_default('save_every'):g})")
     p.add_argument("--epsilon", type=ranged("epsilon"), help="Stokeslet regularization (default: "
                    "sim.default_epsilon of the mesh)")
     p.add_argument("--free-surface", type=ranged("free_surface"), metavar="H",
@@ -106,6 +125,7 @@ def _resolve(args) -> tuple[SheetParams, SimConfig]:
     if "ev" not in sheet:
         raise UsageError("--ev is required (or [sheet] ev in --config)")
     sheet.setdefault("ca", 0.01)
+    run.setdefault("n_rings", DEFAULT_N_RINGS)
     return SheetParams(**sheet), SimConfig(**run)
 
 
