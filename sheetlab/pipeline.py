@@ -416,7 +416,8 @@ def run_experiment(spec: ExperimentSpec | str | os.PathLike, out_dir: str | os.P
         "extract": {"frames": int(len(exp_df)), "measured": int(ok.sum()),
                     "flagged": {str(k): int(v) for k, v in flagged.items()}},
         "comparison": c.to_dict(),
-        "stages": {s.name: {"key": s.key, "folder": str(s.folder), "ran": s.ran,
+        "stages": {s.name: {"key": s.key, "folder": str(s.folder.relative_to(out)),
+                            "ran": s.ran,
                             "wall_s": s.wall_s} for s in runner.runs},
         "files": {"kappa_experiment": "kappa_experiment.csv",
                   "kappa_simulation": "kappa_simulation.csv",
@@ -426,6 +427,9 @@ def run_experiment(spec: ExperimentSpec | str | os.PathLike, out_dir: str | os.P
     _link_or_copy(s_co.folder / "kappa_experiment.csv", out / "kappa_experiment.csv")
     _link_or_copy(s_me.folder / "kappa_simulation.csv", out / "kappa_simulation.csv")
     _link_or_copy(s_si.folder / "simulation.h5", out / "simulation.h5")
+    from .compare import _jsonable
+
+    summary = _jsonable(summary)  # NaN (e.g. Re without a density) as null
     write_json_atomic(out / "summary.json", summary)
     return ExperimentResult(comparison=c, conditions=cond, stages=tuple(runner.runs),
                             out_dir=out, summary=summary)

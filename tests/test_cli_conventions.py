@@ -71,11 +71,24 @@ def _case(name, tmp: Path, short_trajectory: Path):
         out = tmp / "demo"
         return (["demo", "--out", str(out), "--n-rings", "3", "--tol", "1e-2",
                  "--transient", "0.5"], [out])
+    if name == "experiment":
+        spec = tmp / "exp.toml"
+        spec.write_text(f"""[footage]\npath = "{SAMPLE}"\nstop = 10\n[calibration]
+um_per_px = 50.0\nlaser_angle_deg = 45.0\n[disk]\nradius_mm = 11.4\n[material]
+young_kpa = 35.623\nthickness_um = 288.0\npoisson = 0.5\n[fluid]\nviscosity_pa_s = 1.0
+[flow]\nshear_rate_per_s = 3.0\n[simulation]\nfidelity = "explicit"\nn_rings = 3
+tol = 1e-2\ntransient = 0.5\n""")
+        out = tmp / "exp_out"
+        return (["experiment", str(spec), "--out", str(out)], [out])
     raise AssertionError(name)
 
 
 COMMANDS = ["simulate", "extract", "compare", "plot", "render", "sweep", "demo", "calibrate",
-            "inspect", "stability"]
+            "inspect", "stability", "experiment"]
+#: commands that write nothing (no --overwrite): argv of a tiny run
+READ_ONLY = {"conditions": ["conditions", "--young-kpa", "370", "--thickness-um", "180+-5",
+                            "--poisson", "0.5", "--radius-mm", "11.4", "--viscosity", "1",
+                            "--shear-rate", "0.5"]}
 
 
 def _snapshot(paths) -> dict:
@@ -95,7 +108,15 @@ def _leftovers(folder: Path) -> list[str]:
 def test_every_command_follows_the_conventions():
     from sheetlab.cli import COMMANDS as ALL
 
-    assert sorted(ALL) == sorted(COMMANDS)
+    assert sorted(ALL) == sorted(COMMANDS + list(READ_ONLY))
+
+
+@pytest.mark.parametrize("name", READ_ONLY)
+def test_read_only_commands_quiet_one_summary_line(name, capsys):
+    assert main([*READ_ONLY[name], "--quiet"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err == "" and cap.out.count("\n") == 1
+    assert cap.out.startswith(f"sheetlab {name}: ")
 
 
 @pytest.mark.parametrize("name", COMMANDS)

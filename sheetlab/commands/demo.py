@@ -97,15 +97,18 @@ def run(args) -> int:
     sample = Path(args.sample) if args.sample else sample_path()
     spec = sample_experiment(sample, n_rings=args.n_rings, tol=args.tol,
                              transient=args.transient)
-    final = output_dir(args.out, overwrite=args.overwrite)
+    from .._atomic import atomic_dir
+
+    final = output_dir(args.out, overwrite=args.overwrite, create=False)
     t0 = time.perf_counter()
-    res = run_experiment(spec, final, resume=False, progress=not args.quiet,
-                         log=lambda s: info(args, f"sheetlab demo: {s}"))
+    with atomic_dir(final) as tmp:  # the whole folder, or nothing
+        res = run_experiment(spec, tmp, resume=False, progress=not args.quiet,
+                             log=lambda s: info(args, f"sheetlab demo: {s}"))
+        exp_df = res.table("experiment")
     meta = json.loads(sample.read_text())
     truth = meta.get("truth")
     if isinstance(truth, str) and truth and (sample.parent / truth).is_file():
-        info(args, "sheetlab demo: extract" + _truth_check(res.table("experiment"),
-                                                          sample.parent / truth))
+        info(args, "sheetlab demo: extract" + _truth_check(exp_df, sample.parent / truth))
     for n in res.conditions.notes:
         info(args, f"sheetlab demo: note: {n}")
     c, cond = res.comparison, res.conditions

@@ -34,9 +34,15 @@ def run(args) -> int:
     if args.resume and args.overwrite:
         raise UsageError("--resume and --overwrite exclude each other (--overwrite reruns "
                          "every stage)")
-    final = output_dir(args.out, overwrite=args.overwrite or args.resume)
-    res = run_experiment(spec, final, resume=args.resume, progress=not args.quiet,
-                         log=lambda s: info(args, f"sheetlab experiment: {s}"))
+    from .._atomic import atomic_dir
+
+    final = output_dir(args.out, overwrite=args.overwrite or args.resume, create=False)
+    log = lambda s: info(args, f"sheetlab experiment: {s}")
+    if args.resume:  # in place: each stage folder and each report file is written whole
+        res = run_experiment(spec, final, resume=True, progress=not args.quiet, log=log)
+    else:  # a fresh run: the whole folder, or nothing
+        with atomic_dir(final) as tmp:
+            res = run_experiment(spec, tmp, resume=False, progress=not args.quiet, log=log)
     for n in res.conditions.notes:
         info(args, f"sheetlab experiment: note: {n}")
     c = res.comparison
