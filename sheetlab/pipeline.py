@@ -341,7 +341,7 @@ def run_experiment(spec: ExperimentSpec | str | os.PathLike, out_dir: str | os.P
     exp_df = pd.read_csv(s_co.folder / "kappa_experiment.csv")
     ok = exp_df["ok"].astype(bool)
     if not ok.any():
-        raise ValueError(f"{fp.path}: no frame measured (all {len(exp_df)} flagged: "
+        raise ValueError(f"{fp.path}: no usable frame (all {len(exp_df)} flagged: "
                          f"{exp_df['reason'].iloc[0] if len(exp_df) else 'no frames'})")
 
     # 3. simulate -----------------------------------------------------------------------
@@ -413,7 +413,7 @@ def run_experiment(spec: ExperimentSpec | str | os.PathLike, out_dir: str | os.P
         "conditions_uncertain": cond.to_dict(),
         "simulation": {**run_info, "fidelity": fid["fidelity"], "transient_strain": sm.transient,
                        "laser_angle_deg": angle},
-        "extract": {"frames": int(len(exp_df)), "measured": int(ok.sum()),
+        "extract": {"frames": int(len(exp_df)), "ok": int(ok.sum()),
                     "flagged": {str(k): int(v) for k, v in flagged.items()}},
         "comparison": c.to_dict(),
         "stages": {s.name: {"key": s.key, "folder": str(s.folder.relative_to(out)),
