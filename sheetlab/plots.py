@@ -48,7 +48,8 @@ def plot_kappa_overlay(exp_df: pd.DataFrame, sim_df: pd.DataFrame, *,
     (``ok == False``) as grey ticks along the bottom of the axes; the
     simulation at ``strain + comparison.shift_strain`` when a
     :class:`~sheetlab.compare.Comparison` is given (its period and amplitude
-    ratios with their errors go in the title, its strain window is shaded),
+    ratios with their errors go in the title, what its strain window leaves out is
+    shaded),
     and its true centre curvature ``a_kappa_true`` (when the table has it) as
     a dashed line.
 
@@ -92,11 +93,13 @@ def plot_kappa_overlay(exp_df: pd.DataFrame, sim_df: pd.DataFrame, *,
                 label=f"flagged frame ({flagged.size})", clip_on=False)
     if comparison is not None:
         lo, hi = getattr(comparison, "window_strain", (np.nan, np.nan))
-        if np.isfinite(lo) or np.isfinite(hi):
-            x0, x1 = ax.get_xlim()
-            ax.axvspan(lo if np.isfinite(lo) else x0, hi if np.isfinite(hi) else x1,
-                       color="0.93", zorder=0, label="compared window")
-            ax.set_xlim(x0, x1)
+        x0, x1 = ax.get_xlim()
+        label = "outside the compared window"
+        for a, b in ((x0, lo), (hi, x1)):  # shade what the comparison left out
+            if np.isfinite(a) and np.isfinite(b) and b > a:
+                ax.axvspan(a, b, color="0.9", zorder=0, label=label)
+                label = None
+        ax.set_xlim(x0, x1)
     ax.axhline(0.0, color="0.7", lw=0.5)
     ax.set_xlabel(STRAIN_LABEL)
     ax.set_ylabel(CURVATURE_LABEL)

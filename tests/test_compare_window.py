@@ -127,7 +127,10 @@ def test_overlay_has_error_bars_flagged_ticks_window_and_units(tmp_path):
     assert seg[1, 1] - seg[0, 1] == pytest.approx(2 * 0.05)
     ticks = [ln for ln in ax.get_lines() if ln.get_label().startswith("flagged frame")]
     assert len(ticks) == 1 and np.array_equal(ticks[0].get_xdata(), exp["strain"][~exp["ok"]])
-    assert any(p.get_label() == "compared window" for p in ax.patches)
+    shaded = [p for p in ax.patches if p.get_label() == "outside the compared window"]
+    assert len(shaded) == 1
+    xs = ax.transData.inverted().transform(shaded[0].get_verts())[:, 0]  # any patch type
+    assert xs.min() < 0.0 and xs.max() == pytest.approx(30.0)
     assert "(units of $1/a$)" in ax.get_ylabel() and "strain units" in ax.get_xlabel()
     assert "±" in ax.get_title()
 
