@@ -50,7 +50,9 @@ CASES = {
     # the other triangulation (no 1/8 symmetry: the full-period map), same node count
     "spiral": [(12, 0.4, [16.0, 20.0, 24.0, 30.0, 36.0, 40.0, 50.0], "spiral")],
     # the material's bending Poisson ratio (0.5) instead of the dihedral energy's ~-0.25
-    "nu": [(n, 0.4, EVS, "rings", 0.5) for n in (12, 16, 20)],
+    "nu": ([(n, 0.4, [2.0, 4.0, 6.0, 8.0] + EVS, "rings", 0.5) for n in (12, 16, 20)]
+           + [(n, 0.4, [2.0, 4.0, 6.0, 8.0, 10.0, 14.0, 20.0, 30.0, 40.0], "rings", 0.0)
+              for n in (12, 16)]),
 }
 
 

@@ -37,14 +37,28 @@ SHAPES = {"S": 22.0, "M": 38.0, "C": 48.0}   # the paper's M1, M2, M3
 
 
 def load(work: Path, tri: str = "rings") -> dict[tuple[int, float], pd.DataFrame]:
-    """The case tables of one triangulation, keyed by (n_rings, eps/h)."""
+    """The case tables of one triangulation (dihedral bending), keyed by (n_rings, eps/h)."""
     out = {}
     for d in sorted(work.glob("nr*_e*")):
         f = d / "stability.csv"
+        if "_nu" in d.name:
+            continue
         if f.exists() and d.name.endswith("_spiral") == (tri == "spiral"):
             t = pd.read_csv(f)
             if len(t):
                 out[(int(t.n_rings.iloc[0]), float(t.eps_over_h.iloc[0]))] = t
+    return out
+
+
+def load_nu(work: Path) -> dict[tuple[int, str], pd.DataFrame]:
+    """Tables with a plate Poisson ratio, keyed by (n_rings, nu)."""
+    out = {}
+    for d in sorted(work.glob("nr*_e0.4_nu*")):
+        f = d / "stability.csv"
+        if f.exists():
+            t = pd.read_csv(f)
+            if len(t):
+                out[(int(t.n_rings.iloc[0]), str(t.bending_poisson.iloc[0]))] = t
     return out
 
 
@@ -328,6 +342,25 @@ def report(work: Path, cases: dict) -> None:
   the spurious C growth depends on how the disk is triangulated.
 """
 
+    nus = load_nu(work)
+    nu_lines = ["| bending | n_rings | S | M | C | σ_C(10) | σ_C(30) | σ_S(30) |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    cases_nu = [(("dihedral (ν ≈ −0.25)"), n, tables[(n, 0.4)]) for n in mesh_series
+                if (n, 0.4) in tables and n in {n2 for n2, _ in nus}]
+    cases_nu += [(f"plate ν = {nu}", n, t) for (n, nu), t in sorted(nus.items(),
+                                                                   key=lambda k: (k[0][1], k[0][0]))]
+    for label, n, t in cases_nu:
+        evs = np.sort(t.ev.unique())
+        cr = [crossing(evs, shape_sigma(t, lab).to_numpy()) for lab in SHAPES]
+        first = [f"< {evs[0]:g}" if np.isnan(c) and shape_sigma(t, lab).iloc[0] > 0 else _fmt(c)
+                 for c, lab in zip(cr, SHAPES)]
+        sc = shape_sigma(t, "C")
+        ss = shape_sigma(t, "S")
+        nu_lines.append(f"| {label} | {n} | " + " | ".join(first) + " | "
+                        + " | ".join(f"{v:+.3f}" if np.isfinite(v) else "—"
+                                     for v in (sc.get(10.0, np.nan), sc.get(30.0, np.nan),
+                                               ss.get(30.0, np.nan))) + " |")
+
     body = f"""Command: `python benchmarks/stability_continuum.py --cases mesh --cases eps
 --cases fixed-eps --report` (each case is `sheetlab stability --ev 10:70:2 --n-rings N
 --eps-over-h E --out DIR`, resumable). Tables: `docs/results/stability.csv` (every case),
@@ -380,6 +413,17 @@ but no rings and no 1/8 symmetry: the full-period map, 128 steps), against the r
 (ε/h 0.4):
 
 {chr(10).join(tri)}
+
+The bending energy's Poisson ratio. The dihedral energy bends as a plate of
+stiffness ≈ 1.055 k_b and Poisson ratio ≈ −0.25 (`sim.plate.plate_constants`: −0.245 at
+n_rings 12, −0.257 at 24), so a saddle is bent against K(1 − ν) ≈ 1.25 K where the
+experiments' material (ν ≈ 0.5) gives 0.5 K. `sheetlab stability --bending-poisson NU`
+adds the Gaussian-curvature term that sets the plate's ratio to NU (a rim term,
+`sim.plate.poisson_correction`; the corrected Hessian stays positive semi-definite,
+tested) in the linear analysis only; the simulator's nonlinear model keeps the dihedral
+energy. Thresholds (ε/h 0.4; "< 2": unstable at every E_V computed):
+
+{chr(10).join(nu_lines)}
 
 {reading}
 ![Growth rates of the S, M, C modes on every mesh, and their h → 0 limit](results_stability.png)
