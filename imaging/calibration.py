@@ -6,15 +6,18 @@ Camera
 ``patternSize = (cols, rows)`` convention) with ``findChessboardCorners``,
 falling back to ``findChessboardCornersSB``, refined by ``cornerSubPix``.
 :func:`calibrate_camera` runs ``calibrateCamera`` on the views that show the
-board. The distortion model is chosen so that it does not extrapolate wildly
-outside the area the board covered: by default only the radial terms k1, k2
-are fitted (``CALIB_FIX_K3 | CALIB_ZERO_TANGENT_DIST``: p1 = p2 = k3 = 0). A
-k3 term fitted to views that cover the middle of the frame grows like r^6 and
-can move points at the frame's corners by many pixels; tangential terms are
-rarely resolved by a handful of views. ``model="full"`` frees p1, p2, k3 (for
-many views that cover the whole frame). The result is written and read as an
-OpenCV FileStorage YAML (:func:`write_camera_file`, :func:`read_camera_file`)
-with the keys of OpenCV's calibration sample.
+board (``calibrateCameraExtended``, so the intrinsics come with standard
+deviations). The distortion model is OpenCV's own (k1, k2, p1, p2, k3) unless
+the data choose a nested simpler one (k1, k2, p1, p2, or k1, k2): terms that
+are not resolved (within two standard deviations of 0) are dropped when the
+simpler model reprojects views left out of its fit no worse
+(:func:`calibrate_from_corners`; an unresolved k3 grows like r^6 outside the
+area the board covered). Leaving
+the tangential terms out can move the principal point by many pixels. The
+model, the reason and the held-out errors are recorded. The result is written
+and read as an OpenCV FileStorage YAML (:func:`write_camera_file`,
+:func:`read_camera_file`) with the keys of OpenCV's calibration sample (and
+``std_dev_intrinsics``, ``distortion_model_reason``, ``heldout_*``).
 
 Laser sheet
 -----------
@@ -33,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._cv import cv2
+from ._cv import calibrate, cv2, find_corners, points2, project_points, solve_pnp
 from .bitdepth import to_uint8
 
 __all__ = [
@@ -42,6 +45,8 @@ __all__ = [
     "LaserCalibration",
     "board_points",
     "calibrate_camera",
+    "calibrate_from_corners",
+    "heldout_error",
     "calibrate_laser",
     "find_board",
     "read_camera_file",
@@ -50,8 +55,16 @@ __all__ = [
     "write_laser_file",
 ]
 
-DISTORTION_MODELS = ("k1k2", "full")
-_SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
+#: distortion models, nested: name -> (terms fitted, OpenCV flags); "auto" chooses among them
+_MODEL_FLAGS = {"full": 0, "k1k2p1p2": cv2.CALIB_FIX_K3,
+                "k1k2": cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST}
+_MODEL_TERMS = {"full": "k1, k2, p1, p2, k3", "k1k2p1p2": "k1, k2, p1, p2", "k1k2": "k1, k2"}
+DISTORTION_MODELS = ("auto", *_MODEL_FLAGS)
+#: a simpler model may replace OpenCV's own only if it reprojects left-out views no worse
+#: than this fraction above the full model's error, and only if the terms it drops are
+#: within SIGNIFICANCE standard deviations of 0
+MODEL_MARGIN = 0.01
+SIGNIFICANCE = 2.0
 
 
 def board_points(pattern: tuple[int, int], square_mm: float) -> np.ndarray:
@@ -78,25 +91,12 @@ def find_board(img: np.ndarray, pattern: tuple[int, int], *,
 
     Returns
     -------
-    ndarray, shape (cols*rows, 1, 2), float32, or None
+    ndarray, shape (cols*rows, 2), float32, or None
+        The same shape under every OpenCV version (:func:`imaging._cv.points2`).
     """
     if img.ndim == 3:
         img = cv2.cvtColor(img[:, :, :3], cv2.COLOR_BGR2GRAY)
-    g = to_uint8(img, bit_depth)
-    pat = (int(pattern[0]), int(pattern[1]))
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-    ok, corners = cv2.findChessboardCorners(g, pat, flags=flags)
-    if not ok:
-        ok, corners = cv2.findChessboardCornersSB(g, pat, flags=cv2.CALIB_CB_EXHAUSTIVE
-                                                  | cv2.CALIB_CB_ACCURACY)
-        if not ok:
-            return None
-        return corners.astype(np.float32)
-    # search window: a third of the smallest corner spacing, at least 2 px
-    c = corners.reshape(-1, 2)
-    d = np.linalg.norm(np.diff(c.reshape(pat[1], pat[0], 2), axis=1), axis=-1).min()
-    w = int(max(2, min(11, d / 3)))
-    return cv2.cornerSubPix(g, corners, (w, w), (-1, -1), _SUBPIX)
+    return find_corners(to_uint8(img, bit_depth), pattern)
 
 
 @dataclass(frozen=True)
@@ -107,18 +107,26 @@ class CameraCalibration:
     ----------
     camera_matrix : ndarray, shape (3, 3)
     dist_coeffs : ndarray, shape (5,)
-        k1, k2, p1, p2, k3.
+        k1, k2, p1, p2, k3 (terms the model does not fit are 0).
     image_size : (width, height), px
     rms_px : float
         RMS reprojection error over all corners, px (``calibrateCamera``'s).
     per_view_errors_px : tuple of float
-        RMS reprojection error of each used view, px.
+        RMS reprojection error of each used view, px (one number per view).
     used, rejected : tuple of str
         Names of the views used and of those without the board.
     model : str
-        ``"k1k2"`` or ``"full"``.
+        ``"full"`` (OpenCV's own: k1, k2, p1, p2, k3), ``"k1k2p1p2"`` or ``"k1k2"``.
     covered_px : (x0, y0, x1, y1)
         Bounding box of all detected corners (where the model is trusted).
+    std_intrinsics : tuple of float
+        Standard deviations of fx, fy, cx, cy (px) and k1, k2, p1, p2, k3
+        (``calibrateCameraExtended``'s; 0 for a term not fitted, NaN if unknown).
+    model_reason : str
+        Why this model (the held-out errors compared, or "given").
+    heldout_px : tuple of (str, float)
+        Held-out-view RMS reprojection error of each candidate model, px
+        (empty when the model was given).
     source : str
         The file read (empty when freshly computed).
     """
@@ -129,30 +137,130 @@ class CameraCalibration:
     per_view_errors_px: tuple[float, ...] = ()
     used: tuple[str, ...] = ()
     rejected: tuple[str, ...] = ()
-    model: str = "k1k2"
+    model: str = "full"
     covered_px: tuple[float, float, float, float] = (math.nan,) * 4
     pattern: tuple[int, int] = (0, 0)
     square_mm: float = math.nan
+    std_intrinsics: tuple[float, ...] = (math.nan,) * 9
+    model_reason: str = ""
+    heldout_px: tuple[tuple[str, float], ...] = ()
     source: str = field(default="", compare=False)
+
+    @property
+    def std_px(self) -> dict:
+        """Standard deviations of ``fx, fy, cx, cy``, px, by name."""
+        return dict(zip(("fx", "fy", "cx", "cy"), self.std_intrinsics[:4], strict=True))
+
+
+def _fit(objp, imgp, size, model):
+    rms, K, D, rv, tv, std = calibrate(objp, imgp, size, _MODEL_FLAGS[model])
+    errs = tuple(float(np.sqrt(np.mean(np.sum((project_points(o, r, t, K, D) - points2(p)) ** 2,
+                                              axis=1))))
+                 for o, p, r, t in zip(objp, imgp, rv, tv, strict=True))
+    return rms, K, D, errs, std
+
+
+def heldout_error(objp, imgp, size, model: str, *, folds: int = 10) -> float:
+    """RMS reprojection error of views left out of the calibration, px.
+
+    The views are split into ``min(folds, n)`` groups; each group is left out in
+    turn, the camera calibrated on the rest, and the left-out views' poses found
+    with that camera (``solvePnP``) and reprojected.
+    """
+    n = len(objp)
+    k = min(int(folds), n)
+    sq, cnt = 0.0, 0
+    for f in range(k):
+        out = [i for i in range(n) if i % k == f]
+        keep = [i for i in range(n) if i % k != f]
+        _, K, D, _, _, _ = calibrate([objp[i] for i in keep], [imgp[i] for i in keep], size,
+                                     _MODEL_FLAGS[model])
+        for i in out:
+            rv, tv = solve_pnp(objp[i], imgp[i], K, D)
+            d = project_points(objp[i], rv, tv, K, D) - points2(imgp[i])
+            sq += float(np.sum(d * d))
+            cnt += d.shape[0]
+    return math.sqrt(sq / cnt)
+
+
+def calibrate_from_corners(object_points, image_points, image_size: tuple[int, int], *,
+                           model: str = "auto") -> dict:
+    """The camera model from corner correspondences (the core of :func:`calibrate_camera`).
+
+    Parameters
+    ----------
+    object_points : sequence of ndarray, shape (n_i, 3)
+        Board corners of each view, board units.
+    image_points : sequence of ndarray, shape (n_i, 2) or (n_i, 1, 2)
+        Their image positions, px (either layout; normalised once).
+    image_size : (width, height)
+    model : {"auto", "full", "k1k2p1p2", "k1k2"}
+        ``"auto"``: OpenCV's own model (full) unless the data choose a nested
+        simpler one: k3 (then p1 and p2) is dropped when its fitted value is
+        within :data:`SIGNIFICANCE` standard deviations of 0 and the simpler
+        model reprojects views left out of the fit (:func:`heldout_error`) no
+        worse than :data:`MODEL_MARGIN` above the full model (needs at least 4
+        views; else full). The reason is recorded.
+
+    Returns
+    -------
+    dict
+        ``rms_px, camera_matrix, dist_coeffs, per_view_errors_px,
+        std_intrinsics, model, model_reason, heldout_px``.
+    """
+    if model not in DISTORTION_MODELS:
+        raise ValueError(f"distortion model must be one of {DISTORTION_MODELS}, got {model!r}")
+    imgp = [points2(p, np.float32) for p in image_points]
+    objp = [np.asarray(o, np.float32).reshape(-1, 3) for o in object_points]
+    for o, p in zip(objp, imgp, strict=True):
+        if o.shape[0] != p.shape[0]:
+            raise ValueError(f"a view has {o.shape[0]} board points but {p.shape[0]} image points")
+    heldout: tuple = ()
+    if model != "auto":
+        chosen, reason = model, "given"
+    elif len(objp) < 4:
+        chosen, reason = "full", "OpenCV's default model (fewer than 4 views: no held-out check)"
+    else:
+        heldout = tuple((m, heldout_error(objp, imgp, image_size, m)) for m in _MODEL_FLAGS)
+        e = dict(heldout)
+        _, _, D, _, std = _fit(objp, imgp, image_size, "full")
+        chosen, why = "full", "OpenCV's default model"
+        # drop k3, then p1 and p2, while the terms dropped are not resolved (|value| below
+        # 2 standard deviations) and the views left out are reprojected no worse
+        for m, idx in (("k1k2p1p2", (4,)), ("k1k2", (2, 3, 4))):
+            unresolved = all(abs(D[i]) < SIGNIFICANCE * std[4 + i] for i in idx)
+            if unresolved and e[m] <= (1.0 + MODEL_MARGIN) * e["full"]:
+                chosen = m
+                why = (f"{', '.join(('k1', 'k2', 'p1', 'p2', 'k3')[i] for i in idx)} not "
+                       f"resolved (within {SIGNIFICANCE:g} standard deviations of 0) and no "
+                       "better on left-out views")
+            else:
+                break
+        txt = ", ".join(f"{m} {v:.3f} px" for m, v in heldout)
+        reason = f"{why}; held-out-view reprojection error {txt}"
+    rms, K, D, errs, std = _fit(objp, imgp, image_size, chosen)
+    return dict(rms_px=rms, camera_matrix=K, dist_coeffs=D, per_view_errors_px=errs,
+                std_intrinsics=tuple(map(float, std)), model=chosen, model_reason=reason,
+                heldout_px=heldout)
 
 
 def calibrate_camera(frames, pattern: tuple[int, int], square_mm: float, *,
-                     names=None, model: str = "k1k2", min_views: int = 3,
+                     names=None, model: str = "auto", min_views: int = 3,
                      bit_depth: int | None = None) -> CameraCalibration:
     """Calibrate a camera from checkerboard views.
 
     Parameters
     ----------
-    frames : FrameSource or sequence of ndarray
-        The views (grey or colour).
+    frames : sequence of ndarray
+        The views (grey or colour): a frame sequence or a list of arrays.
     pattern : (cols, rows)
         Inner corners (OpenCV ``patternSize``).
     square_mm : float
         Side of a square, mm (sets the extrinsics' scale only).
     names : sequence of str, optional
         A name per view for the report (default ``view <i>``).
-    model : {"k1k2", "full"}
-        Distortion terms fitted (see the module docstring).
+    model : {"auto", "full", "k1k2p1p2", "k1k2"}
+        Distortion terms fitted (see :func:`calibrate_from_corners`).
     min_views : int
         Fewer views showing the board -> ValueError.
     bit_depth : int, optional
@@ -180,7 +288,7 @@ def calibrate_camera(frames, pattern: tuple[int, int], square_mm: float, *,
     size = None
     for i in range(n):
         try:
-            f = frames.get_frame(i) if hasattr(frames, "get_frame") else np.asarray(frames[i])
+            f = np.asarray(frames[i])
         except ValueError:  # an unreadable view is a rejected view
             rejected.append(names[i])
             continue
@@ -195,27 +303,19 @@ def calibrate_camera(frames, pattern: tuple[int, int], square_mm: float, *,
             rejected.append(names[i])
             continue
         objp.append(obj)
-        imgp.append(c.astype(np.float32))
+        imgp.append(c)
         used.append(names[i])
     if len(used) < min_views:
         raise ValueError(f"only {len(used)} of {n} views show a {cols}x{rows} checkerboard; "
                          f"calibration needs at least {min_views}")
-    flags = 0 if model == "full" else (cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST)
-    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-12)
-    rms, K, D, rvecs, tvecs = cv2.calibrateCamera(objp, imgp, size, None, None, flags=flags,
-                                                  criteria=crit)
-    D = np.zeros(5) if D is None else np.asarray(D, float).ravel()
-    D = np.concatenate([D, np.zeros(max(0, 5 - D.size))])[:5]
-    errs = []
-    for o, p, rv, tv in zip(objp, imgp, rvecs, tvecs, strict=True):
-        proj, _ = cv2.projectPoints(o, rv, tv, K, D)
-        errs.append(float(np.sqrt(np.mean(np.sum((proj - p) ** 2, axis=-1)))))
-    allc = np.concatenate([p.reshape(-1, 2) for p in imgp])
+    r = calibrate_from_corners(objp, imgp, size, model=model)
+    allc = np.concatenate(imgp)
     cov = (float(allc[:, 0].min()), float(allc[:, 1].min()), float(allc[:, 0].max()),
            float(allc[:, 1].max()))
-    return CameraCalibration(np.asarray(K, float), D, (int(size[0]), int(size[1])), float(rms),
-                             tuple(errs), tuple(used), tuple(rejected), model, cov,
-                             (cols, rows), float(square_mm))
+    return CameraCalibration(r["camera_matrix"], r["dist_coeffs"], (int(size[0]), int(size[1])),
+                             r["rms_px"], r["per_view_errors_px"], tuple(used), tuple(rejected),
+                             r["model"], cov, (cols, rows), float(square_mm),
+                             r["std_intrinsics"], r["model_reason"], r["heldout_px"])
 
 
 def write_camera_file(path: str | os.PathLike, cal: CameraCalibration) -> None:
@@ -239,6 +339,13 @@ def write_camera_file(path: str | os.PathLike, cal: CameraCalibration) -> None:
         fs.write("used_images", "; ".join(cal.used))
         fs.write("rejected_images", "; ".join(cal.rejected))
         fs.write("board_coverage_px", np.asarray(cal.covered_px, float).reshape(1, 4))
+        # standard deviations of fx, fy, cx, cy, k1, k2, p1, p2, k3 (calibrateCameraExtended)
+        fs.write("std_dev_intrinsics", np.asarray(cal.std_intrinsics, float).reshape(1, -1))
+        fs.write("distortion_model_reason", cal.model_reason)
+        if cal.heldout_px:
+            fs.write("heldout_models", "; ".join(m for m, _ in cal.heldout_px))
+            fs.write("heldout_reprojection_errors",
+                     np.asarray([v for _, v in cal.heldout_px], float).reshape(1, -1))
     finally:
         fs.release()
 
@@ -268,6 +375,8 @@ def read_camera_file(path: str | os.PathLike) -> CameraCalibration:
         h = fs.getNode("image_height").real()
         rms = fs.getNode("avg_reprojection_error").real()
         model = fs.getNode("distortion_model").string() or "unknown"
+        sd = fs.getNode("std_dev_intrinsics").mat()
+        why = fs.getNode("distortion_model_reason").string()
     except cv2.error as exc:
         raise ValueError(f"camera file {p} is malformed ({str(exc).strip().splitlines()[-1]})") \
             from None
@@ -281,8 +390,9 @@ def read_camera_file(path: str | os.PathLike) -> CameraCalibration:
     if D.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(D)):
         raise ValueError(f"camera file {p}: distortion_coefficients must hold 4, 5, 8, 12 or 14 "
                          f"finite numbers, got {D.size}")
+    sd = (math.nan,) * 9 if sd is None else tuple(float(v) for v in np.ravel(sd))
     return CameraCalibration(np.asarray(K, float), D, (int(w), int(h)), float(rms),
-                             model=model, source=p)
+                             model=model, std_intrinsics=sd, model_reason=why or "", source=p)
 
 
 # ----------------------------------------------------------------------------- laser

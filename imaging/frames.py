@@ -125,6 +125,9 @@ class _Base:
         for i in range(len(self)):
             yield self.get_frame(i)
 
+    def __getitem__(self, i):
+        return self.get_frame(i)
+
     def _check(self, i: int) -> int:
         n = len(self)
         i = int(i)

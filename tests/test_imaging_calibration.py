@@ -11,9 +11,11 @@ import pandas as pd
 import pytest
 
 from imaging import synthetic as S
+from imaging._cv import points2
 from imaging.calibration import (
     board_points,
     calibrate_camera,
+    calibrate_from_corners,
     find_board,
     read_camera_file,
     read_laser_file,
@@ -82,7 +84,8 @@ def test_calibrate_camera_recovers_the_lens(views, tmp_path, capsys):
     assert K[1, 1] == pytest.approx(K_TRUE[1, 1], rel=0.005)
     assert abs(K[0, 2] - K_TRUE[0, 2]) < 2 and abs(K[1, 2] - K_TRUE[1, 2]) < 2
     assert cal.image_size == (640, 480) and cal.rms_px < 0.3
-    assert D[2] == D[3] == D[4] == 0.0  # the k1, k2 model
+    # the model is OpenCV's unless held-out views chose a simpler one, and says why
+    assert cal.model in ("full", "k1k2p1p2", "k1k2") and "held-out" in cal.model_reason
     # the undistortion (ideal minus observed position) over the area the boards covered
     fs = cv2.FileStorage(str(out), cv2.FILE_STORAGE_READ)
     x0, y0, x1, y1 = fs.getNode("board_coverage_px").mat().ravel()
@@ -193,3 +196,105 @@ def test_calibration_api_refuses_bad_input():
         calibrate_camera([np.zeros((50, 50), np.uint8)] * 3, (1, 5), 10.0)
     with pytest.raises(ValueError, match="only 0 of 3"):
         calibrate_camera([np.zeros((50, 50), np.uint8)] * 3, (9, 6), 10.0)
+
+
+# ---------------------------------------------------------------- issue 21: corner shapes, model
+K_LENS = np.array([[800.0, 0.0, 331.0], [0.0, 790.0, 228.0], [0.0, 0.0, 1.0]])
+D_LENS = np.array([-0.21, 0.12, 1.5e-3, -1.0e-3, -0.05])
+
+
+def _corner_views(n=14, noise_px=0.1, seed=21):
+    """Board corners projected by a known camera (``cv2.projectPoints``), with noise."""
+    rng = np.random.default_rng(seed)
+    obj = board_points(PATTERN, SQUARE)
+    objp, imgp = [], []
+    while len(objp) < n:
+        rv = np.array([rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(-0.5, 0.5)])
+        tv = np.array([rng.uniform(-170, 10), rng.uniform(-120, 0), rng.uniform(280, 420)])
+        p, _ = cv2.projectPoints(obj, rv, tv, K_LENS, D_LENS)
+        p = p.reshape(-1, 2)
+        if p.min() > 5 and p[:, 0].max() < SHAPE[1] - 5 and p[:, 1].max() < SHAPE[0] - 5:
+            objp.append(obj)
+            imgp.append((p + rng.normal(0, noise_px, p.shape)).astype(np.float32))
+    return objp, imgp
+
+
+@pytest.mark.parametrize("layout", ["n12", "n2"])
+def test_per_view_errors_do_not_broadcast_for_either_corner_layout(layout):
+    """OpenCV 4 gives corners as (n, 1, 2), OpenCV 5 partly as (n, 2): a subtraction of
+    the two broadcast to n x n and reported 100+ px per view next to a 0.1 px RMS."""
+    objp, imgp = _corner_views()
+    pts = [p.reshape(-1, 1, 2) if layout == "n12" else p.reshape(-1, 2) for p in imgp]
+    r = calibrate_from_corners(objp, pts, (SHAPE[1], SHAPE[0]), model="full")
+    e = np.asarray(r["per_view_errors_px"])
+    assert e.shape == (len(objp),)
+    assert r["rms_px"] < 0.2 and e.max() < 0.25  # the noise is 0.1 px per coordinate
+    assert np.sqrt(np.mean(e ** 2)) == pytest.approx(r["rms_px"], rel=0.1)
+
+
+def test_points2_normalises_every_layout():
+    a = np.arange(12.0).reshape(6, 2)
+    for shaped in (a, a.reshape(6, 1, 2), a.reshape(1, 6, 2)):
+        np.testing.assert_array_equal(points2(shaped), a)
+    with pytest.raises(ValueError, match="image points"):
+        points2(np.zeros((4, 3)))
+
+
+def test_intrinsics_recovered_within_their_reported_uncertainty():
+    """Known camera with tangential terms: the default model (OpenCV's, unless the data
+    choose a simpler one) recovers fx, fy, cx, cy within 3 reported standard deviations,
+    and the deviations are reported (> 0)."""
+    objp, imgp = _corner_views(n=16, noise_px=0.15, seed=5)
+    r = calibrate_from_corners(objp, imgp, (SHAPE[1], SHAPE[0]))
+    # the tangential terms are resolved and kept (k3 = -0.05 may not be, over these views)
+    assert r["model"] in ("full", "k1k2p1p2"), r["model_reason"]
+    K, sd = r["camera_matrix"], np.asarray(r["std_intrinsics"])
+    assert (sd[:4] > 0).all() and (sd[:4] < 2.0).all()
+    truth = (K_LENS[0, 0], K_LENS[1, 1], K_LENS[0, 2], K_LENS[1, 2])
+    got = (K[0, 0], K[1, 1], K[0, 2], K[1, 2])
+    for t, g, s in zip(truth, got, sd[:4], strict=True):
+        assert abs(g - t) < 3 * s, (t, g, s)
+    # the k1, k2 model on the same data: the principal point moves off the truth by more
+    # than its error bars (the issue's 17 px shift in cy on real photographs)
+    r2 = calibrate_from_corners(objp, imgp, (SHAPE[1], SHAPE[0]), model="k1k2")
+    off = abs(r2["camera_matrix"][1, 2] - K_LENS[1, 2]) / r2["std_intrinsics"][3]
+    assert off > 2
+    held = dict(r["heldout_px"])
+    assert set(held) == {"full", "k1k2p1p2", "k1k2"} and held["full"] < held["k1k2"]
+
+
+def test_held_out_views_choose_the_simpler_model_without_tangential_terms():
+    """Data from a radial-only lens: p1, p2, k3 are not resolved and left-out views are
+    reprojected no worse without them, so the k1, k2 model is chosen, with the reason;
+    its principal point is within 3 sigma."""
+    rng = np.random.default_rng(9)
+    obj = board_points(PATTERN, SQUARE)
+    objp, imgp = [], []
+    for rv, tv in _poses(12, rng):
+        p, _ = cv2.projectPoints(obj, rv, tv, K_TRUE, D_TRUE)
+        objp.append(obj)
+        imgp.append(p.reshape(-1, 2) + rng.normal(0, 0.1, (obj.shape[0], 2)))
+    r = calibrate_from_corners(objp, imgp, (SHAPE[1], SHAPE[0]))
+    assert r["model"] == "k1k2", r["model_reason"]
+    assert "not resolved" in r["model_reason"] and "held-out" in r["model_reason"]
+    K, sd = r["camera_matrix"], r["std_intrinsics"]
+    assert abs(K[0, 2] - K_TRUE[0, 2]) < 3 * sd[2] and abs(K[1, 2] - K_TRUE[1, 2]) < 3 * sd[3]
+
+
+def test_camera_file_carries_the_uncertainty_and_the_model_choice(views, tmp_path, capsys):
+    d, _ = views
+    out = tmp_path / "camera.yml"
+    assert main(["calibrate", "camera", str(d), "--pattern", "9x6", "--square-mm", "20",
+                 "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "cx " in cap.out and "+-" in cap.out
+    errs = [float(t.split("reprojection error ")[1].split()[0])
+            for t in cap.err.splitlines() if ": reprojection error" in t]
+    assert len(errs) == 10 and max(errs) < 0.5  # per view, not an n x n broadcast
+    cal = read_camera_file(out)
+    sd = np.asarray(cal.std_intrinsics[:4])
+    assert np.isfinite(sd).all() and (sd > 0).all()
+    assert "held-out" in cal.model_reason
+    fs = cv2.FileStorage(str(out), cv2.FILE_STORAGE_READ)
+    assert fs.getNode("heldout_reprojection_errors").mat().size == 3
+    fs.release()

@@ -52,17 +52,19 @@ def add_parser(subparsers):
         description="Find a checkerboard's inner corners in each view, run OpenCV's "
                     "calibrateCamera and write an OpenCV FileStorage YAML (camera_matrix, "
                     "distortion_coefficients, image_width, image_height, "
-                    "avg_reprojection_error, per-view errors, used and rejected views). "
-                    "Distortion model: radial k1, k2 only by default (p1 = p2 = k3 = 0), "
-                    "which does not extrapolate wildly outside the area the board covered.")
+                    "avg_reprojection_error, per-view errors, the intrinsics' standard "
+                    "deviations, used and rejected views). Distortion model: OpenCV's own "
+                    "(k1, k2, p1, p2, k3) unless a nested simpler one reprojects views left "
+                    "out of the fit better (--model auto); the choice and its reason are "
+                    "recorded.")
     c.add_argument("frames", metavar="FRAMES", help="folder of images, video or TIFF stack")
     c.add_argument("--pattern", type=_pattern, required=True, metavar="COLSxROWS",
                    help="inner corners per row and per column (OpenCV patternSize), e.g. 9x6")
     c.add_argument("--square-mm", type=positive("--square-mm"), required=True,
                    help="side of one square, mm")
-    c.add_argument("--model", choices=("k1k2", "full"), default="k1k2",
-                   help="distortion terms: k1k2 (default) or full (k1, k2, p1, p2, k3; only "
-                        "for many views covering the whole frame)")
+    c.add_argument("--model", choices=("auto", "full", "k1k2p1p2", "k1k2"), default="auto",
+                   help="distortion terms: auto (default: full unless held-out views choose "
+                        "k1k2p1p2 or k1k2), full (k1, k2, p1, p2, k3), k1k2p1p2, k1k2")
     c.add_argument("--bit-depth", type=int, choices=(8, 10, 12, 14, 16),
                    help="effective bit depth of integer frames (default: the dtype's)")
     c.add_argument("--out", required=True, help="camera file, .yml/.yaml (or .xml)")
@@ -120,13 +122,15 @@ def _camera(args) -> int:
         info(args, f"  {name}: reprojection error {e:.3f} px")
     for name in cal.rejected:
         info(args, f"  {name}: no {args.pattern[0]}x{args.pattern[1]} board found (rejected)")
+    info(args, f"  distortion model {cal.model}: {cal.model_reason}")
     with atomic_output(out) as tmp:
         write_camera_file(tmp, cal)
-    K, D = cal.camera_matrix, cal.dist_coeffs
+    K, D, sd = cal.camera_matrix, cal.dist_coeffs, cal.std_intrinsics
     summary("calibrate", f"camera: RMS reprojection error {cal.rms_px:.3f} px over "
-          f"{len(cal.used)} of {len(cal.used) + len(cal.rejected)} views; fx {K[0, 0]:.2f}, "
-          f"fy {K[1, 1]:.2f}, cx {K[0, 2]:.2f}, cy {K[1, 2]:.2f} px; k1 {D[0]:.4g}, k2 {D[1]:.4g}"
-          f" ({cal.model}) -> {out}")
+          f"{len(cal.used)} of {len(cal.used) + len(cal.rejected)} views; fx {K[0, 0]:.2f} +- "
+          f"{sd[0]:.2f}, fy {K[1, 1]:.2f} +- {sd[1]:.2f}, cx {K[0, 2]:.2f} +- {sd[2]:.2f}, cy "
+          f"{K[1, 2]:.2f} +- {sd[3]:.2f} px; k1 {D[0]:.4g}, k2 {D[1]:.4g}, p1 {D[2]:.3g}, "
+          f"p2 {D[3]:.3g}, k3 {D[4]:.3g} ({cal.model}) -> {out}")
     return 0
 
 
