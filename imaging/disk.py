@@ -42,6 +42,14 @@ class Disk:
     light : bool
         A light disk on a darker background (looked for when no round dark
         region is found); ``dark_level`` is then the disk's (brighter) level.
+    axes_px : (float, float)
+        Semi-axes of the rim's ellipse, px, when the rim is an ellipse rather
+        than a circle (a bent disk seen from above is foreshortened across its
+        bend); ``r_px`` is then ``sqrt(a b)`` (the circle of the same area).
+        NaN for a circular rim.
+    angle_deg : float
+        Direction of the first semi-axis, degrees from the image's x axis
+        towards +y (NaN for a circular rim).
     """
     ok: bool
     reason: str = ""
@@ -52,6 +60,55 @@ class Disk:
     bright_level: float = math.nan
     cut_by_edge: bool = False
     light: bool = False
+    axes_px: tuple[float, float] = (math.nan, math.nan)
+    angle_deg: float = math.nan
+
+    @property
+    def elliptic(self) -> bool:
+        """The rim was fitted by an ellipse (see ``axes_px``)."""
+        return bool(math.isfinite(self.angle_deg))
+
+    def half_chords(self, dy, margin: float, *, transpose: bool = False) -> np.ndarray:
+        """Half-widths and centres of the disk's chords at offsets ``dy`` from its centre.
+
+        Parameters
+        ----------
+        dy : ndarray, shape (n,)
+            Offsets (px) along the line's direction from the centre (rows for a
+            vertical line; columns with ``transpose``).
+        margin : float
+            The rim is moved in by this much (px).
+
+        Returns
+        -------
+        (lo, hi) : ndarray, shape (n,)
+            Offsets across (px) of the chord's ends, from the centre; ``lo > hi``
+            where the offset misses the shrunk disk. A circle of ``r_px -
+            margin`` for a circular rim; the ellipse (semi-axes less the margin)
+            cut with that circle for an elliptic one.
+        """
+        dy = np.asarray(dy, float)
+        rm = self.r_px - margin
+        h = np.sqrt(np.maximum(rm * rm - dy * dy, 0.0))
+        h = np.where(np.abs(dy) <= rm, h, -1.0)
+        lo, hi = -h, h
+        if not self.elliptic:
+            return lo, hi
+        a, b = self.axes_px[0] - margin, self.axes_px[1] - margin
+        th = math.radians(self.angle_deg)
+        c, s_ = math.cos(th), math.sin(th)
+        if transpose:
+            c, s_ = s_, c
+        # (dx c + dy s)^2 / a^2 + (dy c - dx s)^2 / b^2 = 1, solved for dx (across)
+        qa = c * c / (a * a) + s_ * s_ / (b * b)
+        qb = 2.0 * dy * c * s_ * (1.0 / (a * a) - 1.0 / (b * b))
+        qc = dy * dy * (s_ * s_ / (a * a) + c * c / (b * b)) - 1.0
+        disc = qb * qb - 4.0 * qa * qc
+        r = np.sqrt(np.maximum(disc, 0.0))
+        e_lo, e_hi = (-qb - r) / (2 * qa), (-qb + r) / (2 * qa)
+        e_lo = np.where(disc >= 0, e_lo, 1.0)
+        e_hi = np.where(disc >= 0, e_hi, -1.0)
+        return np.maximum(lo, e_lo), np.minimum(hi, e_hi)
 
 
 def find_disk(frame: np.ndarray, *, step: int = 4, min_contrast: float = 20.0,
@@ -166,12 +223,15 @@ def _region_disk(frame, sub, mask, disk_mean, other_mean, *, light, step, min_ra
         # the contour runs through the outermost dark pixel centres: add half a
         # subsampled pixel
         r = r + 0.5 * step
+    ell = {}
     if refine:
         # the rim is a rise from the disk outwards: a light disk's is one of -frame
         ref = refine_rim(-frame.astype(np.float32) if light else frame, cx, cy, r)
         if ref is not None:
-            cx, cy, r = ref
-    return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r),
+            cx, cy, r = ref[:3]
+            if len(ref) == 4:
+                ell = dict(axes_px=ref[3][:2], angle_deg=ref[3][2])
+    return Disk(True, "", cx_px=float(cx), cy_px=float(cy), r_px=float(r), **ell,
                 dark_level=float(disk_mean), bright_level=float(other_mean), light=light,
                 cut_by_edge=bool(cx - r < -0.5 or cy - r < -0.5
                                  or cx + r > frame.shape[1] - 0.5
@@ -232,9 +292,13 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     sigmas - rays crossing the laser line, reflections - dropped and refitted). A
     global threshold is biased by an illumination gradient; the local rise is not.
 
+    A rim that is not a circle but an ellipse (a bent disk seen from above)
+    gets the ellipse: its centre, the radius of the circle of its area and
+    its axes.
+
     Returns
     -------
-    (cx, cy, r) or None
+    (cx, cy, r) or (cx, cy, r, (a, b, angle_deg)) or None
         None when too few rays give a clear rim or the circle moves implausibly
         (then the caller keeps its estimate).
     """
@@ -258,6 +322,14 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     if math.isfinite(fit[0]):
         d = np.abs(np.hypot(px - fit[0], py - fit[1]) - fit[2])[ok]
         if np.mean(d > 1.5) > 0.1:
+            # an ellipse through (nearly) all rays: a bent disk foreshortened across its
+            # bend (its rim is smooth, its centre the ellipse's); a circle there has
+            # structured residuals, and a robust circle would take one side's arc
+            ell = _rim_ellipse(px[ok], py[ok])
+            if ell is not None:
+                (ex, ey), (ea, eb), ang = ell
+                if math.hypot(ex - cx, ey - cy) <= 0.15 * r and eb > 0.5 * ea:
+                    return ex, ey, math.sqrt(ea * eb), (ea, eb, ang)
             # a bright object over part of the rim (a reflection, a glare patch)
             # moves a third of the rays' rims together and pulls the least-squares
             # circle: refit the least-median-of-squares circle's inliers (robust
@@ -270,6 +342,45 @@ def refine_rim(frame: np.ndarray, cx: float, cy: float, r: float, *, n_rays: int
     if abs(fit[2] - r) > 0.15 * r or math.hypot(fit[0] - cx, fit[1] - cy) > 0.15 * r:
         return None
     return fit
+
+
+def _rim_ellipse(x: np.ndarray, y: np.ndarray, *, tol_px: float = 1.5, tol_frac: float = 0.012,
+                 min_in: float = 0.9):
+    """An ellipse through rim points, or None unless it explains them: at least
+    ``min_in`` of the points kept (points off by 3 robust sigmas are dropped and the
+    ellipse refitted) and an RMS distance of those within ``max(tol_px, tol_frac r)``
+    (``r`` the mean semi-axis; a bent disk's outline is an ellipse to about 1 % of r).
+
+    Returns ``((cx, cy), (a, b), angle_deg)`` with semi-axes ``a >= b``.
+    """
+    if x.size < 12:
+        return None
+    keep = np.ones(x.size, bool)
+    for _ in range(3):
+        pts = np.stack([x[keep], y[keep]], -1).astype(np.float32)
+        if pts.shape[0] < 12:
+            return None
+        (ex, ey), (w, h), ang = cv2.fitEllipse(pts)
+        a, b = 0.5 * w, 0.5 * h
+        if not (a > 0 and b > 0):
+            return None
+        t = math.radians(ang)
+        u = (x - ex) * math.cos(t) + (y - ey) * math.sin(t)
+        v = -(x - ex) * math.sin(t) + (y - ey) * math.cos(t)
+        rn = np.sqrt((u / a) ** 2 + (v / b) ** 2)
+        d = np.abs(rn - 1.0) * np.hypot(u, v) / np.maximum(rn, 1e-12)
+        med = float(np.median(d[keep]))
+        new = d <= max(tol_px, 3.0 * 1.4826 * med)
+        new |= keep & (d <= 2.0 * tol_px)
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    if keep.mean() < min_in or \
+            math.sqrt(float(np.mean(d[keep] ** 2))) > max(tol_px, tol_frac * 0.5 * (a + b)):
+        return None
+    if a < b:
+        a, b, ang = b, a, ang + 90.0
+    return (float(ex), float(ey)), (float(a), float(b)), float((ang + 90.0) % 180.0 - 90.0)
 
 
 def _lmeds_inliers(px: np.ndarray, py: np.ndarray, ok: np.ndarray) -> np.ndarray:

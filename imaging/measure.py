@@ -173,9 +173,31 @@ def _judge_fit(fit: LineFit, along_px, across_px, ca_px, px, opts) -> str:
     if rms > opts.max_rms_px:
         z = _runs_z(r[~out])
         if z < -4.0:
+            lean = abs(math.degrees(math.atan(c1)))
+            if lean <= 5.0 and _smooth_misfit(np.sort(along_px) - ca_px, r):
+                return ""  # a smooth line that is no parabola: its mean curvature is kept
             return f"kink or step: structured residuals (rms {rms:.2f} px, runs z {z:.0f})"
         return f"poor fit: noisy line (rms {rms:.2f} px)"
     return ""
+
+
+def _smooth_misfit(s: np.ndarray, r: np.ndarray) -> bool:
+    """Whether structured residuals ``r`` (px, in order of ``s``) are a smooth shape the
+    parabola cannot follow (a flapping disk's S- or W-shaped line, read by its mean
+    curvature as the paper does) rather than a kink or a step.
+
+    A degree-6 polynomial in ``s`` must leave at most a quarter of the
+    residuals' RMS: a kink or a step leaves much more next to it. (The caller
+    keeps lines that lean by more than 5 degrees flagged: a rotated parabola is
+    smooth too, and its curvature is wrong without the roll.)
+    """
+    if r.size < 20:
+        return False
+    u = s / max(float(np.max(np.abs(s))), 1.0)
+    V = np.vander(u, 7, increasing=True)
+    coef, *_ = np.linalg.lstsq(V, r, rcond=None)
+    q = r - V @ coef
+    return math.sqrt(float(np.mean(q * q))) <= 0.25 * math.sqrt(float(np.mean(r * r)))
 
 
 def _correlation_factor(r: np.ndarray, max_lag: int = 30) -> float:
@@ -272,12 +294,14 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
         cx, cy, R = (float(v) for v in opts.disk_px)
         disk = Disk(True, "", cx, cy, R)
         cx, cy = cx - c0, cy - r0
+        dloc = Disk(True, "", cx, cy, R)
     else:
         d = find_disk(img, bit_depth=depth)
         if not d.ok:
             return _fail(f"{d.reason}; {DISK_HINT}", d, **kw)
         disk = replace(d, cx_px=d.cx_px + c0, cy_px=d.cy_px + r0)
         cx, cy, R = d.cx_px, d.cy_px, d.r_px
+        dloc = d
     if not opts.no_disk:
         margin = (opts.margin_px if opts.margin_px is not None
                   else max(min(3.0 * k, k + 10.0), 0.03 * R))
@@ -332,9 +356,12 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
         if a_hi - a_lo < opts.min_points:
             return _fail(f"no disk: too few rows on the disk; {DISK_HINT}", disk, orient, **kw)
         rows = np.arange(a_lo, a_hi + 1)
-        half = np.sqrt(np.maximum(Rm * Rm - (rows - ca) ** 2, 0.0))
-        lo = np.clip(np.ceil(cc - half), 0, Wg).astype(np.int64)
-        hi = np.clip(np.floor(cc + half) + 1, 0, Wg).astype(np.int64)
+        # the chord of the disk (circle or the rim's ellipse) less the margin, per row
+        e_lo, e_hi = dloc.half_chords(rows - ca, margin, transpose=orient != "vertical")
+        e_hi = np.where(e_hi >= e_lo, e_hi, e_lo - 1.0)
+        lo = np.clip(np.ceil(cc + e_lo), 0, Wg).astype(np.int64)
+        hi = np.clip(np.floor(cc + e_hi) + 1, 0, Wg).astype(np.int64)
+        hi = np.maximum(hi, lo)
 
     coarse_method = "centroid" if opts.method == "steger" else opts.method
     pos, amp = row_line_points(g, a_lo, lo, hi, method=coarse_method,

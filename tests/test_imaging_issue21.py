@@ -1,0 +1,103 @@
+"""Issue 21's imaging defects, each against synthetic ground truth."""
+
+import math
+
+import numpy as np
+import pytest
+
+from imaging import synthetic as S
+from imaging.disk import find_disk
+from imaging.extract import extract_kappa
+from imaging.fit import fit_laser_line
+from imaging.frames import ArrayFrames
+from imaging.line import line_window
+
+UM = 100.0
+PX = UM * 1e-6
+R = 114.0
+SHAPE = (256, 256)
+
+
+def _bent_disk(i, n):
+    """Frame ``i`` of ``n`` of a flapping-like disk seen from above: its outline
+    foreshortened across the bend (an ellipse of axes R, q R) and its line no parabola
+    (a quartic part), as the renderer of a simulation draws it."""
+    ph = 2 * math.pi * i / n
+    k = 9.0 * math.sin(ph)                  # 1/m along the line
+    q4 = 4.0e5 * math.cos(ph)               # 1/m^3: a W-shaped part
+    b = 1.0 - 0.09 * abs(math.sin(ph))      # foreshortening of the outline
+    A = R * PX
+
+    def h(x, y):
+        return 0.5 * k * y * y + q4 * y ** 4
+
+    def inside(x, y):
+        return (x / A) ** 2 + (y / (b * A)) ** 2 <= 1.0
+
+    f, tr = S.render_frame(h, shape=SHAPE, um_per_px=UM, disk_mask=inside, laser_angle_deg=45,
+                           line_peak=300.0, disk_level=18, background_level=140,
+                           background_line_peak=50, background_z_m=-4e-3, blur_sigma_px=0.5,
+                           noise_sigma=3.0, rng=np.random.default_rng(i))
+    return f, tr, b
+
+
+def _exact_line_kappa(tr, r_px, cx, cy):
+    """The same robust parabola on the exact line centre over the rows the extractor fits
+    (within R - margin of the centre, default margin)."""
+    k, _ = line_window(1.5)
+    rm = r_px - max(min(3.0 * k, k + 10.0), 0.03 * r_px)
+    al, ac = tr.along_px, tr.across_px
+    use = (np.abs(al - cy) <= rm) & (np.hypot(al - cy, ac - cx) <= rm)
+    fit = fit_laser_line(al[use] * PX, ac[use] * PX, tan_alpha=1.0, centre_along_m=cy * PX,
+                         reference_across_m=cx * PX)
+    return fit.kappa_per_m
+
+
+@pytest.fixture(scope="module")
+def bent():
+    n = 12
+    out = [_bent_disk(i, n) for i in range(n)]
+    return np.stack([f for f, _, _ in out]), [tr for _, tr, _ in out], [b for *_, b in out]
+
+
+def test_rendered_bent_disk_centre_is_found_within_a_pixel(bent):
+    """The outline of a bent disk is no circle: the circle fit (and its robust
+    least-median variant) took one side's arc and the centre wandered 20 px."""
+    frames, truths, _ = bent
+    for f, tr in zip(frames, truths, strict=True):
+        d = find_disk(f)
+        assert d.ok
+        cx, cy = tr.disk_centre_px
+        assert math.hypot(d.cx_px - cx, d.cy_px - cy) < 1.0, (d, tr.disk_centre_px)
+
+
+def test_rendered_sequence_kappa_within_its_error_bars(bent):
+    """No frame of the smooth (non-parabolic) line is flagged 'kink or step', and the
+    extracted curvature matches the same fit on the exact line within two reported
+    standard errors in at least 90 % of the frames."""
+    frames, truths, bs = bent
+    df = extract_kappa(ArrayFrames(frames), um_per_px=UM, laser_angle_deg=45)
+    assert df["ok"].all(), df["reason"].tolist()
+    hits = []
+    for (_, row), tr, b in zip(df.iterrows(), truths, bs, strict=True):
+        cx, cy = tr.disk_centre_px
+        k_true = _exact_line_kappa(tr, R * math.sqrt(b), cx, cy)
+        hits.append(abs(row["kappa_per_m"] - k_true) <= 2 * row["kappa_err_per_m"])
+    assert np.mean(hits) >= 0.9, hits
+
+
+@pytest.mark.parametrize("kind", ["step", "kink"])
+def test_a_real_kink_or_step_on_a_bent_disk_is_still_flagged(kind):
+    A = R * PX
+
+    def h(x, y):
+        if kind == "step":
+            return 2e-4 + 1.2e-3 * (y > 2e-3)
+        return 2e-4 + 0.35 * np.abs(y - 1e-3)
+
+    f, _ = S.render_frame(h, shape=SHAPE, um_per_px=UM,
+                          disk_mask=lambda x, y: (x / A) ** 2 + (y / (0.92 * A)) ** 2 <= 1,
+                          noise_sigma=1.0, rng=np.random.default_rng(0))
+    df = extract_kappa(ArrayFrames(f[None]), um_per_px=UM, laser_angle_deg=45,
+                       orientation="vertical")
+    assert not df["ok"].iloc[0] and df["reason"].iloc[0].startswith("kink or step")
