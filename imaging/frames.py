@@ -29,6 +29,7 @@ from ._cv import cv2
 
 __all__ = ["FrameSource", "ArrayFrames", "VideoFrames", "ImageFolderFrames",
            "TiffStackFrames", "open_frames", "to_grey", "check_channel", "CHANNELS",
+           "clipped_core_fraction",
            "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS", "UnreadableFrame"]
 
 #: grey reductions of a colour frame; ``*-excess`` is that channel minus the
@@ -93,13 +94,45 @@ def to_grey(img: np.ndarray, channel: str = "luminance") -> np.ndarray:
                                                       + img[:, :, o2].astype(np.float32))
         np.maximum(ex, 0.0, out=ex)
         if img.dtype.kind in "ui":
-            # a clipped laser core turns white (all channels at full scale), where
-            # the excess would vanish: white clipped pixels count as full scale
+            # a clipped laser core: where the channel itself is at full scale its excess
+            # is unknown (the other two go on rising towards the core and the excess
+            # falls: a hole in the middle of the line, BGR ~ 253, 230, 255); such
+            # pixels, and white clipped ones, count as full scale (a flat-topped line)
             full = np.iinfo(img.dtype).max
-            ex[(img[:, :, 0] >= full) & (img[:, :, 1] >= full) & (img[:, :, 2] >= full)] = full
+            ex[_clipped_core(img, c, ex)] = full
             return np.rint(ex).astype(img.dtype)
         return ex.astype(img.dtype)
     return np.ascontiguousarray(img[:, :, _BGR[channel]])
+
+
+def _clipped_core(img: np.ndarray, c: int, ex: np.ndarray) -> np.ndarray:
+    """Pixels of an integer BGR image where channel ``c`` is at full scale and in excess
+    of the other two (a clipped laser core), or all three are (clipped white)."""
+    full = np.iinfo(img.dtype).max
+    sat = img[:, :, c] >= full
+    white = sat & np.all(img[:, :, :3] >= full, axis=2)
+    return white | (sat & (ex > 0))
+
+
+def clipped_core_fraction(img: np.ndarray, channel: str) -> float:
+    """Share of a colour frame's laser-line pixels whose ``*-excess`` channel clips.
+
+    The line's pixels are those whose excess reaches a quarter of the largest
+    (after the clipped core is filled, :func:`to_grey`); the share is of those
+    where the channel itself is at full scale. 0 for other channels, grey or
+    float frames. Above a few per cent the core is saturated: the excess is
+    then measured as a flat-topped line, and a lower exposure gives better centres.
+    """
+    if not channel.endswith("-excess") or img.ndim != 3 or img.dtype.kind not in "ui":
+        return 0.0
+    c = _BGR[channel[:-7]]
+    g = to_grey(img, channel).astype(np.float64)
+    top = float(g.max())
+    if not top > 0:
+        return 0.0
+    line = g >= 0.25 * top
+    full = np.iinfo(img.dtype).max
+    return float(np.count_nonzero(line & (img[:, :, c] >= full))) / max(int(line.sum()), 1)
 
 
 def check_channel(img: np.ndarray, channel: str) -> None:
@@ -120,6 +153,9 @@ def check_channel(img: np.ndarray, channel: str) -> None:
 
 class _Base:
     fps: float | None = None
+    #: share of the first frame's line pixels whose ``*-excess`` channel clips
+    #: (:func:`clipped_core_fraction`; 0 for other channels)
+    clipped_core: float = 0.0
 
     def __iter__(self) -> Iterator[np.ndarray]:
         for i in range(len(self)):
@@ -149,6 +185,7 @@ class ArrayFrames(_Base):
         self.fps = _check_fps(fps)
         self.channel = channel
         check_channel(a[0], channel)
+        self.clipped_core = clipped_core_fraction(a[0], channel)
 
     def __len__(self) -> int:
         return self._a.shape[0]
@@ -203,6 +240,7 @@ class VideoFrames(_Base):
             cap.release()
             self._cap = None
             raise
+        self.clipped_core = clipped_core_fraction(first, channel)
         if n <= 0:  # count unknown: count by decoding (once)
             n = 1
             while cap.grab():
@@ -306,6 +344,7 @@ class ImageFolderFrames(_Base):
         if first is None:
             raise ValueError(f"none of the {len(self.files)} images in {d} can be read")
         check_channel(first, channel)
+        self.clipped_core = clipped_core_fraction(first, channel)
         self.shape = first.shape[:2]
 
     def __len__(self) -> int:
@@ -342,6 +381,7 @@ class TiffStackFrames(_Base):
         if not ok or not pages:
             raise ValueError(f"cannot read TIFF {self.path}")
         check_channel(pages[0], channel)
+        self.clipped_core = clipped_core_fraction(pages[0], channel)
 
     def __len__(self) -> int:
         return self._n
@@ -409,6 +449,7 @@ class _SingleImage(_Base):
         except UnreadableFrame as exc:
             raise ValueError(str(exc)) from None
         check_channel(img, channel)
+        self.clipped_core = clipped_core_fraction(img, channel)
         self._img = to_grey(img, channel)
 
     def __len__(self):

@@ -101,3 +101,59 @@ def test_a_real_kink_or_step_on_a_bent_disk_is_still_flagged(kind):
     df = extract_kappa(ArrayFrames(f[None]), um_per_px=UM, laser_angle_deg=45,
                        orientation="vertical")
     assert not df["ok"].iloc[0] and df["reason"].iloc[0].startswith("kink or step")
+
+
+# ------------------------------------------------------------------ saturated colour core
+def _red_line_frames(n=3, kappa_px=2e-3, sigma=2.0, shape=(240, 200)):
+    """A red laser line (a parabola, across = x0 + kappa s^2 / 2) on a grey target whose
+    core clips in red while green and blue go on rising: BGR ~ (253, 230, 255)."""
+    H, W = shape
+    y = np.arange(H, dtype=float)[:, None]
+    x = np.arange(W, dtype=float)[None, :]
+    out = []
+    for i in range(n):
+        x0 = 95.0 + 3.3 * i
+        s = y - (H - 1) / 2
+        xc = x0 + 0.5 * kappa_px * s * s
+        slope = kappa_px * s
+        d = (x - xc) / np.sqrt(1 + slope * slope)
+        g = np.exp(-0.5 * (d / sigma) ** 2)
+        bgr = np.stack([120 + 133 * g, 120 + 110 * g, 130 + 300 * g], -1)
+        out.append(np.clip(np.rint(bgr), 0, 255).astype(np.uint8))
+    return np.stack(out)
+
+
+def test_saturated_red_excess_core_is_measured_right_or_flagged():
+    """The red-excess of a core that clips in red has a hole in its middle: points jumped
+    between the two edges and a frame was ok with a kappa 9x too large. Now the clipped
+    core is a flat-topped line: every frame is ok and right, or flagged."""
+    stack = _red_line_frames()
+    core = stack[0, 120, 95]
+    assert core[2] == 255 and 225 <= core[1] <= 235 and core[0] >= 250
+    src = ArrayFrames(stack, channel="red-excess")
+    assert src.clipped_core > 0.2  # the source knows the core clips
+    df = extract_kappa(src, um_per_px=UM, laser_angle_deg=45, no_disk=True,
+                       orientation="vertical")
+    for _, r in df.iterrows():
+        if r["ok"]:
+            err = abs(r["kappa_per_px"] - 2e-3)
+            assert err <= max(3 * r["kappa_err_per_m"] * PX, 5e-5), r.to_dict()
+    assert df["ok"].any()
+    # the grey image has no hole: the excess is at full scale across the core
+    g = src[0]
+    assert g[120, 93:98].min() == 255
+
+
+def test_extract_warns_once_about_a_clipped_excess_core(tmp_path, capsys):
+    import cv2
+
+    from sheetlab.cli import main
+    d = tmp_path / "red"
+    d.mkdir()
+    for i, f in enumerate(_red_line_frames()):
+        cv2.imwrite(str(d / f"f{i}.png"), f)
+    assert main(["extract", str(d), "--no-disk", "--channel", "red-excess",
+                 "--orientation", "vertical", "--out", str(tmp_path / "k.csv"),
+                 "--um-per-px", "100", "--laser-angle", "45"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("clips in the red channel") == 1

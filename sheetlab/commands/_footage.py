@@ -15,7 +15,7 @@ import math
 from .._cli_common import at_most, in_range, laser_angle, physical, positive
 from ..errors import UsageError
 
-__all__ = ["DISK_FLAGS_HINT", "add_footage_options", "add_measure_options", "disk_type",
+__all__ = ["DISK_FLAGS_HINT", "add_footage_options", "clipped_warning", "add_measure_options", "disk_type",
            "excess_hint", "roll_warning", "width_warning",
            "footage_kwargs", "roi_type"]
 
@@ -148,6 +148,22 @@ def _first_shape(frames):
         except UnreadableFrame:
             continue
     return None
+
+
+#: share of the line's pixels clipped in the chosen channel above which extract warns
+CLIPPED_CORE_WARN = 0.05
+
+
+def clipped_warning(frames, channel: str) -> str:
+    """A warning when a ``*-excess`` channel's laser core clips in the first frame (the
+    excess would have a hole there; it is measured as a flat-topped line instead). ""
+    when there is nothing to say."""
+    share = float(getattr(frames, "clipped_core", 0.0))
+    if not share > CLIPPED_CORE_WARN:
+        return ""
+    return (f"the laser core clips in the {channel[:-7]} channel ({100 * share:.0f} % of the "
+            f"line's pixels in the first frame): {channel} is measured as a flat-topped line "
+            "there; lower the exposure or the laser power for better centres")
 
 
 def excess_hint(channel: str) -> str:

@@ -16,6 +16,7 @@ from ..errors import UsageError
 from ._footage import (
     DISK_FLAGS_HINT,
     add_measure_options,
+    clipped_warning,
     excess_hint,
     footage_kwargs,
     roll_warning,
@@ -92,6 +93,9 @@ def run(args) -> int:
     check_outputs([out], overwrite=args.overwrite)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
     footage = footage_kwargs(args, frames)
+    w = clipped_warning(frames, args.channel)
+    if w:
+        print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
     if args.overlay is not None and not Path(args.overlay).is_dir():
         raise UsageError(f"--overlay folder does not exist: {args.overlay}")
     n = len(frames)
