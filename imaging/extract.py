@@ -124,7 +124,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         ``roll_deg``), ``line_sigma_est_px`` (the line's sigma across it
         measured from its FWHM, px, also on flagged frames where found: a
         line much wider than ``line_sigma_px`` is measured with too narrow a
-        window), ``n_points``
+        window; from the mean profile along the line where single rows are too
+        noisy; NaN only where no line point was found, never on an ok row), ``n_points``
         (points kept by the fit; points found for failures), ``ok`` (bool),
         ``reason`` (empty when ok), ``orientation``, ``disk_cx_px``,
         ``disk_cy_px``, ``disk_r_px`` (disk found, px), ``bit_depth``. Every

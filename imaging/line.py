@@ -47,7 +47,7 @@ from ._parabola import solve_normal3
 from ._validate import finite_positive
 
 __all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points",
-           "estimate_line_sigma",
+           "estimate_line_sigma", "profile_sigma",
            "detect_orientation",
            "line_window"]
 
@@ -653,3 +653,61 @@ def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: n
     if len(out) < max(3, pick.size // 3):
         return math.nan
     return float(np.median(out))
+
+
+def profile_sigma(img: np.ndarray, rows: np.ndarray, pos: np.ndarray, *,
+                  half_window: int = 30) -> float:
+    """Gaussian sigma of the line across it (px) from its mean profile along the line.
+
+    The rows' profiles (``img[rows[i]]``) are aligned on the line's centres
+    ``pos`` (px, sub-pixel: linear interpolation) within ``+-half_window`` px and
+    averaged; the mean profile's FWHM (less its detrended background, half-max
+    crossings interpolated) gives ``sigma^2 = (FWHM / 2.355)^2 - 1/12`` (less the
+    pixels' own variance). The average of many rows holds where single rows are
+    too noisy for :func:`estimate_line_sigma`, so a measured line always has an
+    estimate.
+
+    Returns
+    -------
+    float
+        NaN only without points or when the mean profile has no peak inside the window.
+    """
+    rows = np.asarray(rows, np.int64)
+    pos = np.asarray(pos, float)
+    ok = np.isfinite(pos)
+    rows, pos = rows[ok], pos[ok]
+    if rows.size == 0:
+        return math.nan
+    W = img.shape[1]
+    u = np.arange(-half_window, half_window + 1, dtype=float)
+    acc = np.zeros(u.size)
+    cnt = np.zeros(u.size)
+    for r, p in zip(rows, pos, strict=True):
+        x = p + u
+        inside = (x >= 0) & (x <= W - 1)
+        if not inside.any():
+            continue
+        acc[inside] += np.interp(x[inside], np.arange(W), img[int(r)].astype(np.float64))
+        cnt[inside] += 1
+    good = cnt > 0.5 * rows.size
+    if good.sum() < 8:
+        return math.nan
+    prof = acc[good] / cnt[good]
+    e = max(2, prof.size // 8)
+    prof = prof - np.linspace(prof[:e].mean(), prof[-e:].mean(), prof.size)
+    j = int(np.argmax(prof))
+    amp = prof[j]
+    if not amp > 0:
+        return math.nan
+    half = 0.5 * amp
+    left = j
+    while left > 0 and prof[left] > half:
+        left -= 1
+    right = j
+    while right < prof.size - 1 and prof[right] > half:
+        right += 1
+    if prof[left] > half or prof[right] > half:
+        return math.nan
+    xl = left + (half - prof[left]) / (prof[left + 1] - prof[left])
+    xr = right - (half - prof[right]) / (prof[right - 1] - prof[right])
+    return math.sqrt(max(((xr - xl) / 2.3548) ** 2 - 1.0 / 12.0, 0.0))

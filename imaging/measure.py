@@ -24,6 +24,7 @@ from .line import (
     detect_orientation,
     estimate_line_sigma,
     line_window,
+    profile_sigma,
     row_line_points,
     steger_line_points,
 )
@@ -63,8 +64,11 @@ class FrameMeasurement:
         Effective bit depth the frame was measured with.
     roi : (row0, row1, col0, col1) or None
     line_sigma_est_px : float
-        The line's Gaussian sigma across it as measured in this frame from its
-        FWHM (:func:`imaging.line.estimate_line_sigma`; NaN if not found).
+        The line's Gaussian sigma across it in this frame from its FWHM
+        (:func:`imaging.line.estimate_line_sigma` on single rows; where fewer
+        than a third of them give one, from the mean profile along the line
+        found, :func:`imaging.line.profile_sigma`). NaN only when no line point
+        was found (never on an ok frame).
     roll_deg : float
         Camera roll the points were rotated by before the fit
         (:func:`to_sheet_frame`; ``fit.coeffs`` are in the rotated frame).
@@ -369,6 +373,9 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
                                min_amp=opts.min_contrast * scale, saturation=full)
     fin = np.isfinite(pos)
     sig_est = estimate_line_sigma(g, rows, lo, hi)
+    if not math.isfinite(sig_est) and fin.any():
+        # too noisy row by row: the mean profile along the line found
+        sig_est = profile_sigma(g, rows[fin], pos[fin])
     kw.update(image_along_px=rows[fin] + float(off_al), image_across_px=pos[fin] + off_ac,
               line_sigma_est_px=sig_est)
 

@@ -157,3 +157,63 @@ def test_extract_warns_once_about_a_clipped_excess_core(tmp_path, capsys):
                  "--um-per-px", "100", "--laser-angle", "45"]) == 0
     err = capsys.readouterr().err
     assert err.count("clips in the red channel") == 1
+
+
+# ------------------------------------------------------------------ advice checked
+def test_line_sigma_advice_is_given_only_when_it_works():
+    """"pass --line-sigma 9.0" once turned an ok frame into 'broken line': the advice is
+    now re-measured first, and dropped when the frames it names do not measure ok."""
+    import pandas as pd
+
+    from sheetlab.commands._footage import width_warning
+    df = pd.DataFrame({"frame": [0, 1, 2, 3], "ok": [True, False, False, True],
+                       "line_sigma_est_px": [9.0, 9.1, 8.9, 9.0]})
+    asked = []
+
+    def works(sigma, sample):
+        asked.append((sigma, sample))
+        return True
+
+    w = width_warning(df, 1.5, works)
+    assert w.endswith("pass --line-sigma 9") and asked == [(9.0, [1, 2, 0])]
+    w = width_warning(df, 1.5, lambda sigma, sample: False)
+    assert "pass --line-sigma" not in w and "does not make the frames measure ok" in w
+    assert "pass --line-sigma" not in width_warning(df, 1.5)
+
+
+def test_advice_that_would_break_a_small_disk_is_not_given(tmp_path, capsys):
+    """A blurred line on a small disk: a wider --line-sigma widens the rim margin until
+    the disk is too small, so the command does not advise it."""
+    import cv2
+
+    from sheetlab.cli import main
+    for i in range(2):
+        f, _ = S.render_frame(S.c_shape(20.0), shape=(128, 128), um_per_px=UM,
+                              disk_radius_px=40, blur_sigma_px=4.0, noise_sigma=1.0,
+                              rng=np.random.default_rng(i))
+        cv2.imwrite(str(tmp_path / f"f{i}.png"), f)
+    assert main(["extract", str(tmp_path), "--um-per-px", "100", "--laser-angle", "45",
+                 "--out", str(tmp_path / "k.csv"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "wider than --line-sigma" in err and "pass --line-sigma" not in err
+
+
+# ------------------------------------------------------------------ alike frames, sigma
+def test_noisy_alike_frames_get_the_same_flags_and_a_line_sigma():
+    """Frames of one scene that differ only by their noise (a dim, noisy webcam-like line):
+    the same verdict for all, and on every ok row a line sigma within 25 % of the truth,
+    also where single rows are too noisy for it (the mean profile along the line)."""
+    from imaging.line import estimate_line_sigma
+    frames = [S.render_frame(S.c_shape(15.0), shape=(200, 200), um_per_px=UM,
+                             disk_radius_px=85, line_peak=40, line_sigma_px=2.0,
+                             noise_sigma=15.0, rng=np.random.default_rng(i))[0]
+              for i in range(6)]
+    df = extract_kappa(ArrayFrames(np.stack(frames)), um_per_px=UM, laser_angle_deg=45)
+    assert df["ok"].all() or (~df["ok"]).all(), df[["ok", "reason"]]
+    assert df.loc[df["ok"], "line_sigma_est_px"].notna().all()
+    est = df["line_sigma_est_px"].dropna()
+    assert len(est) == len(df) and np.all(np.abs(est - 2.0) < 0.5), est.tolist()
+    # frame 0: single rows give no estimate; the row still has one
+    rows = np.arange(40, 160)
+    lo, hi = np.full(rows.size, 40), np.full(rows.size, 160)
+    assert math.isnan(estimate_line_sigma(frames[0], rows, lo, hi))

@@ -251,6 +251,8 @@ def test_defocused_line_is_flagged_as_wide_or_measured_with_its_sigma(tmp_path, 
     assert main(argv + ["--out", str(tmp_path / "a.csv")]) == 0
     err = capsys.readouterr().err
     assert "warning: the laser line is wider than --line-sigma 1.5: its sigma is about" in err
+    # the advice was checked (the flagged frames re-measured with it are ok) before given
+    assert "; pass --line-sigma 8." in err
     assert main(argv + ["--line-sigma", "8.1", "--out", str(tmp_path / "b.csv")]) == 0
     assert "warning" not in capsys.readouterr().err
     t = pd.read_csv(tmp_path / "b.csv")

@@ -192,10 +192,17 @@ def roll_warning(df, roll_deg: float) -> str:
             "with the line's angle on a flat target or the disk at rest")
 
 
-def width_warning(df, line_sigma: float) -> str:
+def width_warning(df, line_sigma: float, remeasure=None) -> str:
     """A warning when the line is much wider than ``--line-sigma`` in most frames: the
     window (3 sigma) then cuts the line's profile (a*kappa error 0.3 of the budget at
-    a measured sigma of 4 px with the default 1.5, frames lost beyond 6 px)."""
+    a sigma of 4 px with the default 1.5, frames lost beyond 6 px).
+
+    The advice "pass --line-sigma S" is given only when it is checked:
+    ``remeasure(S, frames)`` (frame numbers: up to three flagged frames and one
+    measured one) must return True, i.e. with that sigma those frames measure ok.
+    Without ``remeasure``, or when it fails, the warning names the width only.
+    "" when there is nothing to say.
+    """
     from imaging.measure import WIDE_LINE_FACTOR
 
     if "line_sigma_est_px" not in df:
@@ -206,5 +213,12 @@ def width_warning(df, line_sigma: float) -> str:
     med = float(est.median())
     if not med > WIDE_LINE_FACTOR * line_sigma:
         return ""
-    return (f"the laser line is wider than --line-sigma {line_sigma:g}: its sigma is about "
-            f"{med:.1f} px (median over the frames); pass --line-sigma {med:.1f}")
+    text = (f"the laser line is wider than --line-sigma {line_sigma:g}: its sigma is about "
+            f"{med:.1f} px (median over the frames)")
+    new = round(med, 1)
+    ok = df["ok"].to_numpy(bool)
+    sample = [int(f) for f in df.loc[~ok, "frame"].head(3)] + \
+        [int(f) for f in df.loc[ok, "frame"].head(1)]
+    if remeasure is not None and sample and remeasure(new, sample):
+        return f"{text}; pass --line-sigma {new:g}"
+    return f"{text}; a wider --line-sigma ({new:g}) does not make the frames measure ok either"

@@ -123,7 +123,19 @@ def run(args) -> int:
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
     if bad.str.startswith("no disk").any():
         why += f" [no disk: {DISK_FLAGS_HINT}{excess_hint(args.channel)}]"
-    for w in (roll_warning(df, args.roll), width_warning(df, args.line_sigma)):
+    def remeasure(sigma, sample):
+        """The advice checked: with this sigma, every sampled frame measures ok."""
+        for i in sample:
+            r = extract_kappa(
+                frames, um_per_px=args.um_per_px, laser_angle_deg=args.laser_angle,
+                tan_alpha=args.tan_alpha, method=args.method, line_sigma_px=sigma,
+                orientation=args.orientation, fit_method=args.fit_method,
+                flip_sign=args.flip_sign, start=i, stop=i + 1, **footage)
+            if not bool(r["ok"].iloc[0]):
+                return False
+        return True
+
+    for w in (roll_warning(df, args.roll), width_warning(df, args.line_sigma, remeasure)):
         if w:
             print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
     cal = "".join(f", {k} {v}" for k, v in (("camera", args.camera), ("laser", args.laser)) if v)
