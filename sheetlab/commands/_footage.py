@@ -15,7 +15,8 @@ import math
 from .._cli_common import at_most, in_range, laser_angle, physical, positive
 from ..errors import UsageError
 
-__all__ = ["DISK_FLAGS_HINT", "add_footage_options", "clipped_warning", "add_measure_options", "disk_type",
+__all__ = ["DISK_FLAGS_HINT", "add_footage_options", "clipped_warning", "add_measure_options",
+           "disk_type",
            "excess_hint", "roll_warning", "width_warning",
            "footage_kwargs", "roi_type"]
 
