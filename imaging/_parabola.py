@@ -11,7 +11,8 @@ rule. It is used by the line fit of :mod:`imaging.fit` and by the Gaussian
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from ._numba_cache import njit
 
 __all__ = ["solve_normal3"]
 

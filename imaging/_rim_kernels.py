@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ._numba_cache import njit
 
 __all__ = ["rim_points", "rim_points_numpy", "circle_fit", "circle_fit_numpy"]
 

@@ -53,7 +53,7 @@ _NAN_ROW = (math.nan,) * 8
 
 
 def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptions,
-                  overlay: tuple[str, int] | None = None) -> list[tuple]:
+                  overlay: tuple | None = None) -> list[tuple]:
     """Measure frames ``[start, stop)``: one row (the fields of :data:`ROW_FIELDS`) a frame.
 
     The work unit of :func:`imaging.extract.extract_kappa`, in this process or in a
@@ -66,8 +66,9 @@ def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptio
     start, stop : int
         Frame range, stop exclusive.
     opts : ExtractOptions
-    overlay : (folder, every), optional
-        Write an overlay PNG of every ``every``-th frame and of every flagged one.
+    overlay : (folder, every[, axes]), optional
+        Write an overlay PNG of every ``every``-th frame and of every flagged one
+        (with pixel-coordinate axes when ``axes``).
 
     Returns
     -------
@@ -96,5 +97,6 @@ def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptio
         if overlay is not None and (not f.ok or i % overlay[1] == 0):
             from .overlay import write_overlay
             write_overlay(os.path.join(overlay[0], f"frame_{i:06d}.png"), frame, m,
-                          px_m=opts.geometry.px_m)
+                          px_m=opts.geometry.px_m, scaled=opts.geometry.scaled,
+                          axes=len(overlay) > 2 and bool(overlay[2]))
     return out

@@ -41,7 +41,8 @@ COLUMNS = ("frame", "time_s", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", 
            "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
 
 
-def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: float | None = None,
+def extract_kappa(frames: FrameSource, *, um_per_px: float | None,
+                  laser_angle_deg: float | None = None,
                   tan_alpha: float | None = None, method: str = "centroid",
                   line_sigma_px: float = 1.5, orientation: str = "auto",
                   fit_method: str = "irls", flip_sign: bool = False, fps: float | None = None,
@@ -52,6 +53,7 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
                   jobs: int = 1, chunk: int | None = None, progress: bool = False,
                   no_disk: bool = False, bit_depth: int | None = None,
                   overlay_dir: str | os.PathLike | None = None, overlay_every: int = 1,
+                  overlay_axes: bool = False,
                   **options) -> pandas.DataFrame:
     """Curvature and height of the disk along the laser line, per frame.
 
@@ -59,11 +61,13 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
     ----------
     frames : FrameSource
         E.g. :func:`imaging.frames.open_frames` or :class:`~imaging.frames.ArrayFrames`.
-    um_per_px : float
-        Pixel size, micrometres.
+    um_per_px : float or None
+        Pixel size, micrometres. None only with ``no_disk``: then neither it nor
+        the sheet angle is needed, and only ``kappa_per_px`` (the line's
+        curvature in the image) is measured; the columns in metres are NaN.
     laser_angle_deg, tan_alpha : float
-        The sheet angle in the fluid (exactly one of them; see
-        :func:`imaging.geometry.calibrate_tan_alpha`).
+        The sheet angle in the fluid (exactly one of them, unless ``um_per_px``
+        is None; see :func:`imaging.geometry.calibrate_tan_alpha`).
     method : {"centroid", "gaussian", "steger", "parabola3"}
     line_sigma_px : float
         Gaussian sigma of the line profile, px.
@@ -90,7 +94,8 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         ``bit_depth`` (-1 for float frames or unread ones) and ``attrs``.
     overlay_dir : path-like, optional
         Write a PNG overlay (:mod:`imaging.overlay`) of every
-        ``overlay_every``-th frame and of every flagged frame there.
+        ``overlay_every``-th frame and of every flagged frame there
+        (``overlay_axes``: framed with pixel-coordinate axes, the text above).
     camera_matrix, dist_coeffs : optional
         OpenCV lens model; line points are undistorted before the fit.
     start, stop : int
@@ -139,12 +144,22 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
         Bad options, a region or fixed disk outside the frame, frames of
         different sizes, or no frame that can be read.
     """
-    if (laser_angle_deg is None) == (tan_alpha is None):
+    unscaled = um_per_px is None
+    if unscaled and not no_disk:
+        raise ValueError("a pixel size (um_per_px) is needed to measure a disk; without one "
+                         "only a line without a disk (no_disk) is measured, in 1/px")
+    if laser_angle_deg is not None and tan_alpha is not None:
         raise ValueError("give exactly one of laser_angle_deg and tan_alpha")
-    ta = tan_alpha_from_deg(laser_angle_deg) if tan_alpha is None else float(tan_alpha)
-    geo = Geometry(float(um_per_px), ta, -1 if flip_sign else 1,
+    if laser_angle_deg is None and tan_alpha is None and not unscaled:
+        raise ValueError("give exactly one of laser_angle_deg and tan_alpha")
+    if laser_angle_deg is None and tan_alpha is None:
+        ta = 1.0  # no physical scale: only kappa_per_px, which needs no angle
+    else:
+        ta = tan_alpha_from_deg(laser_angle_deg) if tan_alpha is None else float(tan_alpha)
+    geo = Geometry(1.0 if unscaled else float(um_per_px), ta, -1 if flip_sign else 1,
                    None if camera_matrix is None else np.asarray(camera_matrix, float),
-                   None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel())
+                   None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel(),
+                   scaled=not unscaled)
     n = len(frames)
     stop = n if stop is None else min(int(stop), n)
     start = int(start)
@@ -173,7 +188,7 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
             raise ValueError(f"overlay_every must be >= 1, got {overlay_every}")
         if not os.path.isdir(overlay_dir):
             raise ValueError(f"overlay folder does not exist: {overlay_dir}")
-        overlay = (os.fspath(overlay_dir), int(overlay_every))
+        overlay = (os.fspath(overlay_dir), int(overlay_every), bool(overlay_axes))
     if int(jobs) < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     if chunk is None:
@@ -224,7 +239,13 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float, laser_angle_deg: flo
     if radius_m is not None:
         df.insert(df.columns.get_loc("kappa_err_per_m") + 1, "a_kappa",
                   float(radius_m) * df["kappa_per_m"])
-    df.attrs.update(um_per_px=float(um_per_px), tan_alpha=ta, sign=geo.sign, method=method,
+    if unscaled:
+        for col in ("kappa_per_m", "kappa_err_per_m", "height_m", "height_err_m", "a_kappa"):
+            if col in df:
+                df[col] = np.nan
+    df.attrs.update(um_per_px=None if unscaled else float(um_per_px),
+                    tan_alpha=None if unscaled and laser_angle_deg is None and tan_alpha is None
+                    else ta, sign=geo.sign, method=method,
                     fit_method=fit_method, fps=fps_,
                     bit_depth=-1 if bit_depth is None else int(bit_depth))
     return df

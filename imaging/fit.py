@@ -27,8 +27,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from ._numba_cache import njit
 from ._parabola import solve_normal3
 from ._validate import finite_positive
 

@@ -51,12 +51,16 @@ class Geometry:
         OpenCV camera matrix for lens-distortion correction.
     dist_coeffs : ndarray, shape (k,), optional
         OpenCV distortion coefficients (k = 4, 5, 8, 12 or 14).
+    scaled : bool
+        False when the pixel size and sheet angle are placeholders (a line
+        measured in the image only: its curvature in 1/px).
     """
     um_per_px: float
     tan_alpha: float
     sign: int = 1
     camera_matrix: np.ndarray | None = None
     dist_coeffs: np.ndarray | None = None
+    scaled: bool = True
 
     def __post_init__(self):
         finite_positive("um_per_px", self.um_per_px)

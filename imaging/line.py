@@ -40,9 +40,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ._cv import cv2
+from ._numba_cache import njit
 from ._parabola import solve_normal3
 from ._validate import finite_positive
 

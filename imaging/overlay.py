@@ -42,7 +42,8 @@ def _dots(img, x, y, colour):
     img[yi[ok], xi[ok]] = colour
 
 
-def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
+def draw_overlay(frame: np.ndarray, m, *, px_m: float, scaled: bool = True,
+                 axes: bool = False) -> np.ndarray:
     """Draw one frame's measurement.
 
     Parameters
@@ -52,10 +53,17 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
     m : FrameMeasurement
     px_m : float
         Pixel size, m (the fit's coefficients are in metres).
+    scaled : bool
+        False: the pixel size is a placeholder; only the curvature in 1/px is shown.
+    axes : bool
+        Frame the image with pixel-coordinate axes (ticks and labels on a margin
+        left and on top) and put the text in a band above them, off the image.
 
     Returns
     -------
     ndarray, shape (H, W, 3), uint8
+        Or, with ``axes``, shape (H + top, W + left, 3): the frame at offset
+        (top, left), its pixel (0, 0) there.
     """
     g = frame if frame.ndim == 2 else cv2.cvtColor(frame[:, :, :3], cv2.COLOR_BGR2GRAY)
     img = cv2.cvtColor(np.ascontiguousarray(to_uint8(g, m.bit_depth)), cv2.COLOR_GRAY2BGR)
@@ -93,10 +101,12 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
         else:
             _dots(img, *_xy(al, ac, o), _GREEN)
     if f.ok:
-        text = (f"kappa {f.kappa_per_m:.4g} 1/m  {m.kappa_per_px:.3g} 1/px  "
-                f"rms {f.rms_m / px_m:.2f} px")
+        text = ((f"kappa {f.kappa_per_m:.4g} 1/m  " if scaled else "kappa ")
+                + f"{m.kappa_per_px:.3g} 1/px  rms {f.rms_m / px_m:.2f} px")
     else:
         text = f.reason
+    if axes:
+        return _framed(img, text[:120])
     scale = max(0.45, img.shape[1] / 1600)
     org = (5, int(20 * scale / 0.5))
     (tw, _th), base = cv2.getTextSize(text[:120], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
@@ -105,10 +115,45 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float) -> np.ndarray:
     return img
 
 
-def write_overlay(path: str | os.PathLike, frame: np.ndarray, m, *, px_m: float) -> None:
+def _tick_step(n: int) -> int:
+    """A round tick spacing (px) giving about 4-10 ticks over ``n`` px."""
+    for step in (10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 5000):
+        if n / step <= 10:
+            return step
+    return 10000
+
+
+def _framed(img: np.ndarray, text: str) -> np.ndarray:
+    """The overlay on a canvas with pixel-coordinate axes and the text above them."""
+    H, W = img.shape[:2]
+    font, fs = cv2.FONT_HERSHEY_SIMPLEX, 0.4
+    (_, th), base = cv2.getTextSize("0", font, fs, 1)
+    (lw, _), _ = cv2.getTextSize(str(max(H, W)), font, fs, 1)
+    band = th + base + 8          # the text line
+    top = band + th + base + 10   # text, then the x tick labels and ticks
+    left = lw + 12
+    canvas = np.zeros((H + top, W + left, 3), np.uint8)
+    canvas[top:, left:] = img
+    cv2.putText(canvas, text, (4, th + 4), font, fs, _WHITE, 1, cv2.LINE_AA)
+    step = _tick_step(max(H, W))
+    for x in range(0, W, step):
+        cv2.line(canvas, (left + x, top - 4), (left + x, top - 1), _WHITE, 1)
+        (tw, _), _ = cv2.getTextSize(str(x), font, fs, 1)
+        cv2.putText(canvas, str(x), (left + x - tw // 2 if x else left, top - 6), font, fs,
+                    _WHITE, 1, cv2.LINE_AA)
+    for y in range(0, H, step):
+        cv2.line(canvas, (left - 4, top + y), (left - 1, top + y), _WHITE, 1)
+        (tw, _), _ = cv2.getTextSize(str(y), font, fs, 1)
+        cv2.putText(canvas, str(y), (left - 6 - tw, top + y + (th // 2 if y else th)), font,
+                    fs, _WHITE, 1, cv2.LINE_AA)
+    return canvas
+
+
+def write_overlay(path: str | os.PathLike, frame: np.ndarray, m, *, px_m: float,
+                  scaled: bool = True, axes: bool = False) -> None:
     """:func:`draw_overlay` written as a PNG (atomically: a temporary file, then renamed)."""
     p = os.fspath(path)
-    img = draw_overlay(frame, m, px_m=px_m)
+    img = draw_overlay(frame, m, px_m=px_m, scaled=scaled, axes=axes)
     tmp = os.path.join(os.path.dirname(p) or ".", f".{os.path.basename(p)}.{os.getpid()}.tmp.png")
     try:
         if not cv2.imwrite(tmp, img):

@@ -26,7 +26,9 @@ normal and ``v1 = (n2 - c n1)/|N1|``; for ``N = a x b`` (``a = p1-p0``,
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from ._numba_cache import njit
 
 _JIT = dict(cache=True, fastmath=True, error_model="numpy")
 

@@ -44,7 +44,9 @@ import math
 # Threading settings (a bounded OpenMP spin, GOMP_SPINCOUNT) are
 # applied by the command line, not at import: sim.threads.apply_thread_settings.
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from ._numba_cache import njit
 
 __all__ = ["stokeslet_serial", "stokeslet_parallel", "stokeslet_f32_serial",
            "stokeslet_f32_parallel", "stokeslet_sym_serial", "stokeslet_sym_parallel",

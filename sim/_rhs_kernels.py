@@ -18,10 +18,9 @@ Layouts: ``y``, ``f``, ``out`` ``(N, 3)`` float64; ``p``, ``fs`` ``(3, N)`` floa
 
 from __future__ import annotations
 
-from numba import njit
-
 from . import _elastic_kernels as _ek
 from . import _hydro_kernels as _hk
+from ._numba_cache import njit
 
 _JIT = dict(cache=True, fastmath=True, error_model="numpy")
 

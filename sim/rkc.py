@@ -49,8 +49,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ._numba_cache import njit
 from .stability import InstabilityError, estimate_spectral_radius
 
 __all__ = ["RKC", "rkc_coefficients", "rkc_beta", "rkc_beta_table", "stage_update",

@@ -217,3 +217,119 @@ def test_noisy_alike_frames_get_the_same_flags_and_a_line_sigma():
     rows = np.arange(40, 160)
     lo, hi = np.full(rows.size, 40), np.full(rows.size, 160)
     assert math.isnan(estimate_line_sigma(frames[0], rows, lo, hi))
+
+
+# ------------------------------------------------------------------ numba cache, CLI
+def test_numba_caches_outside_the_package_folders(tmp_path, monkeypatch):
+    """A fresh cache folder: extract compiles (and says so on stderr, once), the compiled
+    code lands under $XDG_CACHE_HOME/sheetlab/numba and nothing new under the package
+    folders (an install's caches once shadowed a later editable install)."""
+    import os
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import cv2
+
+    import imaging
+    import sim
+    f, _ = S.render_frame(S.c_shape(20.0), shape=(128, 128), um_per_px=UM, disk_radius_px=50)
+    d = tmp_path / "frames"
+    d.mkdir()
+    cv2.imwrite(str(d / "f.png"), f)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    env["PYTHONPATH"] = str(Path(imaging.__file__).parents[1])
+    t0 = time.time() - 1.0
+    argv = [sys.executable, "-m", "sheetlab", "extract", str(d), "--um-per-px", "100",
+            "--laser-angle", "45", "--out", str(tmp_path / "k.csv")]
+    r = subprocess.run(argv, env=env, capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("compiling the numba kernels") == 1
+    root = tmp_path / "cache" / "sheetlab" / "numba"
+    assert any(p.name.startswith("line.") and p.suffix == ".nbi" for p in root.rglob("*"))
+    for pkg in (imaging, sim):
+        new = [p for p in Path(pkg.__file__).parent.rglob("*.nb[ic]")
+               if p.stat().st_mtime >= t0]
+        assert new == [], new
+    # once: the cache is warm now, so the next run does not say it compiles
+    import numba
+
+    import imaging._numba_cache as nc
+    from imaging import _rim_kernels, fit, line
+    monkeypatch.setenv("XDG_CACHE_HOME", env["XDG_CACHE_HOME"])
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    assert nc.cache_is_warm([m.__file__ for m in (line, fit, _rim_kernels)])
+
+
+def test_sim_kernels_use_the_same_kind_of_locator(tmp_path, monkeypatch):
+    """sim holds its own copy of the cache module (no import of imaging): its kernels'
+    cache folder is under the user cache root too."""
+    from pathlib import Path
+
+    import sim._hydro_kernels as hk
+    import sim._numba_cache as snc
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    import numba
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    folder = Path(snc.cache_folder(hk.__file__))
+    assert tmp_path in folder.parents
+    disp = hk.stokeslet_serial
+    assert isinstance(disp._cache, snc._Cache)
+    assert "imaging" not in snc.__dict__
+
+
+def _line_folder(tmp_path):
+    import cv2
+    K = np.array([[500.0, 0.0, 160.0], [0.0, 500.0, 120.0], [0.0, 0.0, 1.0]])
+    img = S.render_line_through_lens(K, np.zeros(5), shape=(240, 320), point_px=(160.0, 120.0),
+                                     noise_sigma=1.0, rng=np.random.default_rng(1))
+    d = tmp_path / "line"
+    d.mkdir()
+    cv2.imwrite(str(d / "line.png"), img)
+    return d
+
+
+def test_no_disk_needs_no_scales_and_reports_kappa_per_px(tmp_path, capsys):
+    import pandas as pd
+
+    from sheetlab.cli import main
+    d = _line_folder(tmp_path)
+    out = tmp_path / "k.csv"
+    assert main(["extract", str(d), "--no-disk", "--out", str(out), "--quiet"]) == 0
+    t = pd.read_csv(out)
+    assert t["ok"].all() and abs(t["kappa_per_px"].iloc[0]) < 1e-4  # a straight line
+    assert t["kappa_per_m"].isna().all() and t["height_m"].isna().all()
+    capsys.readouterr()
+    # a disk measurement still needs them, in one line
+    assert main(["extract", str(d), "--out", str(tmp_path / "j.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--um-per-px is required" in err[0]
+    assert main(["extract", str(d), "--um-per-px", "50", "--out", str(tmp_path / "j.csv")]) == 2
+    assert "--laser-angle" in capsys.readouterr().err
+
+
+def test_overlay_folder_is_created_and_inspect_draws_axes_off_the_frame(tmp_path, capsys):
+    import cv2
+
+    from sheetlab.cli import main
+    d = _line_folder(tmp_path)
+    ov = tmp_path / "new" / "overlays"
+    assert main(["extract", str(d), "--no-disk", "--out", str(tmp_path / "k.csv"), "--quiet",
+                 "--overlay", str(ov), "--overlay-every", "1"]) == 0
+    assert (ov / "frame_000000.png").exists()
+    png = tmp_path / "i.png"
+    assert main(["inspect", str(d), "--no-disk", "--frame", "0", "--out", str(png),
+                 "--quiet"]) == 0
+    img = cv2.imread(str(png))
+    H, W = 240, 320
+    top, left = img.shape[0] - H, img.shape[1] - W
+    assert top >= 25 and left > 0  # a band above the frame carries the text and the ticks
+    raw = cv2.imread(str(d / "line.png"), cv2.IMREAD_GRAYSCALE)
+    # the frame's top rows are not covered: the grey levels there are the frame's
+    got = img[top:top + 25, left + 10:left + 140, 1].astype(int)
+    assert np.abs(got - raw[:25, 10:140]).max() <= 1
+    # tick labels: something white on the left margin and in the band
+    assert (img[top:, :left] > 200).any() and (img[:top] > 200).any()

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 from .._cli_common import at_most, in_range, laser_angle, physical, positive
 from ..errors import UsageError
 
 __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "clipped_warning", "add_measure_options",
-           "disk_type",
+           "compile_notice", "disk_type",
            "excess_hint", "roll_warning", "width_warning",
            "footage_kwargs", "roi_type"]
 
@@ -81,9 +82,10 @@ def add_measure_options(p: argparse.ArgumentParser) -> None:
     from imaging._channels import CHANNELS
     p.add_argument("source", metavar="VIDEO_OR_FOLDER",
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
-    p.add_argument("--um-per-px", type=physical("--um-per-px"), required=True,
-                   help="pixel size in the object plane, micrometres")
-    g = p.add_mutually_exclusive_group(required=True)
+    p.add_argument("--um-per-px", type=physical("--um-per-px"),
+                   help="pixel size in the object plane, micrometres (required unless "
+                        "--no-disk: without it only kappa_per_px is measured)")
+    g = p.add_mutually_exclusive_group()
     g.add_argument("--laser-angle", type=laser_angle(),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
     g.add_argument("--tan-alpha", type=in_range("--tan-alpha", 1e-3, 1e3),
@@ -117,8 +119,11 @@ def footage_kwargs(args, frames) -> dict:
 
     Reads ``--camera`` and ``--laser`` (ValueError, one line, for a missing or
     malformed file) and checks the camera's image size against the frames.
-    Sets ``args.tan_alpha`` from ``--laser``.
+    Sets ``args.tan_alpha`` from ``--laser``. The pixel size and the sheet angle
+    are required unless ``--no-disk`` (UsageError): without them only
+    ``kappa_per_px`` is measured (``args.um_per_px`` stays None).
     """
+    check_scales(args)
     kw = {"roi": getattr(args, "roi", None), "disk_px": getattr(args, "disk", None),
           "no_disk": bool(getattr(args, "no_disk", False)),
           "bit_depth": getattr(args, "bit_depth", None)}
@@ -139,6 +144,18 @@ def footage_kwargs(args, frames) -> dict:
         from imaging.calibration import read_laser_file
         args.tan_alpha = read_laser_file(laser).tan_alpha
     return kw
+
+
+def check_scales(args) -> None:
+    """--um-per-px and one of --laser-angle, --tan-alpha, --laser, unless --no-disk."""
+    if getattr(args, "no_disk", False):
+        return
+    if args.um_per_px is None:
+        raise UsageError("--um-per-px is required (only --no-disk measures without a pixel "
+                         "size: kappa_per_px)")
+    if args.laser_angle is None and args.tan_alpha is None and not args.laser:
+        raise UsageError("one of --laser-angle, --tan-alpha or --laser is required (only "
+                         "--no-disk measures without the sheet angle: kappa_per_px)")
 
 
 def _first_shape(frames):
@@ -165,6 +182,18 @@ def clipped_warning(frames, channel: str) -> str:
     return (f"the laser core clips in the {channel[:-7]} channel ({100 * share:.0f} % of the "
             f"line's pixels in the first frame): {channel} is measured as a flat-topped line "
             "there; lower the exposure or the laser power for better centres")
+
+
+def compile_notice(args, command: str) -> None:
+    """Say on stderr (once, unless ``--quiet``) that numba compiles the kernels first,
+    when their cache is cold: the first run is otherwise silent for many seconds."""
+    import imaging._numba_cache as nc
+    from imaging import _rim_kernels, fit, line
+
+    files = [m.__file__ for m in (line, fit, _rim_kernels)]  # (_parabola's is inlined)
+    if not getattr(args, "quiet", False) and not nc.cache_is_warm(files):
+        print(f"sheetlab {command}: compiling the numba kernels (first run only; cached in "
+              f"{nc.cache_root()})", file=sys.stderr, flush=True)
 
 
 def excess_hint(channel: str) -> str:

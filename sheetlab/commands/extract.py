@@ -17,6 +17,7 @@ from ._footage import (
     DISK_FLAGS_HINT,
     add_measure_options,
     clipped_warning,
+    compile_notice,
     excess_hint,
     footage_kwargs,
     roll_warning,
@@ -45,7 +46,8 @@ def add_parser(subparsers):
                    help="shear rate, 1/s: adds the column strain")
     p.add_argument("--overlay", metavar="DIR",
                    help="write PNG overlays (region, disk, line points, fitted parabola) of "
-                        "every --overlay-every-th frame and of every flagged one into DIR")
+                        "every --overlay-every-th frame and of every flagged one into DIR "
+                        "(created if missing)")
     p.add_argument("--overlay-every", type=int_at_least("--overlay-every", 1), default=10,
                    help="overlay every N-th frame (default 10)")
     p.add_argument("--jobs", type=int_at_least("--jobs", 1), default=1,
@@ -96,8 +98,16 @@ def run(args) -> int:
     w = clipped_warning(frames, args.channel)
     if w:
         print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
-    if args.overlay is not None and not Path(args.overlay).is_dir():
-        raise UsageError(f"--overlay folder does not exist: {args.overlay}")
+    if args.overlay is not None:
+        ov = Path(args.overlay)
+        if ov.exists() and not ov.is_dir():
+            raise UsageError(f"--overlay {args.overlay} exists and is not a folder")
+        try:
+            ov.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"cannot create the --overlay folder {args.overlay}: "
+                             f"{exc.strerror}") from None
+    compile_notice(args, "extract")
     n = len(frames)
     if args.start >= n:
         raise UsageError(f"--start {args.start} is past the last frame ({n} frames)")

@@ -8,7 +8,13 @@ import tempfile
 
 from .._cli_common import add_common_flags, check_outputs, int_at_least, summary
 from ..errors import UsageError
-from ._footage import DISK_FLAGS_HINT, add_measure_options, excess_hint, footage_kwargs
+from ._footage import (
+    DISK_FLAGS_HINT,
+    add_measure_options,
+    compile_notice,
+    excess_hint,
+    footage_kwargs,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -19,7 +25,8 @@ def add_parser(subparsers):
         description="Measure one frame with extract's options, print the measurement and "
                     "write a PNG overlay: region of interest (yellow), disk (blue), candidate "
                     "line points not fitted (red), fitted points (green; orange: large "
-                    "residual), fitted parabola (magenta).")
+                    "residual), fitted parabola (magenta), on pixel-coordinate axes with the "
+                    "measurement above the frame.")
     add_measure_options(p)
     p.add_argument("--frame", type=int_at_least("--frame", 0), required=True,
                    help="frame number (0-based)")
@@ -44,13 +51,14 @@ def run(args) -> int:
     if args.frame >= len(frames):
         raise UsageError(f"--frame {args.frame} is past the last frame ({len(frames)} frames)")
     kw = footage_kwargs(args, frames)
+    compile_notice(args, "inspect")
     with tempfile.TemporaryDirectory(prefix=f".{out.stem}.part", dir=out.parent) as tmp:
         df = extract_kappa(frames, um_per_px=args.um_per_px, laser_angle_deg=args.laser_angle,
                            tan_alpha=args.tan_alpha, method=args.method,
                            line_sigma_px=args.line_sigma, orientation=args.orientation,
                            fit_method=args.fit_method, flip_sign=args.flip_sign,
                            start=args.frame, stop=args.frame + 1, overlay_dir=tmp,
-                           overlay_every=1, **kw)
+                           overlay_every=1, overlay_axes=True, **kw)
         png = os.path.join(tmp, f"frame_{args.frame:06d}.png")
         have = os.path.exists(png)
         if have:
