@@ -24,6 +24,7 @@ import numpy as np
 from _docs import replace_section
 
 from imaging import synthetic as S
+from imaging.roi import Roi
 from imaging.calibration import board_points, calibrate_camera, calibrate_laser
 from imaging.extract import ExtractOptions, measure_frame
 from imaging.geometry import Geometry
@@ -86,7 +87,7 @@ def camera_figures():
     sag = {}
     for name, kd in (("with", (K, D)), ("without", (None, None))):
         g = Geometry(50.0, 1.0, 1, kd[0], kd[1])
-        m = measure_frame(img, ExtractOptions(g, no_disk=True, roi=(40, 440, 440, 600)))
+        m = measure_frame(img, ExtractOptions(g, no_disk=True, roi=Roi(440, 40, 160, 400)))
         assert m.ok, m.reason
         sag[name] = abs(m.kappa_per_px) * 400 ** 2 / 8
     return {"fx": K[0, 0] / K_TRUE[0, 0] - 1, "fy": K[1, 1] / K_TRUE[1, 1] - 1,

@@ -432,7 +432,7 @@ class LaserCalibration:
 
 def calibrate_laser(frames, heights_mm, *, um_per_px: float, method: str = "centroid",
                     line_sigma_px: float = 1.5, orientation: str = "auto",
-                    roi: tuple[int, int, int, int] | None = None, sign: int = 1,
+                    roi=None, sign: int = 1,
                     bit_depth: int | None = None) -> LaserCalibration:
     """tan(alpha) from frames of a flat target at known heights (one frame per height).
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -24,16 +25,17 @@ from ._pool import run_in_pool
 from ._rows import ROW_FIELDS, measure_range
 from ._validate import finite_positive
 from .bitdepth import check_bit_depth, detect_bit_depth
-from .frames import FrameSource, UnreadableFrame
-from .geometry import Geometry, tan_alpha_from_deg
+from .frames import UnreadableFrame
+from .geometry import Geometry
 from .measure import DISK_HINT, FrameMeasurement, measure_frame
-from .options import ExtractOptions, check_roi
+from .options import ExtractOptions
+from .roi import Roi
 
 if TYPE_CHECKING:
     import pandas
 
 __all__ = ["ExtractOptions", "FrameMeasurement", "measure_frame", "extract_kappa", "COLUMNS",
-           "check_roi", "DISK_HINT"]
+           "Roi", "DISK_HINT"]
 
 #: columns of :func:`extract_kappa`'s table, always present
 COLUMNS = ("frame", "time_s", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", "height_m",
@@ -41,74 +43,58 @@ COLUMNS = ("frame", "time_s", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", 
            "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
 
 
-def extract_kappa(frames: FrameSource, *, um_per_px: float | None,
-                  laser_angle_deg: float | None = None,
-                  tan_alpha: float | None = None, method: str = "centroid",
-                  line_sigma_px: float = 1.5, orientation: str = "auto",
-                  fit_method: str = "irls", flip_sign: bool = False, fps: float | None = None,
+#: the keywords of the keyword form that build the Geometry
+_GEOMETRY_KW = ("um_per_px", "laser_angle_deg", "tan_alpha", "flip_sign", "camera_matrix",
+                "dist_coeffs")
+
+
+def extract_kappa(frames, geometry: Geometry | None = None,
+                  options: ExtractOptions | None = None, *, start: int | None = None,
+                  stop: int | None = None, jobs: int = 1, fps: float | None = None,
                   shear_rate: float | None = None, radius_m: float | None = None,
-                  disk_px: tuple[float, float, float] | None = None,
-                  roi: tuple[int, int, int, int] | None = None,
-                  camera_matrix=None, dist_coeffs=None, start: int = 0, stop: int | None = None,
-                  jobs: int = 1, chunk: int | None = None, progress: bool = False,
-                  no_disk: bool = False, bit_depth: int | None = None,
+                  chunk: int | None = None, progress: bool = False,
                   overlay_dir: str | os.PathLike | None = None, overlay_every: int = 1,
-                  overlay_axes: bool = False,
-                  **options) -> pandas.DataFrame:
+                  overlay_axes: bool = False, **keywords) -> pandas.DataFrame:
     """Curvature and height of the disk along the laser line, per frame.
 
     Parameters
     ----------
-    frames : FrameSource
-        E.g. :func:`imaging.frames.open_frames` or :class:`~imaging.frames.ArrayFrames`.
-    um_per_px : float or None
-        Pixel size, micrometres. None only with ``no_disk``: then neither it nor
-        the sheet angle is needed, and only ``kappa_per_px`` (the line's
-        curvature in the image) is measured; the columns in metres are NaN.
-    laser_angle_deg, tan_alpha : float
-        The sheet angle in the fluid (exactly one of them, unless ``um_per_px``
-        is None; see :func:`imaging.geometry.calibrate_tan_alpha`).
-    method : {"centroid", "gaussian", "steger", "parabola3"}
-    line_sigma_px : float
-        Gaussian sigma of the line profile, px.
-    orientation : {"auto", "vertical", "horizontal"}
-        ``"auto"`` detects it on the first measurable frame (of each work
-        unit) and keeps it.
-    fit_method : {"irls", "ransac"}
-    flip_sign : bool
-        Mirrored set-up: flips the sign of kappa and height.
+    frames : sequence of ndarray
+        A frame sequence (:func:`imaging.frames.open_frames`), or anything
+        :func:`imaging.frames.as_frames` takes (a NumPy stack (T, H, W[, 3]),
+        a pims reader, a list of arrays).
+    geometry : Geometry
+        Scales, sheet angle, sign, camera model
+        (:meth:`imaging.geometry.Geometry.from_files` reads the calibration files).
+    options : ExtractOptions, optional
+        How each frame is measured (its ``geometry`` is replaced by
+        ``geometry``); default ``ExtractOptions()``.
+    start, stop : int, optional
+        Frame range (stop exclusive; default all).
+    jobs : int
+        Worker processes (spawn start method); 1 runs in this process.
     fps : float, optional
         Frame rate; default ``frames.fps`` (times are NaN if neither).
     shear_rate : float, optional
         1/s; adds ``strain = shear_rate * time_s``.
     radius_m : float, optional
         Disk radius a, m; adds ``a_kappa = radius_m * kappa_per_m``.
-    disk_px, roi : optional
-        Manual disk ``(cx, cy, r)`` / region ``(row0, row1, col0, col1)``, px.
-        Both must lie inside the frame.
-    no_disk : bool
-        Measure the line over the region (or whole frame) without a disk.
-    bit_depth : int, optional
-        Effective bit depth of integer frames; default detected from the data
-        (:func:`imaging.bitdepth.detect_bit_depth`). Recorded in the column
-        ``bit_depth`` (-1 for float frames or unread ones) and ``attrs``.
-    overlay_dir : path-like, optional
-        Write a PNG overlay (:mod:`imaging.overlay`) of every
-        ``overlay_every``-th frame and of every flagged frame there
-        (``overlay_axes``: framed with pixel-coordinate axes, the text above).
-    camera_matrix, dist_coeffs : optional
-        OpenCV lens model; line points are undistorted before the fit.
-    start, stop : int
-        Frame range (stop exclusive, default all).
-    jobs : int
-        Worker processes (spawn start method); 1 runs in this process.
     chunk : int, optional
         Frames per work unit (default ``min(64, max(4, n / (4 jobs)))``).
     progress : bool
         Show a tqdm progress bar on stderr.
-    **options
-        Further :class:`ExtractOptions` fields (``margin_px``, ``min_contrast``,
-        ``max_gap_frac``, ...).
+    overlay_dir : path-like, optional
+        Write a PNG overlay (:mod:`imaging.overlay`) of every
+        ``overlay_every``-th frame and of every flagged frame there
+        (``overlay_axes``: framed with pixel-coordinate axes, the text above).
+    **keywords
+        The keyword form, instead of ``geometry`` and ``options``: the
+        :class:`Geometry` keywords ``um_per_px`` (micrometres; None only with
+        ``no_disk``: then only ``kappa_per_px`` is measured and the columns
+        in metres are NaN), ``laser_angle_deg`` or ``tan_alpha``,
+        ``flip_sign``, ``camera_matrix``, ``dist_coeffs``, and any
+        :class:`ExtractOptions` field (``method``, ``line_sigma_px``, ``roi``,
+        ``disk_px``, ``no_disk``, ``bit_depth``, ...).
 
     Returns
     -------
@@ -127,7 +113,7 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float | None,
         image, degrees from the along axis, positive when across grows along
         +along; on a flat target or a disk at rest it is the camera roll
         ``roll_deg``), ``line_sigma_est_px`` (the line's sigma across it
-        measured from its FWHM, px, also on flagged frames where found: a
+        from its FWHM, px, also on flagged frames where found: a
         line much wider than ``line_sigma_px`` is measured with too narrow a
         window; from the mean profile along the line where single rows are too
         noisy; NaN only where no line point was found, never on an ok row), ``n_points``
@@ -138,50 +124,50 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float | None,
         False. A frame that cannot be
         read is a row with ``ok = False`` and reason ``unreadable frame: ...``.
 
+        ``attrs`` records the settings that made the table: ``um_per_px``,
+        ``tan_alpha``, ``sign``, ``camera_file``, ``camera_sha256``,
+        ``camera_model``, ``laser_file``, ``channel``, ``roi`` (``"x,y,w,h"`` or
+        ""), ``method``, ``fit_method``, ``line_sigma_px``, ``fps``, ``bit_depth``.
+
     Raises
     ------
     ValueError
         Bad options, a region or fixed disk outside the frame, frames of
         different sizes, or no frame that can be read.
     """
-    unscaled = um_per_px is None
-    if unscaled and not no_disk:
+    from .frames import as_frames
+    frames = as_frames(frames)
+    if geometry is None:
+        geo_kw = {k: keywords.pop(k) for k in _GEOMETRY_KW if k in keywords}
+        geometry = Geometry.from_files(
+            um_per_px=geo_kw.get("um_per_px"), laser_angle_deg=geo_kw.get("laser_angle_deg"),
+            tan_alpha=geo_kw.get("tan_alpha"), flip_sign=bool(geo_kw.get("flip_sign", False)),
+            camera_matrix=geo_kw.get("camera_matrix"), dist_coeffs=geo_kw.get("dist_coeffs"),
+            no_disk=bool(keywords.get("no_disk", False)))
+    elif any(k in keywords for k in _GEOMETRY_KW):
+        raise ValueError("give the geometry either as a Geometry or as keywords, not both")
+    if options is None:
+        options = ExtractOptions(geometry, **keywords)
+    elif keywords:
+        options = replace(options, geometry=geometry, **keywords)
+    else:
+        options = replace(options, geometry=geometry)
+    if not geometry.scaled and not options.no_disk:
         raise ValueError("a pixel size (um_per_px) is needed to measure a disk; without one "
                          "only a line without a disk (no_disk) is measured, in 1/px")
-    if laser_angle_deg is not None and tan_alpha is not None:
-        raise ValueError("give exactly one of laser_angle_deg and tan_alpha")
-    if laser_angle_deg is None and tan_alpha is None and not unscaled:
-        raise ValueError("give exactly one of laser_angle_deg and tan_alpha")
-    if laser_angle_deg is None and tan_alpha is None:
-        ta = 1.0  # no physical scale: only kappa_per_px, which needs no angle
-    else:
-        ta = tan_alpha_from_deg(laser_angle_deg) if tan_alpha is None else float(tan_alpha)
-    geo = Geometry(1.0 if unscaled else float(um_per_px), ta, -1 if flip_sign else 1,
-                   None if camera_matrix is None else np.asarray(camera_matrix, float),
-                   None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel(),
-                   scaled=not unscaled)
     n = len(frames)
     stop = n if stop is None else min(int(stop), n)
-    start = int(start)
+    start = 0 if start is None else int(start)
     if not 0 <= start <= stop:
         raise ValueError(f"bad frame range {start}..{stop} of {n} frames")
-    check_bit_depth(bit_depth)
+    bit_depth = options.bit_depth
     if bit_depth is None:
         bit_depth = detect_bit_depth(frames, start=start, stop=stop)
     first = _first_readable(frames, start, stop)
     if first is not None:
-        if roi is not None:
-            check_roi(roi, first.shape)
-        if disk_px is not None:
-            cx, cy, r = (float(v) for v in disk_px)
-            r0, r1, c0, c1 = roi if roi is not None else (0, first.shape[0], 0, first.shape[1])
-            if not (c0 <= cx < c1 and r0 <= cy < r1):
-                raise ValueError(f"fixed disk centre ({cx:g}, {cy:g}) px is outside the "
-                                 f"{'region of interest' if roi is not None else 'frame'}")
+        _check_against_frame(options, first)
         check_bit_depth(bit_depth, first.dtype)
-    opts = ExtractOptions(geo, method=method, line_sigma_px=line_sigma_px, orientation=orientation,
-                          fit_method=fit_method, disk_px=disk_px, roi=roi, no_disk=no_disk,
-                          bit_depth=bit_depth, **options)
+    opts = replace(options, bit_depth=bit_depth)
     overlay = None
     if overlay_dir is not None:
         if int(overlay_every) < 1:
@@ -202,13 +188,53 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float | None,
         if v is not None:
             finite_positive(name, v)
 
+    rows = _run_units(frames, start, stop, chunk, opts, overlay, int(jobs), progress)
+    reason = ROW_FIELDS.index("reason")
+    if rows and all(r[reason].startswith("unreadable frame") for r in rows):
+        raise ValueError(f"no frame can be read ({rows[0][reason]})")
+    df = _table(rows, fps_, shear_rate, radius_m)
+    if not geometry.scaled:
+        for col in ("kappa_per_m", "kappa_err_per_m", "height_m", "height_err_m", "a_kappa"):
+            if col in df:
+                df[col] = np.nan
+    df.attrs.update(settings(geometry, opts, channel=getattr(frames, "channel", "luminance")),
+                    fps=fps_, bit_depth=-1 if bit_depth is None else int(bit_depth))
+    return df
+
+
+def settings(geometry: Geometry, opts: ExtractOptions, *, channel: str = "luminance") -> dict:
+    """The calibration and measurement settings a kappa table records in ``attrs``."""
+    return dict(um_per_px=geometry.um_per_px if geometry.scaled else None,
+                tan_alpha=geometry.tan_alpha if geometry.scaled else None,
+                sign=geometry.sign, camera_file=geometry.camera_file,
+                camera_sha256=geometry.camera_sha256, camera_model=geometry.camera_model,
+                laser_file=geometry.laser_file, channel=channel,
+                roi="" if opts.roi is None else opts.roi.text, method=opts.method,
+                fit_method=opts.fit_method, line_sigma_px=float(opts.line_sigma_px))
+
+
+def _check_against_frame(opts: ExtractOptions, first: np.ndarray) -> None:
+    """The region and the fixed disk against the first readable frame (ValueError)."""
+    roi = opts.roi
+    if roi is not None:
+        roi.check(first.shape)
+    if opts.disk_px is not None:
+        cx, cy, _ = (float(v) for v in opts.disk_px)
+        box = roi if roi is not None else Roi(0, 0, first.shape[1], first.shape[0])
+        if not box.contains(cx, cy):
+            raise ValueError(f"fixed disk centre ({cx:g}, {cy:g}) px is outside the "
+                             f"{'region of interest' if roi is not None else 'frame'}")
+
+
+def _run_units(frames, start, stop, chunk, opts, overlay, jobs, progress) -> list:
+    """Measure ``[start, stop)`` in work units, here or in a pool; rows in frame order."""
     from tqdm import tqdm
     bar = tqdm(total=stop - start, file=sys.stderr, disable=not progress, unit="frame",
                desc="extract", leave=False)
     rows = []
     units = [(frames, s, min(s + chunk, stop), opts, overlay) for s in range(start, stop, chunk)]
     try:
-        if int(jobs) == 1 or stop - start <= chunk:
+        if jobs == 1 or stop - start <= chunk:
             for unit in units:
                 rows.extend(measure_range(*unit))
                 bar.update(unit[2] - unit[1])
@@ -217,37 +243,26 @@ def extract_kappa(frames: FrameSource, *, um_per_px: float | None,
                 rows.extend(unit_rows)
                 bar.update(units[i][2] - units[i][1])
 
-            run_in_pool(measure_range, units, jobs=int(jobs), on_result=done)
+            run_in_pool(measure_range, units, jobs=jobs, on_result=done)
     finally:
         bar.close()
     rows.sort(key=lambda r: r[0])
-    reason = ROW_FIELDS.index("reason")
-    if rows and all(r[reason].startswith("unreadable frame") for r in rows):
-        raise ValueError(f"no frame can be read ({rows[0][reason]})")
+    return rows
+
+
+def _table(rows, fps_, shear_rate, radius_m):
     import pandas as pd  # here: worker processes that only measure need not import it
 
     df = pd.DataFrame(rows, columns=list(ROW_FIELDS))
-    df["frame"] = df["frame"].astype(np.int64)
-    df["bit_depth"] = df["bit_depth"].astype(np.int64)
-    df["n_points"] = df["n_points"].astype(np.int64)
+    for col in ("frame", "bit_depth", "n_points"):
+        df[col] = df[col].astype(np.int64)
     df["ok"] = df["ok"].astype(bool)
     df.insert(1, "time_s", df["frame"] / float(fps_) if fps_ is not None else np.nan)
-    pos = 2
     if shear_rate is not None:
-        df.insert(pos, "strain", float(shear_rate) * df["time_s"])
-        pos += 1
+        df.insert(2, "strain", float(shear_rate) * df["time_s"])
     if radius_m is not None:
         df.insert(df.columns.get_loc("kappa_err_per_m") + 1, "a_kappa",
                   float(radius_m) * df["kappa_per_m"])
-    if unscaled:
-        for col in ("kappa_per_m", "kappa_err_per_m", "height_m", "height_err_m", "a_kappa"):
-            if col in df:
-                df[col] = np.nan
-    df.attrs.update(um_per_px=None if unscaled else float(um_per_px),
-                    tan_alpha=None if unscaled and laser_angle_deg is None and tan_alpha is None
-                    else ta, sign=geo.sign, method=method,
-                    fit_method=fit_method, fps=fps_,
-                    bit_depth=-1 if bit_depth is None else int(bit_depth))
     return df
 
 
@@ -255,7 +270,7 @@ def _first_readable(frames, start, stop, tries: int = 16):
     """The first frame of ``[start, stop)`` that can be read (None if none of the first few)."""
     for i in range(start, min(stop, start + tries)):
         try:
-            return frames.get_frame(i)
+            return frames[i]
         except UnreadableFrame:
             continue
     return None

@@ -1,8 +1,11 @@
 """Lazy frame sources behind one small protocol.
 
-A :class:`FrameSource` has ``len(src)``, ``src.get_frame(i) -> ndarray (H, W)``
-(grey: luminance of colour frames, or one chosen channel) and ``src.fps``
-(frames per second, or None if unknown). Frames are read one at a time, so a
+A frame source is a :class:`collections.abc.Sequence` of grey frames (pims-like):
+``len(src)``, ``src[i] -> ndarray (H, W)`` (grey: luminance of colour frames, or
+one chosen channel; negative indices too), ``src[a:b]`` (a lazy sub-sequence),
+iteration, and ``src.fps`` (frames per second, or None if unknown);
+``src.get_frame(i)`` is ``src[i]``. :func:`as_frames` makes one of a NumPy
+stack, a pims reader or a list. Frames are read one at a time, so a
 10^4-frame video never sits in memory. Sources are picklable (video files are
 reopened in the receiving process), so they can be sent to worker processes.
 
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -29,7 +32,7 @@ from ._cv import cv2
 
 __all__ = ["FrameSource", "ArrayFrames", "VideoFrames", "ImageFolderFrames",
            "TiffStackFrames", "open_frames", "to_grey", "check_channel", "CHANNELS",
-           "clipped_core_fraction",
+           "clipped_core_fraction", "as_frames", "FrameSlice", "SequenceFrames",
            "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS", "UnreadableFrame"]
 
 #: grey reductions of a colour frame; ``*-excess`` is that channel minus the
@@ -151,7 +154,10 @@ def check_channel(img: np.ndarray, channel: str) -> None:
                              "channels are equal); use luminance")
 
 
-class _Base:
+class _Base(Sequence):
+    """A lazy sequence of grey frames: ``len``, ``frames[i]`` (negative too),
+    ``frames[a:b:c]`` (a lazy sub-sequence), iteration, ``fps``; ``get_frame(i)``
+    is ``frames[i]`` for an int."""
     fps: float | None = None
     #: share of the first frame's line pixels whose ``*-excess`` channel clips
     #: (:func:`clipped_core_fraction`; 0 for other channels)
@@ -162,6 +168,10 @@ class _Base:
             yield self.get_frame(i)
 
     def __getitem__(self, i):
+        if isinstance(i, slice):
+            return FrameSlice(self, range(len(self))[i])
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"frame indices must be integers or slices, not {type(i).__name__}")
         return self.get_frame(i)
 
     def _check(self, i: int) -> int:
@@ -192,6 +202,98 @@ class ArrayFrames(_Base):
 
     def get_frame(self, i: int) -> np.ndarray:
         return to_grey(self._a[self._check(i)], self.channel)
+
+
+class FrameSlice(_Base):
+    """Frames ``parent[r]`` for ``r`` in a range: a lazy view (nothing is read until
+    indexed), picklable when its parent is. Its frame ``i`` is the parent's
+    ``range[i]`` (:attr:`indices`)."""
+
+    def __init__(self, parent, indices: range):
+        self.parent = parent
+        self.indices = indices
+        self.fps = getattr(parent, "fps", None)
+        self.channel = getattr(parent, "channel", "luminance")
+        self.clipped_core = getattr(parent, "clipped_core", 0.0)
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def get_frame(self, i: int) -> np.ndarray:
+        return self.parent.get_frame(self.indices[self._check(i)])
+
+
+class SequenceFrames(_Base):
+    """Any sequence of images (a pims reader, a list of arrays) as a frame source.
+
+    ``obj[i]`` gives a (H, W) or (H, W, C) array; colour is reduced by ``channel``
+    from ``order`` ("bgr", OpenCV's; "rgb" for pims and most other readers).
+    """
+
+    def __init__(self, obj, fps: float | None = None, channel: str = "luminance",
+                 order: str = "bgr"):
+        if order not in ("bgr", "rgb"):
+            raise ValueError(f"order must be 'bgr' or 'rgb', got {order!r}")
+        if len(obj) == 0:
+            raise ValueError("no frames")
+        self._obj = obj
+        self.order = order
+        self.channel = channel
+        self.fps = _check_fps(fps)
+        first = self._raw(0)
+        check_channel(first, channel)
+        self.clipped_core = clipped_core_fraction(first, channel)
+
+    def _raw(self, i):
+        a = np.asarray(self._obj[i])
+        if self.order == "rgb" and a.ndim == 3 and a.shape[2] >= 3:
+            a = np.ascontiguousarray(a[:, :, 2::-1] if a.shape[2] == 3 else
+                                     a[:, :, [2, 1, 0, 3]])
+        return a
+
+    def __len__(self) -> int:
+        return len(self._obj)
+
+    def get_frame(self, i: int) -> np.ndarray:
+        return to_grey(self._raw(self._check(i)), self.channel)
+
+
+def as_frames(obj, fps: float | None = None, *, channel: str = "luminance",
+              order: str | None = None):
+    """A frame sequence from what a user has: this package's sources (returned as
+    they are, or with ``fps`` set), a NumPy stack (T, H, W[, C]) (colour in BGR
+    order unless ``order="rgb"``), a pims reader (RGB; its ``frame_rate`` is the
+    default ``fps``), a list of arrays, or a path (:func:`open_frames`).
+
+    Returns
+    -------
+    sequence of ndarray, shape (H, W)
+        ``len``, ``frames[i]``, lazy slices, ``fps``.
+
+    Raises
+    ------
+    ValueError
+        An empty or malformed input.
+    """
+    if isinstance(obj, (str, os.PathLike)):
+        return open_frames(obj, fps=fps, channel=channel)
+    if isinstance(obj, _Base):
+        if fps is not None:
+            import copy
+            obj = copy.copy(obj)
+            obj.fps = _check_fps(fps)
+        return obj
+    if isinstance(obj, np.ndarray):
+        a = obj if order != "rgb" or obj.ndim != 4 else obj[..., 2::-1]
+        return ArrayFrames(a, fps=fps, channel=channel)
+    if not hasattr(obj, "__len__") or not hasattr(obj, "__getitem__"):
+        raise ValueError(f"frames must be a sequence of images, got {type(obj).__name__}")
+    mod = type(obj).__module__ or ""
+    if order is None:
+        order = "rgb" if mod.startswith("pims") else "bgr"
+    if fps is None:
+        fps = getattr(obj, "frame_rate", None) or getattr(obj, "fps", None)
+    return SequenceFrames(obj, fps=fps, channel=channel, order=order)
 
 
 def _check_fps(fps):

@@ -54,6 +54,9 @@ class Geometry:
     scaled : bool
         False when the pixel size and sheet angle are placeholders (a line
         measured in the image only: its curvature in 1/px).
+    camera_file, camera_sha256, camera_model, laser_file : str
+        Where the camera model and the sheet angle came from (recorded in the
+        kappa table's ``attrs``; empty when given as numbers).
     """
     um_per_px: float
     tan_alpha: float
@@ -61,6 +64,10 @@ class Geometry:
     camera_matrix: np.ndarray | None = None
     dist_coeffs: np.ndarray | None = None
     scaled: bool = True
+    camera_file: str = ""
+    camera_sha256: str = ""
+    camera_model: str = ""
+    laser_file: str = ""
 
     def __post_init__(self):
         finite_positive("um_per_px", self.um_per_px)
@@ -79,6 +86,76 @@ class Geometry:
         return cls(um_per_px, tan_alpha_from_deg(laser_angle_deg), -1 if flip_sign else 1,
                    None if camera_matrix is None else np.asarray(camera_matrix, float),
                    None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel())
+
+    @classmethod
+    def from_files(cls, *, camera: str | None = None, laser: str | None = None,
+                   um_per_px: float | None = None, laser_angle_deg: float | None = None,
+                   tan_alpha: float | None = None, flip_sign: bool = False,
+                   camera_matrix=None, dist_coeffs=None, frame_shape=None,
+                   no_disk: bool = False) -> Geometry:
+        """The geometry from calibration files and numbers, each checked once.
+
+        Parameters
+        ----------
+        camera : path, optional
+            Camera YAML of ``sheetlab calibrate camera`` (or OpenCV's sample);
+            exclusive with ``camera_matrix``/``dist_coeffs``.
+        laser : path, optional
+            Laser JSON of ``sheetlab calibrate laser``: its ``tan_alpha``.
+        um_per_px : float, optional
+            Pixel size, micrometres. None (with ``no_disk``) measures the line in
+            the image only: a placeholder geometry with ``scaled = False``.
+        laser_angle_deg, tan_alpha : float, optional
+            The sheet angle (exactly one of them and ``laser``, unless unscaled).
+        frame_shape : (H, W), optional
+            The frames' size, checked against the camera file's.
+
+        Raises
+        ------
+        ValueError
+            A missing or malformed file, a camera for other frames, angles given
+            twice or not at all.
+        """
+        import hashlib
+
+        given = [v is not None for v in (laser, laser_angle_deg, tan_alpha)]
+        if sum(given) > 1:
+            raise ValueError("give one of the laser file, laser_angle_deg and tan_alpha")
+        unscaled = um_per_px is None
+        if unscaled and not no_disk:
+            raise ValueError("a pixel size (um_per_px) is needed to measure a disk; without "
+                             "one only a line without a disk (no_disk) is measured, in 1/px")
+        if not any(given) and not unscaled:
+            raise ValueError("give the sheet angle: laser_angle_deg, tan_alpha or a laser file")
+        extra = {}
+        if laser is not None:
+            from .calibration import read_laser_file
+            ta = read_laser_file(laser).tan_alpha
+            extra["laser_file"] = str(laser)
+        elif tan_alpha is not None:
+            ta = finite_positive("tan_alpha", tan_alpha)
+        elif laser_angle_deg is not None:
+            ta = tan_alpha_from_deg(laser_angle_deg)
+        else:
+            ta = 1.0  # no physical scale: only the curvature in 1/px, which needs no angle
+        if camera is not None:
+            if camera_matrix is not None or dist_coeffs is not None:
+                raise ValueError("give the camera as a file or as matrices, not both")
+            from .calibration import read_camera_file
+            cal = read_camera_file(camera)
+            if frame_shape is not None and cal.image_size[0] > 0 and \
+                    tuple(cal.image_size) != (int(frame_shape[1]), int(frame_shape[0])):
+                raise ValueError(f"camera file {camera} is for {cal.image_size[0]}x"
+                                 f"{cal.image_size[1]} px frames, these are "
+                                 f"{frame_shape[1]}x{frame_shape[0]} px")
+            camera_matrix, dist_coeffs = cal.camera_matrix, cal.dist_coeffs
+            with open(camera, "rb") as f:
+                extra.update(camera_file=str(camera), camera_model=cal.model,
+                             camera_sha256=hashlib.sha256(f.read()).hexdigest())
+        return cls(1.0 if unscaled else float(um_per_px), ta, -1 if flip_sign else 1,
+                   None if camera_matrix is None else np.asarray(camera_matrix, float),
+                   None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel(),
+                   scaled=not unscaled, **extra)
 
     @property
     def px_m(self) -> float:
@@ -186,8 +263,7 @@ def calibrate_tan_alpha(across_m, heights_m, *, sign: int = 1) -> Calibration:
 
 def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = "centroid",
                           line_sigma_px: float = 1.5, orientation: str = "auto",
-                          roi: tuple[int, int, int, int] | None = None,
-                          sign: int = 1) -> Calibration:
+                          roi=None, sign: int = 1) -> Calibration:
     """Estimate tan(alpha) from frames of a flat target at known heights.
 
     Each frame shows the laser line on a flat plate (no disk); the line's
@@ -204,7 +280,7 @@ def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = 
     method : {"centroid", "gaussian", "parabola3"}
     line_sigma_px : float
     orientation : {"auto", "vertical", "horizontal"}
-    roi : (row0, row1, col0, col1), optional
+    roi : Roi, optional
         Measure only there (default: the whole frame).
     sign : {+1, -1}
 
@@ -225,7 +301,7 @@ def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = 
 
 
 def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float = 1.5,
-                      orientation: str = "auto", roi: tuple[int, int, int, int] | None = None,
+                      orientation: str = "auto", roi=None,
                       bit_depth: int | None = None) -> tuple[np.ndarray, str]:
     """Median across position of a laser line on a flat target, per frame.
 
@@ -236,7 +312,7 @@ def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float 
     line_sigma_px : float
     orientation : {"auto", "vertical", "horizontal"}
         ``"auto"``: detected on the first frame and kept.
-    roi : (row0, row1, col0, col1), optional
+    roi : Roi, optional
         Measure only there (default: the whole frame).
     bit_depth : int, optional
         Effective depth of integer frames (saturation level; default the data's).
@@ -254,18 +330,17 @@ def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float 
     """
     from .bitdepth import depth_of_value, full_scale, to_uint8
     from .line import detect_orientation, row_line_points
+    from .roi import as_roi
+    roi = as_roi(roi)
     n = len(frames)
     pos = np.empty(n)
     o = orientation
     for i in range(n):
-        f = frames.get_frame(i) if hasattr(frames, "get_frame") else np.asarray(frames[i])
+        f = np.asarray(frames[i])
         r0, c0 = 0, 0
         if roi is not None:
-            r0, r1, c0, c1 = (int(v) for v in roi)
-            if not (0 <= r0 < r1 <= f.shape[0] and 0 <= c0 < c1 <= f.shape[1]):
-                raise ValueError(f"region of interest {roi} is not inside the "
-                                 f"{f.shape[1]}x{f.shape[0]} px frame")
-            f = f[r0:r1, c0:c1]
+            f = roi.crop(f)
+            r0, c0 = roi.y, roi.x
         d = bit_depth if bit_depth is not None or f.dtype.kind == "f" else \
             depth_of_value(f.max(), f.dtype)
         if o == "auto":

@@ -28,7 +28,8 @@ from .line import (
     row_line_points,
     steger_line_points,
 )
-from .options import ExtractOptions, check_roi
+from .options import ExtractOptions
+from .roi import Roi
 
 __all__ = ["FrameMeasurement", "measure_frame", "DISK_HINT", "to_sheet_frame", "from_sheet_frame"]
 
@@ -62,7 +63,7 @@ class FrameMeasurement:
         amplitude cut and undistortion), full-frame px, for overlays.
     bit_depth : int or None
         Effective bit depth the frame was measured with.
-    roi : (row0, row1, col0, col1) or None
+    roi : Roi or None
     line_sigma_est_px : float
         The line's Gaussian sigma across it in this frame from its FWHM
         (:func:`imaging.line.estimate_line_sigma` on single rows; where fewer
@@ -83,7 +84,7 @@ class FrameMeasurement:
     image_along_px: np.ndarray = field(default_factory=lambda: np.empty(0))
     image_across_px: np.ndarray = field(default_factory=lambda: np.empty(0))
     bit_depth: int | None = None
-    roi: tuple[int, int, int, int] | None = None
+    roi: Roi | None = None
     roll_deg: float = 0.0
     centre_across_px: float = math.nan
     line_sigma_est_px: float = math.nan
@@ -277,6 +278,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     if frame.ndim != 2:
         raise ValueError(f"frame must be 2-D, got shape {frame.shape}")
     geo = opts.geometry
+    if geo is None:
+        raise ValueError("measuring a frame needs the geometry (ExtractOptions(geometry, ...))")
     depth = _frame_depth(frame, opts.bit_depth)
     scale, full = grey_scale(depth), full_scale(depth)
     if depth is None:
@@ -284,9 +287,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     r0 = c0 = 0
     img = frame
     if opts.roi is not None:
-        check_roi(opts.roi, frame.shape)
-        r0, r1, c0, c1 = (int(v) for v in opts.roi)
-        img = frame[r0:r1, c0:c1]
+        img = opts.roi.crop(frame)
+        r0, c0 = opts.roi.y, opts.roi.x
     kw = dict(bit_depth=depth, roi=opts.roi)
     H, W = img.shape
     k, bgw = line_window(opts.line_sigma_px)

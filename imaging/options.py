@@ -1,4 +1,4 @@
-"""Measurement options: :class:`ExtractOptions` (validated, picklable) and :func:`check_roi`.
+"""Measurement options: :class:`ExtractOptions` (validated, picklable).
 
 One job: say what a measurement of one frame may use and reject what makes no
 sense (``ValueError`` in plain words) before any frame is read. Used by
@@ -13,8 +13,9 @@ from .bitdepth import check_bit_depth
 from .fit import FIT_METHODS
 from .geometry import Geometry
 from .line import METHODS, line_window
+from .roi import Roi, as_roi
 
-__all__ = ["ExtractOptions", "check_roi"]
+__all__ = ["ExtractOptions"]
 
 
 @dataclass(frozen=True)
@@ -23,8 +24,9 @@ class ExtractOptions:
 
     Attributes
     ----------
-    geometry : Geometry
-        Pixel size, tan(alpha), sign, optional undistortion.
+    geometry : Geometry, optional
+        Pixel size, tan(alpha), sign, optional undistortion (needed to measure;
+        :func:`~imaging.extract.extract_kappa` sets it from its ``geometry``).
     method : {"centroid", "gaussian", "steger", "parabola3"}
         Line-centre estimator (see :mod:`imaging.line`).
     line_sigma_px : float
@@ -33,8 +35,9 @@ class ExtractOptions:
     fit_method : {"irls", "ransac"}
     disk_px : (cx, cy, r), optional
         Fixed disk (full-frame px) instead of segmenting each frame.
-    roi : (row0, row1, col0, col1), optional
-        Only this part of the frame is used (disk detection and measurement).
+    roi : Roi, optional
+        Only this part of the frame is used (disk detection and measurement);
+        ``Roi(x, y, w, h)`` or ``"x,y,w,h"`` (px).
     no_disk : bool
         Measure the line over the whole region of interest (or frame) with
         no disk (flat targets; a disk filling the view). Kappa and height are
@@ -85,13 +88,13 @@ class ExtractOptions:
         rotated curve: a·kappa off by ~0.02 at 5 degrees, ~0.09 at 10 (a
         C-shape with a·kappa = 1.5), with an error bar that does not cover it.
     """
-    geometry: Geometry
+    geometry: Geometry | None = None
     method: str = "centroid"
     line_sigma_px: float = 1.5
     orientation: str = "auto"
     fit_method: str = "irls"
     disk_px: tuple[float, float, float] | None = None
-    roi: tuple[int, int, int, int] | None = None
+    roi: Roi | None = None
     no_disk: bool = False
     bit_depth: int | None = None
     margin_px: float | None = None
@@ -125,20 +128,4 @@ class ExtractOptions:
         if self.no_disk and self.disk_px is not None:
             raise ValueError("a fixed disk and measuring without a disk exclude each other")
         check_bit_depth(self.bit_depth)
-        if self.roi is not None:
-            if len(self.roi) != 4:
-                raise ValueError(f"roi must be (row0, row1, col0, col1), got {self.roi}")
-            r0, r1, c0, c1 = (int(v) for v in self.roi)
-            if not (0 <= r0 < r1 and 0 <= c0 < c1):
-                raise ValueError("roi must be (row0, row1, col0, col1) with row0 < row1, "
-                                 f"col0 < col1, got {self.roi}")
-
-
-def check_roi(roi, shape) -> None:
-    """Raise ValueError unless ``roi = (row0, row1, col0, col1)`` lies inside a frame of
-    ``shape``."""
-    r0, r1, c0, c1 = (int(v) for v in roi)
-    H, W = int(shape[0]), int(shape[1])
-    if not (0 <= r0 < r1 <= H and 0 <= c0 < c1 <= W):
-        raise ValueError(f"region of interest rows {r0}..{r1}, columns {c0}..{c1} is not inside "
-                         f"the {W}x{H} px frame")
+        object.__setattr__(self, "roi", as_roi(self.roi))

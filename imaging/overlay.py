@@ -7,7 +7,8 @@ fit's residual is large) and the fitted parabola (magenta), plus the
 measurement or the reason in the top-left corner. With a camera model the
 fitted points and the parabola are in undistorted coordinates (they sit next
 to the line by the lens' distortion); the candidates are where the line is in
-the frame. :func:`write_overlay` writes it as PNG.
+the frame. :func:`write_overlay` writes it as PNG. :func:`annotate` draws the
+same on the user's matplotlib axes (trackpy style) and returns them.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from ._cv import cv2
 from .bitdepth import to_uint8
 from .measure import from_sheet_frame, to_sheet_frame
 
-__all__ = ["draw_overlay", "write_overlay"]
+__all__ = ["draw_overlay", "write_overlay", "annotate"]
 
 _YELLOW, _BLUE, _RED, _GREEN, _ORANGE, _MAGENTA, _WHITE = (
     (0, 255, 255), (255, 128, 0), (0, 0, 255), (0, 220, 0), (0, 140, 255), (255, 0, 255),
@@ -68,8 +69,8 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float, scaled: bool = True,
     g = frame if frame.ndim == 2 else cv2.cvtColor(frame[:, :, :3], cv2.COLOR_BGR2GRAY)
     img = cv2.cvtColor(np.ascontiguousarray(to_uint8(g, m.bit_depth)), cv2.COLOR_GRAY2BGR)
     if m.roi is not None:
-        r0, r1, c0, c1 = (int(v) for v in m.roi)
-        cv2.rectangle(img, (c0, r0), (c1 - 1, r1 - 1), _YELLOW, 1)
+        q = m.roi
+        cv2.rectangle(img, (q.x, q.y), (q.x + q.w - 1, q.y + q.h - 1), _YELLOW, 1)
     d = m.disk
     if d.ok and math.isfinite(d.r_px):
         cv2.circle(img, (round(d.cx_px * 16), round(d.cy_px * 16)),
@@ -162,3 +163,75 @@ def write_overlay(path: str | os.PathLike, frame: np.ndarray, m, *, px_m: float,
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def annotate(result, image: np.ndarray, ax=None, *, px_m: float | None = None):
+    """Draw a frame's measurement over the frame on matplotlib axes, in pixel coordinates.
+
+    Parameters
+    ----------
+    result : FrameMeasurement or a row of the kappa table
+        A :class:`~imaging.measure.FrameMeasurement` draws the disk, the region
+        of interest, the candidate points (red), the fitted points (green) and
+        the parabola (magenta); a table row (``pandas.Series`` or mapping with
+        ``disk_cx_px, disk_cy_px, disk_r_px, ok, reason, kappa_per_px``) draws
+        the disk and the verdict.
+    image : ndarray, shape (H, W) or (H, W, 3)
+        The frame (grey, or BGR as OpenCV reads it).
+    ax : matplotlib.axes.Axes, optional
+        Default: a new figure's.
+    px_m : float, optional
+        Pixel size, m, of the fit's coefficients (a FrameMeasurement's parabola
+        is drawn only with it; ``geometry.px_m``).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    if ax is None:
+        _, ax = plt.subplots()
+    img = np.asarray(image)
+    if img.ndim == 3:
+        ax.imshow(img[:, :, 2::-1] if img.shape[2] >= 3 else img[:, :, 0], origin="upper")
+    else:
+        ax.imshow(img, cmap="gray", origin="upper")
+    get = (lambda k, d=math.nan: getattr(result, k, d)) if hasattr(result, "fit") else \
+        (lambda k, d=math.nan: result[k] if k in result else d)
+    if hasattr(result, "fit"):
+        d = result.disk
+        cx, cy, r = d.cx_px, d.cy_px, d.r_px
+        ok, reason, kpx = result.ok, result.reason, result.kappa_per_px
+        if result.roi is not None:
+            q = result.roi
+            ax.add_patch(Rectangle((q.x - 0.5, q.y - 0.5), q.w, q.h, fill=False, ec="y", lw=1))
+        o = result.orientation or "vertical"
+        x, y = _xy(result.image_along_px, result.image_across_px, o)
+        ax.plot(x, y, ".", ms=1, color="r", label="candidates")
+        x, y = _xy(result.along_px, result.across_px, o)
+        ax.plot(x, y, ".", ms=1, color="lime", label="fitted")
+        f = result.fit
+        if px_m and all(math.isfinite(c) for c in f.coeffs) and len(result.along_px):
+            ca, cc = result.centre_along_px, result.centre_across_px
+            roll = float(result.roll_deg)
+            al = np.asarray(result.along_px, float)
+            ral = to_sheet_frame(al, result.across_px, ca, cc, roll)[0] if roll else al
+            a = np.linspace(ral.min(), ral.max(), 200)
+            sa = (a - ca) * px_m
+            b = (f.coeffs[0] + f.coeffs[1] * sa + f.coeffs[2] * sa * sa) / px_m
+            if roll:
+                a, b = from_sheet_frame(a, b, ca, cc, roll)
+            ax.plot(*_xy(a, b, o), "-", color="m", lw=1, label="parabola")
+    else:
+        cx, cy, r = (float(get(k)) for k in ("disk_cx_px", "disk_cy_px", "disk_r_px"))
+        ok, reason, kpx = bool(get("ok", False)), str(get("reason", "")), get("kappa_per_px")
+    if all(math.isfinite(v) for v in (cx, cy, r)):
+        ax.add_patch(Circle((cx, cy), r, fill=False, ec="tab:blue", lw=1))
+    ax.set_title(f"kappa {kpx:.3g} 1/px" if ok else f"flagged: {reason}", fontsize=9)
+    ax.set_xlabel("column, px")
+    ax.set_ylabel("row, px")
+    ax.set_xlim(-0.5, img.shape[1] - 0.5)
+    ax.set_ylim(img.shape[0] - 0.5, -0.5)
+    return ax

@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from imaging.roi import Roi
+
 from imaging import ArrayFrames, extract_kappa, find_disk, measure_frame
 from imaging import synthetic as S
 from imaging.extract import COLUMNS, ExtractOptions
@@ -197,11 +199,11 @@ def test_manual_disk_and_roi_override():
     assert man.ok and man.fit.kappa_per_m == pytest.approx(auto.fit.kappa_per_m, abs=0.005 / A)
     assert man.disk.cx_px == 140.2
     # a region of interest: same disk found, full-frame coordinates reported
-    roi = measure_frame(f, ExtractOptions(g, roi=(0, 256, 10, 256)))
+    roi = measure_frame(f, ExtractOptions(g, roi=Roi(10, 0, 246, 256)))
     assert roi.ok and roi.disk.cx_px == pytest.approx(auto.disk.cx_px, abs=0.5)
     assert roi.fit.kappa_per_m == pytest.approx(auto.fit.kappa_per_m, abs=0.005 / A)
     with pytest.raises(ValueError, match="roi"):
-        ExtractOptions(g, roi=(10, 5, 0, 10))
+        ExtractOptions(g, roi=Roi(0, 10, 10, -5))
 
 
 def test_lens_distortion_correction_restores_kappa():

@@ -8,6 +8,8 @@ import math
 import cv2
 import numpy as np
 import pytest
+
+from imaging.roi import Roi
 from conftest import IMAGING_A as A
 from conftest import IMAGING_UM_PER_PX as UM
 from conftest import imaging_budget as _tol
@@ -209,7 +211,7 @@ def _flat_target(shape=(240, 320), col=150.3, tilt=0.02, bright=180, line=70, se
 
 def test_no_disk_with_roi_measures_a_straight_line():
     f = _flat_target()
-    opts = ExtractOptions(GEO, no_disk=True, roi=(20, 220, 100, 220))
+    opts = ExtractOptions(GEO, no_disk=True, roi=Roi(100, 20, 120, 200))
     m = measure_frame(f, opts)
     assert m.ok, m.reason
     assert abs(m.kappa_per_px) * 200 ** 2 / 8 < 0.05  # sagitta of a straight line
@@ -224,7 +226,7 @@ def test_roi_and_disk_outside_the_frame_are_errors():
     f, _ = _small()
     frames = ArrayFrames(f[None])
     with pytest.raises(ValueError, match="region of interest"):
-        extract_kappa(frames, um_per_px=UM, laser_angle_deg=45, roi=(0, 300, 0, 100))
+        extract_kappa(frames, um_per_px=UM, laser_angle_deg=45, roi=Roi(0, 0, 100, 300))
     with pytest.raises(ValueError, match="outside"):
         extract_kappa(frames, um_per_px=UM, laser_angle_deg=45, disk_px=(400, 100, 50))
     with pytest.raises(ValueError, match="exclude"):
@@ -301,7 +303,7 @@ def test_red_line_across_a_checkerboard_target():
     _ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
     img = cv2.imdecode(buf, cv2.IMREAD_COLOR)
     ex = to_grey(img, "red-excess")
-    roi = (60, 420, 200, 420)
+    roi = Roi(200, 60, 220, 360)
     m = measure_frame(ex, ExtractOptions(GEO, no_disk=True, roi=roi))
     assert m.ok, m.reason
     assert m.orientation == "vertical"

@@ -19,7 +19,7 @@ from ..errors import UsageError
 __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "clipped_warning", "add_measure_options",
            "compile_notice", "disk_type",
            "excess_hint", "roll_warning", "width_warning",
-           "footage_kwargs", "roi_type"]
+           "measurement", "roi_type"]
 
 #: what the command line adds to a failed disk detection
 DISK_FLAGS_HINT = "try --roi x,y,w,h, --disk cx,cy,r or --no-disk"
@@ -40,13 +40,13 @@ def _numbers(name, text, n, kind):
     return vals
 
 
-def roi_type(text: str) -> tuple[int, int, int, int]:
-    """``x,y,w,h`` (px, OpenCV rectangle) -> ``(row0, row1, col0, col1)``."""
-    x, y, w, h = _numbers("--roi", text, 4, int)
-    if x < 0 or y < 0 or w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(
-            f"--roi x,y,w,h needs x, y >= 0 and w, h >= 1, got {text!r}")
-    return (y, y + h, x, x + w)
+def roi_type(text: str):
+    """``x,y,w,h`` (px, OpenCV rectangle) -> :class:`imaging.roi.Roi`."""
+    from imaging.roi import Roi
+    try:
+        return Roi.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--{exc}") from None
 
 
 def disk_type(text: str) -> tuple[float, float, float]:
@@ -114,36 +114,33 @@ def add_measure_options(p: argparse.ArgumentParser) -> None:
     add_footage_options(p)
 
 
-def footage_kwargs(args, frames) -> dict:
-    """Keywords for :func:`imaging.extract.extract_kappa` from the footage options.
+def measurement(args, frames):
+    """``(Geometry, ExtractOptions)`` for :func:`imaging.extract.extract_kappa` from the
+    measurement options.
 
-    Reads ``--camera`` and ``--laser`` (ValueError, one line, for a missing or
-    malformed file) and checks the camera's image size against the frames.
-    Sets ``args.tan_alpha`` from ``--laser``. The pixel size and the sheet angle
-    are required unless ``--no-disk`` (UsageError): without them only
-    ``kappa_per_px`` is measured (``args.um_per_px`` stays None).
+    The geometry comes from :meth:`imaging.geometry.Geometry.from_files` (``--camera``,
+    ``--laser`` read and checked there: ValueError, one line, for a missing or
+    malformed file or a camera for other frames). The pixel size and the sheet
+    angle are required unless ``--no-disk`` (UsageError): without them only
+    ``kappa_per_px`` is measured.
     """
+    from imaging.geometry import Geometry
+    from imaging.options import ExtractOptions
+
     check_scales(args)
-    kw = {"roi": getattr(args, "roi", None), "disk_px": getattr(args, "disk", None),
-          "no_disk": bool(getattr(args, "no_disk", False)),
-          "bit_depth": getattr(args, "bit_depth", None)}
-    if getattr(args, "roll", 0.0):
-        kw["roll_deg"] = float(args.roll)
-    cam = getattr(args, "camera", None)
-    if cam:
-        from imaging.calibration import read_camera_file
-        cal = read_camera_file(cam)
-        shape = _first_shape(frames)
-        if shape is not None and cal.image_size[0] > 0 and (cal.image_size[0], cal.image_size[1]) \
-                != (shape[1], shape[0]):
-            raise UsageError(f"camera file {cam} is for {cal.image_size[0]}x{cal.image_size[1]} "
-                             f"px frames, these are {shape[1]}x{shape[0]} px")
-        kw.update(camera_matrix=cal.camera_matrix, dist_coeffs=cal.dist_coeffs)
-    laser = getattr(args, "laser", None)
-    if laser:
-        from imaging.calibration import read_laser_file
-        args.tan_alpha = read_laser_file(laser).tan_alpha
-    return kw
+    shape = _first_shape(frames) if getattr(args, "camera", None) else None
+    geo = Geometry.from_files(camera=getattr(args, "camera", None) or None,
+                              laser=getattr(args, "laser", None) or None,
+                              um_per_px=args.um_per_px, laser_angle_deg=args.laser_angle,
+                              tan_alpha=args.tan_alpha, flip_sign=args.flip_sign,
+                              frame_shape=shape, no_disk=bool(getattr(args, "no_disk", False)))
+    opts = ExtractOptions(geo, method=args.method, line_sigma_px=args.line_sigma,
+                          orientation=args.orientation, fit_method=args.fit_method,
+                          roi=getattr(args, "roi", None), disk_px=getattr(args, "disk", None),
+                          no_disk=bool(getattr(args, "no_disk", False)),
+                          bit_depth=getattr(args, "bit_depth", None),
+                          roll_deg=float(getattr(args, "roll", 0.0) or 0.0))
+    return geo, opts
 
 
 def check_scales(args) -> None:
@@ -162,7 +159,7 @@ def _first_shape(frames):
     from imaging.frames import UnreadableFrame
     for i in range(min(len(frames), 16)):
         try:
-            return frames.get_frame(i).shape
+            return frames[i].shape
         except UnreadableFrame:
             continue
     return None

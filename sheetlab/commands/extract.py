@@ -19,7 +19,7 @@ from ._footage import (
     clipped_warning,
     compile_notice,
     excess_hint,
-    footage_kwargs,
+    measurement,
     roll_warning,
     width_warning,
 )
@@ -94,7 +94,7 @@ def run(args) -> int:
         raise UsageError(f"--out must end in .csv or .h5, got {out.name}")
     check_outputs([out], overwrite=args.overwrite)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
-    footage = footage_kwargs(args, frames)
+    geo, opts = measurement(args, frames)
     w = clipped_warning(frames, args.channel)
     if w:
         print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
@@ -114,15 +114,10 @@ def run(args) -> int:
     if args.stop is not None and args.stop <= args.start:
         raise UsageError(f"--stop {args.stop} must be after --start {args.start}")
     df = extract_kappa(
-        frames, um_per_px=args.um_per_px, laser_angle_deg=args.laser_angle,
-        tan_alpha=args.tan_alpha, method=args.method, line_sigma_px=args.line_sigma,
-        orientation=args.orientation, fit_method=args.fit_method, flip_sign=args.flip_sign,
+        frames, geo, opts, start=args.start, stop=args.stop, jobs=args.jobs,
         shear_rate=args.shear_rate,
         radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
-        start=args.start, stop=args.stop, jobs=args.jobs,
-        progress=not args.quiet, overlay_dir=args.overlay,
-        overlay_every=args.overlay_every, **footage)
-    df.attrs.update(camera_file=args.camera or "", laser_file=args.laser or "")
+        progress=not args.quiet, overlay_dir=args.overlay, overlay_every=args.overlay_every)
     _write(df, out)
     n_ok = int(df["ok"].sum())
     bad = df.loc[~df["ok"], "reason"]
@@ -135,12 +130,10 @@ def run(args) -> int:
         why += f" [no disk: {DISK_FLAGS_HINT}{excess_hint(args.channel)}]"
     def remeasure(sigma, sample):
         """The advice checked: with this sigma, every sampled frame measures ok."""
+        from dataclasses import replace
         for i in sample:
-            r = extract_kappa(
-                frames, um_per_px=args.um_per_px, laser_angle_deg=args.laser_angle,
-                tan_alpha=args.tan_alpha, method=args.method, line_sigma_px=sigma,
-                orientation=args.orientation, fit_method=args.fit_method,
-                flip_sign=args.flip_sign, start=i, stop=i + 1, **footage)
+            r = extract_kappa(frames, geo, replace(opts, line_sigma_px=sigma), start=i,
+                              stop=i + 1)
             if not bool(r["ok"].iloc[0]):
                 return False
         return True

@@ -13,7 +13,7 @@ from ._footage import (
     add_measure_options,
     compile_notice,
     excess_hint,
-    footage_kwargs,
+    measurement,
 )
 
 __all__ = ["add_parser", "run"]
@@ -50,15 +50,11 @@ def run(args) -> int:
     frames = open_frames(args.source, channel=args.channel)
     if args.frame >= len(frames):
         raise UsageError(f"--frame {args.frame} is past the last frame ({len(frames)} frames)")
-    kw = footage_kwargs(args, frames)
+    geo, opts = measurement(args, frames)
     compile_notice(args, "inspect")
     with tempfile.TemporaryDirectory(prefix=f".{out.stem}.part", dir=out.parent) as tmp:
-        df = extract_kappa(frames, um_per_px=args.um_per_px, laser_angle_deg=args.laser_angle,
-                           tan_alpha=args.tan_alpha, method=args.method,
-                           line_sigma_px=args.line_sigma, orientation=args.orientation,
-                           fit_method=args.fit_method, flip_sign=args.flip_sign,
-                           start=args.frame, stop=args.frame + 1, overlay_dir=tmp,
-                           overlay_every=1, overlay_axes=True, **kw)
+        df = extract_kappa(frames, geo, opts, start=args.frame, stop=args.frame + 1,
+                           overlay_dir=tmp, overlay_every=1, overlay_axes=True)
         png = os.path.join(tmp, f"frame_{args.frame:06d}.png")
         have = os.path.exists(png)
         if have:
