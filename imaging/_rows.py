@@ -21,7 +21,8 @@ __all__ = ["ROW_FIELDS", "frames_ahead", "measure_range"]
 #: the fields of a row of :func:`measure_range`, in order
 ROW_FIELDS = ("frame", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", "height_m",
               "height_err_m", "fit_rms_px", "line_angle_deg", "line_sigma_est_px", "n_points",
-              "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
+              "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth",
+              "roi")
 
 
 def frames_ahead(frames: FrameSource, start: int, stop: int):
@@ -52,13 +53,22 @@ def frames_ahead(frames: FrameSource, start: int, stop: int):
 _NAN_ROW = (math.nan,) * 8
 
 
+def rois_for(i: int, rois) -> list:
+    """The regions of interest to try on frame ``i``: those whose frame range holds it
+    (the first), else the ones without a range, in order."""
+    ranged = [r for a, b, r in rois if a is not None and a <= i < b]
+    if ranged:
+        return ranged[:1]
+    return [r for a, _, r in rois if a is None]
+
+
 def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptions,
-                  overlay: tuple | None = None) -> list[tuple]:
+                  overlay: tuple | None = None, rois=None) -> list[tuple]:
     """Measure frames ``[start, stop)``: one row (the fields of :data:`ROW_FIELDS`) a frame.
 
     The work unit of :func:`imaging.extract.extract_kappa`, in this process or in a
     pool worker. With ``orientation="auto"`` the first orientation detected is kept
-    for the rest of the unit.
+    for the rest of the unit (per region of interest).
 
     Parameters
     ----------
@@ -69,23 +79,44 @@ def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptio
     overlay : (folder, every[, axes]), optional
         Write an overlay PNG of every ``every``-th frame and of every flagged one
         (with pixel-coordinate axes when ``axes``).
+    rois : sequence of (start or None, stop or None, Roi), optional
+        Several regions of interest: a frame is measured in the one whose frame
+        range holds it, else in each region without a range in turn until one
+        measures ok (the row is the first region's when none does). Default:
+        ``opts.roi`` for every frame.
 
     Returns
     -------
     list of tuple
         In frame order; an unreadable frame is a row with ``ok`` False and
-        reason ``unreadable frame: ...``.
+        reason ``unreadable frame: ...``; the last field is the region used
+        (``"x,y,w,h"``, "" for the whole frame).
     """
     out = []
+    locked: dict = {}
     for i, frame, err in frames_ahead(frames, start, stop):
         if err is not None:
             out.append((i, *_NAN_ROW, 0, False,
-                        f"unreadable frame: {err}", "", math.nan, math.nan, math.nan, -1))
+                        f"unreadable frame: {err}", "", math.nan, math.nan, math.nan, -1, ""))
             continue
-        m = measure_frame(frame, opts)
+        tries = [opts.roi] if not rois else rois_for(i, rois)
+        if not tries:
+            out.append((i, *_NAN_ROW, 0, False, "no region of interest for this frame", "",
+                        math.nan, math.nan, math.nan, -1, ""))
+            continue
+        first = None
+        for roi in tries:
+            o = replace(opts, roi=roi, orientation=locked.get(roi, opts.orientation))
+            m = measure_frame(frame, o)
+            if first is None:
+                first = (m, o)
+            if m.ok:
+                break
+        else:
+            m, o = first
         if opts.orientation == "auto" and m.ok:
             # the set-up fixes the orientation: keep the first one detected
-            opts = replace(opts, orientation=m.orientation)
+            locked[o.roi] = m.orientation
         f, d = m.fit, m.disk
         nums = ((f.kappa_per_m, f.kappa_err_per_m, m.kappa_per_px, f.height_m, f.height_err_m,
                  f.rms_m / opts.geometry.px_m,
@@ -93,7 +124,8 @@ def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptio
                 if f.ok else (math.nan,) * 7) + (m.line_sigma_est_px,)
         out.append((i, *nums, f.n_points if f.ok else f.n_total,
                     bool(f.ok), f.reason, m.orientation, d.cx_px, d.cy_px, d.r_px,
-                    -1 if m.bit_depth is None else int(m.bit_depth)))
+                    -1 if m.bit_depth is None else int(m.bit_depth),
+                    "" if o.roi is None else o.roi.text))
         if overlay is not None and (not f.ok or i % overlay[1] == 0):
             from .overlay import write_overlay
             write_overlay(os.path.join(overlay[0], f"frame_{i:06d}.png"), frame, m,

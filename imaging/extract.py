@@ -29,7 +29,7 @@ from .frames import UnreadableFrame
 from .geometry import Geometry
 from .measure import DISK_HINT, FrameMeasurement, measure_frame
 from .options import ExtractOptions
-from .roi import Roi
+from .roi import Roi, as_roi
 
 if TYPE_CHECKING:
     import pandas
@@ -40,7 +40,8 @@ __all__ = ["ExtractOptions", "FrameMeasurement", "measure_frame", "extract_kappa
 #: columns of :func:`extract_kappa`'s table, always present
 COLUMNS = ("frame", "time_s", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", "height_m",
            "height_err_m", "fit_rms_px", "line_angle_deg", "line_sigma_est_px", "n_points",
-           "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth")
+           "ok", "reason", "orientation", "disk_cx_px", "disk_cy_px", "disk_r_px", "bit_depth",
+           "roi")
 
 
 #: the keywords of the keyword form that build the Geometry
@@ -54,7 +55,7 @@ def extract_kappa(frames, geometry: Geometry | None = None,
                   shear_rate: float | None = None, radius_m: float | None = None,
                   chunk: int | None = None, progress: bool = False,
                   overlay_dir: str | os.PathLike | None = None, overlay_every: int = 1,
-                  overlay_axes: bool = False, **keywords) -> pandas.DataFrame:
+                  overlay_axes: bool = False, rois=None, **keywords) -> pandas.DataFrame:
     """Curvature and height of the disk along the laser line, per frame.
 
     Parameters
@@ -87,6 +88,12 @@ def extract_kappa(frames, geometry: Geometry | None = None,
         Write a PNG overlay (:mod:`imaging.overlay`) of every
         ``overlay_every``-th frame and of every flagged frame there
         (``overlay_axes``: framed with pixel-coordinate axes, the text above).
+    rois : sequence of Roi or of (range, Roi), optional
+        Several regions of interest in one run (instead of ``options.roi``):
+        a ``(range(a, b), roi)`` pair is the region of frames ``a..b-1``; a
+        region without a range is tried on every frame that no range holds,
+        in order, until one measures ok (a line that moves between two parts
+        of the view). The column ``roi`` says which region each row used.
     **keywords
         The keyword form, instead of ``geometry`` and ``options``: the
         :class:`Geometry` keywords ``um_per_px`` (micrometres; None only with
@@ -119,7 +126,8 @@ def extract_kappa(frames, geometry: Geometry | None = None,
         noisy; NaN only where no line point was found, never on an ok row), ``n_points``
         (points kept by the fit; points found for failures), ``ok`` (bool),
         ``reason`` (empty when ok), ``orientation``, ``disk_cx_px``,
-        ``disk_cy_px``, ``disk_r_px`` (disk found, px), ``bit_depth``. Every
+        ``disk_cy_px``, ``disk_r_px`` (disk found, px), ``bit_depth``, ``roi``
+        (the region used, ``"x,y,w,h"``; "" for the whole frame). Every
         measured number (kappa to ``line_angle_deg``) is NaN where ``ok`` is
         False. A frame that cannot be
         read is a row with ``ok = False`` and reason ``unreadable frame: ...``.
@@ -163,9 +171,12 @@ def extract_kappa(frames, geometry: Geometry | None = None,
     bit_depth = options.bit_depth
     if bit_depth is None:
         bit_depth = detect_bit_depth(frames, start=start, stop=stop)
+    rois = _regions(rois)
     first = _first_readable(frames, start, stop)
     if first is not None:
         _check_against_frame(options, first)
+        for _, _, r in rois or ():
+            _check_against_frame(replace(options, roi=r), first)
         check_bit_depth(bit_depth, first.dtype)
     opts = replace(options, bit_depth=bit_depth)
     overlay = None
@@ -188,7 +199,7 @@ def extract_kappa(frames, geometry: Geometry | None = None,
         if v is not None:
             finite_positive(name, v)
 
-    rows = _run_units(frames, start, stop, chunk, opts, overlay, int(jobs), progress)
+    rows = _run_units(frames, start, stop, chunk, opts, overlay, int(jobs), progress, rois)
     reason = ROW_FIELDS.index("reason")
     if rows and all(r[reason].startswith("unreadable frame") for r in rows):
         raise ValueError(f"no frame can be read ({rows[0][reason]})")
@@ -199,6 +210,9 @@ def extract_kappa(frames, geometry: Geometry | None = None,
                 df[col] = np.nan
     df.attrs.update(settings(geometry, opts, channel=getattr(frames, "channel", "luminance")),
                     fps=fps_, bit_depth=-1 if bit_depth is None else int(bit_depth))
+    if rois:
+        df.attrs["roi"] = "; ".join((f"{a}-{b - 1}:" if a is not None else "") + r.text
+                                    for a, b, r in rois)
     return df
 
 
@@ -226,13 +240,39 @@ def _check_against_frame(opts: ExtractOptions, first: np.ndarray) -> None:
                              f"{'region of interest' if roi is not None else 'frame'}")
 
 
-def _run_units(frames, start, stop, chunk, opts, overlay, jobs, progress) -> list:
+def _regions(rois):
+    """``rois`` as a list of ``(start, stop, Roi)`` (None, None for no range), checked."""
+    if rois is None:
+        return None
+    out = []
+    for item in rois:
+        if isinstance(item, (Roi, str)):
+            out.append((None, None, as_roi(item)))
+            continue
+        try:
+            rng, roi = item
+        except (TypeError, ValueError):
+            raise ValueError(f"rois takes Roi or (range, Roi) items, got {item!r}") from None
+        if not isinstance(rng, range) or rng.step != 1 or len(rng) == 0:
+            raise ValueError(f"a region's frames must be a non-empty range(a, b), got {rng!r}")
+        out.append((rng.start, rng.stop, as_roi(roi)))
+    if not out:
+        raise ValueError("rois is empty")
+    spans = sorted((a, b) for a, b, _ in out if a is not None)
+    for (a0, b0), (a1, b1) in zip(spans, spans[1:], strict=False):
+        if a1 < b0:
+            raise ValueError(f"frame ranges {a0}-{b0 - 1} and {a1}-{b1 - 1} overlap")
+    return out
+
+
+def _run_units(frames, start, stop, chunk, opts, overlay, jobs, progress, rois=None) -> list:
     """Measure ``[start, stop)`` in work units, here or in a pool; rows in frame order."""
     from tqdm import tqdm
     bar = tqdm(total=stop - start, file=sys.stderr, disable=not progress, unit="frame",
                desc="extract", leave=False)
     rows = []
-    units = [(frames, s, min(s + chunk, stop), opts, overlay) for s in range(start, stop, chunk)]
+    units = [(frames, s, min(s + chunk, stop), opts, overlay, rois)
+             for s in range(start, stop, chunk)]
     try:
         if jobs == 1 or stop - start <= chunk:
             for unit in units:

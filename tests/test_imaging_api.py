@@ -110,3 +110,58 @@ def test_annotate_draws_on_the_users_axes(stack):
     assert math.isclose(c.center[0], row["disk_cx_px"]) and math.isclose(c.radius,
                                                                          row["disk_r_px"])
     plt.close("all")
+
+
+def _jumping_line(n=6, kappa_px=1.5e-3, shape=(200, 360)):
+    """A curved line (across = x0 + kappa s^2 / 2) that lies in the left half of the view
+    in the first half of the frames and in the right half afterwards."""
+    H, W = shape
+    y = np.arange(H, dtype=float)[:, None]
+    x = np.arange(W, dtype=float)[None, :]
+    rng = np.random.default_rng(0)
+    out = []
+    for i in range(n):
+        x0 = 80.0 + 0.3 * i if i < n // 2 else 270.0 - 0.3 * i
+        s = y - (H - 1) / 2
+        d = (x - (x0 + 0.5 * kappa_px * s * s)) / np.sqrt(1 + (kappa_px * s) ** 2)
+        img = 30 + 150 * np.exp(-0.5 * (d / 1.5) ** 2) + rng.normal(0, 1.0, (H, W))
+        out.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+    return np.stack(out)
+
+
+LEFT, RIGHT = Roi(20, 10, 150, 180), Roi(190, 10, 150, 180)
+
+
+def test_several_rois_follow_a_line_that_jumps():
+    stack = _jumping_line()
+    df = extract_kappa(stack, no_disk=True, um_per_px=None, orientation="vertical",
+                       rois=[LEFT, RIGHT])
+    assert df["ok"].all(), df["reason"].tolist()
+    assert df["roi"].tolist() == [LEFT.text] * 3 + [RIGHT.text] * 3
+    np.testing.assert_allclose(df["kappa_per_px"], 1.5e-3, rtol=0.03)
+    assert df.attrs["roi"] == f"{LEFT.text}; {RIGHT.text}"
+    # one region for all: the frames where the line is elsewhere are flagged, not wrong
+    one = extract_kappa(stack, no_disk=True, um_per_px=None, orientation="vertical",
+                        roi=LEFT)
+    assert one["ok"].tolist() == [True] * 3 + [False] * 3
+
+
+def test_roi_per_frame_range_on_the_command_line(tmp_path, capsys):
+    import cv2
+    import pandas as pd
+
+    from sheetlab.cli import main
+    d = tmp_path / "jump"
+    d.mkdir()
+    for i, f in enumerate(_jumping_line()):
+        cv2.imwrite(str(d / f"f{i}.png"), f)
+    out = tmp_path / "k.csv"
+    assert main(["extract", str(d), "--no-disk", "--orientation", "vertical", "--quiet",
+                 "--roi", f"0-2:{LEFT.text}", "--roi", f"3-5:{RIGHT.text}",
+                 "--out", str(out)]) == 0
+    t = pd.read_csv(out)
+    assert t["ok"].all() and t["roi"].tolist() == [LEFT.text] * 3 + [RIGHT.text] * 3
+    capsys.readouterr()
+    assert main(["extract", str(d), "--no-disk", "--roi", "0-4:1,1,5,5", "--roi",
+                 "3-5:1,1,5,5", "--out", str(tmp_path / "j.csv")]) == 2
+    assert "overlap" in capsys.readouterr().err

@@ -19,7 +19,7 @@ from ..errors import UsageError
 __all__ = ["DISK_FLAGS_HINT", "add_footage_options", "clipped_warning", "add_measure_options",
            "compile_notice", "disk_type",
            "excess_hint", "roll_warning", "width_warning",
-           "measurement", "roi_type"]
+           "measurement", "roi_plan", "roi_type", "single_roi"]
 
 #: what the command line adds to a failed disk detection
 DISK_FLAGS_HINT = "try --roi x,y,w,h, --disk cx,cy,r or --no-disk"
@@ -41,12 +41,42 @@ def _numbers(name, text, n, kind):
 
 
 def roi_type(text: str):
-    """``x,y,w,h`` (px, OpenCV rectangle) -> :class:`imaging.roi.Roi`."""
+    """``x,y,w,h`` (px, OpenCV rectangle) or ``A-B:x,y,w,h`` (frames A to B inclusive)
+    -> ``(range or None, Roi)``."""
     from imaging.roi import Roi
+    rng = None
+    if ":" in text:
+        span, text = text.split(":", 1)
+        try:
+            a, b = (int(v) for v in span.split("-"))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"--roi A-B:x,y,w,h takes a frame range A-B, got {span!r}") from None
+        if not 0 <= a <= b:
+            raise argparse.ArgumentTypeError(f"--roi frame range {span!r} needs 0 <= A <= B")
+        rng = range(a, b + 1)
     try:
-        return Roi.parse(text)
+        return rng, Roi.parse(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"--{exc}") from None
+
+
+def single_roi(args):
+    """The one --roi of a command that takes one (UsageError for several or a range)."""
+    rois = getattr(args, "roi", None) or []
+    if len(rois) > 1 or (rois and rois[0][0] is not None):
+        raise UsageError("this command takes one --roi x,y,w,h (no frame range)")
+    return rois[0][1] if rois else None
+
+
+def roi_plan(args):
+    """``(roi, rois)``: one region for every frame, or a list for extract_kappa's ``rois``."""
+    rois = getattr(args, "roi", None) or []
+    if len(rois) == 1 and rois[0][0] is None:
+        return rois[0][1], None
+    if not rois:
+        return None, None
+    return None, [r if rng is None else (rng, r) for rng, r in rois]
 
 
 def disk_type(text: str) -> tuple[float, float, float]:
@@ -59,9 +89,12 @@ def disk_type(text: str) -> tuple[float, float, float]:
 
 def add_footage_options(p: argparse.ArgumentParser, *, disk: bool = True) -> None:
     """``--roi``, ``--disk``/``--no-disk``, ``--bit-depth``, ``--camera``."""
-    p.add_argument("--roi", type=roi_type, metavar="X,Y,W,H",
+    p.add_argument("--roi", type=roi_type, metavar="[A-B:]X,Y,W,H", action="append",
                    help="region of interest, px (left, top, width, height): disk detection "
-                        "and measurement only there")
+                        "and measurement only there. Repeat it for several: with a frame "
+                        "range A-B: (inclusive) a region holds for those frames; regions "
+                        "without a range are tried in turn until one measures ok (a line that "
+                        "moves between parts of the view); the table's roi column says which")
     if disk:
         g = p.add_mutually_exclusive_group()
         g.add_argument("--disk", type=disk_type, metavar="CX,CY,R",
@@ -136,7 +169,7 @@ def measurement(args, frames):
                               frame_shape=shape, no_disk=bool(getattr(args, "no_disk", False)))
     opts = ExtractOptions(geo, method=args.method, line_sigma_px=args.line_sigma,
                           orientation=args.orientation, fit_method=args.fit_method,
-                          roi=getattr(args, "roi", None), disk_px=getattr(args, "disk", None),
+                          roi=roi_plan(args)[0], disk_px=getattr(args, "disk", None),
                           no_disk=bool(getattr(args, "no_disk", False)),
                           bit_depth=getattr(args, "bit_depth", None),
                           roll_deg=float(getattr(args, "roll", 0.0) or 0.0))

@@ -9,7 +9,7 @@ import sys
 
 from .._cli_common import add_common_flags, check_outputs, info, positive, summary
 from ..errors import UsageError
-from ._footage import add_footage_options
+from ._footage import add_footage_options, single_roi
 
 __all__ = ["add_parser", "run"]
 
@@ -150,7 +150,7 @@ def _laser(args) -> int:
                          "--heights-mm")
     cal = calibrate_laser(frames, args.heights_mm, um_per_px=args.um_per_px, method=args.method,
                           line_sigma_px=args.line_sigma, orientation=args.orientation,
-                          roi=args.roi, sign=-1 if args.flip_sign else 1,
+                          roi=single_roi(args), sign=-1 if args.flip_sign else 1,
                           bit_depth=args.bit_depth)
     for name, h, a, r in zip(_names(frames), cal.heights_mm, cal.across_px, cal.residuals_px,
                              strict=True):

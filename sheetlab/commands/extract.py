@@ -20,6 +20,7 @@ from ._footage import (
     compile_notice,
     excess_hint,
     measurement,
+    roi_plan,
     roll_warning,
     width_warning,
 )
@@ -115,6 +116,7 @@ def run(args) -> int:
         raise UsageError(f"--stop {args.stop} must be after --start {args.start}")
     df = extract_kappa(
         frames, geo, opts, start=args.start, stop=args.stop, jobs=args.jobs,
+        rois=roi_plan(args)[1],
         shear_rate=args.shear_rate,
         radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
         progress=not args.quiet, overlay_dir=args.overlay, overlay_every=args.overlay_every)

@@ -14,6 +14,7 @@ from ._footage import (
     compile_notice,
     excess_hint,
     measurement,
+    roi_plan,
 )
 
 __all__ = ["add_parser", "run"]
@@ -54,6 +55,7 @@ def run(args) -> int:
     compile_notice(args, "inspect")
     with tempfile.TemporaryDirectory(prefix=f".{out.stem}.part", dir=out.parent) as tmp:
         df = extract_kappa(frames, geo, opts, start=args.frame, stop=args.frame + 1,
+                           rois=roi_plan(args)[1],
                            overlay_dir=tmp, overlay_every=1, overlay_axes=True)
         png = os.path.join(tmp, f"frame_{args.frame:06d}.png")
         have = os.path.exists(png)
