@@ -179,3 +179,63 @@ def to_uint8(img: np.ndarray, bit_depth: int | None = None) -> np.ndarray:
     if a.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
         a = a.astype(np.float32)
     return cv2.convertScaleAbs(a, alpha=255.0 / (2 ** b - 1))
+
+
+def frame_depth(frame: np.ndarray, bit_depth: int | None) -> int | None:
+    """Depth to measure ``frame`` with: the given one, raised if the data exceed it."""
+    if frame.dtype.kind == "f":
+        return None
+    if frame.dtype.itemsize == 1:
+        return 8
+    if bit_depth is not None and bit_depth >= 8 * frame.dtype.itemsize:
+        return int(bit_depth)
+    d = depth_of_value(cv2.minMaxLoc(frame)[1], frame.dtype)
+    return d if bit_depth is None else max(int(bit_depth), d)
+
+
+def prepare_frame(frame, bit_depth: int | None = None):
+    """The first stage of a measurement: a grey 2-D frame, its depth and grey scale.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (H, W) or (H, W, C)
+        uint8, uint16 or float (0..1, or counts when its maximum exceeds 1:
+        :func:`float_full_scale`); colour is reduced to luminance.
+    bit_depth : int, optional
+        Effective depth of integer frames (raised if the data exceed it).
+
+    Returns
+    -------
+    grey : ndarray, shape (H, W)
+    depth : int or None
+        None for float frames.
+    scale : float
+        8-bit grey levels -> this frame's (:func:`grey_scale`).
+    full : float
+        Full scale (``inf`` for float frames: nothing is clipped).
+
+    Raises
+    ------
+    ValueError
+        Not an image of numbers, or not 2-D after the colour reduction.
+    """
+    from .frames import to_grey
+    frame = np.asarray(frame)
+    if frame.dtype.kind not in "uif":
+        raise ValueError(f"frame must be an image of numbers (uint8, uint16 or float), "
+                         f"got dtype {frame.dtype}")
+    if frame.dtype == np.float16:  # kernels take float32/float64
+        frame = frame.astype(np.float32)
+    if frame.dtype.kind == "f":
+        fs = float_full_scale(frame)
+        if fs != 1.0:  # float frames in counts, not in [0, 1]
+            frame = (frame / fs).astype(frame.dtype)
+    if frame.ndim == 3:
+        frame = to_grey(frame)
+    if frame.ndim != 2:
+        raise ValueError(f"frame must be 2-D, got shape {frame.shape}")
+    depth = frame_depth(frame, bit_depth)
+    scale, full = grey_scale(depth), full_scale(depth)
+    if depth is None:
+        full = math.inf
+    return frame, depth, scale, full

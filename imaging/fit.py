@@ -314,3 +314,94 @@ def fit_laser_line(along_m, across_m, *, tan_alpha: float, centre_along_m: float
                    height_m=float(height), height_err_m=herr, slope=float(sign * T),
                    rms_m=float(rms), n_points=int(n_kept), n_total=n,
                    coeffs=(float(c0), float(c1), float(c2)))
+
+
+# ------------------------------------------------------------------ judging a fit
+def _longest_run(mask: np.ndarray) -> int:
+    if not mask.any():
+        return 0
+    m = np.concatenate([[0], mask.astype(np.int8), [0]])
+    d = np.diff(m)
+    return int(np.max(np.flatnonzero(d == -1) - np.flatnonzero(d == 1)))
+
+
+def _runs_z(r: np.ndarray) -> float:
+    """Wald-Wolfowitz runs-test z of the residual signs (very negative: structured)."""
+    s = r[r != 0] > 0
+    n1, n2 = int(s.sum()), int((~s).sum())
+    n = n1 + n2
+    if n1 == 0 or n2 == 0 or n < 10:
+        return 0.0
+    runs = 1 + int(np.count_nonzero(s[1:] != s[:-1]))
+    mu = 2.0 * n1 * n2 / n + 1.0
+    var = (mu - 1.0) * (mu - 2.0) / (n - 1.0)
+    return (runs - mu) / math.sqrt(var) if var > 0 else 0.0
+
+
+def judge_fit(fit: LineFit, along_px, across_px, ca_px, px, *, max_rms_px: float) -> str:
+    """Reason to reject a successful fit ("" to keep it): poor fit, kink or step."""
+    c0, c1, c2 = fit.coeffs
+    s = (along_px - ca_px) * px
+    r = (across_px * px - (c0 + c1 * s + c2 * s * s)) / px
+    r = r[np.argsort(along_px)]
+    rms = fit.rms_m / px
+    out = np.abs(r) > max(4.0 * rms, 1.0)
+    run = _longest_run(out)
+    if run >= max(0.15 * r.size, 5):
+        return (f"kink or step: {run} consecutive points off the parabola "
+                f"by more than {max(4.0 * rms, 1.0):.1f} px")
+    if rms > max_rms_px:
+        z = _runs_z(r[~out])
+        if z < -4.0:
+            lean = abs(math.degrees(math.atan(c1)))
+            if lean <= 5.0 and _smooth_misfit(np.sort(along_px) - ca_px, r):
+                return ""  # a smooth line that is no parabola: its mean curvature is kept
+            return f"kink or step: structured residuals (rms {rms:.2f} px, runs z {z:.0f})"
+        return f"poor fit: noisy line (rms {rms:.2f} px)"
+    return ""
+
+
+def _smooth_misfit(s: np.ndarray, r: np.ndarray) -> bool:
+    """Whether structured residuals ``r`` (px, in order of ``s``) are a smooth shape the
+    parabola cannot follow (a flapping disk's S- or W-shaped line, read by its mean
+    curvature as the paper does) rather than a kink or a step.
+
+    A degree-6 polynomial in ``s`` must leave at most a quarter of the
+    residuals' RMS: a kink or a step leaves much more next to it. (The caller
+    keeps lines that lean by more than 5 degrees flagged: a rotated parabola is
+    smooth too, and its curvature is wrong without the roll.)
+    """
+    if r.size < 20:
+        return False
+    u = s / max(float(np.max(np.abs(s))), 1.0)
+    V = np.vander(u, 7, increasing=True)
+    coef, *_ = np.linalg.lstsq(V, r, rcond=None)
+    q = r - V @ coef
+    return math.sqrt(float(np.mean(q * q))) <= 0.25 * math.sqrt(float(np.mean(r * r)))
+
+
+def correlation_factor(r: np.ndarray, max_lag: int = 30) -> float:
+    """Variance inflation ``1 + 2 sum_k rho_k`` of a fit from residuals correlated along the line.
+
+    The fit's standard errors assume independent points; laser speckle,
+    JPEG blocks and blur make neighbouring rows' errors alike. The sum runs
+    over the lags whose autocorrelation ``rho_k`` of the residuals (in order
+    along the line) is significant (``> 2/sqrt(n)``), stopping at the first
+    that is not, so uncorrelated residuals give 1 (almost always).
+    """
+    r = np.asarray(r, float)
+    n = r.size
+    if n < 20:
+        return 1.0
+    r = r - r.mean()
+    var = float(r @ r) / n
+    if not var > 0:
+        return 1.0
+    sig = 2.0 / math.sqrt(n)
+    f = 1.0
+    for k in range(1, min(max_lag, n // 4) + 1):
+        rho = float(r[:-k] @ r[k:]) / (n * var)
+        if rho <= sig:
+            break
+        f += 2.0 * rho
+    return f

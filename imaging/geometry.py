@@ -27,7 +27,8 @@ import numpy as np
 from ._validate import finite_positive, laser_angle
 
 __all__ = ["Geometry", "Calibration", "calibrate_tan_alpha", "calibrate_from_frames",
-           "undistort_points", "tan_alpha_from_deg", "line_positions_px"]
+           "undistort_points", "tan_alpha_from_deg", "line_positions_px", "to_sheet_frame",
+           "from_sheet_frame", "to_metric"]
 
 
 def tan_alpha_from_deg(laser_angle_deg: float) -> float:
@@ -191,6 +192,61 @@ def undistort_points(cols: np.ndarray, rows: np.ndarray, camera_matrix: np.ndarr
                               criteria=crit)
     out = out.reshape(-1, 2)
     return out[:, 0].reshape(cols.shape), out[:, 1].reshape(rows.shape)
+
+
+def to_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Rotate image points (px) about the centre by the camera roll into the sheet's frame.
+
+    With ``t = tan(roll)`` the sheet's trace on a flat surface,
+    ``across = centre_across + t (along - centre_along)``, becomes
+    ``across' = centre_across``. Returns ``(along', across')``, px.
+    """
+    th = math.radians(roll_deg)
+    c, s_ = math.cos(th), math.sin(th)
+    s = np.asarray(along, float) - centre_along
+    d = np.asarray(across, float) - centre_across
+    return centre_along + c * s + s_ * d, centre_across - s_ * s + c * d
+
+
+def from_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Inverse of :func:`to_sheet_frame`."""
+    return to_sheet_frame(along, across, centre_along, centre_across, -roll_deg)
+
+
+def to_metric(along, across, centre_along, centre_across, orientation: str, geometry,
+              roll_deg: float = 0.0, reference_across_px: float | None = None):
+    """Line points (full-frame px) -> the frame the parabola is fitted in.
+
+    Undistorted with the geometry's camera model (when it has one), then
+    rotated by the camera roll about the centre (:func:`to_sheet_frame`).
+
+    Returns
+    -------
+    along, across : ndarray, shape (n,)
+        Fit coordinates, px.
+    centre_along, centre_across, reference_across : float
+        The centre and the across reference, px (undistorted; the reference
+        projected on the rolled axis).
+    image_along, image_across : ndarray, shape (n,)
+        The undistorted points before the roll (for overlays).
+    """
+    al = np.asarray(along, float)
+    ac = np.asarray(across, float)
+    ca, cc = float(centre_along), float(centre_across)
+    if geometry.camera_matrix is not None:
+        K, D = geometry.camera_matrix, geometry.dist_coeffs
+        if orientation == "vertical":
+            ac, al = undistort_points(ac, al, K, D)
+            (cc,), (ca,) = undistort_points(np.array([cc]), np.array([ca]), K, D)
+        else:
+            al, ac = undistort_points(al, ac, K, D)
+            (ca,), (cc,) = undistort_points(np.array([ca]), np.array([cc]), K, D)
+    ref = cc if reference_across_px is None else float(reference_across_px)
+    img_al, img_ac = al, ac
+    if roll_deg:
+        al, ac = to_sheet_frame(al, ac, ca, cc, roll_deg)
+        ref = cc + (ref - cc) * math.cos(math.radians(roll_deg))
+    return al, ac, float(ca), float(cc), ref, img_al, img_ac
 
 
 @dataclass(frozen=True)

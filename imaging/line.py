@@ -47,7 +47,8 @@ from ._parabola import solve_normal3
 from ._validate import finite_positive
 
 __all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points",
-           "estimate_line_sigma", "profile_sigma",
+           "estimate_line_sigma", "profile_sigma", "saturated_row_fraction",
+           "steger_band_points",
            "detect_orientation",
            "line_window"]
 
@@ -711,3 +712,34 @@ def profile_sigma(img: np.ndarray, rows: np.ndarray, pos: np.ndarray, *,
     xl = left + (half - prof[left]) / (prof[left + 1] - prof[left])
     xr = right - (half - prof[right]) / (prof[right - 1] - prof[right])
     return math.sqrt(max(((xr - xl) / 2.3548) ** 2 - 1.0 / 12.0, 0.0))
+
+
+def saturated_row_fraction(g, rows, lo, hi, full) -> float:
+    """Fraction of the searched rows whose brightest pixel is at full scale."""
+    if not math.isfinite(full) or rows.size == 0:
+        return 0.0
+    n_sat = 0
+    for r, a, b in zip(rows, lo, hi, strict=True):
+        if b > a and g[r, a:b].max() >= full:
+            n_sat += 1
+    return n_sat / rows.size
+
+
+def steger_band_points(g, rows, lo, hi, pos, good, k, sigma):
+    """Steger ridge points in a band of +-k px around the coarse per-row line."""
+    r_idx = rows[good]
+    p = pos[good]
+    c_lo = max(int(np.floor(p.min())) - 2 * k - 4 * int(math.ceil(sigma)), 0)
+    c_hi = min(int(np.ceil(p.max())) + 2 * k + 4 * int(math.ceil(sigma)) + 1, g.shape[1])
+    r_lo, r_hi = int(rows[0]), int(rows[-1]) + 1
+    band = g[r_lo:r_hi, c_lo:c_hi]
+    coarse = np.interp(np.arange(r_lo, r_hi), r_idx, p)  # per band row
+    cols = np.arange(c_lo, c_hi)[None, :]
+    mask = np.abs(cols - coarse[:, None]) <= k
+    mask &= (cols >= lo[:, None]) & (cols < hi[:, None])
+    # only rows the coarse pass accepted (drops gaps, reflections, low contrast)
+    ok_row = np.zeros(r_hi - r_lo, bool)
+    ok_row[r_idx - r_lo] = True
+    mask &= ok_row[:, None]
+    rr, cc, _ = steger_line_points(band, sigma=sigma, mask=mask)
+    return rr + r_lo, cc + c_lo

@@ -2,7 +2,12 @@
 
 One job: :func:`measure_frame` takes one frame (a plain array) and an
 :class:`~imaging.options.ExtractOptions` and returns a :class:`FrameMeasurement`;
-nothing is read, written or started here. A frame that cannot be measured gives
+nothing is read, written or started here. Its stages live in the modules they
+belong to: prepare (:func:`imaging.bitdepth.prepare_frame`) -> locate (the disk,
+:func:`imaging.disk.find_disk`, and its chords) -> points
+(:mod:`imaging.line`) -> metric (:func:`imaging.geometry.to_metric`:
+undistortion, roll) -> fit and judge (:func:`imaging.fit.fit_laser_line`,
+:func:`imaging.fit.judge_fit`). A frame that cannot be measured gives
 ``ok = False`` and a ``reason``, never a silent fit. :mod:`imaging.extract` runs
 it over a video.
 """
@@ -15,18 +20,18 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ._cv import cv2
-from .bitdepth import depth_of_value, float_full_scale, full_scale, grey_scale, to_uint8
+from .bitdepth import prepare_frame, to_uint8
 from .disk import Disk, find_disk
-from .fit import LineFit, fit_laser_line
-from .frames import to_grey
-from .geometry import undistort_points
+from .fit import LineFit, correlation_factor, fit_laser_line, judge_fit
+from .geometry import from_sheet_frame, to_metric, to_sheet_frame
 from .line import (
     detect_orientation,
     estimate_line_sigma,
     line_window,
     profile_sigma,
     row_line_points,
-    steger_line_points,
+    saturated_row_fraction,
+    steger_band_points,
 )
 from .options import ExtractOptions
 from .roi import Roi
@@ -105,142 +110,10 @@ WIDE_LINE_FACTOR = 2.0
 DISK_HINT = "set a region of interest, a fixed disk, or measure without a disk"
 
 
-def to_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
-    """Rotate image points (px) about the centre by the camera roll into the sheet's frame.
-
-    With ``t = tan(roll)`` the sheet's trace on a flat surface,
-    ``across = centre_across + t (along - centre_along)``, becomes
-    ``across' = centre_across``. Returns ``(along', across')``, px.
-    """
-    th = math.radians(roll_deg)
-    c, s_ = math.cos(th), math.sin(th)
-    s = np.asarray(along, float) - centre_along
-    d = np.asarray(across, float) - centre_across
-    return centre_along + c * s + s_ * d, centre_across - s_ * s + c * d
-
-
-def from_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
-    """Inverse of :func:`to_sheet_frame`."""
-    return to_sheet_frame(along, across, centre_along, centre_across, -roll_deg)
-
-
 def _fail(reason, disk, orientation="", along=None, across=None, n=0, **kw):
     e = np.empty(0)
     return FrameMeasurement(LineFit(False, reason, n_total=n), disk, orientation,
                             e if along is None else along, e if across is None else across, **kw)
-
-
-def _frame_depth(frame: np.ndarray, bit_depth: int | None) -> int | None:
-    """Depth to measure ``frame`` with: the given one, raised if the data exceed it."""
-    if frame.dtype.kind == "f":
-        return None
-    if frame.dtype.itemsize == 1:
-        return 8
-    if bit_depth is not None and bit_depth >= 8 * frame.dtype.itemsize:
-        return int(bit_depth)
-    d = depth_of_value(cv2.minMaxLoc(frame)[1], frame.dtype)
-    return d if bit_depth is None else max(int(bit_depth), d)
-
-
-def _longest_run(mask: np.ndarray) -> int:
-    if not mask.any():
-        return 0
-    m = np.concatenate([[0], mask.astype(np.int8), [0]])
-    d = np.diff(m)
-    return int(np.max(np.flatnonzero(d == -1) - np.flatnonzero(d == 1)))
-
-
-def _runs_z(r: np.ndarray) -> float:
-    """Wald-Wolfowitz runs-test z of the residual signs (very negative: structured)."""
-    s = r[r != 0] > 0
-    n1, n2 = int(s.sum()), int((~s).sum())
-    n = n1 + n2
-    if n1 == 0 or n2 == 0 or n < 10:
-        return 0.0
-    runs = 1 + int(np.count_nonzero(s[1:] != s[:-1]))
-    mu = 2.0 * n1 * n2 / n + 1.0
-    var = (mu - 1.0) * (mu - 2.0) / (n - 1.0)
-    return (runs - mu) / math.sqrt(var) if var > 0 else 0.0
-
-
-def _judge_fit(fit: LineFit, along_px, across_px, ca_px, px, opts) -> str:
-    """Reason to reject a successful fit ("" to keep it): poor fit, kink or step."""
-    c0, c1, c2 = fit.coeffs
-    s = (along_px - ca_px) * px
-    r = (across_px * px - (c0 + c1 * s + c2 * s * s)) / px
-    r = r[np.argsort(along_px)]
-    rms = fit.rms_m / px
-    out = np.abs(r) > max(4.0 * rms, 1.0)
-    run = _longest_run(out)
-    if run >= max(0.15 * r.size, 5):
-        return (f"kink or step: {run} consecutive points off the parabola "
-                f"by more than {max(4.0 * rms, 1.0):.1f} px")
-    if rms > opts.max_rms_px:
-        z = _runs_z(r[~out])
-        if z < -4.0:
-            lean = abs(math.degrees(math.atan(c1)))
-            if lean <= 5.0 and _smooth_misfit(np.sort(along_px) - ca_px, r):
-                return ""  # a smooth line that is no parabola: its mean curvature is kept
-            return f"kink or step: structured residuals (rms {rms:.2f} px, runs z {z:.0f})"
-        return f"poor fit: noisy line (rms {rms:.2f} px)"
-    return ""
-
-
-def _smooth_misfit(s: np.ndarray, r: np.ndarray) -> bool:
-    """Whether structured residuals ``r`` (px, in order of ``s``) are a smooth shape the
-    parabola cannot follow (a flapping disk's S- or W-shaped line, read by its mean
-    curvature as the paper does) rather than a kink or a step.
-
-    A degree-6 polynomial in ``s`` must leave at most a quarter of the
-    residuals' RMS: a kink or a step leaves much more next to it. (The caller
-    keeps lines that lean by more than 5 degrees flagged: a rotated parabola is
-    smooth too, and its curvature is wrong without the roll.)
-    """
-    if r.size < 20:
-        return False
-    u = s / max(float(np.max(np.abs(s))), 1.0)
-    V = np.vander(u, 7, increasing=True)
-    coef, *_ = np.linalg.lstsq(V, r, rcond=None)
-    q = r - V @ coef
-    return math.sqrt(float(np.mean(q * q))) <= 0.25 * math.sqrt(float(np.mean(r * r)))
-
-
-def _correlation_factor(r: np.ndarray, max_lag: int = 30) -> float:
-    """Variance inflation ``1 + 2 sum_k rho_k`` of a fit from residuals correlated along the line.
-
-    The fit's standard errors assume independent points; laser speckle,
-    JPEG blocks and blur make neighbouring rows' errors alike. The sum runs
-    over the lags whose autocorrelation ``rho_k`` of the residuals (in order
-    along the line) is significant (``> 2/sqrt(n)``), stopping at the first
-    that is not, so uncorrelated residuals give 1 (almost always).
-    """
-    r = np.asarray(r, float)
-    n = r.size
-    if n < 20:
-        return 1.0
-    r = r - r.mean()
-    var = float(r @ r) / n
-    if not var > 0:
-        return 1.0
-    sig = 2.0 / math.sqrt(n)
-    f = 1.0
-    for k in range(1, min(max_lag, n // 4) + 1):
-        rho = float(r[:-k] @ r[k:]) / (n * var)
-        if rho <= sig:
-            break
-        f += 2.0 * rho
-    return f
-
-
-def _saturated_frac(g, rows, lo, hi, full) -> float:
-    """Fraction of the searched rows whose brightest pixel is at full scale."""
-    if not math.isfinite(full) or rows.size == 0:
-        return 0.0
-    n_sat = 0
-    for r, a, b in zip(rows, lo, hi, strict=True):
-        if b > a and g[r, a:b].max() >= full:
-            n_sat += 1
-    return n_sat / rows.size
 
 
 def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
@@ -263,27 +136,11 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     ValueError
         A region of interest or fixed disk outside the frame.
     """
-    frame = np.asarray(frame)
-    if frame.dtype.kind not in "uif":
-        raise ValueError(f"frame must be an image of numbers (uint8, uint16 or float), "
-                         f"got dtype {frame.dtype}")
-    if frame.dtype == np.float16:  # kernels take float32/float64
-        frame = frame.astype(np.float32)
-    if frame.dtype.kind == "f":
-        fs = float_full_scale(frame)
-        if fs != 1.0:  # float frames in counts, not in [0, 1]
-            frame = (frame / fs).astype(frame.dtype)
-    if frame.ndim == 3:
-        frame = to_grey(frame)
-    if frame.ndim != 2:
-        raise ValueError(f"frame must be 2-D, got shape {frame.shape}")
+    # 1. prepare: a grey frame, its depth and its grey-level scale
     geo = opts.geometry
     if geo is None:
         raise ValueError("measuring a frame needs the geometry (ExtractOptions(geometry, ...))")
-    depth = _frame_depth(frame, opts.bit_depth)
-    scale, full = grey_scale(depth), full_scale(depth)
-    if depth is None:
-        full = math.inf  # float frames: nothing is clipped
+    frame, depth, scale, full = prepare_frame(frame, opts.bit_depth)
     r0 = c0 = 0
     img = frame
     if opts.roi is not None:
@@ -382,7 +239,7 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
               line_sigma_est_px=sig_est)
 
     def failed(reason, along=None, across=None, n=0):
-        if _saturated_frac(g, rows, lo, hi, full) > 0.5:
+        if saturated_row_fraction(g, rows, lo, hi, full) > 0.5:
             reason = f"saturated line (most rows at full scale {full:.0f}): {reason}"
         elif sig_est > WIDE_LINE_FACTOR * opts.line_sigma_px:
             reason = (f"line wider than assumed (sigma about {sig_est:.1f} px, line sigma "
@@ -398,7 +255,7 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     along = rows[good].astype(np.float64)
     across = pos[good]
     if opts.method == "steger" and along.size >= opts.min_points:
-        along, across = _steger_points(g, rows, lo, hi, pos, good, k, opts.line_sigma_px)
+        along, across = steger_band_points(g, rows, lo, hi, pos, good, k, opts.line_sigma_px)
 
     n = along.size
     if n < opts.min_points:
@@ -417,28 +274,14 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     if opts.fit_halfwidth_frac < 1.0:
         sel = np.abs(along - ca) <= opts.fit_halfwidth_frac * Rm
         along, across = along[sel], across[sel]
-    along_f = along + off_al
-    across_f = across + off_ac
-    ca_f, cc_f = ca + off_al, cc + off_ac
-    if geo.camera_matrix is not None:
-        if orient == "vertical":
-            cols, rws = undistort_points(across_f, along_f, geo.camera_matrix, geo.dist_coeffs)
-            across_f, along_f = cols, rws
-            (cc_f,), (ca_f,) = undistort_points(np.array([cc_f]), np.array([ca_f]),
-                                                geo.camera_matrix, geo.dist_coeffs)
-        else:
-            cols, rws = undistort_points(along_f, across_f, geo.camera_matrix, geo.dist_coeffs)
-            along_f, across_f = cols, rws
-            (ca_f,), (cc_f,) = undistort_points(np.array([ca_f]), np.array([cc_f]),
-                                                geo.camera_matrix, geo.dist_coeffs)
-    px = geo.px_m
-    ref = cc_f if opts.reference_across_px is None else float(opts.reference_across_px)
+    # 4. metric: full-frame px, undistorted, in the sheet's frame (roll)
     roll = float(opts.roll_deg)
-    img_along_f, img_across_f = along_f, across_f
+    (along_f, across_f, ca_f, cc_f, ref, img_along_f, img_across_f) = to_metric(
+        along + off_al, across + off_ac, ca + off_al, cc + off_ac, orient, geo, roll,
+        opts.reference_across_px)
     if roll:
         kw["roll_deg"] = roll
-        along_f, across_f = to_sheet_frame(along_f, across_f, ca_f, cc_f, roll)
-        ref = cc_f + (ref - cc_f) * math.cos(math.radians(roll))
+    px = geo.px_m
     fit = fit_laser_line(along_f * px, across_f * px, tan_alpha=geo.tan_alpha,
                          centre_along_m=ca_f * px, reference_across_m=ref * px,
                          method=opts.fit_method, sign=geo.sign, min_points=opts.min_points)
@@ -447,7 +290,8 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     if not fit.ok:
         return FrameMeasurement(LineFit(False, fit.reason, n_total=fit.n_total), disk, orient,
                                 img_along_f, img_across_f, **kw)
-    why = _judge_fit(fit, along_f, across_f, ca_f, px, opts)
+    # 5. fit and judge
+    why = judge_fit(fit, along_f, across_f, ca_f, px, max_rms_px=opts.max_rms_px)
     lean = math.degrees(math.atan(fit.coeffs[1]))
     if why.startswith("kink or step") and abs(lean) > 5.0:
         # a rotated parabola is not a parabola x(y): structured residuals
@@ -461,31 +305,10 @@ def measure_frame(frame: np.ndarray, opts: ExtractOptions) -> FrameMeasurement:
     res = (across_f * px - (c0 + c1 * sa + c2 * sa * sa)) / px
     res = res[np.argsort(along_f)]
     res = res[np.abs(res) <= max(4.0 * fit.rms_m / px, 1.0)]
-    infl = math.sqrt(_correlation_factor(res))
+    infl = math.sqrt(correlation_factor(res))
     if infl > 1.0:
         fit = replace(fit, kappa_err_per_m=fit.kappa_err_per_m * infl,
                       height_err_m=fit.height_err_m * infl)
     kpx = geo.sign * 2.0 * fit.coeffs[2] * px / (1.0 + c1 * c1) ** 1.5
     return FrameMeasurement(fit, disk, orient, img_along_f, img_across_f,
                             kappa_per_px=float(kpx), **kw)
-
-
-
-def _steger_points(g, rows, lo, hi, pos, good, k, sigma):
-    """Steger ridge points in a band of +-k px around the coarse per-row line."""
-    r_idx = rows[good]
-    p = pos[good]
-    c_lo = max(int(np.floor(p.min())) - 2 * k - 4 * int(math.ceil(sigma)), 0)
-    c_hi = min(int(np.ceil(p.max())) + 2 * k + 4 * int(math.ceil(sigma)) + 1, g.shape[1])
-    r_lo, r_hi = int(rows[0]), int(rows[-1]) + 1
-    band = g[r_lo:r_hi, c_lo:c_hi]
-    coarse = np.interp(np.arange(r_lo, r_hi), r_idx, p)  # per band row
-    cols = np.arange(c_lo, c_hi)[None, :]
-    mask = np.abs(cols - coarse[:, None]) <= k
-    mask &= (cols >= lo[:, None]) & (cols < hi[:, None])
-    # only rows the coarse pass accepted (drops gaps, reflections, low contrast)
-    ok_row = np.zeros(r_hi - r_lo, bool)
-    ok_row[r_idx - r_lo] = True
-    mask &= ok_row[:, None]
-    rr, cc, _ = steger_line_points(band, sigma=sigma, mask=mask)
-    return rr + r_lo, cc + c_lo

@@ -20,7 +20,7 @@ import numpy as np
 
 from ._cv import cv2
 from .bitdepth import to_uint8
-from .measure import from_sheet_frame, to_sheet_frame
+from .geometry import from_sheet_frame, to_sheet_frame
 
 __all__ = ["draw_overlay", "write_overlay", "annotate"]
 

@@ -5,12 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from imaging.roi import Roi
-
 from imaging import ArrayFrames, extract_kappa, find_disk, measure_frame
 from imaging import synthetic as S
 from imaging.extract import COLUMNS, ExtractOptions
 from imaging.geometry import Geometry
+from imaging.roi import Roi
 
 A = 11.4e-3          # disk radius, m
 UM = 25.0            # um/px -> radius 456 px

@@ -8,8 +8,6 @@ import math
 import cv2
 import numpy as np
 import pytest
-
-from imaging.roi import Roi
 from conftest import IMAGING_A as A
 from conftest import IMAGING_UM_PER_PX as UM
 from conftest import imaging_budget as _tol
@@ -21,6 +19,7 @@ from imaging.bitdepth import detect_bit_depth, to_uint8
 from imaging.extract import ExtractOptions
 from imaging.frames import to_grey
 from imaging.geometry import Geometry
+from imaging.roi import Roi
 
 GEO = imaging_geometry()
 

@@ -171,7 +171,7 @@ def test_speckle_error_bars_cover_the_error():
 
 
 def test_correlation_factor_is_one_for_white_residuals_and_the_block_length_for_blocks():
-    from imaging.measure import _correlation_factor
+    from imaging.fit import correlation_factor as _correlation_factor
     rng = np.random.default_rng(0)
     assert _correlation_factor(rng.normal(size=400)) == pytest.approx(1.0, abs=0.3)
     # residuals constant over blocks of 4 rows: variance of a mean 4x larger
