@@ -82,8 +82,8 @@ def detect_bit_depth(frames, *, n_frames: int = 8, start: int = 0,
 
     Parameters
     ----------
-    frames : FrameSource
-        Anything with ``len`` and ``get_frame(i)``.
+    frames : sequence of ndarray
+        Anything with ``len`` and ``frames[i]`` (a frame sequence, a list).
     n_frames : int
         How many frames, spread evenly over ``[start, stop)``, are looked at.
     start, stop : int
@@ -108,7 +108,7 @@ def detect_bit_depth(frames, *, n_frames: int = 8, start: int = 0,
     last_exc = None
     for i in idx:
         try:
-            f = frames.get_frame(int(i))
+            f = np.asarray(frames[int(i)])
         except ValueError as exc:  # UnreadableFrame; a size mismatch shows up later
             last_exc = exc
             continue

@@ -49,7 +49,9 @@ TIFF_EXTENSIONS = (".tif", ".tiff")
 
 @runtime_checkable
 class FrameSource(Protocol):
-    """What the extractor reads: ``len``, ``get_frame(i)`` and ``fps``."""
+    """The minimal protocol of a frame source: ``len``, ``get_frame(i)`` and ``fps``
+    (the sources here are full :class:`collections.abc.Sequence` s; :func:`as_frames`
+    makes one of anything indexable)."""
 
     fps: float | None
 
@@ -98,32 +100,34 @@ def to_grey(img: np.ndarray, channel: str = "luminance") -> np.ndarray:
         np.maximum(ex, 0.0, out=ex)
         if img.dtype.kind in "ui":
             # a clipped laser core: where the channel itself is at full scale its excess
-            # is unknown (the other two go on rising towards the core and the excess
-            # falls: a hole in the middle of the line, BGR ~ 253, 230, 255); such
-            # pixels, and white clipped ones, count as full scale (a flat-topped line)
+            # is unknown, and when the other two go on rising towards the core the
+            # excess falls there: a hole in the middle of the line (BGR ~ 253, 230, 255).
+            # The hole is closed (a grey closing, on the clipped pixels only: the core
+            # is raised to the level around it, a flat-topped line); white clipped
+            # pixels count as full scale.
             full = np.iinfo(img.dtype).max
-            ex[_clipped_core(img, c, ex)] = full
+            core = img[:, :, c] >= full
+            if core.any():
+                k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_HOLE_PX, _HOLE_PX))
+                closed = cv2.morphologyEx(ex, cv2.MORPH_CLOSE, k)
+                ex = np.where(core, np.maximum(ex, closed), ex)
+                ex[core & np.all(img[:, :, :3] >= full, axis=2)] = full
             return np.rint(ex).astype(img.dtype)
         return ex.astype(img.dtype)
     return np.ascontiguousarray(img[:, :, _BGR[channel]])
 
 
-def _clipped_core(img: np.ndarray, c: int, ex: np.ndarray) -> np.ndarray:
-    """Pixels of an integer BGR image where channel ``c`` is at full scale and in excess
-    of the other two (a clipped laser core), or all three are (clipped white)."""
-    full = np.iinfo(img.dtype).max
-    sat = img[:, :, c] >= full
-    white = sat & np.all(img[:, :, :3] >= full, axis=2)
-    return white | (sat & (ex > 0))
+#: widest hole (px) a clipped laser core's excess channel gets closed over
+_HOLE_PX = 21
 
 
 def clipped_core_fraction(img: np.ndarray, channel: str) -> float:
     """Share of a colour frame's laser-line pixels whose ``*-excess`` channel clips.
 
     The line's pixels are those whose excess reaches a quarter of the largest
-    (after the clipped core is filled, :func:`to_grey`); the share is of those
-    where the channel itself is at full scale. 0 for other channels, grey or
-    float frames. Above a few per cent the core is saturated: the excess is
+    (after a clipped core's hole is closed, :func:`to_grey`); the share is of
+    those where the channel itself is at full scale. 0 for other channels, grey
+    or float frames. Above a few per cent the core is saturated: the excess is
     then measured as a flat-topped line, and a lower exposure gives better centres.
     """
     if not channel.endswith("-excess") or img.ndim != 3 or img.dtype.kind not in "ui":

@@ -121,13 +121,14 @@ class Geometry:
 
         given = [v is not None for v in (laser, laser_angle_deg, tan_alpha)]
         if sum(given) > 1:
-            raise ValueError("give one of the laser file, laser_angle_deg and tan_alpha")
+            raise ValueError("give exactly one of the laser file, laser_angle_deg and tan_alpha")
         unscaled = um_per_px is None
         if unscaled and not no_disk:
             raise ValueError("a pixel size (um_per_px) is needed to measure a disk; without "
                              "one only a line without a disk (no_disk) is measured, in 1/px")
         if not any(given) and not unscaled:
-            raise ValueError("give the sheet angle: laser_angle_deg, tan_alpha or a laser file")
+            raise ValueError("give exactly one of laser_angle_deg, tan_alpha and a laser file "
+                             "(the sheet angle)")
         extra = {}
         if laser is not None:
             from .calibration import read_laser_file

@@ -89,7 +89,7 @@ def test_geometry_from_files_reads_the_calibration(tmp_path, stack):
     with pytest.raises(ValueError, match="is for 128x128 px frames"):
         Geometry.from_files(camera=cam, um_per_px=UM, laser_angle_deg=45,
                             frame_shape=(64, 64))
-    with pytest.raises(ValueError, match="one of the laser file"):
+    with pytest.raises(ValueError, match="exactly one of the laser file"):
         Geometry.from_files(laser=las, laser_angle_deg=45, um_per_px=UM)
 
 

@@ -139,9 +139,10 @@ def test_saturated_red_excess_core_is_measured_right_or_flagged():
             err = abs(r["kappa_per_px"] - 2e-3)
             assert err <= max(3 * r["kappa_err_per_m"] * PX, 5e-5), r.to_dict()
     assert df["ok"].any()
-    # the grey image has no hole: the excess is at full scale across the core
-    g = src[0]
-    assert g[120, 93:98].min() == 255
+    # the grey image has no hole: across the core the excess stays at its edges' level
+    g = src[0].astype(int)
+    row = g[120, 80:111]
+    assert row[12:19].min() >= 0.8 * row.max(), row.tolist()
 
 
 def test_extract_warns_once_about_a_clipped_excess_core(tmp_path, capsys):
