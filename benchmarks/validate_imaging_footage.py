@@ -24,10 +24,10 @@ import numpy as np
 from _docs import replace_section
 
 from imaging import synthetic as S
-from imaging.roi import Roi
 from imaging.calibration import board_points, calibrate_camera, calibrate_laser
 from imaging.extract import ExtractOptions, measure_frame
 from imaging.geometry import Geometry
+from imaging.roi import Roi
 
 ROOT = Path(__file__).resolve().parents[1]
 A = 11.4e-3
