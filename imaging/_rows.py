@@ -80,7 +80,7 @@ def measure_range(frames: FrameSource, start: int, stop: int, opts: ExtractOptio
         Write an overlay PNG of every ``every``-th frame and of every flagged one
         (with pixel-coordinate axes when ``axes``).
     rois : sequence of (start or None, stop or None, Roi), optional
-        Several regions of interest: a frame is measured in the one whose frame
+        Several regions of interest: each frame is analysed in the one whose frame
         range holds it, else in each region without a range in turn until one
         measures ok (the row is the first region's when none does). Default:
         ``opts.roi`` for every frame.

@@ -68,7 +68,7 @@ def extract_kappa(frames, geometry: Geometry | None = None,
         Scales, sheet angle, sign, camera model
         (:meth:`imaging.geometry.Geometry.from_files` reads the calibration files).
     options : ExtractOptions, optional
-        How each frame is measured (its ``geometry`` is replaced by
+        How each frame is analysed (its ``geometry`` is replaced by
         ``geometry``); default ``ExtractOptions()``.
     start, stop : int, optional
         Frame range (stop exclusive; default all).
@@ -97,7 +97,7 @@ def extract_kappa(frames, geometry: Geometry | None = None,
     **keywords
         The keyword form, instead of ``geometry`` and ``options``: the
         :class:`Geometry` keywords ``um_per_px`` (micrometres; None only with
-        ``no_disk``: then only ``kappa_per_px`` is measured and the columns
+        ``no_disk``: then only ``kappa_per_px`` is computed and the columns
         in metres are NaN), ``laser_angle_deg`` or ``tan_alpha``,
         ``flip_sign``, ``camera_matrix``, ``dist_coeffs``, and any
         :class:`ExtractOptions` field (``method``, ``line_sigma_px``, ``roi``,
@@ -162,7 +162,7 @@ def extract_kappa(frames, geometry: Geometry | None = None,
         options = replace(options, geometry=geometry)
     if not geometry.scaled and not options.no_disk:
         raise ValueError("a pixel size (um_per_px) is needed to measure a disk; without one "
-                         "only a line without a disk (no_disk) is measured, in 1/px")
+                         "only a line without a disk (no_disk) can be analysed, in 1/px")
     n = len(frames)
     stop = n if stop is None else min(int(stop), n)
     start = 0 if start is None else int(start)

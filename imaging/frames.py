@@ -128,7 +128,7 @@ def clipped_core_fraction(img: np.ndarray, channel: str) -> float:
     (after a clipped core's hole is closed, :func:`to_grey`); the share is of
     those where the channel itself is at full scale. 0 for other channels, grey
     or float frames. Above a few per cent the core is saturated: the excess is
-    then measured as a flat-topped line, and a lower exposure gives better centres.
+    then read as a flat-topped line, and a lower exposure gives better centres.
     """
     if not channel.endswith("-excess") or img.ndim != 3 or img.dtype.kind not in "ui":
         return 0.0

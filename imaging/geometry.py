@@ -54,7 +54,7 @@ class Geometry:
         OpenCV distortion coefficients (k = 4, 5, 8, 12 or 14).
     scaled : bool
         False when the pixel size and sheet angle are placeholders (a line
-        measured in the image only: its curvature in 1/px).
+        analysed in the image only: its curvature in 1/px).
     camera_file, camera_sha256, camera_model, laser_file : str
         Where the camera model and the sheet angle came from (recorded in the
         kappa table's ``attrs``; empty when given as numbers).
@@ -125,7 +125,7 @@ class Geometry:
         unscaled = um_per_px is None
         if unscaled and not no_disk:
             raise ValueError("a pixel size (um_per_px) is needed to measure a disk; without "
-                             "one only a line without a disk (no_disk) is measured, in 1/px")
+                             "one only a line without a disk (no_disk) can be analysed, in 1/px")
         if not any(given) and not unscaled:
             raise ValueError("give exactly one of laser_angle_deg, tan_alpha and a laser file "
                              "(the sheet angle)")

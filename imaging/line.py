@@ -665,7 +665,7 @@ def profile_sigma(img: np.ndarray, rows: np.ndarray, pos: np.ndarray, *,
     averaged; the mean profile's FWHM (less its detrended background, half-max
     crossings interpolated) gives ``sigma^2 = (FWHM / 2.355)^2 - 1/12`` (less the
     pixels' own variance). The average of many rows holds where single rows are
-    too noisy for :func:`estimate_line_sigma`, so a measured line always has an
+    too noisy for :func:`estimate_line_sigma`, so a line that was found always has an
     estimate.
 
     Returns

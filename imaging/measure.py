@@ -7,7 +7,7 @@ belong to: prepare (:func:`imaging.bitdepth.prepare_frame`) -> locate (the disk,
 :func:`imaging.disk.find_disk`, and its chords) -> points
 (:mod:`imaging.line`) -> metric (:func:`imaging.geometry.to_metric`:
 undistortion, roll) -> fit and judge (:func:`imaging.fit.fit_laser_line`,
-:func:`imaging.fit.judge_fit`). A frame that cannot be measured gives
+:func:`imaging.fit.judge_fit`). A frame that cannot be analysed gives
 ``ok = False`` and a ``reason``, never a silent fit. :mod:`imaging.extract` runs
 it over a video.
 """

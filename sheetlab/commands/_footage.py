@@ -117,7 +117,7 @@ def add_measure_options(p: argparse.ArgumentParser) -> None:
                    help="video file (avi, mp4, ...), multi-page TIFF, or folder of images")
     p.add_argument("--um-per-px", type=physical("--um-per-px"),
                    help="pixel size in the object plane, micrometres (required unless "
-                        "--no-disk: without it only kappa_per_px is measured)")
+                        "--no-disk: without it only kappa_per_px is computed)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--laser-angle", type=laser_angle(),
                    help="angle of the laser sheet to the disk plane in the fluid, degrees")
@@ -155,7 +155,7 @@ def measurement(args, frames):
     ``--laser`` read and checked there: ValueError, one line, for a missing or
     malformed file or a camera for other frames). The pixel size and the sheet
     angle are required unless ``--no-disk`` (UsageError): without them only
-    ``kappa_per_px`` is measured.
+    ``kappa_per_px`` is computed.
     """
     from imaging.geometry import Geometry
     from imaging.options import ExtractOptions
@@ -204,13 +204,13 @@ CLIPPED_CORE_WARN = 0.05
 
 def clipped_warning(frames, channel: str) -> str:
     """A warning when a ``*-excess`` channel's laser core clips in the first frame (the
-    excess would have a hole there; it is measured as a flat-topped line instead). ""
+    excess would have a hole there; it is read as a flat-topped line instead). ""
     when there is nothing to say."""
     share = float(getattr(frames, "clipped_core", 0.0))
     if not share > CLIPPED_CORE_WARN:
         return ""
     return (f"the laser core clips in the {channel[:-7]} channel ({100 * share:.0f} % of the "
-            f"line's pixels in the first frame): {channel} is measured as a flat-topped line "
+            f"line's pixels in the first frame): {channel} is read as a flat-topped line "
             "there; lower the exposure or the laser power for better centres")
 
 
@@ -259,7 +259,7 @@ def width_warning(df, line_sigma: float, remeasure=None) -> str:
 
     The advice "pass --line-sigma S" is given only when it is checked:
     ``remeasure(S, frames)`` (frame numbers: up to three flagged frames and one
-    measured one) must return True, i.e. with that sigma those frames measure ok.
+    one that was ok) must return True, i.e. with that sigma those frames measure ok.
     Without ``remeasure``, or when it fails, the warning names the width only.
     "" when there is nothing to say.
     """
