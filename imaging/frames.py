@@ -1,8 +1,11 @@
 """Lazy frame sources behind one small protocol.
 
-A :class:`FrameSource` has ``len(src)``, ``src.get_frame(i) -> ndarray (H, W)``
-(grey: luminance of colour frames, or one chosen channel) and ``src.fps``
-(frames per second, or None if unknown). Frames are read one at a time, so a
+A frame source is a :class:`collections.abc.Sequence` of grey frames (pims-like):
+``len(src)``, ``src[i] -> ndarray (H, W)`` (grey: luminance of colour frames, or
+one chosen channel; negative indices too), ``src[a:b]`` (a lazy sub-sequence),
+iteration, and ``src.fps`` (frames per second, or None if unknown);
+``src.get_frame(i)`` is ``src[i]``. :func:`as_frames` makes one of a NumPy
+stack, a pims reader or a list. Frames are read one at a time, so a
 10^4-frame video never sits in memory. Sources are picklable (video files are
 reopened in the receiving process), so they can be sent to worker processes.
 
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -29,6 +32,7 @@ from ._cv import cv2
 
 __all__ = ["FrameSource", "ArrayFrames", "VideoFrames", "ImageFolderFrames",
            "TiffStackFrames", "open_frames", "to_grey", "check_channel", "CHANNELS",
+           "clipped_core_fraction", "as_frames", "FrameSlice", "SequenceFrames",
            "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS", "UnreadableFrame"]
 
 #: grey reductions of a colour frame; ``*-excess`` is that channel minus the
@@ -45,7 +49,9 @@ TIFF_EXTENSIONS = (".tif", ".tiff")
 
 @runtime_checkable
 class FrameSource(Protocol):
-    """What the extractor reads: ``len``, ``get_frame(i)`` and ``fps``."""
+    """The minimal protocol of a frame source: ``len``, ``get_frame(i)`` and ``fps``
+    (the sources here are full :class:`collections.abc.Sequence` s; :func:`as_frames`
+    makes one of anything indexable)."""
 
     fps: float | None
 
@@ -93,13 +99,47 @@ def to_grey(img: np.ndarray, channel: str = "luminance") -> np.ndarray:
                                                       + img[:, :, o2].astype(np.float32))
         np.maximum(ex, 0.0, out=ex)
         if img.dtype.kind in "ui":
-            # a clipped laser core turns white (all channels at full scale), where
-            # the excess would vanish: white clipped pixels count as full scale
+            # a clipped laser core: where the channel itself is at full scale its excess
+            # is unknown, and when the other two go on rising towards the core the
+            # excess falls there: a hole in the middle of the line (BGR ~ 253, 230, 255).
+            # The hole is closed (a grey closing, on the clipped pixels only: the core
+            # is raised to the level around it, a flat-topped line); white clipped
+            # pixels count as full scale.
             full = np.iinfo(img.dtype).max
-            ex[(img[:, :, 0] >= full) & (img[:, :, 1] >= full) & (img[:, :, 2] >= full)] = full
+            core = img[:, :, c] >= full
+            if core.any():
+                k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_HOLE_PX, _HOLE_PX))
+                closed = cv2.morphologyEx(ex, cv2.MORPH_CLOSE, k)
+                ex = np.where(core, np.maximum(ex, closed), ex)
+                ex[core & np.all(img[:, :, :3] >= full, axis=2)] = full
             return np.rint(ex).astype(img.dtype)
         return ex.astype(img.dtype)
     return np.ascontiguousarray(img[:, :, _BGR[channel]])
+
+
+#: widest hole (px) a clipped laser core's excess channel gets closed over
+_HOLE_PX = 21
+
+
+def clipped_core_fraction(img: np.ndarray, channel: str) -> float:
+    """Share of a colour frame's laser-line pixels whose ``*-excess`` channel clips.
+
+    The line's pixels are those whose excess reaches a quarter of the largest
+    (after a clipped core's hole is closed, :func:`to_grey`); the share is of
+    those where the channel itself is at full scale. 0 for other channels, grey
+    or float frames. Above a few per cent the core is saturated: the excess is
+    then read as a flat-topped line, and a lower exposure gives better centres.
+    """
+    if not channel.endswith("-excess") or img.ndim != 3 or img.dtype.kind not in "ui":
+        return 0.0
+    c = _BGR[channel[:-7]]
+    g = to_grey(img, channel).astype(np.float64)
+    top = float(g.max())
+    if not top > 0:
+        return 0.0
+    line = g >= 0.25 * top
+    full = np.iinfo(img.dtype).max
+    return float(np.count_nonzero(line & (img[:, :, c] >= full))) / max(int(line.sum()), 1)
 
 
 def check_channel(img: np.ndarray, channel: str) -> None:
@@ -118,12 +158,25 @@ def check_channel(img: np.ndarray, channel: str) -> None:
                              "channels are equal); use luminance")
 
 
-class _Base:
+class _Base(Sequence):
+    """A lazy sequence of grey frames: ``len``, ``frames[i]`` (negative too),
+    ``frames[a:b:c]`` (a lazy sub-sequence), iteration, ``fps``; ``get_frame(i)``
+    is ``frames[i]`` for an int."""
     fps: float | None = None
+    #: share of the first frame's line pixels whose ``*-excess`` channel clips
+    #: (:func:`clipped_core_fraction`; 0 for other channels)
+    clipped_core: float = 0.0
 
     def __iter__(self) -> Iterator[np.ndarray]:
         for i in range(len(self)):
             yield self.get_frame(i)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return FrameSlice(self, range(len(self))[i])
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"frame indices must be integers or slices, not {type(i).__name__}")
+        return self.get_frame(i)
 
     def _check(self, i: int) -> int:
         n = len(self)
@@ -146,12 +199,105 @@ class ArrayFrames(_Base):
         self.fps = _check_fps(fps)
         self.channel = channel
         check_channel(a[0], channel)
+        self.clipped_core = clipped_core_fraction(a[0], channel)
 
     def __len__(self) -> int:
         return self._a.shape[0]
 
     def get_frame(self, i: int) -> np.ndarray:
         return to_grey(self._a[self._check(i)], self.channel)
+
+
+class FrameSlice(_Base):
+    """Frames ``parent[r]`` for ``r`` in a range: a lazy view (nothing is read until
+    indexed), picklable when its parent is. Its frame ``i`` is the parent's
+    ``range[i]`` (:attr:`indices`)."""
+
+    def __init__(self, parent, indices: range):
+        self.parent = parent
+        self.indices = indices
+        self.fps = getattr(parent, "fps", None)
+        self.channel = getattr(parent, "channel", "luminance")
+        self.clipped_core = getattr(parent, "clipped_core", 0.0)
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def get_frame(self, i: int) -> np.ndarray:
+        return self.parent.get_frame(self.indices[self._check(i)])
+
+
+class SequenceFrames(_Base):
+    """Any sequence of images (a pims reader, a list of arrays) as a frame source.
+
+    ``obj[i]`` gives a (H, W) or (H, W, C) array; colour is reduced by ``channel``
+    from ``order`` ("bgr", OpenCV's; "rgb" for pims and most other readers).
+    """
+
+    def __init__(self, obj, fps: float | None = None, channel: str = "luminance",
+                 order: str = "bgr"):
+        if order not in ("bgr", "rgb"):
+            raise ValueError(f"order must be 'bgr' or 'rgb', got {order!r}")
+        if len(obj) == 0:
+            raise ValueError("no frames")
+        self._obj = obj
+        self.order = order
+        self.channel = channel
+        self.fps = _check_fps(fps)
+        first = self._raw(0)
+        check_channel(first, channel)
+        self.clipped_core = clipped_core_fraction(first, channel)
+
+    def _raw(self, i):
+        a = np.asarray(self._obj[i])
+        if self.order == "rgb" and a.ndim == 3 and a.shape[2] >= 3:
+            a = np.ascontiguousarray(a[:, :, 2::-1] if a.shape[2] == 3 else
+                                     a[:, :, [2, 1, 0, 3]])
+        return a
+
+    def __len__(self) -> int:
+        return len(self._obj)
+
+    def get_frame(self, i: int) -> np.ndarray:
+        return to_grey(self._raw(self._check(i)), self.channel)
+
+
+def as_frames(obj, fps: float | None = None, *, channel: str = "luminance",
+              order: str | None = None):
+    """A frame sequence from what a user has: this package's sources (returned as
+    they are, or with ``fps`` set), a NumPy stack (T, H, W[, C]) (colour in BGR
+    order unless ``order="rgb"``), a pims reader (RGB; its ``frame_rate`` is the
+    default ``fps``), a list of arrays, or a path (:func:`open_frames`).
+
+    Returns
+    -------
+    sequence of ndarray, shape (H, W)
+        ``len``, ``frames[i]``, lazy slices, ``fps``.
+
+    Raises
+    ------
+    ValueError
+        An empty or malformed input.
+    """
+    if isinstance(obj, (str, os.PathLike)):
+        return open_frames(obj, fps=fps, channel=channel)
+    if isinstance(obj, _Base):
+        if fps is not None:
+            import copy
+            obj = copy.copy(obj)
+            obj.fps = _check_fps(fps)
+        return obj
+    if isinstance(obj, np.ndarray):
+        a = obj if order != "rgb" or obj.ndim != 4 else obj[..., 2::-1]
+        return ArrayFrames(a, fps=fps, channel=channel)
+    if not hasattr(obj, "__len__") or not hasattr(obj, "__getitem__"):
+        raise ValueError(f"frames must be a sequence of images, got {type(obj).__name__}")
+    mod = type(obj).__module__ or ""
+    if order is None:
+        order = "rgb" if mod.startswith("pims") else "bgr"
+    if fps is None:
+        fps = getattr(obj, "frame_rate", None) or getattr(obj, "fps", None)
+    return SequenceFrames(obj, fps=fps, channel=channel, order=order)
 
 
 def _check_fps(fps):
@@ -200,6 +346,7 @@ class VideoFrames(_Base):
             cap.release()
             self._cap = None
             raise
+        self.clipped_core = clipped_core_fraction(first, channel)
         if n <= 0:  # count unknown: count by decoding (once)
             n = 1
             while cap.grab():
@@ -303,6 +450,7 @@ class ImageFolderFrames(_Base):
         if first is None:
             raise ValueError(f"none of the {len(self.files)} images in {d} can be read")
         check_channel(first, channel)
+        self.clipped_core = clipped_core_fraction(first, channel)
         self.shape = first.shape[:2]
 
     def __len__(self) -> int:
@@ -339,6 +487,7 @@ class TiffStackFrames(_Base):
         if not ok or not pages:
             raise ValueError(f"cannot read TIFF {self.path}")
         check_channel(pages[0], channel)
+        self.clipped_core = clipped_core_fraction(pages[0], channel)
 
     def __len__(self) -> int:
         return self._n
@@ -406,6 +555,7 @@ class _SingleImage(_Base):
         except UnreadableFrame as exc:
             raise ValueError(str(exc)) from None
         check_channel(img, channel)
+        self.clipped_core = clipped_core_fraction(img, channel)
         self._img = to_grey(img, channel)
 
     def __len__(self):

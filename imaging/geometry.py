@@ -27,7 +27,8 @@ import numpy as np
 from ._validate import finite_positive, laser_angle
 
 __all__ = ["Geometry", "Calibration", "calibrate_tan_alpha", "calibrate_from_frames",
-           "undistort_points", "tan_alpha_from_deg", "line_positions_px"]
+           "undistort_points", "tan_alpha_from_deg", "line_positions_px", "to_sheet_frame",
+           "from_sheet_frame", "to_metric"]
 
 
 def tan_alpha_from_deg(laser_angle_deg: float) -> float:
@@ -51,12 +52,23 @@ class Geometry:
         OpenCV camera matrix for lens-distortion correction.
     dist_coeffs : ndarray, shape (k,), optional
         OpenCV distortion coefficients (k = 4, 5, 8, 12 or 14).
+    scaled : bool
+        False when the pixel size and sheet angle are placeholders (a line
+        analysed in the image only: its curvature in 1/px).
+    camera_file, camera_sha256, camera_model, laser_file : str
+        Where the camera model and the sheet angle came from (recorded in the
+        kappa table's ``attrs``; empty when given as numbers).
     """
     um_per_px: float
     tan_alpha: float
     sign: int = 1
     camera_matrix: np.ndarray | None = None
     dist_coeffs: np.ndarray | None = None
+    scaled: bool = True
+    camera_file: str = ""
+    camera_sha256: str = ""
+    camera_model: str = ""
+    laser_file: str = ""
 
     def __post_init__(self):
         finite_positive("um_per_px", self.um_per_px)
@@ -75,6 +87,77 @@ class Geometry:
         return cls(um_per_px, tan_alpha_from_deg(laser_angle_deg), -1 if flip_sign else 1,
                    None if camera_matrix is None else np.asarray(camera_matrix, float),
                    None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel())
+
+    @classmethod
+    def from_files(cls, *, camera: str | None = None, laser: str | None = None,
+                   um_per_px: float | None = None, laser_angle_deg: float | None = None,
+                   tan_alpha: float | None = None, flip_sign: bool = False,
+                   camera_matrix=None, dist_coeffs=None, frame_shape=None,
+                   no_disk: bool = False) -> Geometry:
+        """The geometry from calibration files and numbers, each checked once.
+
+        Parameters
+        ----------
+        camera : path, optional
+            Camera YAML of ``sheetlab calibrate camera`` (or OpenCV's sample);
+            exclusive with ``camera_matrix``/``dist_coeffs``.
+        laser : path, optional
+            Laser JSON of ``sheetlab calibrate laser``: its ``tan_alpha``.
+        um_per_px : float, optional
+            Pixel size, micrometres. None (with ``no_disk``) measures the line in
+            the image only: a placeholder geometry with ``scaled = False``.
+        laser_angle_deg, tan_alpha : float, optional
+            The sheet angle (exactly one of them and ``laser``, unless unscaled).
+        frame_shape : (H, W), optional
+            The frames' size, checked against the camera file's.
+
+        Raises
+        ------
+        ValueError
+            A missing or malformed file, a camera for other frames, angles given
+            twice or not at all.
+        """
+        import hashlib
+
+        given = [v is not None for v in (laser, laser_angle_deg, tan_alpha)]
+        if sum(given) > 1:
+            raise ValueError("give exactly one of the laser file, laser_angle_deg and tan_alpha")
+        unscaled = um_per_px is None
+        if unscaled and not no_disk:
+            raise ValueError("a pixel size (um_per_px) is needed to measure a disk; without "
+                             "one only a line without a disk (no_disk) can be analysed, in 1/px")
+        if not any(given) and not unscaled:
+            raise ValueError("give exactly one of laser_angle_deg, tan_alpha and a laser file "
+                             "(the sheet angle)")
+        extra = {}
+        if laser is not None:
+            from .calibration import read_laser_file
+            ta = read_laser_file(laser).tan_alpha
+            extra["laser_file"] = str(laser)
+        elif tan_alpha is not None:
+            ta = finite_positive("tan_alpha", tan_alpha)
+        elif laser_angle_deg is not None:
+            ta = tan_alpha_from_deg(laser_angle_deg)
+        else:
+            ta = 1.0  # no physical scale: only the curvature in 1/px, which needs no angle
+        if camera is not None:
+            if camera_matrix is not None or dist_coeffs is not None:
+                raise ValueError("give the camera as a file or as matrices, not both")
+            from .calibration import read_camera_file
+            cal = read_camera_file(camera)
+            if frame_shape is not None and cal.image_size[0] > 0 and \
+                    tuple(cal.image_size) != (int(frame_shape[1]), int(frame_shape[0])):
+                raise ValueError(f"camera file {camera} is for {cal.image_size[0]}x"
+                                 f"{cal.image_size[1]} px frames, these are "
+                                 f"{frame_shape[1]}x{frame_shape[0]} px")
+            camera_matrix, dist_coeffs = cal.camera_matrix, cal.dist_coeffs
+            with open(camera, "rb") as f:
+                extra.update(camera_file=str(camera), camera_model=cal.model,
+                             camera_sha256=hashlib.sha256(f.read()).hexdigest())
+        return cls(1.0 if unscaled else float(um_per_px), ta, -1 if flip_sign else 1,
+                   None if camera_matrix is None else np.asarray(camera_matrix, float),
+                   None if dist_coeffs is None else np.asarray(dist_coeffs, float).ravel(),
+                   scaled=not unscaled, **extra)
 
     @property
     def px_m(self) -> float:
@@ -110,6 +193,61 @@ def undistort_points(cols: np.ndarray, rows: np.ndarray, camera_matrix: np.ndarr
                               criteria=crit)
     out = out.reshape(-1, 2)
     return out[:, 0].reshape(cols.shape), out[:, 1].reshape(rows.shape)
+
+
+def to_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Rotate image points (px) about the centre by the camera roll into the sheet's frame.
+
+    With ``t = tan(roll)`` the sheet's trace on a flat surface,
+    ``across = centre_across + t (along - centre_along)``, becomes
+    ``across' = centre_across``. Returns ``(along', across')``, px.
+    """
+    th = math.radians(roll_deg)
+    c, s_ = math.cos(th), math.sin(th)
+    s = np.asarray(along, float) - centre_along
+    d = np.asarray(across, float) - centre_across
+    return centre_along + c * s + s_ * d, centre_across - s_ * s + c * d
+
+
+def from_sheet_frame(along, across, centre_along, centre_across, roll_deg: float):
+    """Inverse of :func:`to_sheet_frame`."""
+    return to_sheet_frame(along, across, centre_along, centre_across, -roll_deg)
+
+
+def to_metric(along, across, centre_along, centre_across, orientation: str, geometry,
+              roll_deg: float = 0.0, reference_across_px: float | None = None):
+    """Line points (full-frame px) -> the frame the parabola is fitted in.
+
+    Undistorted with the geometry's camera model (when it has one), then
+    rotated by the camera roll about the centre (:func:`to_sheet_frame`).
+
+    Returns
+    -------
+    along, across : ndarray, shape (n,)
+        Fit coordinates, px.
+    centre_along, centre_across, reference_across : float
+        The centre and the across reference, px (undistorted; the reference
+        projected on the rolled axis).
+    image_along, image_across : ndarray, shape (n,)
+        The undistorted points before the roll (for overlays).
+    """
+    al = np.asarray(along, float)
+    ac = np.asarray(across, float)
+    ca, cc = float(centre_along), float(centre_across)
+    if geometry.camera_matrix is not None:
+        K, D = geometry.camera_matrix, geometry.dist_coeffs
+        if orientation == "vertical":
+            ac, al = undistort_points(ac, al, K, D)
+            (cc,), (ca,) = undistort_points(np.array([cc]), np.array([ca]), K, D)
+        else:
+            al, ac = undistort_points(al, ac, K, D)
+            (ca,), (cc,) = undistort_points(np.array([ca]), np.array([cc]), K, D)
+    ref = cc if reference_across_px is None else float(reference_across_px)
+    img_al, img_ac = al, ac
+    if roll_deg:
+        al, ac = to_sheet_frame(al, ac, ca, cc, roll_deg)
+        ref = cc + (ref - cc) * math.cos(math.radians(roll_deg))
+    return al, ac, float(ca), float(cc), ref, img_al, img_ac
 
 
 @dataclass(frozen=True)
@@ -182,8 +320,7 @@ def calibrate_tan_alpha(across_m, heights_m, *, sign: int = 1) -> Calibration:
 
 def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = "centroid",
                           line_sigma_px: float = 1.5, orientation: str = "auto",
-                          roi: tuple[int, int, int, int] | None = None,
-                          sign: int = 1) -> Calibration:
+                          roi=None, sign: int = 1) -> Calibration:
     """Estimate tan(alpha) from frames of a flat target at known heights.
 
     Each frame shows the laser line on a flat plate (no disk); the line's
@@ -200,7 +337,7 @@ def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = 
     method : {"centroid", "gaussian", "parabola3"}
     line_sigma_px : float
     orientation : {"auto", "vertical", "horizontal"}
-    roi : (row0, row1, col0, col1), optional
+    roi : Roi, optional
         Measure only there (default: the whole frame).
     sign : {+1, -1}
 
@@ -221,7 +358,7 @@ def calibrate_from_frames(frames, heights_m, *, um_per_px: float, method: str = 
 
 
 def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float = 1.5,
-                      orientation: str = "auto", roi: tuple[int, int, int, int] | None = None,
+                      orientation: str = "auto", roi=None,
                       bit_depth: int | None = None) -> tuple[np.ndarray, str]:
     """Median across position of a laser line on a flat target, per frame.
 
@@ -232,7 +369,7 @@ def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float 
     line_sigma_px : float
     orientation : {"auto", "vertical", "horizontal"}
         ``"auto"``: detected on the first frame and kept.
-    roi : (row0, row1, col0, col1), optional
+    roi : Roi, optional
         Measure only there (default: the whole frame).
     bit_depth : int, optional
         Effective depth of integer frames (saturation level; default the data's).
@@ -250,18 +387,17 @@ def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float 
     """
     from .bitdepth import depth_of_value, full_scale, to_uint8
     from .line import detect_orientation, row_line_points
+    from .roi import as_roi
+    roi = as_roi(roi)
     n = len(frames)
     pos = np.empty(n)
     o = orientation
     for i in range(n):
-        f = frames.get_frame(i) if hasattr(frames, "get_frame") else np.asarray(frames[i])
+        f = np.asarray(frames[i])
         r0, c0 = 0, 0
         if roi is not None:
-            r0, r1, c0, c1 = (int(v) for v in roi)
-            if not (0 <= r0 < r1 <= f.shape[0] and 0 <= c0 < c1 <= f.shape[1]):
-                raise ValueError(f"region of interest {roi} is not inside the "
-                                 f"{f.shape[1]}x{f.shape[0]} px frame")
-            f = f[r0:r1, c0:c1]
+            f = roi.crop(f)
+            r0, c0 = roi.y, roi.x
         d = bit_depth if bit_depth is not None or f.dtype.kind == "f" else \
             depth_of_value(f.max(), f.dtype)
         if o == "auto":

@@ -40,14 +40,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ._cv import cv2
+from ._numba_cache import njit
 from ._parabola import solve_normal3
 from ._validate import finite_positive
 
 __all__ = ["METHODS", "DEFAULT_THR", "saturation_level", "row_line_points", "steger_line_points",
-           "estimate_line_sigma",
+           "estimate_line_sigma", "profile_sigma", "saturated_row_fraction",
+           "steger_band_points",
            "detect_orientation",
            "line_window"]
 
@@ -653,3 +654,92 @@ def estimate_line_sigma(img: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: n
     if len(out) < max(3, pick.size // 3):
         return math.nan
     return float(np.median(out))
+
+
+def profile_sigma(img: np.ndarray, rows: np.ndarray, pos: np.ndarray, *,
+                  half_window: int = 30) -> float:
+    """Gaussian sigma of the line across it (px) from its mean profile along the line.
+
+    The rows' profiles (``img[rows[i]]``) are aligned on the line's centres
+    ``pos`` (px, sub-pixel: linear interpolation) within ``+-half_window`` px and
+    averaged; the mean profile's FWHM (less its detrended background, half-max
+    crossings interpolated) gives ``sigma^2 = (FWHM / 2.355)^2 - 1/12`` (less the
+    pixels' own variance). The average of many rows holds where single rows are
+    too noisy for :func:`estimate_line_sigma`, so a line that was found always has an
+    estimate.
+
+    Returns
+    -------
+    float
+        NaN only without points or when the mean profile has no peak inside the window.
+    """
+    rows = np.asarray(rows, np.int64)
+    pos = np.asarray(pos, float)
+    ok = np.isfinite(pos)
+    rows, pos = rows[ok], pos[ok]
+    if rows.size == 0:
+        return math.nan
+    W = img.shape[1]
+    u = np.arange(-half_window, half_window + 1, dtype=float)
+    acc = np.zeros(u.size)
+    cnt = np.zeros(u.size)
+    for r, p in zip(rows, pos, strict=True):
+        x = p + u
+        inside = (x >= 0) & (x <= W - 1)
+        if not inside.any():
+            continue
+        acc[inside] += np.interp(x[inside], np.arange(W), img[int(r)].astype(np.float64))
+        cnt[inside] += 1
+    good = cnt > 0.5 * rows.size
+    if good.sum() < 8:
+        return math.nan
+    prof = acc[good] / cnt[good]
+    e = max(2, prof.size // 8)
+    prof = prof - np.linspace(prof[:e].mean(), prof[-e:].mean(), prof.size)
+    j = int(np.argmax(prof))
+    amp = prof[j]
+    if not amp > 0:
+        return math.nan
+    half = 0.5 * amp
+    left = j
+    while left > 0 and prof[left] > half:
+        left -= 1
+    right = j
+    while right < prof.size - 1 and prof[right] > half:
+        right += 1
+    if prof[left] > half or prof[right] > half:
+        return math.nan
+    xl = left + (half - prof[left]) / (prof[left + 1] - prof[left])
+    xr = right - (half - prof[right]) / (prof[right - 1] - prof[right])
+    return math.sqrt(max(((xr - xl) / 2.3548) ** 2 - 1.0 / 12.0, 0.0))
+
+
+def saturated_row_fraction(g, rows, lo, hi, full) -> float:
+    """Fraction of the searched rows whose brightest pixel is at full scale."""
+    if not math.isfinite(full) or rows.size == 0:
+        return 0.0
+    n_sat = 0
+    for r, a, b in zip(rows, lo, hi, strict=True):
+        if b > a and g[r, a:b].max() >= full:
+            n_sat += 1
+    return n_sat / rows.size
+
+
+def steger_band_points(g, rows, lo, hi, pos, good, k, sigma):
+    """Steger ridge points in a band of +-k px around the coarse per-row line."""
+    r_idx = rows[good]
+    p = pos[good]
+    c_lo = max(int(np.floor(p.min())) - 2 * k - 4 * int(math.ceil(sigma)), 0)
+    c_hi = min(int(np.ceil(p.max())) + 2 * k + 4 * int(math.ceil(sigma)) + 1, g.shape[1])
+    r_lo, r_hi = int(rows[0]), int(rows[-1]) + 1
+    band = g[r_lo:r_hi, c_lo:c_hi]
+    coarse = np.interp(np.arange(r_lo, r_hi), r_idx, p)  # per band row
+    cols = np.arange(c_lo, c_hi)[None, :]
+    mask = np.abs(cols - coarse[:, None]) <= k
+    mask &= (cols >= lo[:, None]) & (cols < hi[:, None])
+    # only rows the coarse pass accepted (drops gaps, reflections, low contrast)
+    ok_row = np.zeros(r_hi - r_lo, bool)
+    ok_row[r_idx - r_lo] = True
+    mask &= ok_row[:, None]
+    rr, cc, _ = steger_line_points(band, sigma=sigma, mask=mask)
+    return rr + r_lo, cc + c_lo

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from ._numba_cache import njit
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")

@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ._numba_cache import njit
 
 __all__ = ["rkc_coefficients", "rkc_beta", "rkc_beta_table", "stage_update",
            "stage_update_numpy", "error_norms", "error_norms_numpy"]

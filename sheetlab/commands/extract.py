@@ -17,8 +17,11 @@ from ..errors import UsageError
 from ._footage import (
     DISK_FLAGS_HINT,
     add_measure_options,
+    clipped_warning,
+    compile_notice,
     excess_hint,
-    footage_kwargs,
+    measurement,
+    roi_plan,
     roll_warning,
     width_warning,
 )
@@ -46,7 +49,8 @@ def add_parser(subparsers):
                    help="shear rate, 1/s: adds the column strain")
     p.add_argument("--overlay", metavar="DIR",
                    help="write PNG overlays (region, disk, line points, fitted parabola) of "
-                        "every --overlay-every-th frame and of every flagged one into DIR")
+                        "every --overlay-every-th frame and of every flagged one into DIR "
+                        "(created if missing)")
     p.add_argument("--overlay-every", type=int_at_least("--overlay-every", 1), default=10,
                    help="overlay every N-th frame (default 10)")
     p.add_argument("--jobs", type=jobs_flag(), default=1,
@@ -144,24 +148,31 @@ def run(args) -> int:
         print(f"sheetlab extract: scales from the sidecar {from_sidecar}", file=sys.stderr,
               flush=True)
     frames = open_frames(args.source, fps=args.fps, channel=args.channel)
-    footage = footage_kwargs(args, frames)
-    if args.overlay is not None and not Path(args.overlay).is_dir():
-        raise UsageError(f"--overlay folder does not exist: {args.overlay}")
+    geo, opts = measurement(args, frames)
+    w = clipped_warning(frames, args.channel)
+    if w:
+        print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
+    if args.overlay is not None:
+        ov = Path(args.overlay)
+        if ov.exists() and not ov.is_dir():
+            raise UsageError(f"--overlay {args.overlay} exists and is not a folder")
+        try:
+            ov.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"cannot create the --overlay folder {args.overlay}: "
+                             f"{exc.strerror}") from None
+    compile_notice(args, "extract")
     n = len(frames)
     if args.start >= n:
         raise UsageError(f"--start {args.start} is past the last frame ({n} frames)")
     if args.stop is not None and args.stop <= args.start:
         raise UsageError(f"--stop {args.stop} must be after --start {args.start}")
     df = extract_kappa(
-        frames, um_per_px=args.um_per_px, laser_angle_deg=args.laser_angle,
-        tan_alpha=args.tan_alpha, method=args.method, line_sigma_px=args.line_sigma,
-        orientation=args.orientation, fit_method=args.fit_method, flip_sign=args.flip_sign,
+        frames, geo, opts, start=args.start, stop=args.stop, jobs=args.jobs,
+        rois=roi_plan(args)[1],
         shear_rate=args.shear_rate,
         radius_m=None if args.radius_mm is None else args.radius_mm * 1e-3,
-        start=args.start, stop=args.stop, jobs=args.jobs,
-        progress=not args.quiet, overlay_dir=args.overlay,
-        overlay_every=args.overlay_every, **footage)
-    df.attrs.update(camera_file=args.camera or "", laser_file=args.laser or "")
+        progress=not args.quiet, overlay_dir=args.overlay, overlay_every=args.overlay_every)
     _write(df, out)
     n_ok = int(df["ok"].sum())
     bad = df.loc[~df["ok"], "reason"]
@@ -172,7 +183,17 @@ def run(args) -> int:
         why = " (" + "; ".join(f"{c} {r}" for r, c in counts.items()) + ")"
     if bad.str.startswith("no disk").any():
         why += f" [no disk: {DISK_FLAGS_HINT}{excess_hint(args.channel)}]"
-    for w in (roll_warning(df, args.roll), width_warning(df, args.line_sigma)):
+    def remeasure(sigma, sample):
+        """The advice checked: with this sigma, every sampled frame measures ok."""
+        from dataclasses import replace
+        for i in sample:
+            r = extract_kappa(frames, geo, replace(opts, line_sigma_px=sigma), start=i,
+                              stop=i + 1)
+            if not bool(r["ok"].iloc[0]):
+                return False
+        return True
+
+    for w in (roll_warning(df, args.roll), width_warning(df, args.line_sigma, remeasure)):
         if w:
             print(f"sheetlab extract: warning: {w}", file=sys.stderr, flush=True)
     cal = "".join(f", {k} {v}" for k, v in (("camera", args.camera), ("laser", args.laser)) if v)
