@@ -104,6 +104,8 @@ def _apply_sidecar(args) -> str:
         if args.laser_angle is None and not have_laser and "tan_alpha" in meta:
             args.tan_alpha = float(meta["tan_alpha"])
             taken.append(f"tan_alpha {meta['tan_alpha']:g}")
+    if getattr(args, "no_disk", False):   # only kappa_per_px means something: no scales needed
+        return f"{meta['_path']}: {', '.join(taken)}" if taken else ""
     if args.um_per_px is None:
         raise UsageError("--um-per-px is required (the video has no sidecar that gives it)")
     if args.laser_angle is None and args.tan_alpha is None and args.laser is None:
