@@ -108,29 +108,29 @@ class ExperimentResult:
 def _measure_video(path: Path, *, fps, um_per_px, laser_angle_deg, tan_alpha, camera,
                    roi, disk_px, no_disk, channel, method, fit, line_sigma_px, orientation,
                    flip_sign, start, stop, jobs, progress) -> pd.DataFrame:
-    """The footage -> kappa table in physical units: the pipeline's one call into imaging."""
+    """The footage -> kappa table in physical units: the pipeline's one call into imaging
+    (:func:`imaging.extract_kappa` with a :class:`imaging.geometry.Geometry` read from the
+    calibration files and an :class:`imaging.options.ExtractOptions`)."""
     from imaging import extract_kappa, open_frames
+    from imaging.geometry import Geometry
+    from imaging.options import ExtractOptions
+    from imaging.roi import Roi
 
     frames = open_frames(str(path), fps=fps, channel=channel)
-    kw = {}
-    if camera is not None:
-        from imaging.calibration import read_camera_file
-
-        cal = read_camera_file(str(camera))
-        kw.update(camera_matrix=cal.camera_matrix, dist_coeffs=cal.dist_coeffs)
-    if roi is not None:
-        x, y, w, h = roi
-        kw["roi"] = (y, y + h, x, x + w)
     if stop is not None:
         stop = min(stop, len(frames))
     if start >= len(frames):
         raise ValueError(f"the footage's start frame {start} is past its last "
                          f"({len(frames)} frames)")
-    return extract_kappa(frames, um_per_px=um_per_px, laser_angle_deg=laser_angle_deg,
-                         tan_alpha=tan_alpha, method=method, line_sigma_px=line_sigma_px,
-                         orientation=orientation, fit_method=fit, flip_sign=flip_sign,
-                         disk_px=disk_px, no_disk=no_disk, start=start, stop=stop, jobs=jobs,
-                         progress=progress, **kw)
+    geometry = Geometry.from_files(camera=None if camera is None else str(camera),
+                                   um_per_px=um_per_px, laser_angle_deg=laser_angle_deg,
+                                   tan_alpha=tan_alpha, flip_sign=flip_sign,
+                                   no_disk=no_disk)
+    options = ExtractOptions(method=method, line_sigma_px=line_sigma_px,
+                             orientation=orientation, fit_method=fit, disk_px=disk_px,
+                             roi=None if roi is None else Roi(*roi), no_disk=no_disk)
+    return extract_kappa(frames, geometry, options, start=start, stop=stop, jobs=jobs,
+                         progress=progress)
 
 
 def resolve_calibration(spec: ExperimentSpec) -> dict:
