@@ -193,11 +193,23 @@ def bounded(inputs):
 
     mp.setattr(sweep, "run_sweep", fake_sweep)
 
-    def fake_demo(args, out, *a):
-        (out / "summary.json").write_text("{}")
-        return "stand-in"
+    import types
 
-    mp.setattr(demo, "_run_in", fake_demo)
+    import pandas as pd
+
+    import sheetlab.pipeline as pipeline
+
+    def fake_run_experiment(spec, out, **kw):   # the demo's one library call, stood in
+        (Path(out) / "summary.json").write_text("{}")
+        v = types.SimpleNamespace(value=1.0)
+        return types.SimpleNamespace(
+            table=lambda name: pd.DataFrame({"frame": [0], "ok": [True], "a_kappa": [0.0]}),
+            conditions=types.SimpleNamespace(notes=[], ev=v, ca=v),
+            comparison=types.SimpleNamespace(period_ratio=1.0, period_ratio_err=0.0,
+                                             amplitude_ratio=1.0, amplitude_ratio_err=0.0))
+
+    mp.setattr(pipeline, "run_experiment", fake_run_experiment)
+    assert demo
     yield
     mp.undo()
 
@@ -230,7 +242,8 @@ def _check_one(command, option, value, inputs, capfd):
         assert len(err.splitlines()) <= 1, (argv, err)
         if code != 0:
             assert err, argv
-        own = {out.name, out.stem + "_truth.csv", out.stem + ".png", out.stem + ".pdf"}
+        own = {out.name, out.stem + "_truth.csv", out.stem + ".png", out.stem + ".pdf",
+               *([out.stem + ".json"] if command == "render" else [])}  # its sidecar
         left = [p.name for p in Path(tmp).iterdir() if p.name not in own]
         assert not left, (argv, left)  # no temp file, nothing but the output
     assert _snapshot(inputs) == before, argv  # inputs untouched
