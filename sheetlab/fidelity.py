@@ -29,7 +29,7 @@ shown to reach and the runs that show it. Columns:
 
 :func:`choose_fidelity` picks, among the rows of a quantity whose ``error`` is
 at most the accuracy asked, the cheapest: the fewest rings; at equal mesh the
-loosest tolerance; then float32 before float64. It raises
+loosest tolerance; then float32 before float64; then the smaller error. It raises
 :class:`NoFidelityEvidence` (a ValueError) when no row qualifies.
 """
 
@@ -103,6 +103,12 @@ class FidelityChoice:
                 "fidelity_precision": self.precision, "fidelity_error": float(self.error),
                 "fidelity_conditions": self.conditions, "fidelity_reference": self.reference,
                 "fidelity_evidence": self.evidence}
+
+    def record(self) -> str:
+        """The choice in one string (a table cell): what was asked, what was shown, the evidence."""
+        return (f"auto: {self.quantity} to {self.accuracy:g} -> n_rings {self.n_rings}, eps/h "
+                f"{self.eps_over_h:g}, tol {self.tol:g}, {self.precision}; shown "
+                f"{self.error:.3g} at {self.conditions}; evidence: {self.evidence}")
 
     def describe(self) -> str:
         """One line: quantity, accuracy asked, the setting and the error shown."""

@@ -104,6 +104,10 @@ class SweepCase:
         ``2a / aspect_ratio``, in the flow-gradient plane.
     aspect_ratio : float
         Length over width of a rectangle (>= 1; ignored for the disk).
+    fidelity : str
+        How the mesh, tolerance and precision were chosen: empty when given
+        directly, else the record of :meth:`sheetlab.fidelity.FidelityChoice.record`
+        (quantity, accuracy, error shown, evidence).
     early_stop : bool
         End the run once its regime is settled (:func:`sheetlab.regimes.settled`,
         checked every :data:`SETTLE_CHECK` strain units); the row's ``stop_reason``
@@ -132,6 +136,7 @@ class SweepCase:
     free_surface: float | None = None
     shape: str = "disk"
     aspect_ratio: float = 2.0
+    fidelity: str = ""
 
     def __post_init__(self):
         from sim.integrators import INTEGRATORS
@@ -150,6 +155,10 @@ class SweepCase:
             raise ValueError(f"early_stop must be true or false, got {self.early_stop!r}")
         object.__setattr__(self, "early_stop", bool(self.early_stop))
         object.__setattr__(self, "precision", config.precision)
+        if self.fidelity is None:       # an empty cell of a resumed table
+            object.__setattr__(self, "fidelity", "")
+        if not isinstance(self.fidelity, str):
+            raise ValueError(f"fidelity must be a string, got {self.fidelity!r}")
         if config.save_every > config.t_end:
             raise ValueError(f"save_every ({self.save_every:g}) must not exceed t_end "
                              f"({self.t_end:g})")
@@ -186,7 +195,7 @@ CASE_FIELDS = tuple(f.name for f in fields(SweepCase))
 
 #: case fields added after tables were first written: a table without them is
 #: resumed with their defaults
-_LATER_CASE_FIELDS = ("free_surface", "shape", "aspect_ratio")
+_LATER_CASE_FIELDS = ("free_surface", "shape", "aspect_ratio", "fidelity")
 
 #: reduced-record columns after the case fields (integrator summary columns,
 #: ``int_*``, follow these)

@@ -22,12 +22,20 @@ kind of initial perturbation; anything else is an error::
 
     [start.flat]                      # no perturbation (round-off only)
 
+    [fidelity]                        # optional: mesh, tol and precision from the
+    quantity = "regime"               # fidelity table (sheetlab.fidelity.choose_fidelity)
+    accuracy = 0.0                    # for this quantity and accuracy; [grid] then sets
+                                      # none of n_rings, tol, precision, integrator
+
 Every key of ``[grid]`` is a :class:`sheetlab.sweep.SweepCase` field other than
 ``perturbation``, ``amplitude`` and ``seed`` (which the starts set), so a new
 case field (say ``free_surface``) becomes a grid key without touching this
 module. A list is a grid axis; the cases are the product of the axes (in the
 order of the case fields, ``ev`` outermost) and the starts (in file order, each
-expanded over its amplitudes and seeds).
+expanded over its amplitudes and seeds). With ``[fidelity]`` every case gets the
+chosen ``n_rings``, ``tol`` and ``precision`` (RKC, the default eps/h 0.4) and records
+the choice in its ``fidelity`` field; a choice the table has no evidence for is an
+error (:class:`sheetlab.fidelity.NoFidelityEvidence`).
 """
 
 from __future__ import annotations
@@ -38,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .fidelity import FidelityChoice, choose_fidelity
 from .sweep import SweepCase
 
 __all__ = ["Start", "SweepSpec", "load_sweep_spec", "parse_sweep_spec", "START_KEYS"]
@@ -49,7 +58,9 @@ START_KEYS = {
     "flat": {},
 }
 #: case fields set by the starts, not by [grid]
-_START_FIELDS = ("perturbation", "amplitude", "seed")
+_START_FIELDS = ("perturbation", "amplitude", "seed", "fidelity")
+#: [grid] keys that a [fidelity] table sets instead
+_FIDELITY_FIELDS = ("n_rings", "tol", "precision", "integrator")
 
 
 @dataclass(frozen=True)
@@ -84,17 +95,24 @@ class SweepSpec:
         The grid axes, SweepCase field names with a tuple of values each, in
         case-field order.
     starts : tuple of Start
+    fidelity : FidelityChoice or None
+        The ``[fidelity]`` choice, if the spec has one.
     """
 
     grid: tuple[tuple[str, tuple], ...]
     starts: tuple[Start, ...]
+    fidelity: FidelityChoice | None = None
 
     def cases(self) -> list[SweepCase]:
         """The cases, validated (raises ValueError on a bad value)."""
         names = [n for n, _ in self.grid]
         out = []
+        fid = {} if self.fidelity is None else dict(
+            n_rings=self.fidelity.n_rings, tol=self.fidelity.tol,
+            precision=self.fidelity.precision, integrator="rkc",
+            fidelity=self.fidelity.record())
         for combo in itertools.product(*(v for _, v in self.grid)):
-            base = dict(zip(names, combo))
+            base = dict(zip(names, combo)) | fid
             for start in self.starts:
                 for var in start.variants():
                     out.append(SweepCase(**base, **var))
@@ -126,10 +144,10 @@ def parse_sweep_spec(data: dict) -> SweepSpec:
         Unknown table or key, a missing ``[grid].ev`` or start, or a value that
         makes an invalid case.
     """
-    unknown = sorted(set(data) - {"grid", "start"})
+    unknown = sorted(set(data) - {"grid", "start", "fidelity"})
     if unknown:
-        raise ValueError(f"unknown table(s) {', '.join(unknown)} (expected [grid] and "
-                         "[start.<kind>])")
+        raise ValueError(f"unknown table(s) {', '.join(unknown)} (expected [grid], "
+                         "[start.<kind>] and optionally [fidelity])")
     grid = data.get("grid")
     if not isinstance(grid, dict) or "ev" not in grid:
         raise ValueError("a [grid] table with ev is required")
@@ -138,6 +156,7 @@ def parse_sweep_spec(data: dict) -> SweepSpec:
     if bad:
         raise ValueError(f"unknown key(s) in [grid]: {', '.join(bad)} (allowed: "
                          f"{', '.join(allowed)})")
+    fidelity = _fidelity(data["fidelity"], grid) if "fidelity" in data else None
     axes = tuple((name, tuple(_as_list(f"grid.{name}", grid[name])))
                  for name in allowed if name in grid)
     starts_raw = data.get("start")
@@ -162,9 +181,29 @@ def parse_sweep_spec(data: dict) -> SweepSpec:
             starts.append(Start(kind, tuple(_as_list("start.c-shape.dz0", o["dz0"]))))
         else:
             starts.append(Start(kind, (0.0,)))
-    spec = SweepSpec(grid=axes, starts=tuple(starts))
+    spec = SweepSpec(grid=axes, starts=tuple(starts), fidelity=fidelity)
     spec.cases()            # validate every value now
     return spec
+
+
+def _fidelity(opts, grid: dict) -> FidelityChoice:
+    """The ``[fidelity]`` table's choice (at the sweep cases' default eps/h)."""
+    from sim.hydro import EPSILON_OVER_H
+
+    if not isinstance(opts, dict):
+        raise ValueError("fidelity must be a table")
+    bad = sorted(set(opts) - {"quantity", "accuracy"})
+    if bad or not {"quantity", "accuracy"} <= set(opts):
+        raise ValueError("[fidelity] takes quantity and accuracy (got "
+                         f"{', '.join(sorted(opts)) or 'nothing'})")
+    clash = [k for k in _FIDELITY_FIELDS if k in grid]
+    if clash:
+        raise ValueError(f"[grid] {', '.join(clash)} cannot be combined with [fidelity] "
+                         "(the fidelity table sets them)")
+    acc = opts["accuracy"]
+    if isinstance(acc, bool) or not isinstance(acc, (int, float)):
+        raise ValueError(f"fidelity.accuracy must be a number, got {acc!r}")
+    return choose_fidelity(str(opts["quantity"]), float(acc), eps_over_h=EPSILON_OVER_H)
 
 
 def load_sweep_spec(path) -> SweepSpec:

@@ -9,6 +9,7 @@ from sim.params import INTEGRATOR_NAMES, PERTURBATIONS, SHAPES, SheetParams, Sim
 
 from .._cli_common import add_common_flags, check_outputs, info, int_at_least, ranged, summary
 from ..errors import UsageError
+from ._fidelity import add_fidelity_flags, fidelity_choice
 
 HELP = "simulate an elastic disk in simple shear flow (regularized Stokeslets)"
 
@@ -73,6 +74,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--force-large", action="store_true",
                    help="run even if the estimate (nodes, steps, frames, memory, disk) "
                    "exceeds sim.estimate.DEFAULT_LIMITS")
+    add_fidelity_flags(p)
     add_common_flags(p, writes=True)
     return p
 
@@ -93,7 +95,13 @@ def _angles(text: str) -> tuple[float, float, float]:
     return vals
 
 
-def _resolve(args) -> tuple[SheetParams, SimConfig]:
+_FIDELITY_SET = ("n_rings", "tol", "precision", "epsilon", "integrator", "damping", "shape",
+                 "triangulation")
+
+
+def _resolve(args):
+    from sim.mesh import disk_mesh
+
     from ..config import load_run_config
 
     sheet, run = ({}, {}) if args.config is None else load_run_config(args.config)
@@ -106,7 +114,12 @@ def _resolve(args) -> tuple[SheetParams, SimConfig]:
     if "ev" not in sheet:
         raise UsageError("--ev is required (or [sheet] ev in --config)")
     sheet.setdefault("ca", 0.01)
-    return SheetParams(**sheet), SimConfig(**run)
+    choice = fidelity_choice(args, given={f"--{k.replace('_', '-')}": k in run
+                                          for k in _FIDELITY_SET})
+    if choice is not None:   # the disk on rings with RKC: the setting the table's evidence has
+        run.update(n_rings=choice.n_rings, tol=choice.tol, precision=choice.precision,
+                   integrator="rkc", epsilon=choice.epsilon(disk_mesh(choice.n_rings)))
+    return SheetParams(**sheet), SimConfig(**run), choice
 
 
 def _final_curvature(mesh, points, obs) -> str:
@@ -131,7 +144,7 @@ def run(args) -> int:
 
     from ..runner import simulate_to_file
 
-    params, config = _resolve(args)
+    params, config, choice = _resolve(args)
     if config.integrator in ("euler", "heun") and config.tol is not None:
         raise UsageError(f"--tol needs an adaptive integrator, not {config.integrator}")
     if args.threads is not None:
@@ -148,6 +161,8 @@ def run(args) -> int:
     est = estimate_run(config, n_nodes=None if mesh is None else mesh.n_nodes)
     if limits is not None:
         check_limits(est)  # before the mesh is built (ResourceLimitError: exit 2)
+    if choice is not None:
+        info(args, f"sheetlab simulate: {choice.describe()}")
     if not args.quiet:
         took = ""
         if est.n_rhs is not None:  # fixed steps: the time from a quick calibration
@@ -163,7 +178,8 @@ def run(args) -> int:
         with thread_settings(n_threads=args.threads):   # restores numba's count after
             result = simulate_to_file(params, config, args.out, mesh=mesh,
                                       overwrite=args.overwrite, progress=not args.quiet,
-                                      limits=limits)
+                                      limits=limits,
+                                      extra_attrs=None if choice is None else choice.as_attrs())
     except SimulationBlowup as exc:
         exc.output = args.out  # for the CLI's message: where the frames are,
         exc.integrator = config.integrator  # and which advice fits
@@ -175,5 +191,7 @@ def run(args) -> int:
           f"{result.wall_s:.1f} s ({result.integrator.get('n_rhs', 0)} rhs evaluations"
           f"{_threads_note(result.kernel_calls)}); "
           f"final delta_z={o['delta_z']:.3g} a, {_final_curvature(mesh, result.points, o)}, "
-          f"area change {100 * (o['area_ratio'] - 1):+.3f}%; {result.n_saves} frames -> {args.out}")
+          f"area change {100 * (o['area_ratio'] - 1):+.3f}%; {result.n_saves} frames -> {args.out}"
+          + ("" if choice is None else f"; fidelity auto: {choice.quantity} to "
+             f"{choice.accuracy:g}, shown {choice.error:.3g}"))
     return 0

@@ -19,6 +19,7 @@ import numpy as np
 
 from .._cli_common import add_common_flags, info, int_at_least, output_dir, positive, summary
 from ..errors import UsageError
+from ._fidelity import add_fidelity_flags, fidelity_choice
 
 HELP = "Floquet stability of the rolling disk: growth rates, thresholds and mode shapes"
 
@@ -56,6 +57,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--resume", action="store_true",
                    help="continue the table in an existing --out (skip its E_V)")
+    add_fidelity_flags(p)
     add_common_flags(p, writes=True)
     return p
 
@@ -73,6 +75,15 @@ def run(args) -> int:
 
     if args.resume and args.overwrite:
         raise UsageError("--resume and --overwrite exclude each other")
+    from sim.hydro import EPSILON_OVER_H
+
+    if args.fidelity is not None and args.quantity not in (None, "threshold", "growth_rate"):
+        raise UsageError(f"--quantity {args.quantity}: stability answers threshold or "
+                         "growth_rate")
+    choice = fidelity_choice(args, eps_over_h=EPSILON_OVER_H,
+                             given={"--n-rings": args.n_rings != 12})
+    if choice is not None:
+        args.n_rings = choice.n_rings
     if args.modes > 20:
         raise UsageError(f"--modes must be in 1..20, got {args.modes}")
     n_nodes = 1 + 4 * args.n_rings * (args.n_rings + 1)
@@ -86,6 +97,13 @@ def run(args) -> int:
 
     def log(msg):
         info(args, f"sheetlab stability: {msg}")
+
+    if choice is not None:
+        import json
+
+        log(choice.describe())
+        with atomic_output(out / "fidelity.json") as tmp:
+            Path(tmp).write_text(json.dumps(choice.as_attrs(), indent=1) + "\n")
 
     try:
         table = run_stability(args.ev, out_dir=out, n_rings=args.n_rings, ca=args.ca,
@@ -121,5 +139,7 @@ def run(args) -> int:
     crossed = ", ".join(f"{r['name']} ({r['shape'] or '?'}) "
                         + (f"{r.ev_cross:.1f}" if np.isfinite(r.ev_cross) else f"[{r.note}]")
                         for _, r in ranks.iterrows())
-    summary("stability", f"{table.ev.nunique()} E_V, thresholds {crossed} -> {out}")
+    summary("stability", f"{table.ev.nunique()} E_V, thresholds {crossed} -> {out}"
+            + ("" if choice is None else f"; fidelity auto: n_rings {choice.n_rings} for "
+               f"{choice.quantity} to {choice.accuracy:g} (shown {choice.error:.3g})"))
     return 0

@@ -25,6 +25,7 @@ from .._cli_common import (
     summary,
 )
 from ..errors import UsageError
+from ._fidelity import add_fidelity_flags, fidelity_choice
 
 HELP = "run a sweep over E_V (and perturbation amplitudes/seeds) and tabulate the regimes"
 
@@ -58,6 +59,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="also write <out>.png/.pdf (Fig. 2d)")
     p.add_argument("--resume", action="store_true",
                    help="continue an existing table: keep its finished rows, run the rest")
+    add_fidelity_flags(p)
     add_common_flags(p, writes=True)
     return p
 
@@ -72,6 +74,9 @@ def _cases(args):
 
     if args.spec is not None:
         given = [k for k, v in _FLAG_DEFAULTS.items() if getattr(args, k) != v]
+        if args.fidelity is not None:
+            raise UsageError("--fidelity cannot be combined with a spec file (give the spec "
+                             "a [fidelity] table)")
         if args.ev is not None or given:
             names = (["--ev"] if args.ev is not None else []) + \
                 [f"--{k.replace('_', '-')}" for k in given]
@@ -83,9 +88,17 @@ def _cases(args):
             raise UsageError(str(exc)) from None
     if args.ev is None:
         raise UsageError("give a spec file or --ev")
-    return [SweepCase(ev=ev, ca=args.ca, perturbation=args.perturbation, amplitude=amp,
-                      seed=seed, n_rings=args.n_rings, t_end=args.t_end, integrator="rkc",
-                      tol=args.tol, save_every=args.save_every)
+    from sim.hydro import EPSILON_OVER_H
+
+    choice = fidelity_choice(args, eps_over_h=EPSILON_OVER_H,
+                             given={"--n-rings": args.n_rings != _FLAG_DEFAULTS["n_rings"],
+                                    "--tol": args.tol != _FLAG_DEFAULTS["tol"]})
+    fid = {} if choice is None else dict(n_rings=choice.n_rings, tol=choice.tol,
+                                         precision=choice.precision, fidelity=choice.record())
+    return [SweepCase(**{**dict(ev=ev, ca=args.ca, perturbation=args.perturbation,
+                                amplitude=amp, seed=seed, n_rings=args.n_rings,
+                                t_end=args.t_end, integrator="rkc", tol=args.tol,
+                                save_every=args.save_every), **fid})
             for ev in args.ev for amp in args.amplitude for seed in args.seed]
 
 
@@ -132,6 +145,8 @@ def run(args) -> int:
     done = (table["status"] == "complete").sum()
     counts = table["regime"].value_counts()
     regimes = ", ".join(f"{n} {r}" for r, n in counts.items())
+    fid = cases[0].fidelity if cases else ""
     summary("sweep", f"{len(table)} cases, {done} complete ({regimes}) -> {out}"
-            + (f" and {out.with_suffix('.png')}" if args.plot else ""))
+            + (f" and {out.with_suffix('.png')}" if args.plot else "")
+            + (f"; fidelity {fid.split(';')[0]}" if fid else ""))
     return 0
