@@ -18,6 +18,16 @@ answers
 - ``"decays"`` once the shape's deflection falls below ``dz0 / 20``, or when
   ``t_probe`` is reached without flapping (so a very slow growth counts as a
   decay: the threshold is for reaching flapping within ``t_probe``).
+
+Probe independence (:func:`probe_independence`, any system; :func:`unstable_branch_probes`,
+the sheet): a threshold bracketed with probes of several lengths (300, 600, 1200)
+is a *branch* when the brackets share a point (one amplitude separates decay from
+growth whatever the probe's length), and the *probe's* when they do not: a slow
+growth (rate sigma > 0) from a flat state that is itself unstable puts the
+amplitude needed to reach flapping within ``t_probe`` at ``~ exp(-sigma t_probe)``,
+so the bracket moves with the probe by ``d ln dz0 / d t_probe = -sigma`` (the
+``drift`` reported); a slow decay that lets long probes decide "decays" where short
+ones timed out moves it the other way.
 """
 
 from __future__ import annotations
@@ -30,8 +40,9 @@ import numpy as np
 
 from .sweep import ReducingWriter, SweepCase
 
-__all__ = ["KAPPA_FLAP", "PROBE_T_MIN", "PROBE_WINDOW", "UnstableBranch", "bisect_unstable",
-           "probe", "unstable_branch"]
+__all__ = ["KAPPA_FLAP", "PROBE_T_MIN", "PROBE_WINDOW", "ProbeIndependence", "UnstableBranch",
+           "bisect_threshold", "bisect_unstable", "probe", "probe_independence",
+           "unstable_branch", "unstable_branch_probes"]
 
 #: max |a kappa_y| over the last PROBE_WINDOW strain units above this: reached flapping
 KAPPA_FLAP = 0.5
@@ -153,23 +164,143 @@ def bisect_unstable(ev: float, *, lo: float = 0.005, hi: float = 0.3, rel: float
         outcome, _ = probe(replace(base, amplitude=dz0), t_probe=t_probe)
         return outcome == "flaps"
 
-    def result(low, high, note=""):
-        return UnstableBranch(ev=float(ev), dz0_low=low, dz0_high=high, n_rings=n_rings,
-                              ca=ca, t_probe=t_probe, rel=rel, n_probes=n,
-                              wall_s=time.perf_counter() - wall0, note=note)
+    low, high, note = bisect_threshold(flaps, lo, hi, rel=rel)
+    if note.endswith("does not reach flapping"):
+        note += f" within {t_probe:g}"
+    return UnstableBranch(ev=float(ev), dz0_low=low, dz0_high=high, n_rings=n_rings, ca=ca,
+                          t_probe=t_probe, rel=rel, n_probes=n,
+                          wall_s=time.perf_counter() - wall0, note=note)
 
+
+def bisect_threshold(flaps, lo: float, hi: float, *, rel: float = 0.1
+                     ) -> tuple[float, float, str]:
+    """Geometric bisection of ``flaps(x) -> bool`` between ``lo`` and ``hi``.
+
+    Probes ``hi`` then ``lo`` and halves ``[lo, hi]`` (geometrically) until
+    ``hi / lo - 1 <= rel``. Returns ``(low, high, note)`` with ``flaps(low)``
+    False and ``flaps(high)`` True; NaN bounds and a note when ``hi`` does not
+    flap, or ``(nan, lo, note)`` when ``lo`` already flaps.
+    """
+    if not (0 < lo < hi) or not rel > 0:
+        raise ValueError(f"need 0 < lo < hi and rel > 0, got lo={lo}, hi={hi}, rel={rel}")
     nan = float("nan")
     if not flaps(hi):
-        return result(nan, nan, f"dz0 = {hi:g} does not reach flapping within {t_probe:g}")
+        return nan, nan, f"dz0 = {hi:g} does not reach flapping"
     if flaps(lo):
-        return result(nan, lo, f"dz0 = {lo:g} already flaps: the branch is below it")
+        return nan, lo, f"dz0 = {lo:g} already flaps: the branch is below it"
     while hi / lo - 1 > rel:
         mid = math.sqrt(lo * hi)
         if flaps(mid):
             hi = mid
         else:
             lo = mid
-    return result(lo, hi)
+    return lo, hi, ""
+
+
+@dataclass(frozen=True)
+class ProbeIndependence:
+    """Brackets of one threshold at several probe lengths, and the verdict.
+
+    Attributes
+    ----------
+    t_probes : tuple of float
+        Probe lengths, ascending.
+    lows, highs : tuple of float
+        The bracket per probe length (``lows[k]`` decays, ``highs[k]`` reaches
+        flapping within ``t_probes[k]``); NaN where there was none.
+    verdict : {"branch", "probe", "no bracket"}
+        ``"branch"``: every bracket exists and they share a point
+        (``max(lows) < min(highs)``); ``"probe"``: they exist but do not (the
+        bracket moves with the probe); ``"no bracket"``: some probe length gave
+        none (``note`` says which).
+    drift : float
+        Least-squares slope of ``ln sqrt(low * high)`` against ``t_probe``
+        (1 / strain unit): ~0 for a branch, ``-sigma`` for a slow growth at rate sigma.
+    n_probes : int
+        Probe runs made (a "flaps" within a shorter probe is reused for the longer).
+    note : str
+    """
+
+    t_probes: tuple[float, ...]
+    lows: tuple[float, ...]
+    highs: tuple[float, ...]
+    verdict: str
+    drift: float
+    n_probes: int
+    note: str = ""
+
+    @property
+    def mids(self) -> tuple[float, ...]:
+        return tuple(math.sqrt(a * b) for a, b in zip(self.lows, self.highs))
+
+
+def probe_independence(flaps_within, lo: float, hi: float, *,
+                       t_probes=(300.0, 600.0, 1200.0), rel: float = 0.1) -> ProbeIndependence:
+    """Bracket a threshold with probes of several lengths and say whether it is a branch.
+
+    Parameters
+    ----------
+    flaps_within : callable
+        ``flaps_within(x, t_probe) -> bool``: does the start of amplitude ``x``
+        reach the large state within ``t_probe``?
+    lo, hi : float
+        Initial bracket for every probe length.
+    t_probes : sequence of float
+        Probe lengths (sorted here); at least two.
+    rel : float
+        Bracket width (``hi / lo - 1``) of each bisection.
+
+    Returns
+    -------
+    ProbeIndependence
+    """
+    ts = tuple(sorted(float(t) for t in t_probes))
+    if len(ts) < 2 or ts[0] <= 0:
+        raise ValueError(f"need at least two positive probe lengths, got {t_probes!r}")
+    n = 0
+    flapped: set[float] = set()      # reached flapping within a shorter probe: within a longer too
+    lows, highs, notes = [], [], []
+    for t in ts:
+        def flaps(x, t=t):
+            nonlocal n
+            if x in flapped:
+                return True
+            n += 1
+            ok = bool(flaps_within(x, t))
+            if ok:
+                flapped.add(x)
+            return ok
+        a, b, note = bisect_threshold(flaps, lo, hi, rel=rel)
+        lows.append(a)
+        highs.append(b)
+        if note:
+            notes.append(f"t_probe {t:g}: {note}")
+    good = [k for k in range(len(ts)) if math.isfinite(lows[k]) and math.isfinite(highs[k])]
+    drift = float("nan")
+    if len(good) >= 2:
+        tt = np.array([ts[k] for k in good])
+        lm = np.log([math.sqrt(lows[k] * highs[k]) for k in good])
+        drift = float(np.polyfit(tt, lm, 1)[0])
+    if len(good) < len(ts):
+        verdict = "no bracket"
+    else:
+        verdict = "branch" if max(lows) < min(highs) else "probe"
+    return ProbeIndependence(t_probes=ts, lows=tuple(lows), highs=tuple(highs), verdict=verdict,
+                             drift=drift, n_probes=n, note="; ".join(notes))
+
+
+def unstable_branch_probes(ev: float, *, t_probes=(300.0, 600.0, 1200.0), lo: float = 1e-5,
+                           hi: float = 0.3, rel: float = 0.1, ca: float = 0.01,
+                           n_rings: int = 12, tol: float = 1e-3,
+                           save_every: float = 0.25) -> ProbeIndependence:
+    """:func:`probe_independence` of the sheet's C-start threshold at one E_V (:func:`probe`)."""
+    base = SweepCase(ev=ev, ca=ca, perturbation="c-shape", amplitude=hi, n_rings=n_rings,
+                     t_end=max(t_probes), integrator="rkc", tol=tol, save_every=save_every)
+
+    def flaps_within(dz0, t_probe):
+        return probe(replace(base, amplitude=dz0), t_probe=t_probe)[0] == "flaps"
+
+    return probe_independence(flaps_within, lo, hi, t_probes=t_probes, rel=rel)
 
 
 def _bisect_kw(kw: dict) -> UnstableBranch:

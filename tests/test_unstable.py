@@ -47,3 +47,71 @@ def test_a_stiff_sheet_probe_decays():
     with pytest.raises(ValueError, match="c-shape"):
         unstable.probe(SweepCase(ev=1.0, perturbation="random", amplitude=0.1, n_rings=3),
                        t_probe=1.0)
+
+
+# --- probe independence on a normal form with a known unstable branch -----------------------
+# dr/dt = mu r + r^3 - r^5: for -1/4 < mu < 0 the flat state r = 0 is stable, r_u^2 =
+# (1 - sqrt(1 + 4 mu)) / 2 is the unstable branch (a saddle-node with the stable branch
+# r_s^2 = (1 + sqrt(1 + 4 mu)) / 2 at mu = -1/4); for mu > 0 r = 0 itself is unstable and
+# every start grows, so a "threshold" found with a finite probe is the probe's.
+
+def _normal_form_probe(mu):
+    from scipy.integrate import solve_ivp
+
+    r_flap = 0.9 * math.sqrt((1 + math.sqrt(1 + 4 * mu)) / 2)   # near the stable branch
+
+    def flaps_within(r0, t_probe):
+        if r0 >= r_flap:
+            return True
+        def up(t, r):
+            return r[0] - r_flap
+        up.terminal, up.direction = True, 1
+
+        def down(t, r):
+            return r[0] - r0 / 20
+        down.terminal, down.direction = True, -1
+        sol = solve_ivp(lambda t, r: mu * r + r ** 3 - r ** 5, (0.0, t_probe), [r0],
+                        events=(up, down), rtol=1e-10, atol=1e-14)
+        return sol.t_events[0].size > 0
+    return flaps_within
+
+
+@pytest.mark.parametrize("mu", [-0.1, -0.05, -0.2])
+def test_a_real_branch_does_not_move_with_the_probe(mu):
+    r_u = math.sqrt((1 - math.sqrt(1 + 4 * mu)) / 2)
+    res = unstable.probe_independence(_normal_form_probe(mu), 1e-5, 0.6,
+                                      t_probes=(300, 600, 1200), rel=0.05)
+    assert res.verdict == "branch", res
+    for lo, hi in zip(res.lows, res.highs):
+        assert lo < r_u <= hi and hi / lo - 1 <= 0.05
+    assert abs(res.drift) < 1e-6
+    # a "flaps" at 300 is reused at 600 and 1200: fewer runs than three bisections
+    assert res.n_probes < 3 * (2 + math.ceil(math.log2(math.log(0.6e5) / math.log(1.05))))
+
+
+@pytest.mark.parametrize("mu", [0.004, 0.002])
+def test_a_slow_growth_is_reported_as_the_probes(mu):
+    res = unstable.probe_independence(_normal_form_probe(mu), 1e-6, 0.4,
+                                      t_probes=(300, 600, 1200), rel=0.05)
+    assert res.verdict == "probe", res
+    assert res.highs[0] > res.highs[1] > res.highs[2]        # longer probe: smaller start
+    # the amplitude that reaches flapping within t_probe goes as exp(-mu t_probe)
+    assert res.drift == pytest.approx(-mu, rel=0.1)
+
+
+def test_no_bracket_and_the_sheet_wrapper(monkeypatch):
+    res = unstable.probe_independence(lambda x, t: False, 1e-3, 0.3, t_probes=(300, 600))
+    assert res.verdict == "no bracket" and "does not reach" in res.note
+    with pytest.raises(ValueError):
+        unstable.probe_independence(lambda x, t: True, 1e-3, 0.3, t_probes=(300,))
+    fake = _normal_form_probe(-0.1)
+    seen = []
+
+    def fake_probe(case, *, t_probe):
+        seen.append((case.ev, case.n_rings, case.perturbation, t_probe))
+        return ("flaps" if fake(case.amplitude, t_probe) else "decays"), 1.0
+
+    monkeypatch.setattr(unstable, "probe", fake_probe)
+    res = unstable.unstable_branch_probes(14.0, lo=1e-5, hi=0.6, n_rings=12)
+    assert res.verdict == "branch" and res.t_probes == (300.0, 600.0, 1200.0)
+    assert {s[:3] for s in seen} == {(14.0, 12, "c-shape")}
