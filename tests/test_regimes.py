@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sheetlab.regimes import AngularBasis, classify, settled
+from sheetlab.regimes import ODD_WIGGLE, AngularBasis, classify, settled
 from sheetlab.sweep import ReducingWriter, SweepCase, _reduce, run_case
 from sim.mesh import disk_mesh
 from sim.observables import observables
@@ -149,3 +149,57 @@ def test_early_stop_ends_a_settled_run_and_says_so(monkeypatch):
     assert rec["t_reached"] < case.t_end
     assert rec["regime"] == "flat/rolling" and rec["status"] == "complete"
     assert rec["regime_reason"] == rec["stop_reason"]
+
+
+def _trajectory_on(mesh, shape, *, t_end=300.0, dt=0.5, tilt=lambda t: 0.0):
+    """:func:`_trajectory` on another mesh (the same lab-frame shape, its own nodes)."""
+    ref = mesh.points
+    w = ReducingWriter(ref)
+    for t in np.arange(0.0, t_end + 1e-9, dt):
+        p = _rot_z(ref, -t / 2)
+        p[:, 2] = shape(t, p[:, 0], p[:, 1])
+        p = _rot_x(p, tilt(t))
+        w.save(t, p, observables(p, mesh))
+    t, obs, odd, dw = w.arrays()
+    rec = dict(status="complete")
+    rec.update(_reduce(t, obs, odd, dw))
+    return rec
+
+
+def _noise_on(mesh):
+    return np.random.default_rng(5).uniform(-1, 1, mesh.n_nodes)
+
+
+@pytest.mark.parametrize("regime", list(CASES))
+def test_the_same_motion_on_two_meshes_gets_the_same_label(regime):
+    """The classifier's criteria are mesh-independent: one motion sampled on a coarse and a
+    fine ring mesh (and the spiral triangulation) gets one label, the same period and the
+    same odd share."""
+    from sim.mesh import spiral_disk_mesh
+
+    recs = []
+    meshes = (disk_mesh(6), disk_mesh(9), spiral_disk_mesh(6))
+    for mesh in meshes:
+        kw = dict(CASES[regime])
+        if regime == "flat/rolling":      # node noise: each mesh its own nodes
+            noise = _noise_on(mesh)
+            kw["shape"] = lambda t, x, y, noise=noise: 1e-4 * np.exp(-t / 30) * noise
+        recs.append(_trajectory_on(mesh, dt=1.0, **kw))
+    labels = [classify(r).regime for r in recs]
+    assert labels == [regime] * 3, labels
+    if regime == "flapping":
+        periods = [r["period"] for r in recs]
+        assert np.allclose(periods, T_FLAP, rtol=2e-3), periods
+    if regime in ("flapping", "wiggling"):
+        odd = [r["odd_fraction_late"] for r in recs]
+        assert abs(odd[0] - odd[1]) < 0.02, odd     # the rings resolve the modes exactly
+        # the spiral (radial bins, not rings) leaks between modes but stays far on the
+        # same side of the wiggling threshold
+        assert abs(odd[2] - ODD_WIGGLE) > 0.3 and (odd[2] > ODD_WIGGLE) == (odd[0] > ODD_WIGGLE)
+
+
+def test_real_runs_on_two_meshes_get_the_same_label():
+    """A stiff sheet's C start (E_V 1) decays to flat on n_rings 3 and 4 alike."""
+    recs = [run_case(SweepCase(ev=1.0, perturbation="c-shape", amplitude=0.1, n_rings=n,
+                               t_end=60.0, save_every=0.5)) for n in (3, 4)]
+    assert [r["regime"] for r in recs] == ["flat/rolling"] * 2, [r["regime"] for r in recs]
