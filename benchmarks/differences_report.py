@@ -256,6 +256,15 @@ def report(table: pd.DataFrame, series: pd.DataFrame, text=None) -> None:
           f"{FIG_TILT.name}")
 
 
+def _honest_period():
+    """Median, sd, min, max and count of the period's extrapolations (fidelity_table.py)."""
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "period_extrapolations.csv"
+    if not path.exists():
+        return (np.nan,) * 4 + (0,)
+    v = pd.read_csv(path).query("quantity == 'period'").limit.to_numpy()
+    return float(np.median(v)), float(np.std(v, ddof=1)), float(v.min()), float(v.max()), v.size
+
+
 def _pick(t: pd.DataFrame, **kw) -> pd.Series | None:
     """The one row of ``t`` matching ``kw`` (floats compared with isclose), or None."""
     sel = np.ones(len(t), bool)
@@ -289,6 +298,11 @@ def _text(t: pd.DataFrame, facts: dict) -> str:
     ca = {(n, c): _pick(per, n_rings=n, ca=c, eps_over_h=0.4, group="period", eps_fixed=0.0)
           for n in (8, 12) for c in (0.005, 0.01, 0.02)}
     m, e = facts.get("converged", (np.nan, np.nan))
+    hm, hs, hlo, hhi, hn = _honest_period()
+    honest = (f"continuum limit {hm:.2f} ± {hs:.2f} (sd over {hn} extrapolations: fit forms, "
+              f"series, meshes, windows, estimators; range {hlo:.2f}–{hhi:.2f}; "
+              "benchmarks/fidelity_table.py); the joint fit alone "
+              f"{m:.2f} ± {e:.2f} understates the error") if hn else f"converged {m:.2f} ± {e:.2f}"
     ratio = per.period / per.marker_period
     lines = [
         "Command: `nice -n 19 python benchmarks/differences_study.py --group period --group "
@@ -308,7 +322,7 @@ def _text(t: pd.DataFrame, facts: dict) -> str:
         "",
         "| claim | paper | here |",
         "|---|---|---|",
-        f"| flapping period at E_V 47 | ≈ 15 (experiment 15.1) | converged {m:.2f} ± {e:.2f}; "
+        f"| flapping period at E_V 47 | ≈ 15 (experiment 15.1) | {honest}; "
         f"n_rings 12 (the paper's 1152 triangles): {_v(T[(12, .4)], 'period')} at ε/h 0.4, "
         f"{_v(T[(12, .2)], 'period')} at ε/h 0.2 |",
         "| end of flapping | 64 | symmetric flapping periodic up to ≥ 64 on n_rings 16 "
@@ -326,7 +340,7 @@ def _text(t: pd.DataFrame, facts: dict) -> str:
         "",
         "**What the measurements say**",
         "",
-        f"- **Period at E_V 47: converged T = {m:.2f} ± {e:.2f}** (joint extrapolation "
+        f"- **Period at E_V 47: {honest}** (joint extrapolation "
         "h → 0 of three mesh series at ε/h = 0.2, 0.4, 0.8, n_rings 8–20, which all head to "
         f"the same limit from both sides), {100 * (m / PAPER_T - 1):+.1f} % from the paper's "
         f"15 (experiment 15.1). The discretization error is set mainly by ε/h: on n_rings 8, "
