@@ -186,7 +186,12 @@ def main() -> int:
                           for r in unstable.itertuples()))
     wall = df.wall_s.sum()
     body = f"""Command: `nice -n 5 sheetlab sweep docs/results/bifurcation.toml --out
-docs/results/bifurcation.csv --jobs 1`, then `python benchmarks/bifurcation_diagram.py`.
+docs/results/bifurcation.csv --jobs 1` with the spec's mesh then set to n_rings 8, RKC tol
+1e-3 (the run predates the spec's `[fidelity]` table, which now picks the mesh), then
+`python benchmarks/bifurcation_diagram.py`. **n_rings 8 is not resolved for the regime**:
+its C mode is linearly unstable from E_V 13 (n_rings 12: 18.9), so random starts flap at
+17–20 where n_rings 12 and 16 stay flat; the regimes at two finer meshes are in "Fidelity per
+question", the claims with error bars in "Claims against the paper, with error bars".
 The specification is the issue's full grid: {n_spec} runs (21 E_V from 5 to 80; random
 starts 1e-4 a with seeds 0 and 1; C shapes Δz0 = 0.02, 0.1, 0.3 a; Ca 0.01; n_rings 8;
 RKC tol 1e-3; 800 strain units with early stop once the regime is settled). **The table
@@ -207,7 +212,7 @@ azimuthal modes carry > 50 % of the deflection, tilted > 0.01, flapping = period
 
 ![Fig. 2d: max |a κ| against E_V](results_bifurcation_kappa.png)
 
-The paper's claims beside the values measured here:
+The paper's claims beside the values measured here (n_rings 8 only):
 
 {chr(10).join(cl)}
 
