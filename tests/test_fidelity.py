@@ -190,3 +190,21 @@ def test_sweep_records_the_choice_per_row(tmp_path, capsys, monkeypatch):
     cases = _cases(args)
     assert [c.n_rings for c in cases] == [12, 12]
     assert all("regime to 0 -> n_rings 12" in c.fidelity for c in cases)
+
+
+def test_stability_records_the_choice(tmp_path, capsys, monkeypatch):
+    import json
+
+    import sheetlab.fidelity as fid
+
+    t = TABLE.copy()
+    t.loc[len(t)] = _row("threshold", 3, 0.3)
+    monkeypatch.setattr(fid, "_packaged_table", lambda: validate_fidelity_table(t))
+    out = tmp_path / "st"
+    assert main(["stability", "--ev", "20", "--modes", "2", "--steps", "2", "--fidelity",
+                 "auto", "--quantity", "threshold", "--accuracy", "0.5", "--out", str(out),
+                 "--quiet"]) == 0
+    assert "fidelity auto: n_rings 3 for threshold to 0.5 (shown 0.3)" in capsys.readouterr().out
+    rec = json.loads((out / "fidelity.json").read_text())
+    assert rec["fidelity_n_rings"] == 3 and rec["fidelity_evidence"] == "runs x"
+    assert set(pd.read_csv(out / "stability.csv").n_rings) == {3}
