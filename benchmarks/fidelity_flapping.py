@@ -187,7 +187,10 @@ def main(argv=None) -> int:
                    f"cheapest run ({int(chosen.int_n_rhs)} rhs evaluations, {chosen.wall_s:.0f} s) "
                    f"whose period ({100 * chosen.d_period:+.1f} %) and max |a κ_y| "
                    f"({100 * chosen.d_kappa:+.1f} %) are within {100 * args.within:g} % of the "
-                   f"finest run.")
+                   f"finest run. That is a difference from the finest run, not an error: "
+                   f"against the continuum limit, and for the regime and the thresholds, see "
+                   f"\"Fidelity per question\" (its table, not this one, is what "
+                   f"`--fidelity auto` uses; n_rings 8 does not resolve the regime).")
     notes = interpret(df, chosen, args.within)
     print(f"\n{verdict}\n{notes}\nsweep wall time {wall:.0f} s on {args.workers} workers")
     if args.quick:

@@ -277,6 +277,25 @@ def report(table, pex, T0, Tsd, Tlo, Thi, A0, Asd, Alo, Ahi, agree) -> str:
                   else ("yes" if r[c] else "**no**")
                   for c in agree.columns if c.startswith("agree_")]
             lines.append(f"| {r.ev:g} | " + " | ".join(cells) + " | " + " | ".join(ag) + " |")
+    es = RES / "early_stop_check.csv"
+    if es.exists() and (RES / "bifurcation_meshes.csv").exists():
+        full = pd.read_csv(es)
+        early = pd.read_csv(RES / "bifurcation_meshes.csv")
+        lines += ["", "Early stop (flat runs end once `sheetlab.regimes.settled` says flat: "
+                  "deflection < 1e-4 over a 100-unit window and, extrapolated to t = 800 at its "
+                  "window-to-window growth, still below it). The same cases run to 800 "
+                  "(`benchmarks/early_stop_check.py`, `docs/results/early_stop_check.csv`):", ""]
+        for r in full.itertuples():
+            e = early[(early.ev == r.ev) & (early.n_rings == r.n_rings)
+                      & (early.seed == r.seed)]
+            if len(e):
+                e = e.iloc[0]
+                lines.append(f"- E_V {r.ev:g}, n_rings {r.n_rings}: stopped at t = "
+                             f"{e.t_reached:g} as {e.regime} (deflection {e.deflection:.1e}); "
+                             f"run to {r.t_reached:g}: {r.regime} (deflection "
+                             f"{r.deflection:.1e}) — "
+                             + ("the same regime" if r.regime == e.regime else
+                                "**a different regime**"))
     return "\n".join(lines)
 
 
