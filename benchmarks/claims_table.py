@@ -86,10 +86,16 @@ def rows() -> list[tuple[str, str, str, str, str]]:
     cells = [f"n_rings {n}: {_boundary(r[r.n_rings == n], 'flat/rolling', 'wiggling')}"
              for n in meshes]
     fine = [n for n in meshes if n > 8 and (r.n_rings == n).any()]
+    th = _read("stability_thresholds.csv")
+    s_thr = "" if th is None else "; the Floquet S threshold is " + ", ".join(
+        f"{v:.1f} (n_rings {n})" for n, v in th[(th.kind == "shape") & (th.name == "S")]
+        .sort_values("n_rings")[["n_rings", "ev_cross"]].itertuples(index=False))
     out.append(("random start: flat → wiggling", "22", "; ".join(cells),
                 f"{max(fine) if fine else 8}",
                 "n_rings 8 flaps at 17–20 (its C mode is linearly unstable from E_V 13.0); "
-                "per E_V agreement of the meshes: docs/results/bifurcation_meshes_agreement.csv"))
+                "the boundary moves with the mesh as the S threshold does" + s_thr
+                + " (not converged: no continuum value); per E_V agreement of the meshes: "
+                "docs/results/bifurcation_meshes_agreement.csv"))
     ro = r[r.normal_z_final < 0.5]
     out.append(("random start: reorientation", "above ~38",
                 "|n_z| < 0.5 at the end only at " + ", ".join(
@@ -114,7 +120,6 @@ def rows() -> list[tuple[str, str, str, str, str]]:
                     "at E_V 14–17 on n_rings 8 the bracket follows the C growth over a 300-unit "
                     "probe (issue 20: d ln Δz0 / dσ_C ≈ −280; a probe effect); a branch is one whose bracket does not move with "
                     "the probe (sheetlab.unstable.probe_independence)"))
-    th = _read("stability_thresholds.csv")
     if th is not None:
         s = th[th.kind == "shape"]
         per_mesh = "; ".join(
