@@ -209,8 +209,9 @@ def main() -> int:
             + value_rows(runs, "amplitude", "kappa_max", A0, Asd)
             + regime_rows(agree) + FLOQUET_ROWS)
     table = validate_fidelity_table(pd.DataFrame(rows, columns=list(TABLE_COLUMNS)))
+    out = table.assign(n_rings=table.n_rings.astype("Int64"))
     for path in (RES / "fidelity.csv", ROOT / "sheetlab" / "data" / "fidelity.csv"):
-        table.to_csv(path, index=False)
+        out.to_csv(path, index=False)
     replace_section(RESULTS, SECTION, report(table, pex, T0, Tsd, Tlo, Thi, A0, Asd, Alo, Ahi,
                                              agree), header="# Scientific results\n")
     print(report(table, pex, T0, Tsd, Tlo, Thi, A0, Asd, Alo, Ahi, agree))
