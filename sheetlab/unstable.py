@@ -21,8 +21,9 @@ answers
 
 Probe independence (:func:`probe_independence`, any system; :func:`unstable_branch_probes`,
 the sheet): a threshold bracketed with probes of several lengths (300, 600, 1200)
-is a *branch* when the brackets share a point (one amplitude separates decay from
-growth whatever the probe's length), and the *probe's* when they do not: a slow
+is a *branch* when the brackets of the longest probes share a point (one amplitude
+separates decay from growth however much longer the probe), and the *probe's*
+when they do not: a slow
 growth (rate sigma > 0) from a flat state that is itself unstable puts the
 amplitude needed to reach flapping within ``t_probe`` at ``~ exp(-sigma t_probe)``,
 so the bracket moves with the probe by ``d ln dz0 / d t_probe = -sigma`` (the
@@ -41,7 +42,7 @@ import numpy as np
 from .sweep import ReducingWriter, SweepCase
 
 __all__ = ["KAPPA_FLAP", "PROBE_T_MIN", "PROBE_WINDOW", "ProbeIndependence", "UnstableBranch",
-           "bisect_threshold", "bisect_unstable", "probe", "probe_independence",
+           "bisect_threshold", "bisect_unstable", "probe", "probe_independence", "probe_verdict",
            "unstable_branch", "unstable_branch_probes"]
 
 #: max |a kappa_y| over the last PROBE_WINDOW strain units above this: reached flapping
@@ -209,10 +210,12 @@ class ProbeIndependence:
         The bracket per probe length (``lows[k]`` decays, ``highs[k]`` reaches
         flapping within ``t_probes[k]``); NaN where there was none.
     verdict : {"branch", "probe", "no bracket"}
-        ``"branch"``: every bracket exists and they share a point
-        (``max(lows) < min(highs)``); ``"probe"``: they exist but do not (the
-        bracket moves with the probe); ``"no bracket"``: some probe length gave
-        none (``note`` says which).
+        ``"branch"``: the brackets of the two longest probes share a point (the
+        bracket stopped moving; a shorter probe may still have been too short,
+        see ``lows``/``highs``); ``"probe"``: they do not (the bracket moves with
+        the probe; a longest probe that flaps already at ``lo`` counts as the
+        bracket ``(0, lo]``); ``"no bracket"``: the two longest probes give no
+        comparable bracket (nothing flaps, or both flap already at ``lo``).
     drift : float
         Least-squares slope of ``ln sqrt(low * high)`` against ``t_probe``
         (1 / strain unit): ~0 for a branch, ``-sigma`` for a slow growth at rate sigma.
@@ -281,12 +284,24 @@ def probe_independence(flaps_within, lo: float, hi: float, *,
         tt = np.array([ts[k] for k in good])
         lm = np.log([math.sqrt(lows[k] * highs[k]) for k in good])
         drift = float(np.polyfit(tt, lm, 1)[0])
-    if len(good) < len(ts):
-        verdict = "no bracket"
-    else:
-        verdict = "branch" if max(lows) < min(highs) else "probe"
+    verdict = probe_verdict(lows, highs)
     return ProbeIndependence(t_probes=ts, lows=tuple(lows), highs=tuple(highs), verdict=verdict,
                              drift=drift, n_probes=n, note="; ".join(notes))
+
+
+def probe_verdict(lows, highs) -> str:
+    """The verdict of :class:`ProbeIndependence` from brackets ordered by probe length."""
+    def interval(k):        # what probe k says about the threshold
+        if math.isfinite(lows[k]):
+            return lows[k], highs[k]
+        if math.isfinite(highs[k]):      # flaps already at lo: below it
+            return 0.0, highs[k]
+        return math.nan, math.inf        # nothing flaps
+
+    (a0, a1), (b0, b1) = interval(len(lows) - 2), interval(len(lows) - 1)
+    if math.isinf(b1) or math.isinf(a1) or (a0 == 0.0 and b0 == 0.0):
+        return "no bracket"
+    return "branch" if max(a0, b0) <= min(a1, b1) * (1 + 1e-12) else "probe"
 
 
 def unstable_branch_probes(ev: float, *, t_probes=(300.0, 600.0, 1200.0), lo: float = 1e-5,

@@ -115,3 +115,15 @@ def test_no_bracket_and_the_sheet_wrapper(monkeypatch):
     res = unstable.unstable_branch_probes(14.0, lo=1e-5, hi=0.6, n_rings=12)
     assert res.verdict == "branch" and res.t_probes == (300.0, 600.0, 1200.0)
     assert {s[:3] for s in seen} == {(14.0, 12, "c-shape")}
+
+
+def test_a_bracket_that_stops_moving_is_a_branch_and_one_below_lo_is_the_probes():
+    # a threshold that a 300-unit probe overestimates but 600 and 1200 agree on
+    res = unstable.probe_independence(lambda x, t: x >= (0.06 if t < 600 else 0.05), 1e-4, 0.3,
+                                      rel=0.05)
+    assert res.verdict == "branch" and res.lows[1] == res.lows[2]
+    # a threshold falling as exp(-0.01 t_probe) that leaves the bracket at the longest probe
+    res = unstable.probe_independence(lambda x, t: x >= 0.3 * math.exp(-0.01 * t), 1e-5, 0.9,
+                                      rel=0.05)
+    assert math.isnan(res.lows[2]) and res.verdict == "probe"
+    assert res.drift == pytest.approx(-0.01, rel=0.05)
