@@ -87,6 +87,8 @@ def rows() -> list[tuple[str, str, str, str, str]]:
              for n in meshes]
     fine = [n for n in meshes if n > 8 and (r.n_rings == n).any()]
     th = _read("stability_thresholds.csv")
+    if th is not None and "eps_over_h" in th:   # the mesh series at the default eps/h
+        th = th[(th.kind == "continuum") | (th.eps_over_h.round(6) == 0.4)]
     s_thr = "" if th is None else "; the Floquet S threshold is " + ", ".join(
         f"{v:.1f} (n_rings {n})" for n, v in th[(th.kind == "shape") & (th.name == "S")]
         .sort_values("n_rings")[["n_rings", "ev_cross"]].itertuples(index=False))
@@ -126,11 +128,20 @@ def rows() -> list[tuple[str, str, str, str, str]]:
             f"{name}: " + " / ".join(f"{v:.1f}" for v in s[s.name == name].sort_values(
                 "n_rings").ev_cross) + f" (n_rings {' / '.join(str(n) for n in sorted(s[s.name == name].n_rings))})"
             for name in ("S", "M", "C"))
-        out.append(("linear thresholds M1 (S), M2 (M), M3 (C)", "22, 38, 48", per_mesh,
+        lim = th[th.kind == "continuum"].set_index("name") if "ev_err" in th else None
+        cont = ""
+        if lim is not None and "S" in lim.index:
+            r = lim.loc["S"]
+            cont = (f"; h → 0: S {r.ev_cross:.1f} ± {r.ev_err:.1f} (σ-based {r.ev_lo:.1f}–"
+                    f"{r.ev_hi:.1f}); M and C: lower bounds only (the finest mesh's values; "
+                    "their series are not in the asymptotic range)")
+        out.append(("linear thresholds M1 (S), M2 (M), M3 (C)", "22, 38, 48", per_mesh + cont,
                     str(int(s.n_rings.max())),
-                    "not converged: the thresholds move with the mesh (C by +5.9 then +8.7); "
-                    "no continuum value yet (issue 19), so the fidelity table has no evidence "
-                    "for thresholds"))
+                    "the thresholds rise with refinement at order ≈ 0.45 (the edge-singular "
+                    "traction smoothed over ε ∝ h) and the C threshold runs away (σ_C hardly "
+                    "depends on E_V, so small discretization shifts move it far); with a "
+                    "plate's Poisson ratio 0.5 instead of the dihedral energy's ≈ −0.25 the "
+                    "onsets move to much lower E_V (docs/results.md, 'Floquet stability')"))
     if dif is not None:
         end = dif[(dif.group == "end") & (dif.triangulation == "rings")]
         ok = end[end.period_ok.astype(str) == "True"]

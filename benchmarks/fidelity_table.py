@@ -8,9 +8,9 @@ Reads (never runs a simulation):
 - ``docs/results/bifurcation.csv`` (n_rings 8) and ``bifurcation_meshes.csv``
   (n_rings 12, 16; ``sheetlab sweep docs/results/bifurcation_meshes.toml``): the
   regimes of random 1e-4 starts at the same E_V and seed on three meshes;
-- the Floquet evidence for ``threshold`` and ``growth_rate``: :data:`FLOQUET_ROWS`
-  (no evidence until the continuum-limit tables of issue 19 exist; adding one is
-  replacing its row there).
+- ``docs/results/stability_thresholds.csv`` (benchmarks/stability_continuum.py):
+  the S threshold on each mesh against its continuum limit (``threshold``); the
+  growth rate has no row of evidence (:data:`GROWTH_ROW`).
 
 The continuum limit of the period (and amplitude) is the median over every
 extrapolation h -> 0 (:func:`sheetlab.growth.richardson`) of: fit form (order p
@@ -59,19 +59,49 @@ SECTION = "## Fidelity per question"
 #: model that serves", benchmarks/fidelity_flapping.py): relative change of T and max |a kappa_y|
 TOL_SHARE = {"period": 0.0004, "amplitude": 0.0080}
 TOL_EVIDENCE = "tol 1e-3 vs 1e-4: docs/results.md 'Fidelity: the cheapest model that serves'"
-#: the Floquet quantities: no evidence until the continuum-limit tables exist (issue 19);
-#: replace a row by its setting, error and evidence to make it choosable
-FLOQUET_ROWS = [
-    dict(quantity="threshold", n_rings=np.nan, eps_over_h=0.4, tol=np.nan, precision="float64",
-         error=np.nan, conditions="rolling disk, Ca 0.01", reference="continuum limit h -> 0",
-         evidence="", note="no evidence: the thresholds move with the mesh at n_rings 8-16 "
-         "(docs/results/stability_thresholds.csv); awaiting n_rings 8-24 (issue 19)"),
-    dict(quantity="growth_rate", n_rings=np.nan, eps_over_h=0.4, tol=np.nan,
-         precision="float64", error=np.nan, conditions="rolling disk, Ca 0.01",
-         reference="continuum limit h -> 0", evidence="",
-         note="no evidence: the C growth rate at fixed E_V falls with refinement "
-         "(docs/results/stability.csv); awaiting n_rings 8-24 (issue 19)"),
-]
+#: the growth rate: no mesh shows it against the continuum limit to a useful relative
+#: accuracy (the limit is known to about +-0.06, docs/results.md "Floquet stability")
+GROWTH_ROW = dict(
+    quantity="growth_rate", n_rings=np.nan, eps_over_h=0.4, tol=np.nan, precision="float64",
+    error=np.nan, conditions="rolling disk, Ca 0.01", reference="continuum limit h -> 0",
+    evidence="docs/results/stability.csv (n_rings 8-24)",
+    note="no evidence: sigma at fixed E_V still moves by 0.01 per refinement at n_rings 24 "
+         "and its h -> 0 limit is known to about +-0.06 (order ~0.45)")
+
+
+def floquet_rows() -> list[dict]:
+    """Threshold rows: each mesh's S threshold (the first onset on fine meshes) against its
+    continuum limit (benchmarks/stability_continuum.py); M and C have none (their series
+    are not in the asymptotic range on these meshes), so they are not evidence."""
+    path = RES / "stability_thresholds.csv"
+    rows = []
+    if path.exists():
+        t = pd.read_csv(path)
+        lim = t[(t.kind == "continuum") & (t.name == "S")]
+        per = t[(t.kind == "shape") & (t.name == "S") & (t.eps_over_h.round(6) == 0.4)]
+        if len(lim) and np.isfinite(lim.ev_cross.iloc[0]):
+            x0, e0 = float(lim.ev_cross.iloc[0]), float(lim.ev_err.iloc[0])
+            for _, r in per.sort_values("n_rings").iterrows():
+                if not np.isfinite(r.ev_cross):
+                    continue
+                rows.append(dict(
+                    # tol: the base state's RKC tolerance (sim.rolling.rolling_base_state)
+                    quantity="threshold", n_rings=int(r.n_rings), eps_over_h=0.4, tol=1e-7,
+                    precision="float64", error=round((abs(r.ev_cross - x0) + e0) / x0, 4),
+                    conditions="rolling disk, Ca 0.01, the S mode (first onset from "
+                               "n_rings 16)",
+                    reference=f"continuum limit {x0:.1f} +- {e0:.1f} (h -> 0, n_rings 8-24)",
+                    evidence="docs/results/stability_thresholds.csv; python "
+                             "benchmarks/stability_continuum.py --report",
+                    note=f"S threshold {r.ev_cross:.2f} at n_rings {int(r.n_rings)}"))
+    if not rows:
+        rows.append(dict(quantity="threshold", n_rings=np.nan, eps_over_h=0.4, tol=np.nan,
+                         precision="float64", error=np.nan, conditions="rolling disk, Ca 0.01",
+                         reference="continuum limit h -> 0", evidence="",
+                         note="no evidence: no continuum limit of the thresholds yet"))
+    return rows + [GROWTH_ROW]
+
+
 SERIES_EPS = (0.2, 0.4, 0.8)
 WINDOWS = (40.0, 100.0)
 ESTIMATORS = ("zero_crossings", "fft", "auto")
@@ -207,7 +237,7 @@ def main() -> int:
     agree.to_csv(RES / "bifurcation_meshes_agreement.csv", index=False)
     rows = (value_rows(runs, "period", "period", T0, Tsd)
             + value_rows(runs, "amplitude", "kappa_max", A0, Asd)
-            + regime_rows(agree) + FLOQUET_ROWS)
+            + regime_rows(agree) + floquet_rows())
     table = validate_fidelity_table(pd.DataFrame(rows, columns=list(TABLE_COLUMNS)))
     out = table.assign(n_rings=table.n_rings.astype("Int64"))
     for path in (RES / "fidelity.csv", ROOT / "sheetlab" / "data" / "fidelity.csv"):
