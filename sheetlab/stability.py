@@ -93,9 +93,14 @@ def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: i
         Bend as a plate of this Poisson ratio (:func:`sim.rolling.z_jacobian`);
         ``None``: the dihedral energy of the simulator.
 
-    Returns ``(rows, shapes)``: one row per distinct mode, ranked by growth
-    rate, and ``shapes`` (N_SAVED_MODES, N) complex. An eigensolve that did not
-    meet its tolerance gives rows with ``converged = False`` and its residual.
+    Returns
+    -------
+    rows : list of dict
+        One row per distinct mode, ranked by growth rate (an eigensolve that did
+        not meet its tolerance gives rows with ``converged = False`` and its
+        residual).
+    shapes : (N_SAVED_MODES, N) complex array
+        The leading modes' shapes.
     """
     t = time.perf_counter()
     params = SheetParams(ev=ev, ca=base.params.ca, kb_ratio=base.params.kb_ratio)
