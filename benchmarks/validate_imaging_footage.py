@@ -24,9 +24,9 @@ import numpy as np
 from _docs import replace_section
 
 from imaging import synthetic as S
-from imaging.calibration import board_points, calibrate_camera, calibrate_laser
+from imaging.calibration import board_points, calibrate_camera
 from imaging.extract import ExtractOptions, measure_frame
-from imaging.geometry import Geometry
+from imaging.geometry import Geometry, calibrate_laser
 from imaging.roi import Roi
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -23,7 +23,7 @@ import importlib
 #: cheap and ``sheetlab --help`` starts neither numba nor OpenCV.
 _EXPORTS = {
     "detect_bit_depth": "bitdepth", "calibrate_camera": "calibration",
-    "calibrate_laser": "calibration", "Disk": "disk", "find_disk": "disk",
+    "calibrate_laser": "geometry", "Disk": "disk", "find_disk": "disk",
     "ExtractOptions": "options", "FrameMeasurement": "measure", "extract_kappa": "extract",
     "measure_frame": "measure", "LineFit": "fit", "fit_laser_line": "fit",
     "ArrayFrames": "frames", "FrameSource": "frames", "ImageFolderFrames": "frames",

@@ -21,7 +21,7 @@ and read as an OpenCV FileStorage YAML (:func:`write_camera_file`,
 
 Laser sheet
 -----------
-:func:`calibrate_laser` measures the line's across position on a flat target
+:func:`imaging.geometry.calibrate_laser` measures the line's across position on a flat target
 at each known height (:func:`imaging.geometry.line_positions_px`) and fits
 ``across = across0 + sign * z / tan(alpha)`` (:func:`imaging.geometry.calibrate_tan_alpha`),
 giving tan(alpha) with its standard error and the residuals.
@@ -47,7 +47,6 @@ __all__ = [
     "calibrate_camera",
     "calibrate_from_corners",
     "heldout_error",
-    "calibrate_laser",
     "find_board",
     "read_camera_file",
     "read_laser_file",
@@ -491,47 +490,6 @@ class LaserCalibration:
     um_per_px: float
     sign: int = 1
     source: str = field(default="", compare=False)
-
-
-def calibrate_laser(frames, heights_mm, *, um_per_px: float, method: str = "centroid",
-                    line_sigma_px: float = 1.5, orientation: str = "auto",
-                    roi=None, sign: int = 1,
-                    bit_depth: int | None = None) -> LaserCalibration:
-    """tan(alpha) from frames of a flat target at known heights (one frame per height).
-
-    Parameters
-    ----------
-    frames : FrameSource or sequence of ndarray
-    heights_mm : sequence of float
-        Target height of each frame, mm (at least two different ones).
-    um_per_px : float
-        Pixel size, micrometres.
-    method, line_sigma_px, orientation, roi, sign, bit_depth
-        As for :func:`imaging.geometry.line_positions_px`.
-
-    Returns
-    -------
-    LaserCalibration
-
-    Raises
-    ------
-    ValueError
-        Counts differ, fewer than two heights, no line in a frame, the line
-        does not move with height.
-    """
-    from .geometry import calibrate_tan_alpha, line_positions_px
-    z = np.asarray(heights_mm, dtype=np.float64).ravel()
-    if len(frames) != z.size:
-        raise ValueError(f"{len(frames)} frames but {z.size} heights")
-    pos, orient = line_positions_px(frames, method=method, line_sigma_px=line_sigma_px,
-                                    orientation=orientation, roi=roi, bit_depth=bit_depth)
-    px = float(um_per_px) * 1e-6
-    cal = calibrate_tan_alpha(pos * px, z * 1e-3, sign=sign)
-    res = pos - (cal.across0_m / px + sign * z * 1e-3 / cal.tan_alpha / px)
-    return LaserCalibration(cal.tan_alpha, cal.tan_alpha_err, cal.alpha_deg, cal.across0_m / px,
-                            orient, tuple(map(float, z)), tuple(map(float, pos)),
-                            tuple(map(float, res)), float(np.sqrt(np.mean(res ** 2))),
-                            float(um_per_px), int(sign))
 
 
 def write_laser_file(path: str | os.PathLike, cal: LaserCalibration) -> None:

@@ -21,12 +21,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._validate import finite_positive, laser_angle
 
-__all__ = ["Geometry", "Calibration", "calibrate_tan_alpha", "calibrate_from_frames",
+if TYPE_CHECKING:   # the type only: calibration is imported where it is used
+    from .calibration import LaserCalibration
+
+__all__ = ["Geometry", "Calibration", "calibrate_laser", "calibrate_tan_alpha",
+           "calibrate_from_frames",
            "undistort_points", "tan_alpha_from_deg", "line_positions_px", "to_sheet_frame",
            "from_sheet_frame", "to_metric"]
 
@@ -413,3 +418,45 @@ def line_positions_px(frames, *, method: str = "centroid", line_sigma_px: float 
             raise ValueError(f"calibration frame {i}: no laser line found")
         pos[i] = np.nanmedian(p) + off
     return pos, o
+
+
+def calibrate_laser(frames, heights_mm, *, um_per_px: float, method: str = "centroid",
+                    line_sigma_px: float = 1.5, orientation: str = "auto",
+                    roi=None, sign: int = 1,
+                    bit_depth: int | None = None) -> LaserCalibration:
+    """tan(alpha) from frames of a flat target at known heights (one frame per height).
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of ndarray
+    heights_mm : sequence of float
+        Target height of each frame, mm (at least two different ones).
+    um_per_px : float
+        Pixel size, micrometres.
+    method, line_sigma_px, orientation, roi, sign, bit_depth
+        As for :func:`imaging.geometry.line_positions_px`.
+
+    Returns
+    -------
+    LaserCalibration
+
+    Raises
+    ------
+    ValueError
+        Counts differ, fewer than two heights, no line in a frame, the line
+        does not move with height.
+    """
+    from .calibration import LaserCalibration
+
+    z = np.asarray(heights_mm, dtype=np.float64).ravel()
+    if len(frames) != z.size:
+        raise ValueError(f"{len(frames)} frames but {z.size} heights")
+    pos, orient = line_positions_px(frames, method=method, line_sigma_px=line_sigma_px,
+                                    orientation=orientation, roi=roi, bit_depth=bit_depth)
+    px = float(um_per_px) * 1e-6
+    cal = calibrate_tan_alpha(pos * px, z * 1e-3, sign=sign)
+    res = pos - (cal.across0_m / px + sign * z * 1e-3 / cal.tan_alpha / px)
+    return LaserCalibration(cal.tan_alpha, cal.tan_alpha_err, cal.alpha_deg, cal.across0_m / px,
+                            orient, tuple(map(float, z)), tuple(map(float, pos)),
+                            tuple(map(float, res)), float(np.sqrt(np.mean(res ** 2))),
+                            float(um_per_px), int(sign))

@@ -491,12 +491,18 @@ def sample_experiment(path: str | os.PathLike | None = None, *, n_rings: int | N
     if missing:
         raise InputError(f"sample description {str(p)!r} lacks {', '.join(missing)}")
     mat, fl = meta["material"], meta["fluid"]
-    if not isinstance(mat, dict) or set(mat) != {"young_pa", "thickness_m", "poisson"}:
-        raise InputError(f"sample description {str(p)!r}: material needs exactly the keys "
-                         "young_pa, thickness_m, poisson")
-    if not isinstance(fl, dict) or set(fl) != {"viscosity_pa_s", "density_kg_m3"}:
-        raise InputError(f"sample description {str(p)!r}: fluid needs exactly the keys "
-                         "viscosity_pa_s, density_kg_m3")
+    for name, d, keys in (("material", mat, ("young_pa", "thickness_m", "poisson")),
+                          ("fluid", fl, ("viscosity_pa_s", "density_kg_m3"))):
+        if not isinstance(d, dict):
+            raise InputError(f"sample description {str(p)!r}: {name} must be a table of "
+                             f"{', '.join(keys)}")
+        extra = sorted(set(d) - set(keys))
+        lack = [k for k in keys if k not in d]
+        if extra or lack:
+            what = (f"unknown key {', '.join(map(repr, extra))}" if extra
+                    else f"lacks {', '.join(lack)}")
+            raise InputError(f"sample description {str(p)!r}: {name} {what} (it takes "
+                             f"exactly {', '.join(keys)})")
     explicit = (n_rings is not None and n_rings != DEMO_FIDELITY["n_rings"]) or \
         (tol is not None and tol != DEMO_FIDELITY["tol"])
     sim = {"transient": transient}

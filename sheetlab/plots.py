@@ -345,7 +345,7 @@ def plot_growth_rates(table, *, ax=None, style: str = "-",
 
 def plot_mode_shapes(points, triangles, shapes, titles, *, axes=None):
     """Height maps of mode shapes over the disk (the paper's Fig. 3b); returns the Axes."""
-    from .stability import real_shape
+    from sim.modeshape import real_shape
 
     if axes is None:
         axes = new_axes(1, len(shapes), figsize=(3 * len(shapes), 3.2))

@@ -29,7 +29,7 @@ from threadpoolctl import threadpool_limits
 
 from sim.floquet import leading_multipliers
 from sim.mesh import sheet_mesh
-from sim.modeshape import classify_shape
+from sim.modeshape import classify_shape, real_shape
 from sim.params import SheetParams
 from sim.rolling import SECTORS, RollingBase, rolling_base_state, rolling_period_map
 
@@ -62,15 +62,6 @@ DEFAULT_EPS_OVER_H = 0.4
 
 #: Leading modes per E_V whose shapes are saved.
 N_SAVED_MODES = 4
-
-
-def real_shape(v: np.ndarray) -> np.ndarray:
-    """The real field ``Re(v e^{i phi})`` of largest norm, scaled to max |z| = 1."""
-    v = np.asarray(v, dtype=complex)
-    # |Re(v e^{i phi})|^2 = (|v|^2 + Re(e^{2 i phi} v.v)) / 2: largest at phi = -arg(v.v)/2
-    phi = -0.5 * np.angle(np.sum(v * v))
-    z = (v * np.exp(1j * phi)).real
-    return z / np.abs(z).max()
 
 
 def stability_rows(base: RollingBase, ev: float, *, n_modes: int = 6, n_steps: int = 16,

@@ -31,7 +31,7 @@ import numpy as np
 
 from .mesh import Mesh
 
-__all__ = ["ShapeClass", "azimuthal_spectrum", "classify_shape"]
+__all__ = ["real_shape", "ShapeClass", "azimuthal_spectrum", "classify_shape"]
 
 
 def _rings(mesh: Mesh):
@@ -123,3 +123,12 @@ def classify_shape(z: np.ndarray, mesh: Mesh, m_max: int = 8) -> ShapeClass:
         label = f"m{m}"
     return ShapeClass(label=label, m_dominant=m, odd_fraction=odd,
                       spectrum=tuple(float(v) for v in e))
+
+
+def real_shape(v: np.ndarray) -> np.ndarray:
+    """The real field ``Re(v e^{i phi})`` of largest norm, scaled to max |z| = 1."""
+    v = np.asarray(v, dtype=complex)
+    # |Re(v e^{i phi})|^2 = (|v|^2 + Re(e^{2 i phi} v.v)) / 2: largest at phi = -arg(v.v)/2
+    phi = -0.5 * np.angle(np.sum(v * v))
+    z = (v * np.exp(1j * phi)).real
+    return z / np.abs(z).max()

@@ -145,8 +145,9 @@ def _camera(args) -> int:
 
 
 def _laser(args) -> int:
-    from imaging.calibration import calibrate_laser, write_laser_file
+    from imaging.calibration import write_laser_file
     from imaging.frames import open_frames
+    from imaging.geometry import calibrate_laser
 
     from .._atomic import atomic_output
 
