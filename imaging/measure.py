@@ -49,7 +49,7 @@ class FrameMeasurement:
         The parabola fit (``fit.ok`` False with the reason on failure; then
         every number is NaN, only ``fit.coeffs`` may keep a rejected fit for
         display).
-    disk : Disk
+    disk : imaging.disk.Disk
         The disk used (``ok`` False and NaNs when measured without a disk).
     orientation : str
         "vertical", "horizontal" or "" (unknown).
