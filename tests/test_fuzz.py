@@ -243,7 +243,8 @@ def _check_one(command, option, value, inputs, capfd):
         if code != 0:
             assert err, argv
         own = {out.name, out.stem + "_truth.csv", out.stem + ".png", out.stem + ".pdf",
-               *([out.stem + ".json"] if command == "render" else [])}  # its sidecar
+               *([out.stem + ".json"] if command == "render" else []),  # its sidecar
+               *([out.stem + ".meta.json"] if command == "extract" else [])}  # settings
         left = [p.name for p in Path(tmp).iterdir() if p.name not in own]
         assert not left, (argv, left)  # no temp file, nothing but the output
     assert _snapshot(inputs) == before, argv  # inputs untouched

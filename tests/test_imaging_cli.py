@@ -268,3 +268,17 @@ def test_existing_output_is_kept_unless_overwrite(tmp_path, capsys):
     assert out.read_text() == "keep me\n"
     rc, _, _ = _run(capsys, *args, "--overwrite")
     assert rc == 0 and len(pd.read_csv(out)) == 3
+
+
+def test_a_csv_table_carries_its_settings_beside_it(tmp_path):
+    import json
+
+    from sheetlab.cli import main
+
+    out = tmp_path / "k.csv"
+    assert main(["extract", str(SAMPLE), "--um-per-px", "50", "--laser-angle", "45",
+                 "--stop", "3", "--out", str(out), "--quiet"]) == 0
+    meta = json.loads((tmp_path / "k.meta.json").read_text())
+    assert meta["um_per_px"] == 50.0 and abs(meta["tan_alpha"] - 1.0) < 1e-12
+    assert main(["extract", str(SAMPLE), "--um-per-px", "50", "--laser-angle", "45",
+                 "--stop", "3", "--out", str(out), "--quiet"]) == 2     # both are outputs

@@ -114,14 +114,26 @@ def _apply_sidecar(args) -> str:
     return f"{meta['_path']}: {', '.join(taken)}" if taken else ""
 
 
-def _write(df, out: Path) -> None:
-    """The table as CSV, or as HDF5 (group ``kappa``, one dataset per column)."""
-    from .._atomic import atomic_output, hdf5_file
+def meta_path(out: Path) -> Path:
+    """``<stem>.meta.json`` beside a CSV kappa table: the settings that made it."""
+    return out.with_name(out.stem + ".meta.json")
 
-    with atomic_output(out) as tmp:
-        if out.suffix.lower() == ".csv":
+
+def _write(df, out: Path) -> None:
+    """The table as CSV (with its settings, ``df.attrs``, in ``<stem>.meta.json`` beside it;
+    both or neither), or as HDF5 (group ``kappa``, one dataset per column, the settings as
+    the group's attributes)."""
+    from .._atomic import atomic_output, atomic_outputs, hdf5_file
+
+    if out.suffix.lower() == ".csv":
+        import json
+
+        meta = {k: v for k, v in df.attrs.items() if v is not None}
+        with atomic_outputs([out, meta_path(out)]) as (tmp, tmp_meta):
             df.to_csv(tmp, index=False)
-            return
+            Path(tmp_meta).write_text(json.dumps(meta, indent=1, default=str) + "\n")
+        return
+    with atomic_output(out) as tmp:
         import h5py
         import numpy as np
 
@@ -144,7 +156,8 @@ def run(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".h5", ".hdf5"):
         raise UsageError(f"--out must end in .csv or .h5, got {out.name}")
-    check_outputs([out], overwrite=args.overwrite)
+    check_outputs([out] + ([meta_path(out)] if out.suffix.lower() == ".csv" else []),
+                  overwrite=args.overwrite)
     from_sidecar = _apply_sidecar(args)
     if from_sidecar and not args.quiet:
         print(f"sheetlab extract: scales from the sidecar {from_sidecar}", file=sys.stderr,
