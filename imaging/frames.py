@@ -459,8 +459,8 @@ class ImageFolderFrames(_Base):
     def get_frame(self, i: int) -> np.ndarray:
         path = self.files[self._check(i)]
         img = _imread(path)
-        if img.shape[:2] != self.shape:
-            raise ValueError(f"frames differ in size: {os.path.basename(path)} is "
+        if img.shape[:2] != self.shape:   # this frame only: a flagged row, not the whole run
+            raise UnreadableFrame(f"frames differ in size: {os.path.basename(path)} is "
                              f"{img.shape[1]}x{img.shape[0]} px, the first is "
                              f"{self.shape[1]}x{self.shape[0]} px")
         return to_grey(img, self.channel)

@@ -71,12 +71,16 @@ def test_folder_with_a_bad_first_frame_and_no_readable_frame(tmp_path):
         open_frames(tmp_path)
 
 
-def test_frames_of_different_sizes_are_an_error(tmp_path):
+def test_a_frame_of_another_size_is_one_flagged_row(tmp_path):
+    """One frame of another size in a folder is its own flagged row (issue 24), not the end
+    of the run: the frames before and after it are measured."""
     f, _ = _small()
     cv2.imwrite(str(tmp_path / "a0.png"), f)
     cv2.imwrite(str(tmp_path / "a1.png"), f[:200])
-    with pytest.raises(ValueError, match="differ in size"):
-        extract_kappa(open_frames(tmp_path), um_per_px=UM, laser_angle_deg=45)
+    cv2.imwrite(str(tmp_path / "a2.png"), f)
+    df = extract_kappa(open_frames(tmp_path), um_per_px=UM, laser_angle_deg=45)
+    assert list(df["ok"]) == [True, False, True]
+    assert "differ in size" in df["reason"].iloc[1]
 
 
 def test_unreadable_video_frame_is_a_row(tmp_path):
