@@ -5,7 +5,7 @@ Pipeline (one module per job): :mod:`~imaging.frames` (lazy frame sources) ->
 (sub-pixel line centres: centroid, Gaussian fit, Steger) -> :mod:`~imaging.fit`
 (robust parabola -> curvature and height at the centre) with
 :mod:`~imaging.bitdepth` (effective bit depth), :mod:`~imaging.calibration`
-(camera and laser-sheet calibration), :mod:`~imaging.overlay` (what was measured) and
+(camera and laser-sheet calibration), :mod:`~imaging.overlay` (what was found) and
 :mod:`~imaging.geometry` (pixel size, sheet angle, sign, calibration,
 undistortion); :mod:`~imaging.measure` measures one frame with
 :mod:`~imaging.options`' validated options, and :mod:`~imaging.extract` runs it

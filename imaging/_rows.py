@@ -2,7 +2,7 @@
 
 One job: turn a range of frames into the rows of :func:`imaging.extract.extract_kappa`'s
 table (:func:`measure_range`, with :func:`frames_ahead` decoding frame ``i + 1`` while
-frame ``i`` is measured). It runs in the calling process or in a pool worker
+frame ``i`` is analysed). It runs in the calling process or in a pool worker
 (:mod:`imaging._pool`), so it imports neither pandas nor the pool.
 """
 
@@ -26,7 +26,7 @@ ROW_FIELDS = ("frame", "kappa_per_m", "kappa_err_per_m", "kappa_per_px", "height
 
 
 def frames_ahead(frames: FrameSource, start: int, stop: int):
-    """Yield ``(i, frame, error)``, decoding frame ``i + 1`` in a thread while ``i`` is measured.
+    """Yield ``(i, frame, error)``, decoding frame ``i + 1`` in a thread while ``i`` is analysed.
 
     ``error`` is the :class:`UnreadableFrame` of a frame that cannot be read
     (``frame`` None); other exceptions propagate.

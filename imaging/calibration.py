@@ -472,7 +472,7 @@ class LaserCalibration:
     orientation : str
         Direction the line runs ("vertical": across is the column).
     heights_mm, across_px, residuals_px : tuple of float
-        Per frame: target height, measured line position, residual of the
+        Per frame: target height, detected line position, residual of the
         straight-line fit.
     rms_px : float
     um_per_px : float

@@ -3,8 +3,8 @@
 One job: :func:`extract_kappa` checks its arguments, cuts the frame range into
 work units (:func:`imaging._rows.measure_range`), runs them in this process or
 in a spawn process pool (:mod:`imaging._pool`) and assembles one DataFrame row
-per frame. Frames that cannot be measured are kept, with ``ok = False`` and a
-``reason``, never silently fitted. One frame is measured by
+per frame. Frames that cannot be analysed are kept, with ``ok = False`` and a
+``reason``, never silently fitted. One frame is analysed by
 :func:`~imaging.measure.measure_frame` (:mod:`imaging.measure`) with
 :class:`~imaging.options.ExtractOptions` (:mod:`imaging.options`); both are
 importable from here too.
@@ -121,14 +121,14 @@ def extract_kappa(frames, geometry: Geometry | None = None,
         +along; on a flat target or a disk at rest it is the camera roll
         ``roll_deg``), ``line_sigma_est_px`` (the line's sigma across it
         from its FWHM, px, also on flagged frames where found: a
-        line much wider than ``line_sigma_px`` is measured with too narrow a
+        line much wider than ``line_sigma_px`` is located with too narrow a
         window; from the mean profile along the line where single rows are too
         noisy; NaN only where no line point was found, never on an ok row), ``n_points``
         (points kept by the fit; points found for failures), ``ok`` (bool),
         ``reason`` (empty when ok), ``orientation``, ``disk_cx_px``,
         ``disk_cy_px``, ``disk_r_px`` (disk found, px), ``bit_depth``, ``roi``
         (the region used, ``"x,y,w,h"``; "" for the whole frame). Every
-        measured number (kappa to ``line_angle_deg``) is NaN where ``ok`` is
+        derived number (kappa to ``line_angle_deg``) is NaN where ``ok`` is
         False. A frame that cannot be
         read is a row with ``ok = False`` and reason ``unreadable frame: ...``.
 

@@ -5,7 +5,7 @@ Conventions
 The image is indexed ``img[row, col]``; the centre of pixel ``j`` is at
 coordinate ``j`` (so pixel ``j`` covers ``[j - 0.5, j + 0.5]``). The line is
 assumed to run *along the rows* (it is "vertical", closer to the image's
-vertical axis); its position is measured *across*, i.e. along each row. A
+vertical axis); its position is located *across*, i.e. along each row. A
 horizontal line is handled by the caller on the transposed image
 (:func:`detect_orientation` says which).
 
@@ -347,7 +347,7 @@ def row_line_points(img: np.ndarray, row0: int, lo: np.ndarray, hi: np.ndarray, 
     img : ndarray, shape (H, W)
         Grey image (uint8, uint16 or float).
     row0 : int
-        First row measured.
+        First row analysed.
     lo, hi : ndarray of int, shape (n,)
         Search interval ``[lo[i], hi[i])`` (columns) of row ``row0 + i``, e.g.
         the chord of the disk shrunk by a margin.
@@ -556,8 +556,8 @@ def detect_orientation(img: np.ndarray, mask: np.ndarray | None = None, *,
     Returns
     -------
     str
-        ``"vertical"`` (line runs along the rows: measured per row),
-        ``"horizontal"`` (measured per column), or ``""`` if no bright line.
+        ``"vertical"`` (line runs along the rows: located per row),
+        ``"horizontal"`` (located per column), or ``""`` if no bright line.
     """
     if img.ndim != 2:
         raise ValueError(f"img must be 2-D, got shape {img.shape}")

@@ -50,7 +50,7 @@ class FrameMeasurement:
         every number is NaN, only ``fit.coeffs`` may keep a rejected fit for
         display).
     disk : imaging.disk.Disk
-        The disk used (``ok`` False and NaNs when measured without a disk).
+        The disk used (``ok`` False and NaNs when analysed without a disk).
     orientation : str
         "vertical", "horizontal" or "" (unknown).
     along_px, across_px : ndarray, shape (n,)
@@ -67,7 +67,7 @@ class FrameMeasurement:
         All candidate line points as found in the image (before the
         amplitude cut and undistortion), full-frame px, for overlays.
     bit_depth : int or None
-        Effective bit depth the frame was measured with.
+        Effective bit depth the frame was analysed with.
     roi : Roi or None
     line_sigma_est_px : float
         The line's Gaussian sigma across it in this frame from its FWHM
@@ -103,7 +103,7 @@ class FrameMeasurement:
         return self.fit.reason
 
 
-#: a line whose measured sigma exceeds this many times the line sigma assumed is "wide"
+#: a line whose estimated sigma exceeds this many times the line sigma assumed is "wide"
 WIDE_LINE_FACTOR = 2.0
 
 #: appended to every failed disk detection (the library names no CLI options)

@@ -1,4 +1,4 @@
-"""Overlays: what the extractor measured, drawn on the frame.
+"""Overlays: what the extractor found, drawn on the frame.
 
 :func:`draw_overlay` returns a BGR uint8 image with the region of interest
 (yellow rectangle), the disk (blue circle), the candidate line points that
@@ -50,7 +50,7 @@ def draw_overlay(frame: np.ndarray, m, *, px_m: float, scaled: bool = True,
     Parameters
     ----------
     frame : ndarray, shape (H, W) or (H, W, 3)
-        The frame measured (grey of any depth, or BGR).
+        The frame analysed (grey of any depth, or BGR).
     m : FrameMeasurement
     px_m : float
         Pixel size, m (the fit's coefficients are in metres).

@@ -1,7 +1,7 @@
 """Synthetic camera frames with a known surface: the imaging ground truth.
 
 Geometry (same as :mod:`imaging.geometry`): the camera looks down ``z``; image
-coordinates in metres are measured from the disk centre,
+coordinates in metres are counted from the disk centre,
 ``x = (col - cx) * px``, ``y = (row - cy) * px``. The laser sheet is
 ``z = tan(alpha) * (across - across0)``, where ``across`` is ``x`` for a
 ``"vertical"`` line (it runs along ``y``, the image rows) and ``y`` for a
@@ -445,7 +445,7 @@ def render_line_through_lens(camera_matrix, dist_coeffs, *, shape: tuple[int, in
     The line is straight in the *ideal* (undistorted) image, through
     ``point_px = (col, row)`` along ``direction``; each pixel's sub-pixel
     points are undistorted (``P = camera_matrix``) and take a Gaussian profile
-    of their distance to it. Undistorting the measured line points therefore
+    of their distance to it. Undistorting the detected line points therefore
     gives a straight line; without undistortion the lens bends it.
 
     Returns

@@ -275,12 +275,12 @@ def laser_kappa(points, triangles, sheet, *, centre_xy=None, rim_margin: float =
 
 def load_sim_kappa(path, *, laser_angle_deg: float = 45.0, x0: float = 0.0,
                    rim_margin: float = 0.03, fit_halfwidth_frac: float = 1.0) -> pd.DataFrame:
-    """Measure a simulated trajectory the way the experiment is measured.
+    """Measure a simulated trajectory the way the experiment is read.
 
     Each saved frame of the HDF5 trajectory (``/trajectory/t`` (T,),
     ``/trajectory/points`` (T, N, 3), ``/mesh/triangles`` (M, 3), optionally
     ``/observables/kappa_y`` (T,), all lengths in units of *a*) is cut by the
-    laser sheet ``z = tan(alpha) (x - x0)`` and measured by
+    laser sheet ``z = tan(alpha) (x - x0)`` and read by
     :func:`laser_kappa` (imaging's own fit), centred on the centre node
     (``/mesh`` attribute ``centre``; the mean of the nodes when absent).
 

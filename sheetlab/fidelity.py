@@ -24,7 +24,7 @@ shown to reach and the runs that show it. Columns:
     Where the evidence holds (E_V, Ca, start); outside it the row is an
     extrapolation, which the choice records.
 ``reference``, ``evidence``, ``note``
-    What the error is measured against, the runs it rests on (tables and case
+    What the error is taken against, the runs it rests on (tables and case
     ids), remarks.
 
 :func:`choose_fidelity` picks, among the rows of a quantity whose ``error`` is

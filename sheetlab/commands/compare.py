@@ -16,7 +16,7 @@ _H5 = (".h5", ".hdf5", ".hdf")
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help=HELP, description=HELP)
     p.add_argument("exp", metavar="EXP", help="experimental kappa table (CSV with strain, a_kappa)")
-    p.add_argument("sim", metavar="SIM", help="simulation: HDF5 trajectory (measured with the "
+    p.add_argument("sim", metavar="SIM", help="simulation: HDF5 trajectory (read with the "
                    "synthetic laser sheet and imaging's fit) or a kappa table CSV")
     p.add_argument("--laser-angle", type=laser_angle(), default=None,
                    help="laser sheet inclination for HDF5 input, degrees (default: the "
@@ -46,7 +46,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def load_any(path: str, *, laser_angle_deg: float, x0: float, **fit):
-    """A kappa table from a CSV, or measured from an HDF5 trajectory."""
+    """A kappa table from a CSV, or read from an HDF5 trajectory."""
     from ..compare import load_kappa_table, load_sim_kappa
 
     if Path(path).suffix.lower() in _H5:

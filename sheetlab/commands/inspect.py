@@ -22,7 +22,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers):
     p = subparsers.add_parser(
-        "inspect", help="measure one frame and draw what was measured (tuning extract)",
+        "inspect", help="measure one frame and draw what was found (tuning extract)",
         description="Measure one frame with extract's options, print the measurement and "
                     "write a PNG overlay: region of interest (yellow), disk (blue), candidate "
                     "line points not fitted (red), fitted points (green; orange: large "
