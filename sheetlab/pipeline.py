@@ -478,13 +478,12 @@ def sample_experiment(path: str | os.PathLike | None = None, *, n_rings: int | N
         Path(str(resources.files("sheetlab") / "data" / "flapping_sample.json"))
     if not p.is_file():
         raise InputError(f"sample description {str(p)!r} not found")
+    from .sidecar import read_json_object
+
     try:
-        meta = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read sample description {str(p)!r}: "
-                         f"{str(exc).splitlines()[0]}") from None
-    if not isinstance(meta, dict):
-        raise InputError(f"sample description {str(p)!r} is not a JSON object")
+        meta = read_json_object(p, "sample description")
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     need = ("video", "um_per_px", "laser_angle_deg", "fps", "radius_mm", "shear_rate_per_s",
             "material", "fluid")
     missing = [k for k in need if k not in meta]

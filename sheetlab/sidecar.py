@@ -28,6 +28,20 @@ SCALE_KEYS = ("um_per_px", "laser_angle_deg", "tan_alpha", "fps", "radius_mm",
               "shear_rate_per_s")
 
 
+def read_json_object(path: str | os.PathLike, what: str) -> dict:
+    """A JSON file holding one object, or ValueError naming ``what`` and the problem
+    (unreadable, not JSON, nested past the parser's depth, not an object)."""
+    p = Path(path)
+    try:
+        meta = json.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        first = (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise ValueError(f"cannot read {what} {str(p)!r}: {first}") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{what} {str(p)!r} is not a JSON object")
+    return meta
+
+
 def sidecar_path(video: str | os.PathLike) -> Path:
     """``<folder>/<stem>.json`` for a video ``<folder>/<stem>.<ext>``."""
     p = Path(video)
@@ -46,13 +60,7 @@ def read_sidecar(video: str | os.PathLike, *, required: bool = False) -> dict | 
         if required:
             raise ValueError(f"no sidecar {str(p)!r} beside the video")
         return None
-    try:
-        meta = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read the sidecar {str(p)!r}: "
-                         f"{str(exc).splitlines()[0]}") from None
-    if not isinstance(meta, dict):
-        raise ValueError(f"the sidecar {str(p)!r} is not a JSON object")
+    meta = read_json_object(p, "the sidecar")
     for k in SCALE_KEYS:
         if k in meta:
             v = meta[k]
