@@ -85,3 +85,20 @@ def short_trajectory(tmp_path_factory, tiny_mesh):
                     perturbation="c-shape", amplitude=0.1, save_every=0.25)
     simulate_to_file(SheetParams(ev=20.0, ca=0.01), cfg, path, mesh=tiny_mesh, progress=False)
     return path
+
+
+def hdf5_edits():
+    """``(drop, attr, replace)``: makers of edits of an open h5py file (damaged layouts)."""
+    def drop(key):
+        return lambda f: f.__delitem__(key)
+
+    def attr(key, value, where="/"):
+        return lambda f: f[where].attrs.__setitem__(key, value)
+
+    def replace(key, data):
+        def change(f):
+            del f[key]
+            f[key] = data
+        return change
+
+    return drop, attr, replace

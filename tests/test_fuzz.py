@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import hdf5_edits
 
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
@@ -486,17 +487,7 @@ def test_fuzz_sweep_spec(grid, starts, nest, tmp_path_factory):
 
 
 def _mutations():
-    def drop(key):
-        return lambda f: f.__delitem__(key)
-
-    def attr(key, value, where="/"):
-        return lambda f: f[where].attrs.__setitem__(key, value)
-
-    def replace(key, data):
-        def change(f):
-            del f[key]
-            f[key] = data
-        return change
+    drop, attr, replace = hdf5_edits()
 
     values = st.one_of(st.integers(-10**12, 10**12), st.floats(allow_nan=True),
                        st.binary(max_size=4), st.text(max_size=4),

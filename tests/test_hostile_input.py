@@ -15,7 +15,7 @@ import stat
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import write_trajectory
+from conftest import hdf5_edits, write_trajectory
 
 from sheetlab._atomic import check_writable
 from sheetlab.cli import main
@@ -550,17 +550,7 @@ def test_camera_files_with_values_out_of_range(tmp_path, kw, word):
 # -- HDF5 trajectories of the wrong layout ------------------------------------------------
 
 def _layouts():
-    def drop(key):
-        return lambda f: f.__delitem__(key)
-
-    def attr(key, value, where="/"):
-        return lambda f: f[where].attrs.__setitem__(key, value)
-
-    def replace(key, data):
-        def change(f):
-            del f[key]
-            f[key] = data
-        return change
+    drop, attr, replace = hdf5_edits()
 
     return {
         "no trajectory group": (drop("trajectory"), "no /trajectory/t"),
